@@ -34,6 +34,8 @@ pub mod error;
 pub mod integrate;
 pub mod kalman;
 pub mod models;
+#[cfg(feature = "alloc")]
+pub mod run;
 pub mod sensors;
 pub mod steady_state;
 
