@@ -31,6 +31,7 @@ pub mod accel;
 pub mod allan;
 pub mod calibrate;
 pub mod error;
+pub mod fusion;
 pub mod integrate;
 pub mod kalman;
 pub mod models;

@@ -1,0 +1,805 @@
+//! The paper's inertial/encoder fusion filter (Sec. IV), streaming, for controllers.
+//!
+//! # The filter
+//!
+//! The paper estimates the error states `x = [x_p, x_v, x_a]` (eq. 6) of an inertial
+//! integration: position, velocity and acceleration errors, propagated with the
+//! constant-acceleration transition `F` of eq. (7) and the process noise `Q` of eq. (8)
+//! (corrected, see [`models::paper_q`]), and corrected by the encoder through
+//! `z = p_inertial − p_encoder = H x + v` with `H = [1 0 0]` (eq. 9).
+//!
+//! **Closed loop (feedback).** [`StrutFusion`] applies every correction back to the inertial
+//! integration at once, so the error state is zero after each fix and the nominal trajectory
+//! never drifts away (a feed-forward, open-loop filter would let the nominal position drift as
+//! ½·δa_p·t², eq. 5, and lose precision over long runs, in f32 especially). For this linear
+//! model the closed-loop error-state filter is algebraically the same as a Kalman filter on the
+//! full state `s = [p, v, c]` — strut extension (m), velocity (m/s), and the acceleration
+//! correction `c` (m/s²) that is added to the measured acceleration — with the measured
+//! acceleration `a_M` as control input:
+//!
+//! ```text
+//! s(k+1) = F s(k) + B a_M,   F = [[1, T, T²/2], [0, 1, T], [0, 0, 1]] (eq. 7),
+//!                            B = [T²/2, T, 0]ᵀ                        (eq. 4–5: the integration)
+//! z(k)   = p_encoder = [1 0 0] s(k) + v(k)                            (eq. 9)
+//! ```
+//!
+//! The predict step *is* the inertial double integration of eq. (4)–(5) (with the trapezoidal
+//! mean of consecutive samples as the acceleration over an interval), and the paper's error
+//! state is `x = ŝ − s`. The paper's `x_a` is a random-walk acceleration error: fed back, it is an
+//! **accelerometer-bias estimate**, `accel_bias = −c` (m/s²), which absorbs every predictable
+//! error δa_p of eq. (3) that the pre-correction left (the project's improvement (1)). The test
+//! `closed_loop_equals_open_loop_error_state_filter` checks the equivalence against a literal
+//! open-loop error-state implementation.
+//!
+//! # Time
+//!
+//! Timestamps are integer nanoseconds on the run clock (`u64`), so an `f32` filter on a
+//! controller keeps exact time over hours. Each stream may have its own rate and irregular
+//! intervals: an encoder fix between two accelerometer samples propagates the filter to the
+//! fix's time first. A fix stamped *earlier* than the filter's time (encoder latency) is applied
+//! as a delayed measurement with `H = [1, −L, L²/2]` (the position `L` seconds ago), up to
+//! [`FusionConfig::max_latency_s`].
+//!
+//! # Bad input
+//!
+//! A non-finite accelerometer sample is skipped (the last valid acceleration is held) and
+//! flagged [`flags::ACCEL_INVALID`]; a non-finite or gated encoder fix leaves the state
+//! untouched and returns an [`Error`]; time going backwards is [`Error::NonMonotonicTime`] and
+//! changes nothing. Every function is O(1) and allocation-free.
+
+use nalgebra::{RealField, SMatrix, SVector};
+
+use crate::error::{Error, Result};
+use crate::kalman::{Innovation, KalmanFilter};
+use crate::models;
+
+/// Bit flags of an [`Estimate`] (and of the MCAP `StrutEstimate.flags`).
+pub mod flags {
+    /// An encoder fix was applied at this estimate.
+    pub const FIX: u16 = 1 << 0;
+    /// An encoder fix was rejected by the innovation gate.
+    pub const GATED: u16 = 1 << 1;
+    /// No encoder fix for longer than [`FusionConfig::dropout_after_s`](super::FusionConfig):
+    /// the estimate is inertial only and its σ grows.
+    pub const DROPOUT: u16 = 1 << 2;
+    /// The accelerometer sample was not finite (or marked invalid) and was skipped.
+    pub const ACCEL_INVALID: u16 = 1 << 3;
+    /// An encoder fix was not finite (or marked invalid) and was skipped.
+    pub const ENCODER_INVALID: u16 = 1 << 4;
+    /// A sample arrived with a timestamp before the filter's time and was skipped.
+    pub const OUT_OF_ORDER: u16 = 1 << 5;
+    /// The filter has not been initialised by an encoder fix yet.
+    pub const UNINITIALISED: u16 = 1 << 6;
+    /// The names of the bits, in bit order (for files and reports).
+    pub const NAMES: [&str; 7] = [
+        "fix",
+        "gated",
+        "dropout",
+        "accel_invalid",
+        "encoder_invalid",
+        "out_of_order",
+        "uninitialised",
+    ];
+}
+
+/// The process-noise model `Q` of the fusion filter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ProcessNoise<T> {
+    /// The paper's eq. (8), corrected ([`models::paper_q`]): all noise enters the acceleration
+    /// error `x_a`, with `q0_m2ps4` = the paper's `Q(0)`, the variance of the acceleration-error
+    /// increment over one filter step (m²/s⁴; the paper uses 0.3² for σ = 0.3 m/s²).
+    Paper {
+        /// The paper's `Q(0)` (m²/s⁴ per step).
+        q0_m2ps4: T,
+    },
+    /// A physical model: the accelerometer's white noise enters the velocity (PSD
+    /// `accel_white_psd` in m²/s³ = (m/s²)²/Hz, the square of the velocity random walk) and the
+    /// bias follows a random walk driven by white noise of PSD `bias_rw_psd` (m²/s⁵, the square
+    /// of the Allan rate-random-walk coefficient K). Both are what an Allan deviation of a
+    /// static recording measures ([`crate::allan`]).
+    Physical {
+        /// White acceleration-noise PSD, m²/s³.
+        accel_white_psd: T,
+        /// Bias random-walk PSD, m²/s⁵.
+        bias_rw_psd: T,
+    },
+}
+
+/// Configuration of [`StrutFusion`]. All quantities SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FusionConfig<T> {
+    /// Process noise model.
+    pub process_noise: ProcessNoise<T>,
+    /// Variance of an encoder fix, m² (the paper's `R`).
+    pub r_encoder_m2: T,
+    /// Initial covariance diagonal: position m², velocity m²/s², acceleration (bias) m²/s⁴.
+    pub p0_diag: [T; 3],
+    /// χ² gate on the NIS of an encoder fix (1 degree of freedom), `None` for no gate.
+    pub gate_chi2: Option<T>,
+    /// After this long without an accepted fix (s), estimates are flagged [`flags::DROPOUT`].
+    pub dropout_after_s: T,
+    /// Oldest encoder fix, relative to the filter's time, that is still applied (s).
+    pub max_latency_s: T,
+}
+
+impl<T: RealField + Copy> FusionConfig<T> {
+    /// The paper's configuration (Sec. IV), converted to SI:
+    ///
+    /// - `Q(0) = 0.30² m²/s⁴` ([`ProcessNoise::Paper`]);
+    /// - `R(0) = 0.003² mm² = 9·10⁻¹² m²` (the paper's encoder resolution, 3 µm);
+    /// - `P0 = diag(1, 40, 300)`: the paper states no units. Its `R` is in mm², so `P0` is read
+    ///   in the same millimetre units as variances: 1 mm², 40 mm²/s², 300 mm²/s⁴, i.e.
+    ///   `diag(1e-6 m², 4e-5 m²/s², 3e-4 m²/s⁴)`. (Read in metres it would claim an initial
+    ///   position uncertainty of 1 m on a 300 mm strut.) The filter forgets `P0` within a few
+    ///   fixes, so the choice hardly moves the results; the test
+    ///   `paper_p0_choice_does_not_matter_after_convergence` shows it.
+    /// - no gate (the paper has none), dropout flag after 50 ms, latency limit 50 ms.
+    pub fn paper() -> Self {
+        Self {
+            process_noise: ProcessNoise::Paper {
+                q0_m2ps4: c(0.09),
+            },
+            r_encoder_m2: c(9e-12),
+            p0_diag: [c(1e-6), c(4e-5), c(3e-4)],
+            gate_chi2: None,
+            dropout_after_s: c(0.05),
+            max_latency_s: c(0.05),
+        }
+    }
+
+    /// Checks every field (finite, positive where required).
+    pub fn validate(&self) -> Result<()> {
+        let ok = |v: T| v.is_finite() && v >= T::zero();
+        match self.process_noise {
+            ProcessNoise::Paper { q0_m2ps4 } => {
+                if !ok(q0_m2ps4) {
+                    return Err(Error::InvalidParameter {
+                        what: "q0_m2ps4 must be finite and >= 0",
+                    });
+                }
+            }
+            ProcessNoise::Physical {
+                accel_white_psd,
+                bias_rw_psd,
+            } => {
+                if !ok(accel_white_psd) || !ok(bias_rw_psd) {
+                    return Err(Error::InvalidParameter {
+                        what: "accel_white_psd and bias_rw_psd must be finite and >= 0",
+                    });
+                }
+            }
+        }
+        if !(self.r_encoder_m2.is_finite() && self.r_encoder_m2 > T::zero()) {
+            return Err(Error::InvalidParameter {
+                what: "r_encoder_m2 must be finite and > 0",
+            });
+        }
+        if !self.p0_diag.iter().all(|&v| ok(v)) {
+            return Err(Error::InvalidParameter {
+                what: "p0_diag must be finite and >= 0",
+            });
+        }
+        if let Some(g) = self.gate_chi2
+            && !(g.is_finite() && g > T::zero())
+        {
+            return Err(Error::InvalidParameter {
+                what: "gate_chi2 must be finite and > 0",
+            });
+        }
+        if !(self.dropout_after_s.is_finite() && self.dropout_after_s > T::zero()) {
+            return Err(Error::InvalidParameter {
+                what: "dropout_after_s must be finite and > 0",
+            });
+        }
+        if !ok(self.max_latency_s) {
+            return Err(Error::InvalidParameter {
+                what: "max_latency_s must be finite and >= 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The fused estimate of the strut at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate<T> {
+    /// Time on the run clock, ns.
+    pub t_ns: u64,
+    /// Strut extension from home, m.
+    pub position_m: T,
+    /// Strut-end velocity, m/s.
+    pub velocity_mps: T,
+    /// Estimated accelerometer bias (the part of the measured acceleration that is error), m/s².
+    pub accel_bias_mps2: T,
+    /// Standard deviation of `position_m`, m.
+    pub sigma_position_m: T,
+    /// Standard deviation of `velocity_mps`, m/s.
+    pub sigma_velocity_mps: T,
+    /// Standard deviation of `accel_bias_mps2`, m/s².
+    pub sigma_accel_bias_mps2: T,
+    /// [`flags`] bits.
+    pub flags: u16,
+}
+
+/// The outcome of an accepted encoder fix.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixOutcome<T> {
+    /// Innovation `p_encoder − p_predicted`, m.
+    pub innovation_m: T,
+    /// Innovation variance, m².
+    pub innovation_var_m2: T,
+    /// Normalised innovation squared (χ², 1 degree of freedom).
+    pub nis: T,
+    /// Log-likelihood of the prior innovation.
+    pub log_likelihood: T,
+}
+
+impl<T: RealField + Copy> From<Innovation<T, 1>> for FixOutcome<T> {
+    fn from(i: Innovation<T, 1>) -> Self {
+        Self {
+            innovation_m: i.y[0],
+            innovation_var_m2: i.s[(0, 0)],
+            nis: i.nis,
+            log_likelihood: i.log_likelihood,
+        }
+    }
+}
+
+/// Counters of what the filter saw.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FusionCounters {
+    /// Accelerometer samples processed (valid or not).
+    pub accel_samples: u64,
+    /// Accelerometer samples skipped as non-finite or invalid.
+    pub accel_invalid: u64,
+    /// Encoder fixes applied.
+    pub fixes: u64,
+    /// Encoder fixes rejected by the gate.
+    pub gated: u64,
+    /// Encoder fixes skipped as non-finite, invalid or too old.
+    pub encoder_invalid: u64,
+    /// Samples (either stream) refused because their time went backwards.
+    pub out_of_order: u64,
+}
+
+#[inline]
+fn c<T: RealField + Copy>(v: f64) -> T {
+    nalgebra::convert(v)
+}
+
+/// Transition, control and process noise of one interval of `dt_s` seconds.
+#[allow(non_snake_case)]
+fn model<T: RealField + Copy>(
+    noise: &ProcessNoise<T>,
+    dt_s: T,
+) -> Result<(SMatrix<T, 3, 3>, SMatrix<T, 3, 1>, SMatrix<T, 3, 3>)> {
+    let F = models::paper_f(dt_s)?; // eq. (7)
+    let B = SMatrix::<T, 3, 1>::new(dt_s * dt_s * c(0.5), dt_s, T::zero()); // eq. (4)–(5)
+    let Q = match *noise {
+        ProcessNoise::Paper { q0_m2ps4 } => models::paper_q(dt_s, q0_m2ps4)?, // eq. (8)
+        ProcessNoise::Physical {
+            accel_white_psd,
+            bias_rw_psd,
+        } => {
+            let (_, qb) = models::constant_acceleration(dt_s, bias_rw_psd)?;
+            let (_, qa) = models::constant_velocity(dt_s, accel_white_psd)?;
+            let mut q = qb;
+            for i in 0..2 {
+                for j in 0..2 {
+                    q[(i, j)] += qa[(i, j)];
+                }
+            }
+            q
+        }
+    };
+    Ok((F, B, Q))
+}
+
+/// The streaming inertial/encoder fusion filter of the paper (Sec. IV), closed loop.
+///
+/// Feed accelerometer samples with [`step_accel`](Self::step_accel) and encoder fixes with
+/// [`fix_encoder`](Self::fix_encoder), in time order (ties: either order). The filter starts
+/// uninitialised and takes its position from the first encoder fix (velocity 0, bias 0, P0 of
+/// the configuration); accelerometer samples before that only set the clock.
+///
+/// ```
+/// use strut_kf::fusion::{FusionConfig, StrutFusion};
+///
+/// let mut f = StrutFusion::<f64>::new(FusionConfig::paper())?;
+/// let mut t_ns = 0u64;
+/// f.fix_encoder(t_ns, 0.100)?; // strut at 100 mm
+/// for k in 1..=1000u64 {
+///     t_ns = k * 1_000_000; // 1 kHz accelerometer
+///     f.step_accel(t_ns, 0.0)?;
+///     if k % 10 == 0 {
+///         f.fix_encoder(t_ns, 0.100)?; // 100 Hz encoder
+///     }
+/// }
+/// let e = f.estimate();
+/// assert!((e.position_m - 0.100).abs() < 1e-5);
+/// # Ok::<(), strut_kf::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct StrutFusion<T: RealField + Copy> {
+    cfg: FusionConfig<T>,
+    kf: KalmanFilter<T, 3, 1>,
+    /// Filter time, ns (None before the first sample of either stream).
+    t_ns: Option<u64>,
+    /// Last valid measured acceleration, m/s² (None before the first).
+    a_held: Option<T>,
+    last_fix_ns: Option<u64>,
+    initialised: bool,
+    counters: FusionCounters,
+    /// Flags of the current estimate (reset by every accelerometer sample).
+    flags: u16,
+    cache_dt_ns: u64,
+    cache: (SMatrix<T, 3, 3>, SMatrix<T, 3, 1>, SMatrix<T, 3, 3>),
+}
+
+impl<T: RealField + Copy> StrutFusion<T> {
+    /// A filter with the given configuration (validated).
+    pub fn new(cfg: FusionConfig<T>) -> Result<Self> {
+        cfg.validate()?;
+        let mut kf = KalmanFilter::new(SVector::zeros(), Self::p0(&cfg))?;
+        kf.set_gate(cfg.gate_chi2)?;
+        Ok(Self {
+            cfg,
+            kf,
+            t_ns: None,
+            a_held: None,
+            last_fix_ns: None,
+            initialised: false,
+            counters: FusionCounters::default(),
+            flags: flags::UNINITIALISED,
+            cache_dt_ns: 0,
+            cache: (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros()),
+        })
+    }
+
+    fn p0(cfg: &FusionConfig<T>) -> SMatrix<T, 3, 3> {
+        SMatrix::<T, 3, 3>::from_diagonal(&SVector::<T, 3>::from(cfg.p0_diag))
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FusionConfig<T> {
+        &self.cfg
+    }
+
+    /// What the filter has seen so far.
+    pub fn counters(&self) -> &FusionCounters {
+        &self.counters
+    }
+
+    /// The filter's time, ns (None before any sample).
+    pub fn time_ns(&self) -> Option<u64> {
+        self.t_ns
+    }
+
+    /// The full-state covariance `P` of `[p, v, c]` (m², m²/s², m²/s⁴).
+    pub fn covariance(&self) -> &SMatrix<T, 3, 3> {
+        self.kf.p()
+    }
+
+    /// The full state `[p m, v m/s, c m/s²]` (`c = −accel_bias`).
+    pub fn state(&self) -> &SVector<T, 3> {
+        self.kf.x()
+    }
+
+    /// Starts again from the uninitialised state, keeping the configuration and counters.
+    pub fn reset(&mut self) -> Result<()> {
+        self.kf.set_state(SVector::zeros(), Self::p0(&self.cfg))?;
+        self.t_ns = None;
+        self.a_held = None;
+        self.last_fix_ns = None;
+        self.initialised = false;
+        self.flags = flags::UNINITIALISED;
+        Ok(())
+    }
+
+    /// The current estimate.
+    pub fn estimate(&self) -> Estimate<T> {
+        let x = self.kf.x();
+        let p = self.kf.p();
+        let mut fl = self.flags;
+        if !self.initialised {
+            fl |= flags::UNINITIALISED;
+        } else if let (Some(t), Some(tf)) = (self.t_ns, self.last_fix_ns) {
+            let since_s: T = c((t.saturating_sub(tf)) as f64 * 1e-9);
+            if since_s > self.cfg.dropout_after_s {
+                fl |= flags::DROPOUT;
+            }
+        }
+        Estimate {
+            t_ns: self.t_ns.unwrap_or(0),
+            position_m: x[0],
+            velocity_mps: x[1],
+            accel_bias_mps2: -x[2],
+            sigma_position_m: p[(0, 0)].max(T::zero()).sqrt(),
+            sigma_velocity_mps: p[(1, 1)].max(T::zero()).sqrt(),
+            sigma_accel_bias_mps2: p[(2, 2)].max(T::zero()).sqrt(),
+            flags: fl,
+        }
+    }
+
+    /// Propagates the filter from its time to `t_ns` with acceleration input `u` (m/s²).
+    fn propagate(&mut self, t_ns: u64, u: T) -> Result<()> {
+        let Some(t0) = self.t_ns else {
+            self.t_ns = Some(t_ns);
+            return Ok(());
+        };
+        let dt_ns = t_ns - t0;
+        if dt_ns == 0 {
+            return Ok(());
+        }
+        if dt_ns != self.cache_dt_ns {
+            let dt_s: T = c(dt_ns as f64 * 1e-9);
+            self.cache = model(&self.cfg.process_noise, dt_s)?;
+            self.cache_dt_ns = dt_ns;
+        }
+        let (f, b, q) = &self.cache;
+        self.kf
+            .predict_with_control(f, q, b, &SVector::<T, 1>::new(u))?; // eq. (4)–(8)
+        self.t_ns = Some(t_ns);
+        Ok(())
+    }
+
+    /// Processes one accelerometer sample at `t_ns` (ns): `accel_mps2` is the measured
+    /// acceleration along the strut (m/s², at nominal sensitivity, raw or pre-corrected).
+    ///
+    /// The interval since the previous sample is integrated with the mean of the previous and
+    /// this sample (trapezoidal rule). A non-finite sample is skipped: the previous valid value
+    /// is held and the estimate is flagged [`flags::ACCEL_INVALID`]. Before the first encoder
+    /// fix only the clock advances. Time going backwards is [`Error::NonMonotonicTime`] and
+    /// changes nothing.
+    pub fn step_accel(&mut self, t_ns: u64, accel_mps2: T) -> Result<Estimate<T>> {
+        if let Some(t0) = self.t_ns
+            && t_ns < t0
+        {
+            self.counters.out_of_order += 1;
+            return Err(Error::NonMonotonicTime { index: 0 });
+        }
+        self.counters.accel_samples += 1;
+        self.flags = 0;
+        let valid = accel_mps2.is_finite();
+        if !valid {
+            self.counters.accel_invalid += 1;
+            self.flags |= flags::ACCEL_INVALID;
+        }
+        let a_new = if valid { Some(accel_mps2) } else { self.a_held };
+        if self.initialised {
+            let u = match (self.a_held, a_new) {
+                (Some(a0), Some(a1)) => (a0 + a1) * c(0.5),
+                (None, Some(a)) | (Some(a), None) => a,
+                (None, None) => T::zero(),
+            };
+            if let Err(e) = self.propagate(t_ns, u) {
+                self.flags |= flags::ACCEL_INVALID;
+                return Err(e);
+            }
+        } else {
+            self.t_ns = Some(t_ns);
+        }
+        self.a_held = a_new;
+        Ok(self.estimate())
+    }
+
+    /// Applies an encoder fix: the strut extension `position_m` (m) measured at `t_ns` (ns).
+    ///
+    /// A fix later than the filter's time propagates the filter to it first (holding the last
+    /// acceleration); one earlier by at most [`FusionConfig::max_latency_s`] is applied as a
+    /// delayed measurement. Non-finite positions ([`Error::NonFinite`]), fixes older than the
+    /// latency limit ([`Error::NonMonotonicTime`]) and fixes rejected by the gate
+    /// ([`Error::Gated`]) leave the filter's estimate untouched.
+    #[allow(non_snake_case)]
+    pub fn fix_encoder(&mut self, t_ns: u64, position_m: T) -> Result<FixOutcome<T>> {
+        if !position_m.is_finite() {
+            self.counters.encoder_invalid += 1;
+            self.flags |= flags::ENCODER_INVALID;
+            return Err(Error::NonFinite {
+                what: "encoder position",
+            });
+        }
+        if !self.initialised {
+            // First fix: position from the encoder, velocity and bias zero, P0.
+            let x0 = SVector::<T, 3>::new(position_m, T::zero(), T::zero());
+            self.kf.set_state(x0, Self::p0(&self.cfg))?;
+            self.initialised = true;
+            self.t_ns = Some(self.t_ns.map_or(t_ns, |t| t.max(t_ns)));
+            self.last_fix_ns = Some(t_ns);
+            self.counters.fixes += 1;
+            self.flags = (self.flags & !flags::UNINITIALISED) | flags::FIX;
+            return Ok(FixOutcome {
+                innovation_m: T::zero(),
+                innovation_var_m2: self.cfg.p0_diag[0] + self.cfg.r_encoder_m2,
+                nis: T::zero(),
+                log_likelihood: T::zero(),
+            });
+        }
+        let now = self.t_ns.unwrap_or(t_ns);
+        let result = if t_ns >= now {
+            let u = self.a_held.unwrap_or_else(T::zero);
+            self.propagate(t_ns, u)?;
+            self.kf.update_unit(position_m, 0, self.cfg.r_encoder_m2) // eq. (9)
+        } else {
+            let lag_s: T = c((now - t_ns) as f64 * 1e-9);
+            if lag_s > self.cfg.max_latency_s {
+                self.counters.encoder_invalid += 1;
+                self.flags |= flags::ENCODER_INVALID;
+                return Err(Error::NonMonotonicTime { index: 0 });
+            }
+            // Delayed fix: p(t − L) = p − L v + ½ L² (c + a_M) for the held input a_M.
+            let a = self.a_held.unwrap_or_else(T::zero);
+            let half_l2 = lag_s * lag_s * c(0.5);
+            let H = SMatrix::<T, 1, 3>::new(T::one(), -lag_s, half_l2);
+            self.kf
+                .update_scalar(position_m - half_l2 * a, &H, self.cfg.r_encoder_m2)
+        };
+        match result {
+            Ok(innov) => {
+                self.counters.fixes += 1;
+                self.flags |= flags::FIX;
+                self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
+                Ok(innov.into())
+            }
+            Err(e) => {
+                if matches!(e, Error::Gated { .. }) {
+                    self.counters.gated += 1;
+                    self.flags |= flags::GATED;
+                } else {
+                    self.counters.encoder_invalid += 1;
+                    self.flags |= flags::ENCODER_INVALID;
+                }
+                Err(e)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Vector3};
+
+    const MS: u64 = 1_000_000;
+
+    /// A literal open-loop (feed-forward) implementation of the paper's error-state filter: the
+    /// inertial integration runs uncorrected, the filter estimates its error x = [x_p, x_v, x_a]
+    /// (eq. 6–9), and the output is nominal − x.
+    struct OpenLoop {
+        p_nom: f64,
+        v_nom: f64,
+        a_prev: f64,
+        x: Vector3<f64>,
+        p: Matrix3<f64>,
+    }
+
+    impl OpenLoop {
+        fn step(&mut self, dt: f64, a: f64, q0: f64) {
+            let u = 0.5 * (self.a_prev + a);
+            self.p_nom += self.v_nom * dt + 0.5 * u * dt * dt; // eq. (5)
+            self.v_nom += u * dt; // eq. (4)
+            self.a_prev = a;
+            let f = models::paper_f(dt).unwrap();
+            let q = models::paper_q(dt, q0).unwrap();
+            self.x = f * self.x;
+            self.p = f * self.p * f.transpose() + q;
+        }
+        fn fix(&mut self, p_enc: f64, r: f64) {
+            let z = self.p_nom - p_enc; // eq. (9)
+            let s = self.p[(0, 0)] + r;
+            let k = self.p.column(0) / s;
+            self.x += k * (z - self.x[0]);
+            let ikh = Matrix3::identity() - k * Vector3::new(1.0, 0.0, 0.0).transpose();
+            self.p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
+        }
+        fn position(&self) -> f64 {
+            self.p_nom - self.x[0]
+        }
+    }
+
+    fn accel_profile(k: u64) -> f64 {
+        let t = k as f64 * 1e-3;
+        2.0 * (3.0 * t).sin() + 0.05 // a constant bias of 0.05 m/s²
+    }
+
+    fn truth_position(k: u64) -> f64 {
+        let t = k as f64 * 1e-3;
+        // ∫∫ 2 sin(3t) = −(2/9) sin(3t) + (2/3) t
+        0.1 - (2.0 / 9.0) * (3.0 * t).sin() + (2.0 / 3.0) * t
+    }
+
+    #[test]
+    fn closed_loop_equals_open_loop_error_state_filter() {
+        let cfg = FusionConfig::<f64>::paper();
+        let mut f = StrutFusion::new(cfg).unwrap();
+        f.step_accel(0, accel_profile(0)).unwrap();
+        f.fix_encoder(0, truth_position(0)).unwrap();
+        let mut ol = OpenLoop {
+            p_nom: truth_position(0),
+            v_nom: 0.0,
+            a_prev: accel_profile(0),
+            x: Vector3::zeros(),
+            p: Matrix3::from_diagonal(&Vector3::from(cfg.p0_diag)),
+        };
+        // The open loop's nominal velocity starts at 0 while the truth's is 2/3 − 2/3 = 0.
+        let mut max_rel: f64 = 0.0;
+        for k in 1..=3000u64 {
+            let a = accel_profile(k);
+            f.step_accel(k * MS, a).unwrap();
+            ol.step(1e-3, a, 0.09);
+            if k % 5 == 0 {
+                let z = truth_position(k);
+                f.fix_encoder(k * MS, z).unwrap();
+                ol.fix(z, cfg.r_encoder_m2);
+            }
+            let d = (f.estimate().position_m - ol.position()).abs() / ol.position().abs();
+            max_rel = max_rel.max(d);
+        }
+        assert!(max_rel < 1e-9, "closed vs open loop: max rel diff {max_rel}");
+    }
+
+    #[test]
+    fn bias_state_absorbs_constant_accel_bias() {
+        let cfg = FusionConfig::<f64>::paper();
+        let mut f = StrutFusion::new(cfg).unwrap();
+        f.fix_encoder(0, truth_position(0)).unwrap();
+        f.step_accel(0, accel_profile(0)).unwrap();
+        for k in 1..=20_000u64 {
+            f.step_accel(k * MS, accel_profile(k)).unwrap();
+            f.fix_encoder(k * MS, truth_position(k)).unwrap();
+        }
+        let e = f.estimate();
+        assert!(
+            (e.accel_bias_mps2 - 0.05).abs() < 5e-3,
+            "bias {}",
+            e.accel_bias_mps2
+        );
+        assert!((e.position_m - truth_position(20_000)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn paper_p0_choice_does_not_matter_after_convergence() {
+        let mut a = StrutFusion::new(FusionConfig::<f64>::paper()).unwrap();
+        let mut cfg_b = FusionConfig::<f64>::paper();
+        cfg_b.p0_diag = [1.0, 40.0, 300.0]; // the numbers read in metres
+        let mut b = StrutFusion::new(cfg_b).unwrap();
+        for f in [&mut a, &mut b] {
+            f.fix_encoder(0, truth_position(0)).unwrap();
+            f.step_accel(0, accel_profile(0)).unwrap();
+            for k in 1..=5000u64 {
+                f.step_accel(k * MS, accel_profile(k)).unwrap();
+                f.fix_encoder(k * MS, truth_position(k)).unwrap();
+            }
+        }
+        let (ea, eb) = (a.estimate(), b.estimate());
+        assert!((ea.position_m - eb.position_m).abs() < 1e-7);
+    }
+
+    #[test]
+    fn bad_input_leaves_state_untouched() {
+        let mut f = StrutFusion::new(FusionConfig::<f64>::paper()).unwrap();
+        f.fix_encoder(0, 0.1).unwrap();
+        f.step_accel(MS, 0.0).unwrap();
+        let (x, p) = (*f.state(), *f.covariance());
+        assert!(matches!(
+            f.fix_encoder(2 * MS, f64::NAN),
+            Err(Error::NonFinite { .. })
+        ));
+        assert!(matches!(
+            f.step_accel(0, 0.0),
+            Err(Error::NonMonotonicTime { .. })
+        ));
+        assert_eq!((x, p), (*f.state(), *f.covariance()));
+        // NaN accel: skipped, flagged, previous acceleration held, state finite.
+        let e = f.step_accel(2 * MS, f64::INFINITY).unwrap();
+        assert!(e.flags & flags::ACCEL_INVALID != 0);
+        assert!(e.position_m.is_finite() && e.sigma_position_m.is_finite());
+        assert_eq!(f.counters().accel_invalid, 1);
+        assert_eq!(f.counters().out_of_order, 1);
+        assert_eq!(f.counters().encoder_invalid, 1);
+    }
+
+    #[test]
+    fn gate_rejects_outlier_and_counts_it() {
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.gate_chi2 = Some(25.0);
+        let mut f = StrutFusion::new(cfg).unwrap();
+        f.fix_encoder(0, 0.1).unwrap();
+        for k in 1..=100u64 {
+            f.step_accel(k * MS, 0.0).unwrap();
+            f.fix_encoder(k * MS, 0.1).unwrap();
+        }
+        let x = *f.state();
+        f.step_accel(101 * MS, 0.0).unwrap();
+        let x_pred = *f.state();
+        assert!((x_pred[0] - x[0]).abs() < 1e-9);
+        assert!(matches!(
+            f.fix_encoder(101 * MS, 0.2),
+            Err(Error::Gated { .. })
+        ));
+        assert_eq!(*f.state(), x_pred);
+        assert_eq!(f.counters().gated, 1);
+        assert!(f.estimate().flags & flags::GATED != 0);
+    }
+
+    #[test]
+    fn dropout_is_flagged_and_sigma_grows() {
+        let mut f = StrutFusion::new(FusionConfig::<f64>::paper()).unwrap();
+        f.fix_encoder(0, 0.1).unwrap();
+        for k in 1..=100u64 {
+            f.step_accel(k * MS, 0.0).unwrap();
+            f.fix_encoder(k * MS, 0.1).unwrap();
+        }
+        let s0 = f.estimate().sigma_position_m;
+        let mut last = s0;
+        for k in 101..=300u64 {
+            let e = f.step_accel(k * MS, 0.0).unwrap();
+            assert!(e.sigma_position_m >= last);
+            last = e.sigma_position_m;
+            if k > 151 {
+                assert!(e.flags & flags::DROPOUT != 0, "k={k}");
+            }
+        }
+        assert!(last > 10.0 * s0);
+    }
+
+    #[test]
+    fn delayed_fix_equals_fix_at_its_time_for_constant_acceleration() {
+        // Constant acceleration: the back-extrapolation of the delayed fix is exact up to the
+        // process noise over the lag; compare with a filter that gets the fix on time.
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.process_noise = ProcessNoise::Paper { q0_m2ps4: 1e-12 };
+        let pos = |t: f64| 0.1 + 0.5 * 0.2 * t * t;
+        let mut on_time = StrutFusion::new(cfg).unwrap();
+        let mut late = StrutFusion::new(cfg).unwrap();
+        for f in [&mut on_time, &mut late] {
+            f.fix_encoder(0, 0.1).unwrap();
+            f.step_accel(0, 0.2).unwrap();
+        }
+        for k in 1..=500u64 {
+            on_time.step_accel(k * MS, 0.2).unwrap();
+            if k % 10 == 0 {
+                on_time.fix_encoder(k * MS, pos(k as f64 * 1e-3)).unwrap();
+            }
+            late.step_accel(k * MS, 0.2).unwrap();
+            if k % 10 == 3 && k > 3 {
+                // the fix of time k−3 ms arrives 3 ms late
+                late.fix_encoder((k - 3) * MS, pos((k - 3) as f64 * 1e-3))
+                    .unwrap();
+            }
+        }
+        let (a, b) = (on_time.estimate(), late.estimate());
+        assert!((a.position_m - pos(0.5)).abs() < 1e-7);
+        assert!((b.position_m - pos(0.5)).abs() < 1e-7, "{}", b.position_m - pos(0.5));
+        // Too old: refused.
+        assert!(late.fix_encoder(0, 0.1).is_err());
+    }
+
+    #[test]
+    fn f32_filter_runs() {
+        let mut f = StrutFusion::<f32>::new(FusionConfig::paper()).unwrap();
+        f.fix_encoder(0, 0.1).unwrap();
+        for k in 1..=10_000u64 {
+            f.step_accel(k * MS / 10, 0.0).unwrap();
+            if k % 10 == 0 {
+                f.fix_encoder(k * MS / 10, 0.1).unwrap();
+            }
+        }
+        let e = f.estimate();
+        assert!((e.position_m - 0.1).abs() < 1e-5);
+        assert!(e.sigma_position_m.is_finite());
+    }
+
+    #[test]
+    fn invalid_config_is_refused() {
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.r_encoder_m2 = 0.0;
+        assert!(StrutFusion::new(cfg).is_err());
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.process_noise = ProcessNoise::Physical {
+            accel_white_psd: f64::NAN,
+            bias_rw_psd: 0.0,
+        };
+        assert!(StrutFusion::new(cfg).is_err());
+    }
+}
