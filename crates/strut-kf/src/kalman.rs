@@ -1,1 +1,678 @@
-//! (module under construction: filled in by its issue)
+//! The linear Kalman filter of the paper (Sec. IV, eq. 6–9), const-generic over the number of
+//! states `N` and of measurements `M`.
+//!
+//! - **Predict** (eq. 6–8): `x ← F x (+ B u)`, `P ← F P Fᵀ + Q`. Only the upper triangle of
+//!   `F P Fᵀ + Q` is computed; the lower one is its mirror, so `P` stays exactly symmetric.
+//! - **Update** (eq. 9): innovation `y = z − H x`, `S = H P Hᵀ + R`, gain `K = P Hᵀ S⁻¹` by a
+//!   Cholesky solve (no explicit inverse), and the covariance in Joseph form
+//!   `P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ`, which keeps `P` symmetric positive semi-definite
+//!   where the textbook `(I − K H) P` loses it (tiny `R`, `f32`).
+//! - **Scalar fast paths**: [`KalmanFilter::update_scalar`] and [`KalmanFilter::update_unit`]
+//!   (`H = e_iᵀ`, the encoder fix of eq. 9) do the same Joseph update with vector operations only.
+//!
+//! Every method checks its inputs first and changes nothing when it returns an error.
+
+use nalgebra::{Cholesky, RealField, SMatrix, SVector};
+
+use crate::error::{Error, Result};
+
+/// ln(2π), for the Gaussian log-likelihood.
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// True when every entry is finite (no short-circuit, so it vectorises).
+#[inline]
+pub(crate) fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(
+    m: &SMatrix<T, R, C>,
+) -> bool {
+    m.iter().fold(true, |acc, v| acc & v.is_finite())
+}
+
+/// `A x` for small fixed sizes (plain loops, fully unrolled by the compiler).
+#[inline]
+pub(crate) fn mat_vec<T: RealField + Copy, const R: usize, const C: usize>(
+    a: &SMatrix<T, R, C>,
+    x: &SVector<T, C>,
+) -> SVector<T, R> {
+    if C == 0 {
+        return SVector::zeros();
+    }
+    let mut out = a.column(0) * x[0];
+    for j in 1..C {
+        let xj = x[j];
+        for i in 0..R {
+            out[i] += a[(i, j)] * xj;
+        }
+    }
+    out
+}
+
+/// `A B` for small fixed sizes (plain loops, fully unrolled by the compiler).
+#[inline]
+pub(crate) fn mat_mul<T: RealField + Copy, const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<T, R, K>,
+    b: &SMatrix<T, K, C>,
+) -> SMatrix<T, R, C> {
+    let mut out = SMatrix::<T, R, C>::zeros();
+    if K == 0 {
+        return out;
+    }
+    for j in 0..C {
+        let b0 = b[(0, j)];
+        for i in 0..R {
+            out[(i, j)] = a[(i, 0)] * b0;
+        }
+        for k in 1..K {
+            let bkj = b[(k, j)];
+            for i in 0..R {
+                out[(i, j)] += a[(i, k)] * bkj;
+            }
+        }
+    }
+    out
+}
+
+/// True when `m` is symmetric to a relative tolerance of √ε (entry pairs compared against
+/// the larger of the pair and the geometric mean of the two diagonal entries).
+pub(crate) fn is_symmetric<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) -> bool {
+    let tol = T::default_epsilon().sqrt();
+    for i in 0..N {
+        for j in (i + 1)..N {
+            let a = m[(i, j)];
+            let b = m[(j, i)];
+            let scale = a
+                .abs()
+                .max(b.abs())
+                .max((m[(i, i)].abs() * m[(j, j)].abs()).sqrt());
+            if (a - b).abs() > tol * scale {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// True when the symmetric matrix `m` (lower triangle read) is positive semi-definite up to
+/// rounding: every diagonal entry ≥ 0 and the Cholesky factorisation of `m + δI` exists, with
+/// `δ = 4 N ε · trace(m)`.
+pub(crate) fn is_psd<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) -> bool {
+    let mut trace = T::zero();
+    for i in 0..N {
+        let d = m[(i, i)];
+        if d < T::zero() {
+            return false;
+        }
+        trace += d;
+    }
+    if trace == T::zero() {
+        // All diagonal entries are zero: PSD exactly when the whole matrix is zero.
+        return m.iter().all(|v| *v == T::zero());
+    }
+    let n: T = nalgebra::convert(4.0 * N as f64);
+    let delta = n * T::default_epsilon() * trace;
+    let mut shifted = *m;
+    for i in 0..N {
+        shifted[(i, i)] += delta;
+    }
+    Cholesky::new(shifted).is_some()
+}
+
+/// Converts a scalar of the filter to `f64` (for [`Error::Gated`]).
+#[inline]
+pub(crate) fn to_f64<T: RealField + Copy>(v: T) -> f64 {
+    nalgebra::try_convert::<T, f64>(v).unwrap_or(f64::NAN)
+}
+
+/// Checks a process-noise matrix: finite, symmetric, positive semi-definite.
+pub(crate) fn check_q<T: RealField + Copy, const N: usize>(q: &SMatrix<T, N, N>) -> Result<()> {
+    if !all_finite(q) {
+        return Err(Error::NonFinite { what: "Q" });
+    }
+    if !is_symmetric(q) {
+        return Err(Error::NotSymmetric { what: "Q" });
+    }
+    if !is_psd(q) {
+        return Err(Error::NotPositiveDefinite { what: "Q" });
+    }
+    Ok(())
+}
+
+/// Checks a measurement-noise matrix: finite, symmetric, positive definite.
+pub(crate) fn check_r<T: RealField + Copy, const M: usize>(r: &SMatrix<T, M, M>) -> Result<()> {
+    if !all_finite(r) {
+        return Err(Error::NonFinite { what: "R" });
+    }
+    if !is_symmetric(r) {
+        return Err(Error::NotSymmetric { what: "R" });
+    }
+    if Cholesky::new(*r).is_none() {
+        return Err(Error::NotPositiveDefinite { what: "R" });
+    }
+    Ok(())
+}
+
+/// Upper triangle of `A Bᵀ + C` mirrored into a symmetric matrix (`C` read upper).
+#[inline]
+fn sym_abt_plus_c<T: RealField + Copy, const N: usize, const K: usize>(
+    a: &SMatrix<T, N, K>,
+    b: &SMatrix<T, N, K>,
+    c: &SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
+    let mut out = SMatrix::<T, N, N>::zeros();
+    for j in 0..N {
+        for i in 0..=j {
+            let mut s = c[(i, j)];
+            for k in 0..K {
+                s += a[(i, k)] * b[(j, k)];
+            }
+            out[(i, j)] = s;
+            out[(j, i)] = s;
+        }
+    }
+    out
+}
+
+/// Symmetric Joseph update of `P` for one scalar measurement, in vector operations only.
+///
+/// With `ph = P hᵀ`, `hph = h P hᵀ` and the computed gain `k ≈ ph / (hph + r)`, the Joseph form
+/// `(I − k h) P (I − k h)ᵀ + r k kᵀ` is, exactly and for *any* `k` (using `h P = phᵀ`),
+/// `A − a kᵀ + r k kᵀ` with `A = (I − k h) P = P − k phᵀ` and `a = A hᵀ = ph − k·hph`, i.e.
+/// entry-wise `(Pᵢⱼ − kᵢ phⱼ) + kⱼ eᵢ`, `eᵢ = r kᵢ − aᵢ`.
+/// `r` is kept apart from `hph` (not folded into `s = hph + r`, where it can round away when
+/// `r ≪ hph`), so the `r k kᵀ` term that keeps `P` positive survives; the first-order
+/// insensitivity to errors in `k` is the Joseph property. The upper triangle is computed and
+/// mirrored.
+#[inline]
+fn joseph_scalar<T: RealField + Copy, const N: usize>(
+    p: &SMatrix<T, N, N>,
+    ph: &SVector<T, N>,
+    k: &SVector<T, N>,
+    hph: T,
+    r: T,
+) -> SMatrix<T, N, N> {
+    let mut e = SVector::<T, N>::zeros();
+    for i in 0..N {
+        e[i] = r * k[i] - (ph[i] - k[i] * hph);
+    }
+    let mut out = SMatrix::<T, N, N>::zeros();
+    for j in 0..N {
+        for i in 0..=j {
+            let v = (p[(i, j)] - k[i] * ph[j]) + k[j] * e[i];
+            out[(i, j)] = v;
+            out[(j, i)] = v;
+        }
+    }
+    out
+}
+
+/// The innovation of one measurement update (all values of the **prior**, before the update).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Innovation<T, const M: usize> {
+    /// Innovation `y = z − H x⁻` (unit of the measurement). For
+    /// [`KalmanFilter::update_masked`], zero in the missing dimensions.
+    pub y: SVector<T, M>,
+    /// Innovation covariance `S = H P⁻ Hᵀ + R` (unit of the measurement, squared). For
+    /// [`KalmanFilter::update_masked`], the missing dimensions hold a unit diagonal and zero
+    /// off-diagonal entries.
+    pub s: SMatrix<T, M, M>,
+    /// Normalised innovation squared `yᵀ S⁻¹ y` (dimensionless, χ² with as many degrees of
+    /// freedom as measurement dimensions were present).
+    pub nis: T,
+    /// `ln N(y; 0, S) = −½ (yᵀ S⁻¹ y + ln|S| + m ln 2π)` of the prior innovation, `m` the number
+    /// of present dimensions.
+    pub log_likelihood: T,
+}
+
+/// Linear Kalman filter with `N` states and `M`-dimensional measurements.
+///
+/// The state is the estimate `x` (`SVector<T, N>`) and its covariance `P` (`SMatrix<T, N, N>`,
+/// kept exactly symmetric). `predict` and `update` may be called in any order and with
+/// different `F`, `Q`, `H`, `R` each time (variable time step, sensors at different rates).
+/// An optional χ² gate rejects outliers by their NIS.
+///
+/// # Example
+///
+/// The paper's 3-state filter (eq. 6–9): 1 kHz, encoder position fix every step.
+///
+/// ```
+/// use nalgebra::{Matrix3, Vector3};
+/// use strut_kf::kalman::KalmanFilter;
+/// use strut_kf::models;
+///
+/// let dt_s = 1e-3;
+/// let f = models::paper_f(dt_s)?; // eq. (7)
+/// let q = models::paper_q(dt_s, 0.3_f64 * 0.3)?; // eq. (8), corrected
+/// let r_m2 = 9e-12; // (3 µm)², the paper's R(0)
+/// let mut kf = KalmanFilter::<f64, 3, 1>::new(
+///     Vector3::zeros(),
+///     Matrix3::from_diagonal(&Vector3::new(1e-6, 4e-5, 0.09)),
+/// )?;
+/// kf.set_gate(Some(25.0))?; // reject a fix more than 5 σ off
+/// for k in 0..100 {
+///     kf.predict(&f, &q)?;
+///     let z_m = 1e-4 * f64::from(k) * dt_s; // position error seen by the encoder
+///     let innovation = kf.update_unit(z_m, 0, r_m2)?; // H = [1 0 0], eq. (9)
+///     assert!(innovation.nis >= 0.0);
+/// }
+/// assert!(kf.p()[(0, 0)] < 1e-11);
+/// # Ok::<(), strut_kf::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct KalmanFilter<T: RealField + Copy, const N: usize, const M: usize> {
+    x: SVector<T, N>,
+    p: SMatrix<T, N, N>,
+    gate: Option<T>,
+    gain: SMatrix<T, N, M>,
+    /// The last `Q` that passed [`check_q`] (validation is skipped while `Q` is unchanged).
+    q_ok: SMatrix<T, N, N>,
+    /// The last `R` that passed [`check_r`].
+    r_ok: SMatrix<T, M, M>,
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> {
+    /// A filter starting from the estimate `x0` with covariance `p0`.
+    ///
+    /// `p0` must be finite, symmetric (to √ε relative) and positive semi-definite.
+    pub fn new(x0: SVector<T, N>, p0: SMatrix<T, N, N>) -> Result<Self> {
+        let p = Self::checked_state(&x0, &p0)?;
+        Ok(Self {
+            x: x0,
+            p,
+            gate: None,
+            gain: SMatrix::zeros(),
+            q_ok: SMatrix::zeros(),
+            r_ok: SMatrix::identity(),
+        })
+    }
+
+    fn checked_state(x: &SVector<T, N>, p: &SMatrix<T, N, N>) -> Result<SMatrix<T, N, N>> {
+        if !all_finite(x) {
+            return Err(Error::NonFinite { what: "x" });
+        }
+        if !all_finite(p) {
+            return Err(Error::NonFinite { what: "P" });
+        }
+        if !is_symmetric(p) {
+            return Err(Error::NotSymmetric { what: "P" });
+        }
+        // Store the exactly symmetric mean of P and Pᵀ.
+        let p = (p + p.transpose()) * nalgebra::convert::<f64, T>(0.5);
+        if !is_psd(&p) {
+            return Err(Error::NotPositiveDefinite { what: "P" });
+        }
+        Ok(p)
+    }
+
+    /// The state estimate `x`.
+    pub fn x(&self) -> &SVector<T, N> {
+        &self.x
+    }
+
+    /// The state covariance `P` (exactly symmetric).
+    pub fn p(&self) -> &SMatrix<T, N, N> {
+        &self.p
+    }
+
+    /// The Kalman gain `K` (`N × M`) of the last successful update; zero before the first one.
+    /// After [`update_masked`](Self::update_masked) the columns of missing dimensions are zero.
+    pub fn last_gain(&self) -> &SMatrix<T, N, M> {
+        &self.gain
+    }
+
+    /// The χ² gate threshold, if one is set.
+    pub fn gate(&self) -> Option<T> {
+        self.gate
+    }
+
+    /// Replaces the estimate and its covariance (checked as in [`new`](Self::new)).
+    pub fn set_state(&mut self, x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<()> {
+        let p = Self::checked_state(&x, &p)?;
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
+    /// Sets (or with `None` removes) the innovation gate: an update whose NIS `yᵀ S⁻¹ y`
+    /// exceeds `chi2_threshold` is rejected with [`Error::Gated`] and leaves the filter
+    /// unchanged. Pick the threshold from the χ² distribution with `M` degrees of freedom (e.g.
+    /// 6.63 for 1 % false rejections at `M = 1`). The threshold must be finite and > 0.
+    pub fn set_gate(&mut self, chi2_threshold: Option<T>) -> Result<()> {
+        if let Some(t) = chi2_threshold
+            && !(t.is_finite() && t > T::zero())
+        {
+            return Err(Error::InvalidParameter {
+                what: "chi2_threshold must be finite and > 0",
+            });
+        }
+        self.gate = chi2_threshold;
+        Ok(())
+    }
+
+    #[inline]
+    fn accept_q(&mut self, q: &SMatrix<T, N, N>) -> Result<()> {
+        if *q != self.q_ok {
+            check_q(q)?;
+            self.q_ok = *q;
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn accept_r(&mut self, r: &SMatrix<T, M, M>) -> Result<()> {
+        if *r != self.r_ok {
+            check_r(r)?;
+            self.r_ok = *r;
+        }
+        Ok(())
+    }
+
+    /// Time update (eq. 6–8): `x ← F x`, `P ← F P Fᵀ + Q`.
+    ///
+    /// `F` must be finite, `Q` finite, symmetric and positive semi-definite (checked in full
+    /// only when `Q` differs from the last accepted one).
+    #[allow(non_snake_case)]
+    pub fn predict(&mut self, f: &SMatrix<T, N, N>, q: &SMatrix<T, N, N>) -> Result<()> {
+        if !all_finite(f) {
+            return Err(Error::NonFinite { what: "F" });
+        }
+        self.accept_q(q)?;
+        let x = mat_vec(f, &self.x); // eq. (7)
+        let FP = mat_mul(f, &self.p);
+        let p = sym_abt_plus_c(&FP, f, q);
+        self.commit_predict(x, p)
+    }
+
+    /// Time update with a control input: `x ← F x + B u`, `P ← F P Fᵀ + Q`.
+    #[allow(non_snake_case)]
+    pub fn predict_with_control<const U: usize>(
+        &mut self,
+        f: &SMatrix<T, N, N>,
+        q: &SMatrix<T, N, N>,
+        b: &SMatrix<T, N, U>,
+        u: &SVector<T, U>,
+    ) -> Result<()> {
+        if !all_finite(f) {
+            return Err(Error::NonFinite { what: "F" });
+        }
+        if !all_finite(b) {
+            return Err(Error::NonFinite { what: "B" });
+        }
+        if !all_finite(u) {
+            return Err(Error::NonFinite { what: "u" });
+        }
+        self.accept_q(q)?;
+        let x = mat_vec(f, &self.x) + mat_vec(b, u);
+        let FP = mat_mul(f, &self.p);
+        let p = sym_abt_plus_c(&FP, f, q);
+        self.commit_predict(x, p)
+    }
+
+    #[inline]
+    fn commit_predict(&mut self, x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<()> {
+        // Overflow guard: only huge (finite) inputs can make the result non-finite.
+        if !(all_finite(&x) && all_finite(&p)) {
+            return Err(Error::NonFinite {
+                what: "predicted state (overflow)",
+            });
+        }
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
+    /// Measurement update (eq. 9) with `z = H x + v`, `v ~ N(0, R)`, in Joseph form.
+    ///
+    /// Returns the prior innovation. `z`, `H` must be finite, `R` finite, symmetric, positive
+    /// definite; `S = H P Hᵀ + R` must be positive definite. With a gate set, an update whose
+    /// NIS exceeds the threshold returns [`Error::Gated`].
+    pub fn update(
+        &mut self,
+        z: &SVector<T, M>,
+        h: &SMatrix<T, M, N>,
+        r: &SMatrix<T, M, M>,
+    ) -> Result<Innovation<T, M>> {
+        if !all_finite(z) {
+            return Err(Error::NonFinite { what: "z" });
+        }
+        if !all_finite(h) {
+            return Err(Error::NonFinite { what: "H" });
+        }
+        self.accept_r(r)?;
+        self.update_checked(z, h, r, M)
+    }
+
+    /// Measurement update with some dimensions of `z` missing (`mask[j] == false`).
+    ///
+    /// Exact: the missing rows of `H` are replaced by zero, their `R` rows/columns by a unit
+    /// diagonal, so they contribute nothing to the gain, the NIS or the log-likelihood (which
+    /// counts only the present dimensions). Missing entries of `z`, `H` rows and `R` may hold
+    /// anything (NaN included). With no dimension present the filter is left unchanged and a
+    /// zero innovation (NIS 0, log-likelihood 0) is returned.
+    pub fn update_masked(
+        &mut self,
+        z: &SVector<T, M>,
+        mask: &[bool; M],
+        h: &SMatrix<T, M, N>,
+        r: &SMatrix<T, M, M>,
+    ) -> Result<Innovation<T, M>> {
+        let mut zm = SVector::<T, M>::zeros();
+        let mut hm = SMatrix::<T, M, N>::zeros();
+        let mut rm = SMatrix::<T, M, M>::identity();
+        let mut present = 0usize;
+        for i in 0..M {
+            if !mask[i] {
+                continue;
+            }
+            present += 1;
+            zm[i] = z[i];
+            for c in 0..N {
+                hm[(i, c)] = h[(i, c)];
+            }
+            for j in 0..M {
+                if mask[j] {
+                    rm[(i, j)] = r[(i, j)];
+                }
+            }
+        }
+        if present == 0 {
+            return Ok(Innovation {
+                y: SVector::zeros(),
+                s: SMatrix::identity(),
+                nis: T::zero(),
+                log_likelihood: T::zero(),
+            });
+        }
+        if !all_finite(&zm) {
+            return Err(Error::NonFinite { what: "z" });
+        }
+        if !all_finite(&hm) {
+            return Err(Error::NonFinite { what: "H" });
+        }
+        check_r(&rm)?;
+        self.update_checked(&zm, &hm, &rm, present)
+    }
+
+    #[allow(non_snake_case)]
+    fn update_checked(
+        &mut self,
+        z: &SVector<T, M>,
+        h: &SMatrix<T, M, N>,
+        r: &SMatrix<T, M, M>,
+        present: usize,
+    ) -> Result<Innovation<T, M>> {
+        let y = z - h * self.x; // innovation, eq. (9)
+        let PHt = self.p * h.transpose();
+        let s = sym_abt_plus_c(h, &PHt.transpose(), r); // S = H P Hᵀ + R
+        let chol = Cholesky::new(s).ok_or(Error::NotPositiveDefinite { what: "S" })?;
+        let l = chol.l_dirty();
+        // w = L⁻¹ y: NIS = |w|², ln|S| = 2 Σ ln Lᵢᵢ.
+        let mut w = y;
+        let mut nis = T::zero();
+        let mut ln_det = T::zero();
+        for i in 0..M {
+            let mut v = w[i];
+            for k in 0..i {
+                v -= l[(i, k)] * w[k];
+            }
+            v /= l[(i, i)];
+            w[i] = v;
+            nis += v * v;
+            ln_det += l[(i, i)].ln();
+        }
+        ln_det += ln_det;
+        if let Some(t) = self.gate
+            && nis > t
+        {
+            return Err(Error::Gated { nis: to_f64(nis) });
+        }
+        let K = chol.solve(&PHt.transpose()).transpose(); // K = P Hᵀ S⁻¹
+        let x = self.x + K * y;
+        let IKH = SMatrix::<T, N, N>::identity() - K * h;
+        let A = IKH * self.p;
+        let KR = K * r;
+        let p = sym_abt_plus_c(&A, &IKH, &(sym_abt_plus_c(&KR, &K, &SMatrix::zeros())));
+        if !(all_finite(&x) && all_finite(&p)) {
+            return Err(Error::NonFinite {
+                what: "updated state (overflow)",
+            });
+        }
+        self.x = x;
+        self.p = p;
+        self.gain = K;
+        let m: T = nalgebra::convert(present as f64);
+        let half: T = nalgebra::convert(0.5);
+        let ln_2pi: T = nalgebra::convert(LN_2PI);
+        Ok(Innovation {
+            y,
+            s,
+            nis,
+            log_likelihood: -half * (nis + ln_det + m * ln_2pi),
+        })
+    }
+}
+
+impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
+    /// Update with one scalar measurement `z = h x + v`, `v ~ N(0, r)`; the same Joseph update
+    /// as [`update`](Self::update) in vector operations only.
+    pub fn update_scalar(&mut self, z: T, h: &SMatrix<T, 1, N>, r: T) -> Result<Innovation<T, 1>> {
+        if !(z.is_finite()) {
+            return Err(Error::NonFinite { what: "z" });
+        }
+        if !all_finite(h) {
+            return Err(Error::NonFinite { what: "H" });
+        }
+        let ph = self.p * h.transpose();
+        let hph = h.dot(&ph.transpose());
+        let hx = h.dot(&self.x.transpose());
+        self.scalar_core(z, hx, &ph, hph, r)
+    }
+
+    /// Update with a direct measurement of state `index` (`H = e_indexᵀ`, e.g. the encoder
+    /// position of eq. 9 with `index = 0`): the numbers of [`update`](Self::update) with that
+    /// `H`, without any product with `H`. `index ≥ N` is [`Error::InvalidParameter`].
+    pub fn update_unit(&mut self, z: T, index: usize, r: T) -> Result<Innovation<T, 1>> {
+        if index >= N {
+            return Err(Error::InvalidParameter {
+                what: "index must be < N",
+            });
+        }
+        if !(z.is_finite()) {
+            return Err(Error::NonFinite { what: "z" });
+        }
+        let ph = self.p.column(index).into_owned();
+        let hph = self.p[(index, index)];
+        let hx = self.x[index];
+        self.scalar_core(z, hx, &ph, hph, r)
+    }
+
+    #[inline]
+    fn scalar_core(
+        &mut self,
+        z: T,
+        hx: T,
+        ph: &SVector<T, N>,
+        hph: T,
+        r: T,
+    ) -> Result<Innovation<T, 1>> {
+        if !r.is_finite() {
+            return Err(Error::NonFinite { what: "R" });
+        }
+        if r <= T::zero() {
+            return Err(Error::NotPositiveDefinite { what: "R" });
+        }
+        let y = z - hx; // eq. (9)
+        let s = hph + r;
+        // r and P are finite, so s is: `<=` cannot miss a NaN here.
+        if s <= T::zero() {
+            return Err(Error::NotPositiveDefinite { what: "S" });
+        }
+        let s_inv = T::one() / s;
+        let nis = y * y * s_inv;
+        if let Some(t) = self.gate
+            && nis > t
+        {
+            return Err(Error::Gated { nis: to_f64(nis) });
+        }
+        let k = ph * s_inv;
+        let x = self.x + k * y;
+        let p = joseph_scalar(&self.p, ph, &k, hph, r);
+        if !(all_finite(&x) && all_finite(&p)) {
+            return Err(Error::NonFinite {
+                what: "updated state (overflow)",
+            });
+        }
+        self.x = x;
+        self.p = p;
+        self.gain = k;
+        let half: T = nalgebra::convert(0.5);
+        let ln_2pi: T = nalgebra::convert(LN_2PI);
+        Ok(Innovation {
+            y: SVector::<T, 1>::new(y),
+            s: SMatrix::<T, 1, 1>::new(s),
+            nis,
+            log_likelihood: -half * (nis + s.ln() + ln_2pi),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector2};
+
+    const TOL: f64 = 1e-12;
+
+    #[test]
+    fn finite_check_detects_nan_and_inf_only() {
+        let mut m = Matrix2::<f64>::new(1e308, -1e308, 1e308, 1e308);
+        assert!(all_finite(&m));
+        m[(1, 0)] = f64::INFINITY;
+        assert!(!all_finite(&m));
+        m[(1, 0)] = f64::NAN;
+        assert!(!all_finite(&m));
+    }
+
+    #[test]
+    fn psd_check_accepts_singular_rejects_indefinite() {
+        assert!(is_psd(&Matrix2::<f64>::zeros()));
+        assert!(is_psd(&Matrix2::<f64>::new(1.0, 1.0, 1.0, 1.0)));
+        assert!(!is_psd(&Matrix2::<f64>::new(1.0, 2.0, 2.0, 1.0)));
+        assert!(!is_psd(&Matrix2::<f64>::new(-1e-3, 0.0, 0.0, 1.0)));
+    }
+
+    #[test]
+    fn scalar_update_matches_textbook() {
+        let mut kf = KalmanFilter::<f64, 2, 1>::new(
+            Vector2::new(1.0, 2.0),
+            Matrix2::new(2.0, 0.5, 0.5, 1.0),
+        )
+        .unwrap();
+        let inn = kf.update_unit(3.0, 0, 1.0).unwrap();
+        // K = [2, 0.5]/3, y = 2, S = 3.
+        assert!((inn.y[0] - 2.0).abs() < TOL);
+        assert!((inn.s[(0, 0)] - 3.0).abs() < TOL);
+        assert!((kf.x()[0] - (1.0 + 4.0 / 3.0)).abs() < TOL);
+        assert!((kf.p()[(0, 0)] - (2.0 - 4.0 / 3.0)).abs() < TOL);
+        assert!((kf.p()[(0, 1)] - (0.5 - 1.0 / 3.0)).abs() < TOL);
+        assert!((kf.p()[(1, 1)] - (1.0 - 0.25 / 3.0)).abs() < TOL);
+    }
+}
