@@ -136,9 +136,7 @@ impl<T: RealField + Copy> FusionConfig<T> {
     /// - no gate (the paper has none), dropout flag after 50 ms, latency limit 50 ms.
     pub fn paper() -> Self {
         Self {
-            process_noise: ProcessNoise::Paper {
-                q0_m2ps4: c(0.09),
-            },
+            process_noise: ProcessNoise::Paper { q0_m2ps4: c(0.09) },
             r_encoder_m2: c(9e-12),
             p0_diag: [c(1e-6), c(4e-5), c(3e-4)],
             gate_chi2: None,
@@ -269,7 +267,7 @@ fn c<T: RealField + Copy>(v: f64) -> T {
 
 /// Transition, control and process noise of one interval of `dt_s` seconds.
 #[allow(non_snake_case)]
-fn model<T: RealField + Copy>(
+pub(crate) fn model<T: RealField + Copy>(
     noise: &ProcessNoise<T>,
     dt_s: T,
 ) -> Result<(SMatrix<T, 3, 3>, SMatrix<T, 3, 1>, SMatrix<T, 3, 3>)> {
@@ -370,6 +368,11 @@ impl<T: RealField + Copy> StrutFusion<T> {
         &self.counters
     }
 
+    /// True once the first encoder fix has set the position.
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
+    }
+
     /// The filter's time, ns (None before any sample).
     pub fn time_ns(&self) -> Option<u64> {
         self.t_ns
@@ -441,6 +444,24 @@ impl<T: RealField + Copy> StrutFusion<T> {
             .predict_with_control(f, q, b, &SVector::<T, 1>::new(u))?; // eq. (4)–(8)
         self.t_ns = Some(t_ns);
         Ok(())
+    }
+
+    /// Advances the filter's clock to `t_ns` (ns) without a new sample, integrating with the
+    /// last valid acceleration held. Offline drivers use it to stop at an encoder fix's time.
+    /// Time going backwards is [`Error::NonMonotonicTime`] and changes nothing.
+    pub fn advance_to(&mut self, t_ns: u64) -> Result<()> {
+        if let Some(t0) = self.t_ns
+            && t_ns < t0
+        {
+            return Err(Error::NonMonotonicTime { index: 0 });
+        }
+        if self.initialised {
+            let u = self.a_held.unwrap_or_else(T::zero);
+            self.propagate(t_ns, u)
+        } else {
+            self.t_ns = Some(t_ns);
+            Ok(())
+        }
     }
 
     /// Processes one accelerometer sample at `t_ns` (ns): `accel_mps2` is the measured
@@ -635,7 +656,10 @@ mod tests {
             let d = (f.estimate().position_m - ol.position()).abs() / ol.position().abs();
             max_rel = max_rel.max(d);
         }
-        assert!(max_rel < 1e-9, "closed vs open loop: max rel diff {max_rel}");
+        assert!(
+            max_rel < 1e-9,
+            "closed vs open loop: max rel diff {max_rel}"
+        );
     }
 
     #[test]
@@ -770,7 +794,11 @@ mod tests {
         }
         let (a, b) = (on_time.estimate(), late.estimate());
         assert!((a.position_m - pos(0.5)).abs() < 1e-7);
-        assert!((b.position_m - pos(0.5)).abs() < 1e-7, "{}", b.position_m - pos(0.5));
+        assert!(
+            (b.position_m - pos(0.5)).abs() < 1e-7,
+            "{}",
+            b.position_m - pos(0.5)
+        );
         // Too old: refused.
         assert!(late.fix_encoder(0, 0.1).is_err());
     }

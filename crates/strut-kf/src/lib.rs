@@ -34,10 +34,14 @@ pub mod error;
 pub mod fusion;
 pub mod integrate;
 pub mod kalman;
+pub mod metrics;
 pub mod models;
+#[cfg(feature = "alloc")]
+pub mod offline;
 #[cfg(feature = "alloc")]
 pub mod run;
 pub mod sensors;
+pub mod smoother;
 pub mod steady_state;
 
 pub use error::{Error, Result};

@@ -1,0 +1,371 @@
+//! The offline fusion driver: a whole recorded [`Run`] through [`StrutFusion`], optionally
+//! followed by RTS smoothing (the project's improvement (2)), with owned outputs (`alloc`).
+//!
+//! The driver merges the accelerometer and encoder streams in time order. At each
+//! accelerometer sample it first applies every encoder fix stamped before the sample (stopping
+//! the filter at the fix's time), then the sample, then the fixes stamped exactly at the
+//! sample's time, and records one [`Estimate`] — so there is one estimate per accelerometer
+//! sample, with the [`flags`] and the innovation of every fix since the previous sample.
+//! Encoder samples marked invalid, non-finite or rejected by the gate are counted and flagged,
+//! never fatal. A known encoder latency is removed from the encoder's timestamps.
+//!
+//! Smoothing keeps one node (prior and posterior state and covariance, ~200 bytes) per filter
+//! stop, so it holds the run in memory; the forward pass alone allocates only its outputs.
+
+use alloc::vec::Vec;
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::{Error, Result};
+use crate::fusion::{
+    Estimate, FixOutcome, FusionConfig, FusionCounters, StrutFusion, flags, model,
+};
+use crate::run::Run;
+use crate::smoother::rts_smooth;
+
+/// Options of [`fuse_run`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FuseOptions {
+    /// Run the RTS smoother after the forward pass.
+    pub smooth: bool,
+    /// Encoder latency (s): a fix stamped `t` measured the strut at `t − latency`.
+    pub encoder_latency_s: f64,
+}
+
+impl Default for FuseOptions {
+    fn default() -> Self {
+        Self {
+            smooth: false,
+            encoder_latency_s: 0.0,
+        }
+    }
+}
+
+/// The result of [`fuse_run`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FusedRun {
+    /// One forward (filtered) estimate per accelerometer sample.
+    pub estimates: Vec<Estimate<f64>>,
+    /// The last accepted encoder fix since the previous estimate, if any.
+    pub fixes: Vec<Option<FixOutcome<f64>>>,
+    /// RTS-smoothed estimates at the same times, when smoothing was asked for.
+    pub smoothed: Option<Vec<Estimate<f64>>>,
+    /// What the filter saw.
+    pub counters: FusionCounters,
+    /// Sum of the log-likelihoods of the accepted fixes' prior innovations.
+    pub log_likelihood: f64,
+    /// Mean NIS of the accepted fixes (≈ 1 for a consistent filter); NaN without fixes.
+    pub mean_nis: f64,
+}
+
+struct Node {
+    t_ns: u64,
+    x_prior: SVector<f64, 3>,
+    p_prior: SMatrix<f64, 3, 3>,
+    x_post: SVector<f64, 3>,
+    p_post: SMatrix<f64, 3, 3>,
+}
+
+struct Driver {
+    f: StrutFusion<f64>,
+    nodes: Option<Vec<Node>>,
+    pending_flags: u16,
+    pending_fix: Option<FixOutcome<f64>>,
+    ll: f64,
+    nis_sum: f64,
+}
+
+impl Driver {
+    fn push_node(&mut self) {
+        let Some(nodes) = self.nodes.as_mut() else {
+            return;
+        };
+        if !self.f.is_initialised() {
+            return;
+        }
+        let t = self.f.time_ns().unwrap_or(0);
+        let (x, p) = (*self.f.state(), *self.f.covariance());
+        match nodes.last_mut() {
+            Some(last) if last.t_ns == t => {
+                last.x_post = x;
+                last.p_post = p;
+            }
+            _ => nodes.push(Node {
+                t_ns: t,
+                x_prior: x,
+                p_prior: p,
+                x_post: x,
+                p_post: p,
+            }),
+        }
+    }
+
+    fn fix(&mut self, t_ns: u64, position_m: f64, valid: bool) {
+        if !valid {
+            self.pending_flags |= flags::ENCODER_INVALID;
+            // Count it as the streaming filter would.
+            let _ = self.f.fix_encoder(t_ns, f64::NAN);
+            return;
+        }
+        if let Some(now) = self.f.time_ns()
+            && t_ns > now
+            && self.f.is_initialised()
+            && self.f.advance_to(t_ns).is_ok()
+        {
+            self.push_node();
+        }
+        match self.f.fix_encoder(t_ns, position_m) {
+            Ok(o) => {
+                self.pending_flags |= flags::FIX;
+                self.ll += o.log_likelihood;
+                self.nis_sum += o.nis;
+                self.pending_fix = Some(o);
+                self.push_node();
+            }
+            Err(Error::Gated { .. }) => self.pending_flags |= flags::GATED,
+            Err(_) => self.pending_flags |= flags::ENCODER_INVALID,
+        }
+    }
+}
+
+/// Runs the fusion filter over `run` (see the module docs for the event order).
+///
+/// # Errors
+/// The run's own inconsistencies ([`Run::validate`]), an invalid configuration, an empty
+/// accelerometer stream ([`Error::TooShort`]), a run without a single valid encoder fix
+/// ([`Error::NotFound`]: the filter would never be initialised), and a failing smoother.
+pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Result<FusedRun> {
+    run.validate()?;
+    if run.accel.is_empty() {
+        return Err(Error::TooShort { needed: 1, got: 0 });
+    }
+    if !(opts.encoder_latency_s.is_finite() && opts.encoder_latency_s >= 0.0) {
+        return Err(Error::InvalidParameter {
+            what: "encoder_latency_s must be finite and >= 0",
+        });
+    }
+    if !run
+        .encoder
+        .valid
+        .iter()
+        .zip(&run.encoder.position_m)
+        .any(|(&v, p)| v && p.is_finite())
+    {
+        return Err(Error::NotFound {
+            what: "a valid encoder fix in the run",
+        });
+    }
+    let latency_ns = (opts.encoder_latency_s * 1e9).round() as u64;
+    let mut d = Driver {
+        f: StrutFusion::new(*cfg)?,
+        nodes: opts.smooth.then(Vec::new),
+        pending_flags: 0,
+        pending_fix: None,
+        ll: 0.0,
+        nis_sum: 0.0,
+    };
+    let n = run.accel.len();
+    let mut estimates = Vec::with_capacity(n);
+    let mut fixes = Vec::with_capacity(n);
+    let mut node_of: Vec<usize> = Vec::with_capacity(if opts.smooth { n } else { 0 });
+    let enc = &run.encoder;
+    let enc_t = |j: usize| enc.t_ns[j].saturating_sub(latency_ns);
+    let mut j = 0usize;
+    for i in 0..n {
+        let t = run.accel.t_ns[i];
+        while j < enc.len() && enc_t(j) < t {
+            d.fix(enc_t(j), enc.position_m[j], enc.valid[j]);
+            j += 1;
+        }
+        let a = if run.accel.valid[i] {
+            run.accel.accel_mps2[i]
+        } else {
+            f64::NAN
+        };
+        // Time cannot go backwards here (validated), so step_accel only fails on overflow.
+        let _ = d.f.step_accel(t, a)?;
+        d.push_node();
+        while j < enc.len() && enc_t(j) == t {
+            d.fix(enc_t(j), enc.position_m[j], enc.valid[j]);
+            j += 1;
+        }
+        let mut e = d.f.estimate();
+        e.flags |= d.pending_flags;
+        estimates.push(e);
+        fixes.push(d.pending_fix.take());
+        d.pending_flags = 0;
+        if let Some(nodes) = &d.nodes {
+            node_of.push(nodes.len().saturating_sub(1));
+        }
+    }
+    let counters = *d.f.counters();
+    let accepted = counters.fixes.saturating_sub(1); // the first fix initialises, no innovation
+    let mean_nis = if accepted > 0 {
+        d.nis_sum / accepted as f64
+    } else {
+        f64::NAN
+    };
+    let smoothed = match d.nodes {
+        Some(nodes) if !nodes.is_empty() => Some(smooth(cfg, &nodes, &node_of, &estimates)?),
+        _ => None,
+    };
+    Ok(FusedRun {
+        estimates,
+        fixes,
+        smoothed,
+        counters,
+        log_likelihood: d.ll,
+        mean_nis,
+    })
+}
+
+fn smooth(
+    cfg: &FusionConfig<f64>,
+    nodes: &[Node],
+    node_of: &[usize],
+    forward: &[Estimate<f64>],
+) -> Result<Vec<Estimate<f64>>> {
+    let m = nodes.len();
+    let mut fs = Vec::with_capacity(m);
+    for w in nodes.windows(2) {
+        let dt_s = (w[1].t_ns - w[0].t_ns) as f64 * 1e-9;
+        fs.push(model(&cfg.process_noise, dt_s)?.0);
+    }
+    let xp: Vec<_> = nodes.iter().map(|n| n.x_prior).collect();
+    let pp: Vec<_> = nodes.iter().map(|n| n.p_prior).collect();
+    let xu: Vec<_> = nodes.iter().map(|n| n.x_post).collect();
+    let pu: Vec<_> = nodes.iter().map(|n| n.p_post).collect();
+    let mut xs = alloc::vec![SVector::<f64, 3>::zeros(); m];
+    let mut ps = alloc::vec![SMatrix::<f64, 3, 3>::zeros(); m];
+    rts_smooth(&fs, &xp, &pp, &xu, &pu, &mut xs, &mut ps)?;
+    Ok(forward
+        .iter()
+        .zip(node_of)
+        .map(|(e, &k)| {
+            if e.flags & flags::UNINITIALISED != 0 {
+                return *e;
+            }
+            let (x, p) = (xs[k], ps[k]);
+            Estimate {
+                t_ns: e.t_ns,
+                position_m: x[0],
+                velocity_mps: x[1],
+                accel_bias_mps2: -x[2],
+                sigma_position_m: p[(0, 0)].max(0.0).sqrt(),
+                sigma_velocity_mps: p[(1, 1)].max(0.0).sqrt(),
+                sigma_accel_bias_mps2: p[(2, 2)].max(0.0).sqrt(),
+                flags: e.flags,
+            }
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fusion::ProcessNoise;
+    use crate::run::{AccelStream, PositionStream};
+    use alloc::vec;
+
+    /// A 2 s run: 1 kHz accelerometer (exact acceleration + a constant bias), 100 Hz encoder
+    /// (exact position, quantised to 1 µm), reference = truth.
+    fn run() -> (Run, Vec<f64>) {
+        let n = 2001;
+        let t: Vec<u64> = (0..n).map(|k| k as u64 * 1_000_000).collect();
+        let pos = |s: f64| 0.1 + 0.05 * (1.0 - (2.0 * s).cos());
+        let acc = |s: f64| 0.05 * 4.0 * (2.0 * s).cos();
+        let accel = AccelStream {
+            t_ns: t.clone(),
+            accel_mps2: t.iter().map(|&x| acc(x as f64 * 1e-9) + 0.02).collect(),
+            valid: vec![true; n],
+            ..Default::default()
+        };
+        let et: Vec<u64> = t.iter().copied().step_by(10).collect();
+        let encoder = PositionStream {
+            position_m: et
+                .iter()
+                .map(|&x| (pos(x as f64 * 1e-9) * 1e6).round() / 1e6)
+                .collect(),
+            valid: vec![true; et.len()],
+            t_ns: et,
+            count: None,
+        };
+        let truth: Vec<f64> = t.iter().map(|&x| pos(x as f64 * 1e-9)).collect();
+        (
+            Run {
+                strut: "strut".into(),
+                accel,
+                encoder,
+                ..Default::default()
+            },
+            truth,
+        )
+    }
+
+    fn cfg() -> FusionConfig<f64> {
+        let mut c = FusionConfig::paper();
+        c.process_noise = ProcessNoise::Physical {
+            accel_white_psd: 1e-6,
+            bias_rw_psd: 1e-6,
+        };
+        c.r_encoder_m2 = 1e-12 / 12.0;
+        c
+    }
+
+    #[test]
+    fn forward_and_smoothed_track_truth_and_smoothing_helps() {
+        let (r, truth) = run();
+        let out = fuse_run(
+            &r,
+            &cfg(),
+            &FuseOptions {
+                smooth: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(out.estimates.len(), r.accel.len());
+        let sm = out.smoothed.as_ref().unwrap();
+        let err = |es: &[Estimate<f64>]| {
+            es.iter()
+                .zip(&truth)
+                .skip(200)
+                .map(|(e, t)| (e.position_m - t).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let (ef, es) = (err(&out.estimates), err(sm));
+        assert!(ef < 1e-4, "forward error {ef}");
+        assert!(es < ef, "smoothed {es} vs forward {ef}");
+        assert_eq!(out.counters.fixes, 201);
+        assert_eq!(out.fixes.iter().filter(|f| f.is_some()).count(), 201);
+        assert!(out.mean_nis.is_finite());
+    }
+
+    #[test]
+    fn run_without_encoder_fix_is_refused_and_invalid_samples_are_flagged() {
+        let (mut r, _) = run();
+        r.encoder.valid.iter_mut().for_each(|v| *v = false);
+        assert!(matches!(
+            fuse_run(&r, &cfg(), &FuseOptions::default()),
+            Err(Error::NotFound { .. })
+        ));
+        let (mut r, _) = run();
+        r.accel.valid[500] = false;
+        r.accel.accel_mps2[500] = f64::NAN;
+        r.encoder.valid[30] = false;
+        let out = fuse_run(&r, &cfg(), &FuseOptions::default()).unwrap();
+        assert!(out.estimates[500].flags & flags::ACCEL_INVALID != 0);
+        assert!(out.estimates[300].flags & flags::ENCODER_INVALID != 0);
+        assert_eq!(out.counters.accel_invalid, 1);
+        assert_eq!(out.counters.encoder_invalid, 1);
+        assert!(out.estimates.iter().all(|e| e.position_m.is_finite()));
+        // Time going backwards is refused before anything runs.
+        let (mut r, _) = run();
+        r.accel.t_ns.swap(10, 11);
+        assert!(matches!(
+            fuse_run(&r, &cfg(), &FuseOptions::default()),
+            Err(Error::NonMonotonicTime { .. })
+        ));
+    }
+}
