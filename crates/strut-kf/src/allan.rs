@@ -387,10 +387,7 @@ pub fn fit_noise_terms(points: &[AdevPoint], n_samples: usize) -> Result<NoiseTe
             });
         }
     }
-    if points
-        .iter()
-        .any(|p| p.adev <= 0.0 || !p.adev.is_finite())
-    {
+    if points.iter().any(|p| p.adev <= 0.0 || !p.adev.is_finite()) {
         return Err(Error::InvalidParameter {
             what: "adev values must be finite and > 0",
         });
