@@ -9,6 +9,8 @@
 //! "STD error" is the standard deviation of the error (its mean removed), as the paper reports;
 //! RMS keeps the mean. Units are those of the inputs (m, or m/s for velocity).
 
+use nalgebra::ComplexField;
+
 use crate::error::{Error, Result};
 
 /// Summary statistics of an error series.
@@ -74,8 +76,8 @@ impl ErrorAccumulator {
             n: self.n,
             skipped: self.skipped,
             mean: self.mean,
-            std: (self.m2 / n).max(0.0).sqrt(),
-            rms: (self.sum_sq / n).sqrt(),
+            std: ComplexField::sqrt((self.m2 / n).max(0.0)),
+            rms: ComplexField::sqrt(self.sum_sq / n),
             max_abs: self.max_abs,
         })
     }

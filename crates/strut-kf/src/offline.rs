@@ -14,7 +14,7 @@
 
 use alloc::vec::Vec;
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{ComplexField, SMatrix, SVector};
 
 use crate::error::{Error, Result};
 use crate::fusion::{
@@ -155,7 +155,7 @@ pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Resul
             what: "a valid encoder fix in the run",
         });
     }
-    let latency_ns = (opts.encoder_latency_s * 1e9).round() as u64;
+    let latency_ns = ComplexField::round(opts.encoder_latency_s * 1e9) as u64;
     let mut d = Driver {
         f: StrutFusion::new(*cfg)?,
         nodes: opts.smooth.then(Vec::new),
@@ -251,9 +251,9 @@ fn smooth(
                 position_m: x[0],
                 velocity_mps: x[1],
                 accel_bias_mps2: -x[2],
-                sigma_position_m: p[(0, 0)].max(0.0).sqrt(),
-                sigma_velocity_mps: p[(1, 1)].max(0.0).sqrt(),
-                sigma_accel_bias_mps2: p[(2, 2)].max(0.0).sqrt(),
+                sigma_position_m: ComplexField::sqrt(p[(0, 0)].max(0.0)),
+                sigma_velocity_mps: ComplexField::sqrt(p[(1, 1)].max(0.0)),
+                sigma_accel_bias_mps2: ComplexField::sqrt(p[(2, 2)].max(0.0)),
                 flags: e.flags,
             }
         })
