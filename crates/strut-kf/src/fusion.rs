@@ -105,6 +105,37 @@ pub enum ProcessNoise<T> {
     },
 }
 
+impl ProcessNoise<f64> {
+    /// The physical process noise from the Allan-deviation noise terms of a static recording
+    /// ([`crate::allan::fit_noise_terms`]; the project's improvement (4)):
+    /// `accel_white_psd = N²` from the velocity random walk `N` (m/s/√s), `bias_rw_psd = K²`
+    /// from the rate random walk `K` (m/s²/√s). Without a rate-random-walk region (a short
+    /// recording), the bias is modelled as the random walk that reaches the bias instability
+    /// `B` at the τ where it was read: `K = B·√(3/τ_B)` (the +½ line through that point).
+    ///
+    /// # Errors
+    /// [`Error::NotFound`] when the curve gave no velocity random walk, or neither a rate
+    /// random walk nor a bias instability.
+    pub fn from_noise_terms(terms: &crate::allan::NoiseTerms) -> Result<Self> {
+        let n = terms.velocity_random_walk.ok_or(Error::NotFound {
+            what: "a velocity random walk (slope -1/2) on the Allan curve",
+        })?;
+        let k = match (terms.rate_random_walk, terms.bias_instability) {
+            (Some(k), _) => k.value,
+            (None, Some(b)) => b.value * nalgebra::ComplexField::sqrt(3.0 / b.tau_s),
+            (None, None) => {
+                return Err(Error::NotFound {
+                    what: "a rate random walk or bias instability on the Allan curve",
+                });
+            }
+        };
+        Ok(Self::Physical {
+            accel_white_psd: n.value * n.value,
+            bias_rw_psd: k * k,
+        })
+    }
+}
+
 /// Configuration of [`StrutFusion`]. All quantities SI.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FusionConfig<T> {
@@ -829,5 +860,44 @@ mod tests {
             bias_rw_psd: 0.0,
         };
         assert!(StrutFusion::new(cfg).is_err());
+    }
+
+    #[test]
+    fn process_noise_from_allan_terms() {
+        use crate::allan::{NoiseTerm, NoiseTerms};
+        let term = |value: f64, tau_s: f64| NoiseTerm {
+            value,
+            ci68: (value, value),
+            ci95: (value, value),
+            tau_s,
+            unit: "",
+        };
+        let mut t = NoiseTerms {
+            quantisation: None,
+            velocity_random_walk: Some(term(0.01, 1.0)),
+            bias_instability: Some(term(3e-3, 12.0)),
+            rate_random_walk: Some(term(2e-3, 30.0)),
+        };
+        let ProcessNoise::Physical {
+            accel_white_psd,
+            bias_rw_psd,
+        } = ProcessNoise::from_noise_terms(&t).unwrap()
+        else {
+            panic!("physical model expected")
+        };
+        assert!((accel_white_psd - 1e-4).abs() < 1e-18);
+        assert!((bias_rw_psd - 4e-6).abs() < 1e-18);
+        t.rate_random_walk = None;
+        let ProcessNoise::Physical { bias_rw_psd, .. } =
+            ProcessNoise::from_noise_terms(&t).unwrap()
+        else {
+            panic!("physical model expected")
+        };
+        assert!((bias_rw_psd - 9e-6 * 3.0 / 12.0).abs() < 1e-18);
+        t.velocity_random_walk = None;
+        assert!(matches!(
+            ProcessNoise::from_noise_terms(&t),
+            Err(Error::NotFound { .. })
+        ));
     }
 }

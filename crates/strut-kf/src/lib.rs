@@ -43,5 +43,7 @@ pub mod run;
 pub mod sensors;
 pub mod smoother;
 pub mod steady_state;
+#[cfg(feature = "alloc")]
+pub mod tune;
 
 pub use error::{Error, Result};
