@@ -35,6 +35,9 @@ if [ -f pyproject.toml ]; then
   python -m pip install --quiet .
 fi
 
+step "node: @mcap/core and decompressors for the MCAP format check (tools/mcap-ts-check)"
+npm ci --prefix tools/mcap-ts-check --no-audit --no-fund
+
 step "python: tests"
 set +e
 python -m pytest tests -q
