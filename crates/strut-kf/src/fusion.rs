@@ -151,6 +151,27 @@ pub struct FusionConfig<T> {
     pub dropout_after_s: T,
     /// Oldest encoder fix, relative to the filter's time, that is still applied (s).
     pub max_latency_s: T,
+    /// Drive-train compliance between the encoder and the strut end, `1/ω_n²` in s² (0 = a
+    /// rigid drive, the paper's assumption).
+    ///
+    /// The encoder sits on the motor; a belt or screw of stiffness `k` between the motor and
+    /// the strut end (mass `m`, `ω_n² = k/m`) deflects by `d = x_end − x_motor`, and the
+    /// spring (and damper) force is what accelerates the end: `a_end = −ω_n² d − 2ζω_n ḋ`.
+    /// The accelerometer therefore *measures* the deflection the encoder cannot see:
+    /// `x_motor = x_end + a_end/ω_n² (+ 2ζ ḋ/ω_n)`. With `compliance_s2 > 0` the encoder fix
+    /// is modelled as `z = p + compliance_s2·(a_M + c)`, i.e. `H = [1, 0, compliance_s2]`
+    /// with the measured acceleration moved to the left side; the damping term (a fraction
+    /// 2ζ of the ringing amplitude) is neglected. The accelerometer's sample noise enters
+    /// that fix, so `R` grows by `compliance_s2²·σ_a²` (σ_a² from the process-noise model:
+    /// `q0_m2ps4` for the paper's, `accel_white_psd/dt` for the physical one). The project's
+    /// improvement (5); the value comes from the rig's drive mode or from [`crate::tune`].
+    pub compliance_s2: T,
+    /// Time constant (s) of the first-order low-pass that smooths the measured acceleration
+    /// used in the compliance term (0 = the latest sample). The deflection changes at the
+    /// pace of the motion while the accelerometer's noise is white, so a few milliseconds cut
+    /// the noise that `compliance_s2·a_M` brings into each fix by `√((2τ + dt)/dt)` at a lag of
+    /// about τ. Ignored when `compliance_s2` is 0.
+    pub compliance_tau_s: T,
 }
 
 impl<T: RealField + Copy> FusionConfig<T> {
@@ -173,6 +194,8 @@ impl<T: RealField + Copy> FusionConfig<T> {
             gate_chi2: None,
             dropout_after_s: c(0.05),
             max_latency_s: c(0.05),
+            compliance_s2: T::zero(),
+            compliance_tau_s: T::zero(),
         }
     }
 
@@ -218,6 +241,16 @@ impl<T: RealField + Copy> FusionConfig<T> {
         if !(self.dropout_after_s.is_finite() && self.dropout_after_s > T::zero()) {
             return Err(Error::InvalidParameter {
                 what: "dropout_after_s must be finite and > 0",
+            });
+        }
+        if !ok(self.compliance_tau_s) {
+            return Err(Error::InvalidParameter {
+                what: "compliance_tau_s must be finite and >= 0",
+            });
+        }
+        if !ok(self.compliance_s2) {
+            return Err(Error::InvalidParameter {
+                what: "compliance_s2 must be finite and >= 0",
             });
         }
         if !ok(self.max_latency_s) {
@@ -356,6 +389,11 @@ pub struct StrutFusion<T: RealField + Copy> {
     t_ns: Option<u64>,
     /// Last valid measured acceleration, m/s² (None before the first).
     a_held: Option<T>,
+    /// Low-passed measured acceleration for the compliance term, m/s², and the variance
+    /// factor of that low-pass (1 = no smoothing).
+    a_lp: T,
+    a_lp_var_factor: T,
+    a_lp_t_ns: Option<u64>,
     last_fix_ns: Option<u64>,
     initialised: bool,
     counters: FusionCounters,
@@ -376,6 +414,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
             kf,
             t_ns: None,
             a_held: None,
+            a_lp: T::zero(),
+            a_lp_var_factor: T::one(),
+            a_lp_t_ns: None,
             last_fix_ns: None,
             initialised: false,
             counters: FusionCounters::default(),
@@ -424,6 +465,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.kf.set_state(SVector::zeros(), Self::p0(&self.cfg))?;
         self.t_ns = None;
         self.a_held = None;
+        self.a_lp = T::zero();
+        self.a_lp_var_factor = T::one();
+        self.a_lp_t_ns = None;
         self.last_fix_ns = None;
         self.initialised = false;
         self.flags = flags::UNINITIALISED;
@@ -452,6 +496,41 @@ impl<T: RealField + Copy> StrutFusion<T> {
             sigma_velocity_mps: p[(1, 1)].max(T::zero()).sqrt(),
             sigma_accel_bias_mps2: p[(2, 2)].max(T::zero()).sqrt(),
             flags: fl,
+        }
+    }
+
+    /// Advances the compliance term's low-pass with a new valid sample.
+    fn smooth_accel(&mut self, t_ns: u64, a: T) {
+        let tau = self.cfg.compliance_tau_s;
+        match self.a_lp_t_ns {
+            Some(t0) if tau > T::zero() && t_ns > t0 => {
+                let dt: T = c((t_ns - t0) as f64 * 1e-9);
+                let alpha = dt / (tau + dt);
+                self.a_lp += alpha * (a - self.a_lp);
+                // Steady-state variance of an EMA of white samples: α/(2 − α).
+                self.a_lp_var_factor = alpha / (c::<T>(2.0) - alpha);
+            }
+            _ => {
+                self.a_lp = a;
+                self.a_lp_var_factor = T::one();
+            }
+        }
+        self.a_lp_t_ns = Some(t_ns);
+    }
+
+    /// Variance of one accelerometer sample implied by the process-noise model, m²/s⁴.
+    fn accel_sample_var(&self) -> T {
+        match self.cfg.process_noise {
+            ProcessNoise::Paper { q0_m2ps4 } => q0_m2ps4,
+            ProcessNoise::Physical {
+                accel_white_psd, ..
+            } => {
+                if self.cache_dt_ns == 0 {
+                    T::zero()
+                } else {
+                    accel_white_psd / c(self.cache_dt_ns as f64 * 1e-9)
+                }
+            }
         }
     }
 
@@ -531,6 +610,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
         } else {
             self.t_ns = Some(t_ns);
         }
+        if valid {
+            self.smooth_accel(t_ns, accel_mps2);
+        }
         self.a_held = a_new;
         Ok(self.estimate())
     }
@@ -568,10 +650,27 @@ impl<T: RealField + Copy> StrutFusion<T> {
             });
         }
         let now = self.t_ns.unwrap_or(t_ns);
+        let k = self.cfg.compliance_s2;
+        let r = if k > T::zero() {
+            self.cfg.r_encoder_m2 + k * k * self.accel_sample_var() * self.a_lp_var_factor
+        } else {
+            self.cfg.r_encoder_m2
+        };
+        let a = self.a_held.unwrap_or_else(T::zero);
+        let a_k = if self.cfg.compliance_tau_s > T::zero() {
+            self.a_lp
+        } else {
+            a
+        };
         let result = if t_ns >= now {
-            let u = self.a_held.unwrap_or_else(T::zero);
-            self.propagate(t_ns, u)?;
-            self.kf.update_unit(position_m, 0, self.cfg.r_encoder_m2) // eq. (9)
+            self.propagate(t_ns, a)?;
+            if k > T::zero() {
+                // Compliant drive: z = p + k (a_M + c), improvement (5).
+                let H = SMatrix::<T, 1, 3>::new(T::one(), T::zero(), k);
+                self.kf.update_scalar(position_m - k * a_k, &H, r)
+            } else {
+                self.kf.update_unit(position_m, 0, r) // eq. (9)
+            }
         } else {
             let lag_s: T = c((now - t_ns) as f64 * 1e-9);
             if lag_s > self.cfg.max_latency_s {
@@ -580,11 +679,10 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 return Err(Error::NonMonotonicTime { index: 0 });
             }
             // Delayed fix: p(t − L) = p − L v + ½ L² (c + a_M) for the held input a_M.
-            let a = self.a_held.unwrap_or_else(T::zero);
             let half_l2 = lag_s * lag_s * c(0.5);
-            let H = SMatrix::<T, 1, 3>::new(T::one(), -lag_s, half_l2);
+            let H = SMatrix::<T, 1, 3>::new(T::one(), -lag_s, half_l2 + k);
             self.kf
-                .update_scalar(position_m - half_l2 * a, &H, self.cfg.r_encoder_m2)
+                .update_scalar(position_m - half_l2 * a - k * a_k, &H, r)
         };
         match result {
             Ok(innov) => {
@@ -899,5 +997,45 @@ mod tests {
             ProcessNoise::from_noise_terms(&t),
             Err(Error::NotFound { .. })
         ));
+    }
+
+    #[test]
+    fn compliance_term_recovers_the_deflection_the_encoder_misses() {
+        // The encoder reads the motor: strut-end truth + k·a (a compliant drive of 8 Hz).
+        let k = 1.0 / (2.0 * core::f64::consts::PI * 8.0_f64).powi(2);
+        let run_with = |compliance_s2: f64| {
+            let mut cfg = FusionConfig::<f64>::paper();
+            cfg.process_noise = ProcessNoise::Physical {
+                accel_white_psd: 1e-8,
+                bias_rw_psd: 1e-8,
+            };
+            cfg.r_encoder_m2 = 1e-12;
+            cfg.compliance_s2 = compliance_s2;
+            cfg.compliance_tau_s = 0.002;
+            let mut f = StrutFusion::new(cfg).unwrap();
+            f.fix_encoder(0, truth_position(0) + k * accel_profile(0))
+                .unwrap();
+            f.step_accel(0, accel_profile(0)).unwrap();
+            let mut worst: f64 = 0.0;
+            for i in 1..=4000u64 {
+                let a_true = accel_profile(i) - 0.05;
+                f.step_accel(i * MS, accel_profile(i)).unwrap();
+                f.fix_encoder(i * MS, truth_position(i) + k * a_true)
+                    .unwrap();
+                if i > 2000 {
+                    worst = worst.max((f.estimate().position_m - truth_position(i)).abs());
+                }
+            }
+            worst
+        };
+        let (rigid, compliant) = (run_with(0.0), run_with(k));
+        assert!(rigid > 5e-4, "the rigid model follows the encoder: {rigid}");
+        assert!(
+            compliant < 0.05 * rigid,
+            "compliant {compliant} vs rigid {rigid}"
+        );
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.compliance_s2 = -1.0;
+        assert!(StrutFusion::new(cfg).is_err());
     }
 }

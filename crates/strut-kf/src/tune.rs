@@ -13,7 +13,7 @@
 //! The search is Nelder–Mead (Lagarias et al. 1998 coefficients) over the natural logarithms of
 //! the noise parameters, which keeps them positive and makes the problem scale-free. The
 //! parameters searched are those of the base configuration's [`ProcessNoise`] model plus
-//! `r_encoder_m2`. The forward pass is [`fuse_run`] without smoothing.
+//! `r_encoder_m2`, plus `compliance_s2` when the base configuration has one (> 0). The forward pass is [`fuse_run`] without smoothing.
 
 use alloc::vec::Vec;
 
@@ -38,12 +38,37 @@ pub enum Objective {
     },
 }
 
+/// Which parameters [`tune`] searches (the others keep the base configuration's values).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TuneParams {
+    /// The process-noise parameters.
+    pub process_noise: bool,
+    /// `r_encoder_m2`.
+    pub r: bool,
+    /// `compliance_s2` (only when the base configuration's is > 0).
+    pub compliance: bool,
+}
+
+impl Default for TuneParams {
+    fn default() -> Self {
+        Self {
+            process_noise: true,
+            r: true,
+            compliance: true,
+        }
+    }
+}
+
 /// Settings of the search.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TuneOptions {
     /// Objective.
     pub objective: Objective,
-    /// Options of the forward passes (smoothing is ignored).
+    /// Parameters searched.
+    pub params: TuneParams,
+    /// Options of the passes. With `smooth`, [`Objective::MinReferenceError`] scores the
+    /// RTS-smoothed estimates (tuning the smoother); the likelihood is always the forward
+    /// pass's.
     pub fuse: FuseOptions,
     /// Largest number of forward passes.
     pub max_evaluations: usize,
@@ -57,6 +82,7 @@ impl Default for TuneOptions {
     fn default() -> Self {
         Self {
             objective: Objective::MaxLikelihood,
+            params: TuneParams::default(),
             fuse: FuseOptions::default(),
             max_evaluations: 300,
             tol_ln: 1e-3,
@@ -78,8 +104,9 @@ pub struct TuneResult {
     pub converged: bool,
 }
 
-/// The ln-parameters of a configuration, in the order [process noise…, R].
-fn params(cfg: &FusionConfig<f64>) -> Result<Vec<f64>> {
+/// The ln-parameters searched, in the order [process noise…, R, compliance], as selected by
+/// `sel`.
+fn params(cfg: &FusionConfig<f64>, sel: &TuneParams) -> Result<Vec<f64>> {
     let ln = |v: f64, what: &'static str| {
         if v > 0.0 && v.is_finite() {
             Ok(ComplexField::ln(v))
@@ -87,40 +114,65 @@ fn params(cfg: &FusionConfig<f64>) -> Result<Vec<f64>> {
             Err(Error::InvalidParameter { what })
         }
     };
-    let mut p = Vec::with_capacity(3);
-    match cfg.process_noise {
-        ProcessNoise::Paper { q0_m2ps4 } => {
-            p.push(ln(q0_m2ps4, "tuning needs q0_m2ps4 > 0 to start from")?);
-        }
-        ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
-        } => {
-            p.push(ln(
+    let mut p = Vec::with_capacity(4);
+    if sel.process_noise {
+        match cfg.process_noise {
+            ProcessNoise::Paper { q0_m2ps4 } => {
+                p.push(ln(q0_m2ps4, "tuning needs q0_m2ps4 > 0 to start from")?);
+            }
+            ProcessNoise::Physical {
                 accel_white_psd,
-                "tuning needs accel_white_psd > 0 to start from",
-            )?);
-            p.push(ln(
                 bias_rw_psd,
-                "tuning needs bias_rw_psd > 0 to start from",
-            )?);
+            } => {
+                p.push(ln(
+                    accel_white_psd,
+                    "tuning needs accel_white_psd > 0 to start from",
+                )?);
+                p.push(ln(
+                    bias_rw_psd,
+                    "tuning needs bias_rw_psd > 0 to start from",
+                )?);
+            }
         }
     }
-    p.push(ln(cfg.r_encoder_m2, "r_encoder_m2 must be > 0")?);
+    if sel.r {
+        p.push(ln(cfg.r_encoder_m2, "r_encoder_m2 must be > 0")?);
+    }
+    if sel.compliance && cfg.compliance_s2 > 0.0 {
+        p.push(ln(cfg.compliance_s2, "compliance_s2")?);
+    }
+    if p.is_empty() {
+        return Err(Error::InvalidParameter {
+            what: "nothing to tune: select at least one parameter",
+        });
+    }
     Ok(p)
 }
 
-fn with_params(base: &FusionConfig<f64>, p: &[f64]) -> FusionConfig<f64> {
+fn with_params(base: &FusionConfig<f64>, sel: &TuneParams, p: &[f64]) -> FusionConfig<f64> {
     let mut cfg = *base;
     let e = |v: f64| ComplexField::exp(v);
-    cfg.process_noise = match base.process_noise {
-        ProcessNoise::Paper { .. } => ProcessNoise::Paper { q0_m2ps4: e(p[0]) },
-        ProcessNoise::Physical { .. } => ProcessNoise::Physical {
-            accel_white_psd: e(p[0]),
-            bias_rw_psd: e(p[1]),
-        },
+    let mut i = 0;
+    let mut next = || {
+        let v = e(p[i]);
+        i += 1;
+        v
     };
-    cfg.r_encoder_m2 = e(p[p.len() - 1]);
+    if sel.process_noise {
+        cfg.process_noise = match base.process_noise {
+            ProcessNoise::Paper { .. } => ProcessNoise::Paper { q0_m2ps4: next() },
+            ProcessNoise::Physical { .. } => ProcessNoise::Physical {
+                accel_white_psd: next(),
+                bias_rw_psd: next(),
+            },
+        };
+    }
+    if sel.r {
+        cfg.r_encoder_m2 = next();
+    }
+    if sel.compliance && base.compliance_s2 > 0.0 {
+        cfg.compliance_s2 = next();
+    }
     cfg
 }
 
@@ -129,12 +181,14 @@ fn with_params(base: &FusionConfig<f64>, p: &[f64]) -> FusionConfig<f64> {
 /// # Errors
 /// [`Error::NotFound`] when the run has no reference; the errors of
 /// [`compare_to_reference`].
+/// The smoothed estimates are used when present.
 pub fn reference_error(run: &Run, fused: &FusedRun, max_gap_s: f64) -> Result<ErrorStats> {
     let reference = run.reference.as_ref().ok_or(Error::NotFound {
         what: "a reference stream in the run",
     })?;
-    let t: Vec<u64> = fused.estimates.iter().map(|e| e.t_ns).collect();
-    let p: Vec<f64> = fused.estimates.iter().map(|e| e.position_m).collect();
+    let es = fused.smoothed.as_deref().unwrap_or(&fused.estimates);
+    let t: Vec<u64> = es.iter().map(|e| e.t_ns).collect();
+    let p: Vec<f64> = es.iter().map(|e| e.position_m).collect();
     compare_to_reference(
         &t,
         &p,
@@ -151,7 +205,7 @@ pub fn reference_error(run: &Run, fused: &FusedRun, max_gap_s: f64) -> Result<Er
 pub fn evaluate(run: &Run, cfg: &FusionConfig<f64>, opts: &TuneOptions) -> Result<f64> {
     cfg.validate()?;
     let fo = FuseOptions {
-        smooth: false,
+        smooth: opts.fuse.smooth && matches!(opts.objective, Objective::MinReferenceError { .. }),
         ..opts.fuse
     };
     let Ok(fused) = fuse_run(run, cfg, &fo) else {
@@ -190,9 +244,9 @@ pub fn tune(run: &Run, base: &FusionConfig<f64>, opts: &TuneOptions) -> Result<T
     }
     // Check the run once, with a clear error, before searching.
     fuse_run(run, base, &opts.fuse)?;
-    let x0 = params(base)?;
+    let x0 = params(base, &opts.params)?;
     let d = x0.len();
-    let f = |x: &[f64]| evaluate(run, &with_params(base, x), opts);
+    let f = |x: &[f64]| evaluate(run, &with_params(base, &opts.params, x), opts);
 
     // Nelder–Mead, standard coefficients (reflection 1, expansion 2, contraction ½, shrink ½).
     let mut simplex: Vec<Vec<f64>> = Vec::with_capacity(d + 1);
@@ -291,7 +345,7 @@ pub fn tune(run: &Run, base: &FusionConfig<f64>, opts: &TuneOptions) -> Result<T
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .unwrap_or(0);
     Ok(TuneResult {
-        config: with_params(base, &simplex[best]),
+        config: with_params(base, &opts.params, &simplex[best]),
         objective: values[best],
         evaluations: evals,
         converged,
@@ -299,7 +353,7 @@ pub fn tune(run: &Run, base: &FusionConfig<f64>, opts: &TuneOptions) -> Result<T
 }
 
 /// Exhaustive search over a grid of parameter values (each axis a list of values, in the order
-/// of the base model's parameters then `r_encoder_m2`): the "hand tuning" baseline that
+/// of the parameters [`TuneOptions::params`] selects): the "hand tuning" baseline that
 /// [`tune`] is measured against. Returns the best configuration and its objective.
 ///
 /// # Errors
@@ -310,7 +364,7 @@ pub fn grid_search(
     axes: &[&[f64]],
     opts: &TuneOptions,
 ) -> Result<TuneResult> {
-    let d = params(base)?.len();
+    let d = params(base, &opts.params)?.len();
     if axes.len() != d {
         return Err(Error::LengthMismatch {
             expected: d,
@@ -330,7 +384,7 @@ pub fn grid_search(
     let mut evals = 0;
     loop {
         let x: Vec<f64> = (0..d).map(|k| ComplexField::ln(axes[k][idx[k]])).collect();
-        let v = evaluate(run, &with_params(base, &x), opts)?;
+        let v = evaluate(run, &with_params(base, &opts.params, &x), opts)?;
         evals += 1;
         if best.as_ref().is_none_or(|(b, _)| v < *b) {
             best = Some((v, x));
@@ -339,9 +393,9 @@ pub fn grid_search(
         let mut k = 0;
         loop {
             if k == d {
-                let (objective, x) = best.unwrap_or((f64::INFINITY, params(base)?));
+                let (objective, x) = best.unwrap_or((f64::INFINITY, params(base, &opts.params)?));
                 return Ok(TuneResult {
-                    config: with_params(base, &x),
+                    config: with_params(base, &opts.params, &x),
                     objective,
                     evaluations: evals,
                     converged: true,
