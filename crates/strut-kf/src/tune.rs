@@ -106,7 +106,7 @@ pub struct TuneResult {
 
 /// The ln-parameters searched, in the order [process noise…, R, compliance], as selected by
 /// `sel`.
-fn params(cfg: &FusionConfig<f64>, sel: &TuneParams) -> Result<Vec<f64>> {
+fn params(cfg: &FusionConfig<f64>, sel: TuneParams) -> Result<Vec<f64>> {
     let ln = |v: f64, what: &'static str| {
         if v > 0.0 && v.is_finite() {
             Ok(ComplexField::ln(v))
@@ -149,7 +149,7 @@ fn params(cfg: &FusionConfig<f64>, sel: &TuneParams) -> Result<Vec<f64>> {
     Ok(p)
 }
 
-fn with_params(base: &FusionConfig<f64>, sel: &TuneParams, p: &[f64]) -> FusionConfig<f64> {
+fn with_params(base: &FusionConfig<f64>, sel: TuneParams, p: &[f64]) -> FusionConfig<f64> {
     let mut cfg = *base;
     let e = |v: f64| ComplexField::exp(v);
     let mut i = 0;
@@ -244,9 +244,9 @@ pub fn tune(run: &Run, base: &FusionConfig<f64>, opts: &TuneOptions) -> Result<T
     }
     // Check the run once, with a clear error, before searching.
     fuse_run(run, base, &opts.fuse)?;
-    let x0 = params(base, &opts.params)?;
+    let x0 = params(base, opts.params)?;
     let d = x0.len();
-    let f = |x: &[f64]| evaluate(run, &with_params(base, &opts.params, x), opts);
+    let f = |x: &[f64]| evaluate(run, &with_params(base, opts.params, x), opts);
 
     // Nelder–Mead, standard coefficients (reflection 1, expansion 2, contraction ½, shrink ½).
     let mut simplex: Vec<Vec<f64>> = Vec::with_capacity(d + 1);
@@ -345,7 +345,7 @@ pub fn tune(run: &Run, base: &FusionConfig<f64>, opts: &TuneOptions) -> Result<T
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .unwrap_or(0);
     Ok(TuneResult {
-        config: with_params(base, &opts.params, &simplex[best]),
+        config: with_params(base, opts.params, &simplex[best]),
         objective: values[best],
         evaluations: evals,
         converged,
@@ -364,7 +364,7 @@ pub fn grid_search(
     axes: &[&[f64]],
     opts: &TuneOptions,
 ) -> Result<TuneResult> {
-    let d = params(base, &opts.params)?.len();
+    let d = params(base, opts.params)?.len();
     if axes.len() != d {
         return Err(Error::LengthMismatch {
             expected: d,
@@ -384,7 +384,7 @@ pub fn grid_search(
     let mut evals = 0;
     loop {
         let x: Vec<f64> = (0..d).map(|k| ComplexField::ln(axes[k][idx[k]])).collect();
-        let v = evaluate(run, &with_params(base, &opts.params, &x), opts)?;
+        let v = evaluate(run, &with_params(base, opts.params, &x), opts)?;
         evals += 1;
         if best.as_ref().is_none_or(|(b, _)| v < *b) {
             best = Some((v, x));
@@ -393,9 +393,9 @@ pub fn grid_search(
         let mut k = 0;
         loop {
             if k == d {
-                let (objective, x) = best.unwrap_or((f64::INFINITY, params(base, &opts.params)?));
+                let (objective, x) = best.unwrap_or((f64::INFINITY, params(base, opts.params)?));
                 return Ok(TuneResult {
-                    config: with_params(base, &opts.params, &x),
+                    config: with_params(base, opts.params, &x),
                     objective,
                     evaluations: evals,
                     converged: true,
