@@ -87,7 +87,16 @@ fn gao2007() -> SimConfig {
             .then(Segment::Dwell { duration_s: 1.0 }),
         settle_time_s: 0.5,
         structure: Structure {
-            compliance: Compliance::default(),
+            // The 3:1 belt stage between the motor (encoder) and the screw is the soft element.
+            // 8 Hz makes the encoder–laser discrepancy ≈ 0.07 mm STD (0.24 mm max) over the move,
+            // the order of the paper's KF error against its laser (0.12–0.15 mm): with
+            // R = (3 µm)² the paper's filter follows the encoder, so that error *is* the rig's
+            // encoder–strut discrepancy. See docs/twin.md.
+            compliance: Compliance {
+                enabled: true,
+                natural_freq_hz: 8.0,
+                damping_ratio: 0.05,
+            },
             backlash: Backlash::default(),
             pitch_error: PitchError::default(),
             thermal: ThermalGrowth::default(),
