@@ -22,22 +22,49 @@ fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let n: usize = std::env::args().nth(1).map_or(Ok(1_000_000), |s| s.parse())?;
-    let run = common::make_run("strut", n, 10_000, 1);
+    let n: usize = std::env::args()
+        .nth(1)
+        .map_or(Ok(1_000_000), |s| s.parse())?;
+    // A recording: accel at 10 kHz, encoder at 1 kHz, reference at 100 Hz (no truth topic, so
+    // the accel layout is what the figures compare).
+    let mut run = common::make_run("strut", n, 10_000, 1);
+    run.truth = None;
     let samples = run.accel.len()
         + run.encoder.len()
-        + run.reference.as_ref().map_or(0, |r| r.len())
+        + run
+            .reference
+            .as_ref()
+            .map_or(0, strut_kf::run::PositionStream::len)
         + run.truth.as_ref().map_or(0, |t| t.t_ns.len());
     let dir = std::env::temp_dir().join(format!("strut-io-tp-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    println!("{n} accel samples at 10 kHz + encoder/reference/truth = {samples} samples; best of 3");
-    println!("{:<34} {:>9} {:>10} {:>13} {:>13} {:>13} {:>13}", "layout", "messages", "MiB", "write msg/s", "write samp/s", "read samp/s", "events samp/s");
+    println!(
+        "{n} accel samples at 10 kHz + encoder 1 kHz + reference 100 Hz = {samples} samples; best of 3"
+    );
+    println!(
+        "{:<34} {:>9} {:>10} {:>13} {:>13} {:>13} {:>13}",
+        "layout", "messages", "MiB", "write msg/s", "write samp/s", "read samp/s", "events samp/s"
+    );
     for (label, compression, layout) in [
         ("one-sample, zstd", Compression::Zstd, AccelLayout::Samples),
         ("one-sample, lz4", Compression::Lz4, AccelLayout::Samples),
         ("one-sample, none", Compression::None, AccelLayout::Samples),
-        ("block 1000 + decimated/10, zstd", Compression::Zstd, AccelLayout::Blocks { block_len: 1000, plot_decimation: 10 }),
-        ("block 1000, no plot copy, zstd", Compression::Zstd, AccelLayout::Blocks { block_len: 1000, plot_decimation: 0 }),
+        (
+            "block 1000 + decimated/10, zstd",
+            Compression::Zstd,
+            AccelLayout::Blocks {
+                block_len: 1000,
+                plot_decimation: 10,
+            },
+        ),
+        (
+            "block 1000, no plot copy, zstd",
+            Compression::Zstd,
+            AccelLayout::Blocks {
+                block_len: 1000,
+                plot_decimation: 0,
+            },
+        ),
     ] {
         let path = dir.join("tp.mcap");
         let opts = WriterOptions::with_compression(compression).accel_layout(layout);
@@ -48,8 +75,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (te, count) = best_of(3, || {
             events(&path, "strut", &ReadOptions::default())
                 .expect("open")
-                .map(|e| e.expect("event"))
-                .count()
+                .try_fold(0usize, |n, e| e.map(|_| n + 1))
+                .expect("event")
         });
         assert_eq!(count, samples);
         let m = stats.messages as f64;

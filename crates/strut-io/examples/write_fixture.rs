@@ -31,7 +31,11 @@ fn nan_file(path: &Path) -> Result<WriteStats, IoError> {
         };
         w.write_accel("strut", i * 1_000_000, &sample)?;
         let fix = EncoderSample {
-            position_m: if i % 5 == 3 { f64::NAN } else { 1e-3 * i as f64 },
+            position_m: if i % 5 == 3 {
+                f64::NAN
+            } else {
+                1e-3 * i as f64
+            },
             count: Some(i as i64),
             valid: true,
         };
@@ -41,7 +45,9 @@ fn nan_file(path: &Path) -> Result<WriteStats, IoError> {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let out = std::env::args().nth(1).ok_or("usage: write_fixture OUT_DIR")?;
+    let out = std::env::args()
+        .nth(1)
+        .ok_or("usage: write_fixture OUT_DIR")?;
     let out = Path::new(&out);
     std::fs::create_dir_all(out)?;
     let run = common::make_run("strut", 600, 1000, 11);
@@ -52,10 +58,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         plot_decimation: 10,
     };
     for (name, opts) in [
-        ("run_zstd.mcap", WriterOptions::with_compression(Compression::Zstd)),
-        ("run_lz4.mcap", WriterOptions::with_compression(Compression::Lz4)),
-        ("run_none.mcap", WriterOptions::with_compression(Compression::None)),
-        ("run_blocks.mcap", WriterOptions::default().accel_layout(blocks)),
+        (
+            "run_zstd.mcap",
+            WriterOptions::with_compression(Compression::Zstd),
+        ),
+        (
+            "run_lz4.mcap",
+            WriterOptions::with_compression(Compression::Lz4),
+        ),
+        (
+            "run_none.mcap",
+            WriterOptions::with_compression(Compression::None),
+        ),
+        (
+            "run_blocks.mcap",
+            WriterOptions::default().accel_layout(blocks),
+        ),
     ] {
         let stats = write_run_with_estimates(out.join(name), &run, &est, &opts)?;
         manifest.insert(name.into(), stats.per_topic);
@@ -63,7 +81,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let legs: Vec<_> = (1..=6)
         .map(|i| common::make_run(&format!("leg{i}"), 120, 1000, i))
         .collect();
-    let stats = write_runs(out.join("legs.mcap"), &legs, &WriterOptions::default().accel_layout(blocks))?;
+    let stats = write_runs(
+        out.join("legs.mcap"),
+        &legs,
+        &WriterOptions::default().accel_layout(blocks),
+    )?;
     manifest.insert("legs.mcap".into(), stats.per_topic);
     let stats = nan_file(&out.join("nan.mcap"))?;
     manifest.insert("nan.mcap".into(), stats.per_topic);

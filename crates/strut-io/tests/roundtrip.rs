@@ -314,3 +314,59 @@ fn merged_events_are_in_time_order_with_small_buffers() {
         );
     }
 }
+
+#[test]
+fn inspect_reports_topics_counts_rates_gaps_and_invalid_samples() {
+    let mut run = make_run("leg2", 4000, 1000, 9);
+    // A 50 ms hole in the encoder stream.
+    let keep: Vec<bool> = run
+        .encoder
+        .t_ns
+        .iter()
+        .map(|&t| {
+            let rel = t - run.encoder.t_ns[0];
+            !(2_000_000_000..2_050_000_000).contains(&rel)
+        })
+        .collect();
+    let e = &mut run.encoder;
+    e.t_ns = keep_where(&e.t_ns, &keep);
+    e.position_m = keep_where(&e.position_m, &keep);
+    e.valid = keep_where(&e.valid, &keep);
+    e.count = e.count.as_ref().map(|c| keep_where(c, &keep));
+    let path = tmp("inspect.mcap");
+    write_run(&path, &run, &WriterOptions::default()).unwrap();
+    let info = strut_io::inspect(&path).unwrap();
+    assert!(info.complete());
+    assert_eq!(info.struts, ["leg2"]);
+    let accel = info.topic("/leg2/accel").unwrap();
+    assert_eq!(accel.samples, 4000);
+    assert_eq!(
+        accel.invalid_samples,
+        run.accel.valid.iter().filter(|v| !**v).count() as u64
+    );
+    assert!((accel.rate_hz().unwrap() - 1000.0).abs() < 1e-6);
+    assert_eq!(accel.gaps, 0);
+    let enc = info.topic("/leg2/encoder").unwrap();
+    assert_eq!(enc.gaps, 1);
+    assert!(enc.max_gap_ns >= 50_000_000);
+    assert_eq!(info.duration_ns(), run.accel.t_ns[3999] - run.accel.t_ns[0]);
+    let text = info.to_string();
+    assert!(
+        text.contains("/leg2/encoder") && text.contains("complete: yes"),
+        "{text}"
+    );
+    assert!(info.metadata.iter().any(|(n, kv)| {
+        n == "strut_kf.run"
+            && kv
+                .iter()
+                .any(|(k, v)| k == "strut_kf.struts" && v == "leg2")
+    }));
+}
+
+fn keep_where<T: Copy>(v: &[T], keep: &[bool]) -> Vec<T> {
+    v.iter()
+        .zip(keep)
+        .filter(|(_, k)| **k)
+        .map(|(x, _)| *x)
+        .collect()
+}
