@@ -1,3 +1,94 @@
-//! Python bindings of strut-kf. The pyo3 module arrives with the Python issue; until then this
-//! crate only links the core so the workspace layout is in place.
-pub use strut_kf as core;
+//! Python bindings of strut-kf: the extension module `strut_kf._native`.
+//!
+//! Bindings only — argument conversion ([`convert`]), GIL release, error mapping ([`error`]).
+//! Every function calls the Rust API of `strut_kf`; the few loops that API lacks live in
+//! [`drivers`] as plain Rust over slices, ready to move into the core.
+//!
+//! `KalmanFilter` supports `N` = 1…9 states and `M` = 1…6 measurement dimensions, each size
+//! pair a monomorphised core filter chosen at run time ([`dispatch`]).
+
+mod convert;
+mod dispatch;
+pub mod drivers;
+pub mod error;
+mod fusion;
+mod kalman;
+mod models;
+mod sensors;
+
+use pyo3::prelude::*;
+
+/// The native module; `strut_kf/__init__.py` re-exports it by name.
+#[pymodule]
+mod _native {
+    use pyo3::prelude::*;
+
+    #[pymodule_export]
+    use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse};
+    #[pymodule_export]
+    use crate::kalman::{
+        Innovation, KalmanFilter, batch_filter, batch_filter_ll, rts_smooth, steady_state_gain,
+    };
+    #[pymodule_export]
+    use crate::models::{
+        allan_analysis, allan_deviation, constant_acceleration, constant_acceleration_discrete,
+        constant_velocity, constant_velocity_discrete, paper_f, paper_q, paper_q_printed,
+    };
+    #[pymodule_export]
+    use crate::sensors::{
+        AccelErrorModel, Adc, Encoder, delta_a_p_from_static, detect_static, double_integrate,
+        fit_against_encoder, fit_tumble, random_walk_sigma, static_mean,
+    };
+
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        super::add_constants(m)
+    }
+}
+
+fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    use error::{
+        GatedError, InvalidParameterError, InvalidTimeStepError, LengthMismatchError,
+        NoConvergenceError, NonFiniteError, NonMonotonicTimeError, NotFoundError,
+        NotPositiveDefiniteError, NotSymmetricError, ShapeError, StrutError, TooShortError,
+    };
+    use strut_kf::fusion::flags;
+    let py = m.py();
+    m.add("StrutError", py.get_type::<StrutError>())?;
+    m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
+    m.add(
+        "NotPositiveDefiniteError",
+        py.get_type::<NotPositiveDefiniteError>(),
+    )?;
+    m.add("NotSymmetricError", py.get_type::<NotSymmetricError>())?;
+    m.add(
+        "InvalidTimeStepError",
+        py.get_type::<InvalidTimeStepError>(),
+    )?;
+    m.add(
+        "NonMonotonicTimeError",
+        py.get_type::<NonMonotonicTimeError>(),
+    )?;
+    m.add(
+        "InvalidParameterError",
+        py.get_type::<InvalidParameterError>(),
+    )?;
+    m.add("GatedError", py.get_type::<GatedError>())?;
+    m.add("NoConvergenceError", py.get_type::<NoConvergenceError>())?;
+    m.add("LengthMismatchError", py.get_type::<LengthMismatchError>())?;
+    m.add("TooShortError", py.get_type::<TooShortError>())?;
+    m.add("NotFoundError", py.get_type::<NotFoundError>())?;
+    m.add("ShapeError", py.get_type::<ShapeError>())?;
+    m.add("FLAG_FIX", flags::FIX)?;
+    m.add("FLAG_GATED", flags::GATED)?;
+    m.add("FLAG_DROPOUT", flags::DROPOUT)?;
+    m.add("FLAG_ACCEL_INVALID", flags::ACCEL_INVALID)?;
+    m.add("FLAG_ENCODER_INVALID", flags::ENCODER_INVALID)?;
+    m.add("FLAG_OUT_OF_ORDER", flags::OUT_OF_ORDER)?;
+    m.add("FLAG_UNINITIALISED", flags::UNINITIALISED)?;
+    m.add("FLAG_NAMES", flags::NAMES.to_vec())?;
+    m.add("MAX_STATES", convert::MAX_N)?;
+    m.add("MAX_MEASUREMENTS", convert::MAX_M)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

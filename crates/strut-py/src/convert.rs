@@ -1,0 +1,245 @@
+//! NumPy ⇄ Rust conversion: every array argument goes through [`array`], which copies it out
+//! as a row-major `Vec<f64>` with its shape, converting bool/int/float32 to float64 and
+//! refusing anything else with `TypeError`. Shapes are then checked against what the call
+//! needs and refused with `ShapeError` (a `ValueError`) naming the expected shape.
+
+use nalgebra::{SMatrix, SVector};
+use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use crate::error::{dtype_err, param_err, shape_err};
+
+/// Largest number of states of a Python `KalmanFilter`.
+pub const MAX_N: usize = 9;
+/// Largest measurement dimension of a Python `KalmanFilter`.
+pub const MAX_M: usize = 6;
+
+/// An array copied out of Python: row-major data and shape.
+#[derive(Debug, Clone)]
+pub struct Arr {
+    /// Entries in C (row-major) order.
+    pub data: Vec<f64>,
+    /// NumPy shape.
+    pub shape: Vec<usize>,
+}
+
+/// Copies a float64 array out in row-major order (contiguous or not).
+fn copy_f64(a: &Bound<'_, PyArrayDyn<f64>>) -> Arr {
+    let ro = a.readonly();
+    let view = ro.as_array();
+    let shape = view.shape().to_vec();
+    let data = match view.as_slice() {
+        Some(s) => s.to_vec(),
+        None => view.iter().copied().collect(),
+    };
+    Arr { data, shape }
+}
+
+/// The argument `obj` as a float64 array (see the module docs).
+pub fn array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Arr> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        return Ok(copy_f64(a));
+    }
+    let py = obj.py();
+    let np = py.import("numpy")?;
+    if let Ok(u) = obj.cast::<PyUntypedArray>() {
+        let dtype = u.dtype();
+        let kind: char = dtype.getattr("kind")?.extract()?;
+        if !matches!(kind, 'b' | 'i' | 'u' | 'f') {
+            return Err(dtype_err(
+                name,
+                &format!("an array of dtype {}", dtype.str()?),
+            ));
+        }
+        let conv = np.call_method1("asarray", (obj, "float64"))?;
+        let a = conv
+            .cast::<PyArrayDyn<f64>>()
+            .map_err(|_| dtype_err(name, "an array numpy could not convert"))?;
+        return Ok(copy_f64(a));
+    }
+    // Python scalars and (nested) sequences: let numpy build the array, then check its kind.
+    let conv = np
+        .call_method1("asarray", (obj,))
+        .map_err(|_| dtype_err(name, &describe(obj)))?;
+    let u = conv
+        .cast::<PyUntypedArray>()
+        .map_err(|_| dtype_err(name, &describe(obj)))?;
+    let kind: char = u.dtype().getattr("kind")?.extract()?;
+    if !matches!(kind, 'b' | 'i' | 'u' | 'f') {
+        return Err(dtype_err(name, &describe(obj)));
+    }
+    let conv = np.call_method1("asarray", (u, "float64"))?;
+    let a = conv
+        .cast::<PyArrayDyn<f64>>()
+        .map_err(|_| dtype_err(name, &describe(obj)))?;
+    Ok(copy_f64(a))
+}
+
+/// `array` for an optional argument.
+pub fn opt_array(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<Arr>> {
+    match obj {
+        Some(o) if !o.is_none() => array(o, name).map(Some),
+        _ => Ok(None),
+    }
+}
+
+fn describe(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type().name().map_or_else(
+        |_| "an object".to_owned(),
+        |n| format!("an object of type {n}"),
+    )
+}
+
+impl Arr {
+    /// Requires a vector of length `n`: shape `(n,)`, or `(n, 1)` (a column, as filterpy uses),
+    /// or `()` when `n == 1`.
+    pub fn vector(&self, name: &str, n: usize) -> PyResult<&[f64]> {
+        let ok = match self.shape.as_slice() {
+            [] => n == 1,
+            [a] | [a, 1] => *a == n,
+            _ => false,
+        };
+        if ok {
+            Ok(&self.data)
+        } else {
+            Err(shape_err(name, &format!("({n},)"), &self.shape))
+        }
+    }
+
+    /// Length of a vector argument (shape `(n,)` or `(n, 1)`).
+    pub fn vector_len(&self, name: &str) -> PyResult<usize> {
+        match self.shape.as_slice() {
+            [a] | [a, 1] => Ok(*a),
+            [] => Ok(1),
+            _ => Err(shape_err(name, "(n,)", &self.shape)),
+        }
+    }
+
+    /// Requires a 1-D array of any length.
+    pub fn series(&self, name: &str) -> PyResult<&[f64]> {
+        match self.shape.as_slice() {
+            [_] => Ok(&self.data),
+            _ => Err(shape_err(name, "(n,)", &self.shape)),
+        }
+    }
+
+    /// Requires a matrix of shape `(r, c)` (a scalar or `(1,)` passes for `(1, 1)`).
+    pub fn matrix(&self, name: &str, r: usize, c: usize) -> PyResult<&[f64]> {
+        let ok = match self.shape.as_slice() {
+            [] | [1] => r == 1 && c == 1,
+            [a, b] => *a == r && *b == c,
+            _ => false,
+        };
+        if ok {
+            Ok(&self.data)
+        } else {
+            Err(shape_err(name, &format!("({r}, {c})"), &self.shape))
+        }
+    }
+
+    /// Requires a square matrix; returns its size.
+    pub fn square(&self, name: &str) -> PyResult<usize> {
+        match self.shape.as_slice() {
+            [] | [1] => Ok(1),
+            [a, b] if a == b => Ok(*a),
+            _ => Err(shape_err(name, "(n, n)", &self.shape)),
+        }
+    }
+
+    /// Requires a stack of `(r, c)` matrices `(t, r, c)`; returns `t`.
+    pub fn stack(&self, name: &str, r: usize, c: usize) -> PyResult<usize> {
+        match self.shape.as_slice() {
+            [t, a, b] if *a == r && *b == c => Ok(*t),
+            _ => Err(shape_err(name, &format!("(T, {r}, {c})"), &self.shape)),
+        }
+    }
+}
+
+/// A state count in `1..=MAX_N`.
+pub fn check_n(n: usize) -> PyResult<usize> {
+    if (1..=MAX_N).contains(&n) {
+        Ok(n)
+    } else {
+        Err(param_err(format!(
+            "strut_kf supports 1 to {MAX_N} states, got {n}"
+        )))
+    }
+}
+
+/// A measurement dimension in `1..=MAX_M`.
+pub fn check_m(m: usize) -> PyResult<usize> {
+    if (1..=MAX_M).contains(&m) {
+        Ok(m)
+    } else {
+        Err(param_err(format!(
+            "strut_kf supports measurement dimensions 1 to {MAX_M}, got {m}"
+        )))
+    }
+}
+
+/// `SMatrix` from a row-major slice of exactly `R·C` values (callers checked the shape).
+pub fn smat<const R: usize, const C: usize>(rows: &[f64]) -> SMatrix<f64, R, C> {
+    SMatrix::<f64, R, C>::from_fn(|i, j| rows.get(i * C + j).copied().unwrap_or(f64::NAN))
+}
+
+/// `SVector` from a slice of exactly `N` values (callers checked the shape).
+pub fn svec<const N: usize>(v: &[f64]) -> SVector<f64, N> {
+    SVector::<f64, N>::from_fn(|i, _| v.get(i).copied().unwrap_or(f64::NAN))
+}
+
+/// Row-major entries of a matrix.
+pub fn rows_of<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>, out: &mut [f64]) {
+    for i in 0..R {
+        for j in 0..C {
+            out[i * C + j] = m[(i, j)];
+        }
+    }
+}
+
+/// Integer nanosecond timestamps (`int`/`uint` arrays; negative values refused).
+pub fn times_ns(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<u64>> {
+    let py = obj.py();
+    let np = py.import("numpy")?;
+    let a = np
+        .call_method1("asarray", (obj,))
+        .map_err(|_| dtype_err(name, "an object numpy could not convert"))?;
+    let u = a
+        .cast::<PyUntypedArray>()
+        .map_err(|_| dtype_err(name, "an object numpy could not convert"))?;
+    let kind: char = u.dtype().getattr("kind")?.extract()?;
+    if !matches!(kind, 'i' | 'u') {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "{name} must be an integer array of nanoseconds (int64/uint64), got dtype {}",
+            u.dtype().str()?
+        )));
+    }
+    if u.ndim() != 1 {
+        return Err(shape_err(name, "(n,)", u.shape()));
+    }
+    if kind == 'i'
+        && a.call_method0("min")
+            .is_ok_and(|m| m.lt(0).unwrap_or(false))
+    {
+        return Err(param_err(format!("{name} must not hold negative times")));
+    }
+    let conv = np.call_method1("asarray", (a, "uint64"))?;
+    let arr = conv
+        .cast::<numpy::PyArray1<u64>>()
+        .map_err(|_| dtype_err(name, "an array numpy could not convert"))?;
+    let ro = arr.readonly();
+    Ok(ro.as_array().iter().copied().collect())
+}
+
+/// A boolean mask of length `n` (`None`: all true). Any numeric array is read as `!= 0`.
+pub fn mask(obj: Option<&Bound<'_, PyAny>>, name: &str, n: usize) -> PyResult<Vec<bool>> {
+    match opt_array(obj, name)? {
+        None => Ok(vec![true; n]),
+        Some(a) => {
+            let v = a.series(name)?;
+            if v.len() != n {
+                return Err(shape_err(name, &format!("({n},)"), &a.shape));
+            }
+            Ok(v.iter().map(|x| *x != 0.0).collect())
+        }
+    }
+}

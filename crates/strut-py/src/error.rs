@@ -1,0 +1,171 @@
+//! The one place where errors become Python exceptions.
+//!
+//! Every fallible core call is written `.map_err(PyStrutErr)?`; the single `From<PyStrutErr>
+//! for PyErr` below picks the exception class. All classes derive from [`StrutError`], itself a
+//! `ValueError`, so `except ValueError` keeps working for callers who do not care which.
+
+use pyo3::create_exception;
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use strut_kf::Error;
+
+create_exception!(
+    strut_kf._native,
+    StrutError,
+    PyValueError,
+    "Base class of every error raised by strut_kf (a ValueError)."
+);
+create_exception!(
+    strut_kf._native,
+    NonFiniteError,
+    StrutError,
+    "An input held NaN or infinity where a finite value is required."
+);
+create_exception!(
+    strut_kf._native,
+    NotPositiveDefiniteError,
+    StrutError,
+    "A matrix that must be (semi-)definite was not (Cholesky failed)."
+);
+create_exception!(
+    strut_kf._native,
+    NotSymmetricError,
+    StrutError,
+    "A matrix that must be symmetric was not."
+);
+create_exception!(
+    strut_kf._native,
+    InvalidTimeStepError,
+    StrutError,
+    "A time step was zero, negative or not finite."
+);
+create_exception!(
+    strut_kf._native,
+    NonMonotonicTimeError,
+    StrutError,
+    "Timestamps went backwards."
+);
+create_exception!(
+    strut_kf._native,
+    InvalidParameterError,
+    StrutError,
+    "A parameter was outside its valid range."
+);
+create_exception!(
+    strut_kf._native,
+    GatedError,
+    StrutError,
+    "A measurement was rejected by the innovation gate (the state is unchanged)."
+);
+create_exception!(
+    strut_kf._native,
+    NoConvergenceError,
+    StrutError,
+    "An iteration did not converge."
+);
+create_exception!(
+    strut_kf._native,
+    LengthMismatchError,
+    StrutError,
+    "Inputs had inconsistent lengths."
+);
+create_exception!(
+    strut_kf._native,
+    TooShortError,
+    StrutError,
+    "A series was too short for the operation."
+);
+create_exception!(
+    strut_kf._native,
+    NotFoundError,
+    StrutError,
+    "Nothing to work with was found (e.g. no valid encoder fix)."
+);
+create_exception!(
+    strut_kf._native,
+    ShapeError,
+    StrutError,
+    "An array had the wrong shape (the message names the expected one)."
+);
+
+/// A core error on its way to Python.
+#[derive(Debug, Clone, Copy)]
+pub struct PyStrutErr(pub Error);
+
+/// A core error raised at step `step` of a batch driver.
+#[derive(Debug, Clone, Copy)]
+pub struct StepErr {
+    /// Index of the failing step (row of the input).
+    pub step: usize,
+    /// The core error.
+    pub err: Error,
+}
+
+/// The exception for a core error, with `message` as its text.
+fn exception(err: &Error, message: String) -> PyErr {
+    match *err {
+        Error::NonFinite { .. } => NonFiniteError::new_err(message),
+        Error::NotPositiveDefinite { .. } => NotPositiveDefiniteError::new_err(message),
+        Error::NotSymmetric { .. } => NotSymmetricError::new_err(message),
+        Error::InvalidTimeStep => InvalidTimeStepError::new_err(message),
+        Error::NonMonotonicTime { .. } => NonMonotonicTimeError::new_err(message),
+        Error::InvalidParameter { .. } => InvalidParameterError::new_err(message),
+        Error::Gated { nis } => Python::attach(|py| {
+            let e = GatedError::new_err(message);
+            // The NIS of the rejected measurement, for callers who log it.
+            let _ = e.value(py).setattr("nis", nis);
+            e
+        }),
+        Error::NoConvergence { .. } => NoConvergenceError::new_err(message),
+        Error::LengthMismatch { .. } => LengthMismatchError::new_err(message),
+        Error::TooShort { .. } => TooShortError::new_err(message),
+        Error::NotFound { .. } => NotFoundError::new_err(message),
+        // `strut_kf::Error` is `#[non_exhaustive]`: a variant added later still raises the base
+        // class until it gets its own.
+        _ => StrutError::new_err(message),
+    }
+}
+
+impl From<PyStrutErr> for PyErr {
+    fn from(e: PyStrutErr) -> Self {
+        exception(&e.0, e.0.to_string())
+    }
+}
+
+impl From<StepErr> for PyErr {
+    fn from(e: StepErr) -> Self {
+        exception(&e.err, format!("step {}: {}", e.step, e.err))
+    }
+}
+
+/// `ShapeError` naming the expected shape.
+pub fn shape_err(name: &str, expected: &str, got: &[usize]) -> PyErr {
+    ShapeError::new_err(format!(
+        "{name} must have shape {expected}, got {}",
+        fmt_shape(got)
+    ))
+}
+
+/// A shape as Python prints it: `(3,)`, `(3, 3)`.
+pub fn fmt_shape(shape: &[usize]) -> String {
+    match shape {
+        [] => "()".to_owned(),
+        [a] => format!("({a},)"),
+        _ => {
+            let parts: Vec<String> = shape.iter().map(ToString::to_string).collect();
+            format!("({})", parts.join(", "))
+        }
+    }
+}
+
+/// `TypeError` for an argument that is not a real numeric array.
+pub fn dtype_err(name: &str, got: &str) -> PyErr {
+    PyTypeError::new_err(format!(
+        "{name} must be a real numeric array (float64; bool, int and float32 are converted), got {got}"
+    ))
+}
+
+/// `InvalidParameterError` with a message of the binding (a size out of range etc.).
+pub fn param_err(message: String) -> PyErr {
+    InvalidParameterError::new_err(message)
+}

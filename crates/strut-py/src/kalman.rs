@@ -1,0 +1,595 @@
+//! `KalmanFilter`, `Innovation`, `batch_filter`, `rts_smooth`, `steady_state_gain`.
+//!
+//! The Python `KalmanFilter` holds a `Box<dyn Filter>`: a core
+//! `strut_kf::kalman::KalmanFilter<f64, N, M>` of the sizes fixed at construction
+//! (`N` from `x0`) and at the first update (`M` from `z`, or from `dim_z`), chosen by
+//! [`with_nm!`](crate::dispatch::with_nm).
+
+use nalgebra::{SMatrix, SVector};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
+use pyo3::prelude::*;
+use strut_kf::kalman::KalmanFilter as CoreKf;
+use strut_kf::{Error, steady_state};
+
+use crate::convert::{Arr, MAX_M, array, check_m, check_n, opt_array, rows_of, smat, svec};
+use crate::dispatch::{with_n, with_nm};
+use crate::drivers::{self, BatchInput};
+use crate::error::{PyStrutErr, StepErr, param_err, shape_err};
+
+/// Largest control-input dimension of `predict(..., B, u)`.
+const MAX_U: usize = 9;
+
+/// An innovation copied out of the core (sizes up to `MAX_M`).
+#[derive(Debug, Clone, Copy)]
+struct Innov {
+    m: usize,
+    y: [f64; MAX_M],
+    s: [f64; MAX_M * MAX_M],
+    nis: f64,
+    log_likelihood: f64,
+}
+
+/// The size-erased view of a core filter.
+trait Filter: Send + Sync {
+    fn n(&self) -> usize;
+    fn m(&self) -> usize;
+    fn x(&self) -> &[f64];
+    fn p_rows(&self) -> Vec<f64>;
+    fn gain_rows(&self) -> Vec<f64>;
+    fn gate(&self) -> Option<f64>;
+    fn set_gate(&mut self, g: Option<f64>) -> Result<(), Error>;
+    fn set_state(&mut self, x: &[f64], p: &[f64]) -> Result<(), Error>;
+    fn predict(&mut self, f: &[f64], q: &[f64]) -> Result<(), Error>;
+    fn predict_with_control(
+        &mut self,
+        f: &[f64],
+        q: &[f64],
+        b: &[f64],
+        u: &[f64],
+    ) -> Result<(), Error>;
+    fn update(&mut self, z: &[f64], h: &[f64], r: &[f64]) -> Result<Innov, Error>;
+}
+
+struct Sized<const N: usize, const M: usize>(CoreKf<f64, N, M>);
+
+impl<const N: usize, const M: usize> Filter for Sized<N, M> {
+    fn n(&self) -> usize {
+        N
+    }
+    fn m(&self) -> usize {
+        M
+    }
+    fn x(&self) -> &[f64] {
+        self.0.x().as_slice()
+    }
+    fn p_rows(&self) -> Vec<f64> {
+        let mut out = vec![0.0; N * N];
+        rows_of(self.0.p(), &mut out);
+        out
+    }
+    fn gain_rows(&self) -> Vec<f64> {
+        let mut out = vec![0.0; N * M];
+        rows_of(self.0.last_gain(), &mut out);
+        out
+    }
+    fn gate(&self) -> Option<f64> {
+        self.0.gate()
+    }
+    fn set_gate(&mut self, g: Option<f64>) -> Result<(), Error> {
+        self.0.set_gate(g)
+    }
+    fn set_state(&mut self, x: &[f64], p: &[f64]) -> Result<(), Error> {
+        self.0.set_state(svec(x), smat(p))
+    }
+    fn predict(&mut self, f: &[f64], q: &[f64]) -> Result<(), Error> {
+        self.0.predict(&smat(f), &smat(q))
+    }
+    fn predict_with_control(
+        &mut self,
+        f: &[f64],
+        q: &[f64],
+        b: &[f64],
+        u: &[f64],
+    ) -> Result<(), Error> {
+        // B (N×U) and u (U) are zero-padded to U = MAX_U: the padding adds exact zeros.
+        let nu = u.len();
+        let bp = SMatrix::<f64, N, MAX_U>::from_fn(|i, j| {
+            if j < nu {
+                b.get(i * nu + j).copied().unwrap_or(f64::NAN)
+            } else {
+                0.0
+            }
+        });
+        let up = SVector::<f64, MAX_U>::from_fn(|i, _| u.get(i).copied().unwrap_or(0.0));
+        self.0.predict_with_control(&smat(f), &smat(q), &bp, &up)
+    }
+    fn update(&mut self, z: &[f64], h: &[f64], r: &[f64]) -> Result<Innov, Error> {
+        let zv: SVector<f64, M> = svec(z);
+        let inn = drivers::update_nan(&mut self.0, &zv, &smat(h), &smat(r))?;
+        let mut out = Innov {
+            m: M,
+            y: [0.0; MAX_M],
+            s: [0.0; MAX_M * MAX_M],
+            nis: 0.0,
+            log_likelihood: 0.0,
+        };
+        match inn {
+            Some(i) => {
+                out.y[..M].copy_from_slice(i.y.as_slice());
+                rows_of(&i.s, &mut out.s[..M * M]);
+                out.nis = i.nis;
+                out.log_likelihood = i.log_likelihood;
+            }
+            None => {
+                // Skipped (every entry missing): the core's convention of update_masked.
+                for j in 0..M {
+                    out.s[j * M + j] = 1.0;
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn new_filter(x: &[f64], p: &[f64], m: usize) -> PyResult<Box<dyn Filter>> {
+    let n = x.len();
+    with_nm!(n, m, |N, M| {
+        Ok(Box::new(Sized::<N, M>(
+            CoreKf::<f64, N, M>::new(svec(x), smat(p)).map_err(PyStrutErr)?,
+        )) as Box<dyn Filter>)
+    }, _ => Err(param_err(format!("unsupported sizes N = {n}, M = {m}"))))
+}
+
+fn vec1(py: Python<'_>, v: &[f64]) -> Py<PyArray1<f64>> {
+    Array1::from(v.to_vec()).into_pyarray(py).unbind()
+}
+
+fn mat2(py: Python<'_>, v: Vec<f64>, r: usize, c: usize) -> PyResult<Py<PyArray2<f64>>> {
+    Array2::from_shape_vec((r, c), v)
+        .map(|a| a.into_pyarray(py).unbind())
+        .map_err(|e| param_err(format!("internal shape error: {e}")))
+}
+
+/// The innovation of one update (values of the prior): `y = z − H x⁻`, `S = H P⁻ Hᵀ + R`,
+/// `nis = yᵀ S⁻¹ y`, and the Gaussian log-likelihood of `y`.
+#[pyclass(name = "Innovation", module = "strut_kf._native", frozen)]
+pub struct Innovation {
+    inner: Innov,
+}
+
+#[pymethods]
+impl Innovation {
+    /// Innovation `y`, shape `(M,)` (zero where `z` was missing).
+    #[getter]
+    fn y(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
+        vec1(py, &self.inner.y[..self.inner.m])
+    }
+    /// Innovation covariance `S`, shape `(M, M)`.
+    #[getter(S)]
+    #[allow(non_snake_case)]
+    fn S(&self, py: Python<'_>) -> PyResult<Py<PyArray2<f64>>> {
+        let m = self.inner.m;
+        mat2(py, self.inner.s[..m * m].to_vec(), m, m)
+    }
+    /// Normalised innovation squared.
+    #[getter]
+    fn nis(&self) -> f64 {
+        self.inner.nis
+    }
+    /// Log-likelihood of the innovation.
+    #[getter]
+    fn log_likelihood(&self) -> f64 {
+        self.inner.log_likelihood
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Innovation(m={}, nis={}, log_likelihood={})",
+            self.inner.m, self.inner.nis, self.inner.log_likelihood
+        )
+    }
+}
+
+/// Linear Kalman filter with `N` = 1…9 states and `M` = 1…6 measurement dimensions, backed by
+/// the core's const-generic filter (Joseph-form update, exactly symmetric `P`).
+#[pyclass(name = "KalmanFilter", module = "strut_kf._native")]
+pub struct KalmanFilter {
+    kf: Box<dyn Filter>,
+    /// Whether `M` is fixed (by `dim_z` or the first update).
+    m_fixed: bool,
+}
+
+impl KalmanFilter {
+    /// Fixes `M` to `m` on the first update (rebuilding the filter with the same state).
+    fn ensure_m(&mut self, m: usize) -> PyResult<()> {
+        if self.kf.m() == m {
+            self.m_fixed = true;
+            return Ok(());
+        }
+        if self.m_fixed {
+            return Err(shape_err("z", &format!("({},)", self.kf.m()), &[m]));
+        }
+        check_m(m)?;
+        let gate = self.kf.gate();
+        let mut kf = new_filter(self.kf.x(), &self.kf.p_rows(), m)?;
+        kf.set_gate(gate).map_err(PyStrutErr)?;
+        self.kf = kf;
+        self.m_fixed = true;
+        Ok(())
+    }
+}
+
+#[pymethods]
+impl KalmanFilter {
+    #[new]
+    #[pyo3(signature = (x0, P0, dim_z = None))]
+    #[allow(non_snake_case)]
+    fn new(x0: &Bound<'_, PyAny>, P0: &Bound<'_, PyAny>, dim_z: Option<usize>) -> PyResult<Self> {
+        let x = array(x0, "x0")?;
+        let n = check_n(x.vector_len("x0")?)?;
+        let p = array(P0, "P0")?;
+        let m = match dim_z {
+            Some(m) => check_m(m)?,
+            None => 1,
+        };
+        let kf = new_filter(x.vector("x0", n)?, p.matrix("P0", n, n)?, m)?;
+        Ok(Self {
+            kf,
+            m_fixed: dim_z.is_some(),
+        })
+    }
+
+    /// Number of states.
+    #[getter]
+    fn dim_x(&self) -> usize {
+        self.kf.n()
+    }
+
+    /// Measurement dimension (`None` until fixed by `dim_z` or the first update).
+    #[getter]
+    fn dim_z(&self) -> Option<usize> {
+        self.m_fixed.then(|| self.kf.m())
+    }
+
+    /// State estimate, shape `(N,)` (a copy).
+    #[getter]
+    fn x(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
+        vec1(py, self.kf.x())
+    }
+
+    /// State covariance, shape `(N, N)` (a copy).
+    #[getter(P)]
+    #[allow(non_snake_case)]
+    fn P(&self, py: Python<'_>) -> PyResult<Py<PyArray2<f64>>> {
+        let n = self.kf.n();
+        mat2(py, self.kf.p_rows(), n, n)
+    }
+
+    /// Gain of the last update, shape `(N, M)`.
+    #[getter(K)]
+    #[allow(non_snake_case)]
+    fn K(&self, py: Python<'_>) -> PyResult<Py<PyArray2<f64>>> {
+        mat2(py, self.kf.gain_rows(), self.kf.n(), self.kf.m())
+    }
+
+    /// χ² gate threshold or `None`.
+    #[getter]
+    fn gate(&self) -> Option<f64> {
+        self.kf.gate()
+    }
+
+    #[setter(gate)]
+    fn set_gate_prop(&mut self, threshold: Option<f64>) -> PyResult<()> {
+        self.set_gate(threshold)
+    }
+
+    /// Sets (or with `None` removes) the χ² innovation gate.
+    #[pyo3(signature = (threshold))]
+    fn set_gate(&mut self, threshold: Option<f64>) -> PyResult<()> {
+        self.kf.set_gate(threshold).map_err(PyStrutErr)?;
+        Ok(())
+    }
+
+    /// Replaces state and covariance.
+    #[pyo3(signature = (x, P))]
+    #[allow(non_snake_case)]
+    fn set_state(&mut self, x: &Bound<'_, PyAny>, P: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.kf.n();
+        let xa = array(x, "x")?;
+        let pa = array(P, "P")?;
+        self.kf
+            .set_state(xa.vector("x", n)?, pa.matrix("P", n, n)?)
+            .map_err(PyStrutErr)?;
+        Ok(())
+    }
+
+    /// Time update `x ← F x (+ B u)`, `P ← F P Fᵀ + Q`.
+    #[pyo3(signature = (F, Q, B = None, u = None))]
+    #[allow(non_snake_case)]
+    fn predict(
+        &mut self,
+        F: &Bound<'_, PyAny>,
+        Q: &Bound<'_, PyAny>,
+        B: Option<&Bound<'_, PyAny>>,
+        u: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let n = self.kf.n();
+        let f = array(F, "F")?;
+        let q = array(Q, "Q")?;
+        let (f, q) = (f.matrix("F", n, n)?, q.matrix("Q", n, n)?);
+        match (opt_array(B, "B")?, opt_array(u, "u")?) {
+            (None, None) => self.kf.predict(f, q).map_err(PyStrutErr)?,
+            (Some(b), Some(ua)) => {
+                let nu = ua.vector_len("u")?;
+                if nu == 0 || nu > MAX_U {
+                    return Err(param_err(format!(
+                        "u must have 1 to {MAX_U} entries, got {nu}"
+                    )));
+                }
+                let uv = ua.vector("u", nu)?;
+                let bm = b.matrix("B", n, nu)?;
+                self.kf
+                    .predict_with_control(f, q, bm, uv)
+                    .map_err(PyStrutErr)?;
+            }
+            _ => return Err(param_err("B and u must be given together".to_owned())),
+        }
+        Ok(())
+    }
+
+    /// Measurement update (Joseph form); NaN entries of `z` are missing, all-NaN skips.
+    #[pyo3(signature = (z, H, R))]
+    #[allow(non_snake_case)]
+    fn update(
+        &mut self,
+        z: &Bound<'_, PyAny>,
+        H: &Bound<'_, PyAny>,
+        R: &Bound<'_, PyAny>,
+    ) -> PyResult<Innovation> {
+        let za = array(z, "z")?;
+        let m = za.vector_len("z")?;
+        self.ensure_m(m)?;
+        let n = self.kf.n();
+        let h = array(H, "H")?;
+        let r = array(R, "R")?;
+        let inner = self
+            .kf
+            .update(
+                za.vector("z", m)?,
+                h.matrix("H", m, n)?,
+                r.matrix("R", m, m)?,
+            )
+            .map_err(PyStrutErr)?;
+        Ok(Innovation { inner })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "KalmanFilter(dim_x={}, dim_z={:?}, x={:?})",
+            self.kf.n(),
+            self.m_fixed.then(|| self.kf.m()),
+            self.kf.x()
+        )
+    }
+}
+
+/// Means `(T, N)` and covariances `(T, N, N)` as NumPy arrays.
+type MeansCovs<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>);
+
+/// Per-step outputs of `batch_filter` as NumPy arrays.
+type BatchOut<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+/// filterpy's `KalmanFilter.batch_filter` semantics (predict, then update, each row of `zs`):
+/// posterior means `(T, N)` and covariances `(T, N, N)`.
+#[pyfunction]
+#[pyo3(signature = (x0, P0, F, Q, H, R, zs))]
+#[allow(non_snake_case, clippy::too_many_arguments)]
+pub fn batch_filter<'py>(
+    py: Python<'py>,
+    x0: &Bound<'py, PyAny>,
+    P0: &Bound<'py, PyAny>,
+    F: &Bound<'py, PyAny>,
+    Q: &Bound<'py, PyAny>,
+    H: &Bound<'py, PyAny>,
+    R: &Bound<'py, PyAny>,
+    zs: &Bound<'py, PyAny>,
+) -> PyResult<MeansCovs<'py>> {
+    let (xs, ps, _) = batch_impl(py, x0, P0, F, Q, H, R, zs)?;
+    Ok((xs, ps))
+}
+
+/// [`batch_filter`] that also returns each step's log-likelihood `(T,)` (0 where the step had
+/// no measurement).
+#[pyfunction]
+#[pyo3(signature = (x0, P0, F, Q, H, R, zs))]
+#[allow(non_snake_case, clippy::too_many_arguments)]
+pub fn batch_filter_ll<'py>(
+    py: Python<'py>,
+    x0: &Bound<'py, PyAny>,
+    P0: &Bound<'py, PyAny>,
+    F: &Bound<'py, PyAny>,
+    Q: &Bound<'py, PyAny>,
+    H: &Bound<'py, PyAny>,
+    R: &Bound<'py, PyAny>,
+    zs: &Bound<'py, PyAny>,
+) -> PyResult<BatchOut<'py>> {
+    batch_impl(py, x0, P0, F, Q, H, R, zs)
+}
+
+#[allow(non_snake_case, clippy::too_many_arguments)]
+fn batch_impl<'py>(
+    py: Python<'py>,
+    x0: &Bound<'py, PyAny>,
+    P0: &Bound<'py, PyAny>,
+    F: &Bound<'py, PyAny>,
+    Q: &Bound<'py, PyAny>,
+    H: &Bound<'py, PyAny>,
+    R: &Bound<'py, PyAny>,
+    zs: &Bound<'py, PyAny>,
+) -> PyResult<BatchOut<'py>> {
+    let x = array(x0, "x0")?;
+    let n = check_n(x.vector_len("x0")?)?;
+    let p = array(P0, "P0")?;
+    let f = array(F, "F")?;
+    let q = array(Q, "Q")?;
+    let h = array(H, "H")?;
+    let m = match h.shape.as_slice() {
+        [m, c] if *c == n => check_m(*m)?,
+        [c] if *c == n => 1,
+        _ => return Err(shape_err("H", &format!("(M, {n})"), &h.shape)),
+    };
+    let r = array(R, "R")?;
+    let z = array(zs, "zs")?;
+    let t = match z.shape.as_slice() {
+        [t, c] if *c == m => *t,
+        [t] if m == 1 => *t,
+        _ => return Err(shape_err("zs", &format!("(T, {m})"), &z.shape)),
+    };
+    let inp_owned = (
+        x.vector("x0", n)?.to_vec(),
+        p.matrix("P0", n, n)?.to_vec(),
+        f.matrix("F", n, n)?.to_vec(),
+        q.matrix("Q", n, n)?.to_vec(),
+        h.data.clone(),
+        r.matrix("R", m, m)?.to_vec(),
+    );
+    let len_p = t
+        .checked_mul(n * n)
+        .ok_or_else(|| param_err("zs is too long".to_owned()))?;
+    let zdata = z.data;
+    let (xs, ps, ll) = py.detach(move || -> Result<_, StepErr> {
+        let inp = BatchInput {
+            x0: &inp_owned.0,
+            p0: &inp_owned.1,
+            f: &inp_owned.2,
+            q: &inp_owned.3,
+            h: &inp_owned.4,
+            r: &inp_owned.5,
+            zs: &zdata,
+        };
+        let mut xs = vec![0.0; t * n];
+        let mut ps = vec![0.0; len_p];
+        let mut ll = vec![0.0; t];
+        with_nm!(n, m, |N, M| drivers::batch_filter::<N, M>(&inp, &mut xs, &mut ps, &mut ll)?,
+            _ => return Err(StepErr { step: 0, err: Error::InvalidParameter { what: "sizes" } }));
+        Ok((xs, ps, ll))
+    })?;
+    let xs = Array2::from_shape_vec((t, n), xs).map_err(|e| param_err(e.to_string()))?;
+    let ps = Array3::from_shape_vec((t, n, n), ps).map_err(|e| param_err(e.to_string()))?;
+    Ok((
+        xs.into_pyarray(py),
+        ps.into_pyarray(py),
+        Array1::from(ll).into_pyarray(py),
+    ))
+}
+
+/// Transition/noise matrices given once `(N, N)` or per step `(T, N, N)`.
+fn per_step<const N: usize>(a: &Arr, name: &str, t: usize) -> PyResult<Vec<SMatrix<f64, N, N>>> {
+    match a.shape.as_slice() {
+        [] | [_] | [_, _] => Ok(vec![smat(a.matrix(name, N, N)?)]),
+        [k, _, _] => {
+            a.stack(name, N, N)?;
+            if *k != t {
+                return Err(shape_err(
+                    name,
+                    &format!("({N}, {N}) or ({t}, {N}, {N})"),
+                    &a.shape,
+                ));
+            }
+            Ok(a.data.chunks_exact(N * N).map(smat).collect())
+        }
+        _ => Err(shape_err(
+            name,
+            &format!("({N}, {N}) or ({t}, {N}, {N})"),
+            &a.shape,
+        )),
+    }
+}
+
+/// filterpy's `rts_smoother` semantics.
+#[pyfunction]
+#[pyo3(signature = (xs, Ps, Fs, Qs))]
+#[allow(non_snake_case)]
+pub fn rts_smooth<'py>(
+    py: Python<'py>,
+    xs: &Bound<'py, PyAny>,
+    Ps: &Bound<'py, PyAny>,
+    Fs: &Bound<'py, PyAny>,
+    Qs: &Bound<'py, PyAny>,
+) -> PyResult<MeansCovs<'py>> {
+    let x = array(xs, "xs")?;
+    let (t, n) = match x.shape.as_slice() {
+        [t, n] => (*t, check_n(*n)?),
+        _ => return Err(shape_err("xs", "(T, N)", &x.shape)),
+    };
+    let p = array(Ps, "Ps")?;
+    if p.stack("Ps", n, n)? != t {
+        return Err(shape_err("Ps", &format!("({t}, {n}, {n})"), &p.shape));
+    }
+    let f = array(Fs, "Fs")?;
+    let q = array(Qs, "Qs")?;
+    let (xd, pd) = (x.data, p.data);
+    let (xo, po) = with_n!(n, |N| {
+        let fs = per_step::<N>(&f, "Fs", t)?;
+        let qs = per_step::<N>(&q, "Qs", t)?;
+        py.detach(|| -> Result<_, StepErr> {
+            let mut xo = vec![0.0; t * N];
+            let mut po = vec![0.0; t * N * N];
+            drivers::rts_smooth::<N>(&xd, &pd, &fs, &qs, &mut xo, &mut po)?;
+            Ok((xo, po))
+        })?
+    }, _ => return Err(param_err(format!("unsupported N = {n}"))));
+    let xo = Array2::from_shape_vec((t, n), xo).map_err(|e| param_err(e.to_string()))?;
+    let po = Array3::from_shape_vec((t, n, n), po).map_err(|e| param_err(e.to_string()))?;
+    Ok((xo.into_pyarray(py), po.into_pyarray(py)))
+}
+
+/// Gain `(N, M)` and covariance `(N, N)`.
+type GainCov = (Py<PyArray2<f64>>, Py<PyArray2<f64>>);
+
+/// Steady-state gain and prior covariance by the core's DARE solver.
+#[pyfunction]
+#[pyo3(signature = (F, Q, H, R, max_iter = 100_000, tol = None))]
+#[allow(non_snake_case)]
+pub fn steady_state_gain<'py>(
+    py: Python<'py>,
+    F: &Bound<'py, PyAny>,
+    Q: &Bound<'py, PyAny>,
+    H: &Bound<'py, PyAny>,
+    R: &Bound<'py, PyAny>,
+    max_iter: usize,
+    tol: Option<f64>,
+) -> PyResult<GainCov> {
+    let f = array(F, "F")?;
+    let n = check_n(f.square("F")?)?;
+    let h = array(H, "H")?;
+    let m = match h.shape.as_slice() {
+        [m, c] if *c == n => check_m(*m)?,
+        [c] if *c == n => 1,
+        _ => return Err(shape_err("H", &format!("(M, {n})"), &h.shape)),
+    };
+    let q = array(Q, "Q")?;
+    let r = array(R, "R")?;
+    let tol = tol.unwrap_or(100.0 * f64::EPSILON);
+    let (fd, qd, hd, rd) = (
+        f.matrix("F", n, n)?,
+        q.matrix("Q", n, n)?,
+        h.data.as_slice(),
+        r.matrix("R", m, m)?,
+    );
+    with_nm!(n, m, |N, M| {
+        let (p, k) = steady_state::solve_dare::<f64, N, M>(
+            &smat(fd), &smat(qd), &smat(hd), &smat(rd), max_iter, tol,
+        )
+        .map_err(PyStrutErr)?;
+        let mut kr = vec![0.0; N * M];
+        rows_of(&k, &mut kr);
+        let mut pr = vec![0.0; N * N];
+        rows_of(&p, &mut pr);
+        Ok((mat2(py, kr, N, M)?, mat2(py, pr, N, N)?))
+    }, _ => Err(param_err(format!("unsupported sizes N = {n}, M = {m}"))))
+}

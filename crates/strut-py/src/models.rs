@@ -1,0 +1,188 @@
+//! Model helpers (`strut_kf::models`) and the Allan deviation (`strut_kf::allan`).
+
+use nalgebra::SMatrix;
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use strut_kf::{allan, models};
+
+use crate::convert::{array, rows_of};
+use crate::error::{PyStrutErr, param_err};
+
+type Mat<'py> = Bound<'py, PyArray2<f64>>;
+type Vec1<'py> = Bound<'py, PyArray1<f64>>;
+
+/// A square matrix as a `(D, D)` NumPy array.
+fn np_mat<'py, const D: usize>(py: Python<'py>, m: &SMatrix<f64, D, D>) -> PyResult<Mat<'py>> {
+    let mut v = vec![0.0; D * D];
+    rows_of(m, &mut v);
+    Array2::from_shape_vec((D, D), v)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|e| param_err(e.to_string()))
+}
+
+fn pair<const D: usize>(
+    py: Python<'_>,
+    fq: (SMatrix<f64, D, D>, SMatrix<f64, D, D>),
+) -> PyResult<(Mat<'_>, Mat<'_>)> {
+    Ok((np_mat(py, &fq.0)?, np_mat(py, &fq.1)?))
+}
+
+/// Constant-velocity model, continuous white acceleration of PSD `q` (m²/s³): `(F, Q)`.
+#[pyfunction]
+pub fn constant_velocity(py: Python<'_>, dt: f64, q: f64) -> PyResult<(Mat<'_>, Mat<'_>)> {
+    pair(py, models::constant_velocity(dt, q).map_err(PyStrutErr)?)
+}
+
+/// Constant-velocity model, piecewise-constant acceleration of σ `sigma` (m/s²): `(F, Q)`.
+#[pyfunction]
+pub fn constant_velocity_discrete(
+    py: Python<'_>,
+    dt: f64,
+    sigma: f64,
+) -> PyResult<(Mat<'_>, Mat<'_>)> {
+    pair(
+        py,
+        models::constant_velocity_discrete(dt, sigma).map_err(PyStrutErr)?,
+    )
+}
+
+/// Constant-acceleration model, continuous white jerk of PSD `q` (m²/s⁵): `(F, Q)`.
+#[pyfunction]
+pub fn constant_acceleration(py: Python<'_>, dt: f64, q: f64) -> PyResult<(Mat<'_>, Mat<'_>)> {
+    pair(
+        py,
+        models::constant_acceleration(dt, q).map_err(PyStrutErr)?,
+    )
+}
+
+/// Constant-acceleration model, piecewise-constant jerk of σ `sigma` (m/s²): `(F, Q)`.
+#[pyfunction]
+pub fn constant_acceleration_discrete(
+    py: Python<'_>,
+    dt: f64,
+    sigma: f64,
+) -> PyResult<(Mat<'_>, Mat<'_>)> {
+    pair(
+        py,
+        models::constant_acceleration_discrete(dt, sigma).map_err(PyStrutErr)?,
+    )
+}
+
+/// The paper's transition matrix, eq. (7).
+#[pyfunction]
+pub fn paper_f(py: Python<'_>, dt: f64) -> PyResult<Mat<'_>> {
+    np_mat(py, &models::paper_f(dt).map_err(PyStrutErr)?)
+}
+
+/// The paper's process noise, eq. (8) corrected (`sigma` = Q(0), m²/s⁴).
+#[pyfunction]
+pub fn paper_q(py: Python<'_>, dt: f64, sigma: f64) -> PyResult<Mat<'_>> {
+    np_mat(py, &models::paper_q(dt, sigma).map_err(PyStrutErr)?)
+}
+
+/// Eq. (8) exactly as printed (asymmetric; not a covariance).
+#[pyfunction]
+pub fn paper_q_printed(py: Python<'_>, dt: f64, sigma: f64) -> PyResult<Mat<'_>> {
+    np_mat(py, &models::paper_q_printed(dt, sigma).map_err(PyStrutErr)?)
+}
+
+fn oadev_points(
+    py: Python<'_>,
+    samples: &Bound<'_, PyAny>,
+    rate_hz: f64,
+    taus: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Vec<allan::AdevPoint>> {
+    let s = array(samples, "samples")?;
+    let data = s.series("samples")?.to_vec();
+    let taus = match taus {
+        Some(t) if !t.is_none() => {
+            let a = array(t, "taus")?;
+            let v = match a.shape.as_slice() {
+                [] => a.data,
+                _ => a.series("taus")?.to_vec(),
+            };
+            Some(v)
+        }
+        _ => None,
+    };
+    let pts = py.detach(move || {
+        let tsel = match &taus {
+            Some(v) => allan::Taus::Given(v),
+            None => allan::Taus::Octave,
+        };
+        allan::oadev(&data, rate_hz, tsel)
+    });
+    pts.map_err(|e| PyStrutErr(e).into())
+}
+
+/// Overlapping Allan deviation (allantools `oadev(data, rate, data_type="freq", taus)`):
+/// `(taus, adev)`.
+#[pyfunction]
+#[pyo3(signature = (samples, rate_hz, taus = None))]
+pub fn allan_deviation<'py>(
+    py: Python<'py>,
+    samples: &Bound<'py, PyAny>,
+    rate_hz: f64,
+    taus: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Vec1<'py>, Vec1<'py>)> {
+    let pts = oadev_points(py, samples, rate_hz, taus)?;
+    let t: Vec<f64> = pts.iter().map(|p| p.tau_s).collect();
+    let a: Vec<f64> = pts.iter().map(|p| p.adev).collect();
+    Ok((
+        Array1::from(t).into_pyarray(py),
+        Array1::from(a).into_pyarray(py),
+    ))
+}
+
+/// The full Allan points and the IEEE noise terms read off them: a dict with arrays `taus`,
+/// `m`, `adev`, `adev_err`, `n` and a dict `terms` (`quantisation`, `velocity_random_walk`,
+/// `bias_instability`, `rate_random_walk`: each `None` or a dict with `value`, `ci68`, `ci95`,
+/// `tau_s`, `unit`).
+#[pyfunction]
+#[pyo3(signature = (samples, rate_hz, taus = None))]
+pub fn allan_analysis<'py>(
+    py: Python<'py>,
+    samples: &Bound<'py, PyAny>,
+    rate_hz: f64,
+    taus: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let n_samples = array(samples, "samples")?.series("samples")?.len();
+    let pts = oadev_points(py, samples, rate_hz, taus)?;
+    let d = PyDict::new(py);
+    let col = |f: fn(&allan::AdevPoint) -> f64| -> Vec<f64> { pts.iter().map(f).collect() };
+    d.set_item("taus", Array1::from(col(|p| p.tau_s)).into_pyarray(py))?;
+    d.set_item("adev", Array1::from(col(|p| p.adev)).into_pyarray(py))?;
+    d.set_item(
+        "adev_err",
+        Array1::from(col(|p| p.adev_err)).into_pyarray(py),
+    )?;
+    let m: Vec<u64> = pts.iter().map(|p| p.m as u64).collect();
+    let n: Vec<u64> = pts.iter().map(|p| p.n as u64).collect();
+    d.set_item("m", Array1::from(m).into_pyarray(py))?;
+    d.set_item("n", Array1::from(n).into_pyarray(py))?;
+    let terms = allan::fit_noise_terms(&pts, n_samples).map_err(PyStrutErr)?;
+    let td = PyDict::new(py);
+    for (name, term) in [
+        ("quantisation", terms.quantisation),
+        ("velocity_random_walk", terms.velocity_random_walk),
+        ("bias_instability", terms.bias_instability),
+        ("rate_random_walk", terms.rate_random_walk),
+    ] {
+        match term {
+            None => td.set_item(name, py.None())?,
+            Some(t) => {
+                let e = PyDict::new(py);
+                e.set_item("value", t.value)?;
+                e.set_item("ci68", t.ci68)?;
+                e.set_item("ci95", t.ci95)?;
+                e.set_item("tau_s", t.tau_s)?;
+                e.set_item("unit", t.unit)?;
+                td.set_item(name, e)?;
+            }
+        }
+    }
+    d.set_item("terms", td)?;
+    Ok(d)
+}

@@ -1,0 +1,824 @@
+"""Type stubs and documentation of the native extension ``strut_kf._native``.
+
+Every function is implemented in Rust (crate ``strut-py``) as a thin call into the
+``strut-kf`` core. Conventions shared by all functions:
+
+- Array arguments accept anything NumPy converts to a real array: float64 arrays are read
+  directly; bool, integer and float32 arrays or (nested) lists are converted to float64.
+  Complex, object or string data raise ``TypeError``.
+- A wrong shape raises :class:`ShapeError` (a ``ValueError``) whose message names the expected
+  shape, e.g. ``F must have shape (3, 3), got (2, 2)``.
+- Errors of the core raise a subclass of :class:`StrutError` (itself a ``ValueError``).
+- Timestamps are integer nanoseconds (int64/uint64 arrays); float arrays raise ``TypeError``.
+- Batch functions copy their inputs, release the GIL while they run, and return new arrays.
+"""
+
+from typing import Optional, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from typing_extensions import final
+
+__all__ = [
+    "AccelErrorModel",
+    "Adc",
+    "Encoder",
+    "Estimate",
+    "FLAG_ACCEL_INVALID",
+    "FLAG_DROPOUT",
+    "FLAG_ENCODER_INVALID",
+    "FLAG_FIX",
+    "FLAG_GATED",
+    "FLAG_NAMES",
+    "FLAG_OUT_OF_ORDER",
+    "FLAG_UNINITIALISED",
+    "FixOutcome",
+    "GatedError",
+    "Innovation",
+    "InvalidParameterError",
+    "InvalidTimeStepError",
+    "KalmanFilter",
+    "LengthMismatchError",
+    "MAX_MEASUREMENTS",
+    "MAX_STATES",
+    "NoConvergenceError",
+    "NonFiniteError",
+    "NonMonotonicTimeError",
+    "NotFoundError",
+    "NotPositiveDefiniteError",
+    "NotSymmetricError",
+    "ShapeError",
+    "StrutError",
+    "StrutFusion",
+    "TooShortError",
+    "allan_analysis",
+    "allan_deviation",
+    "batch_filter",
+    "batch_filter_ll",
+    "constant_acceleration",
+    "constant_acceleration_discrete",
+    "constant_velocity",
+    "constant_velocity_discrete",
+    "delta_a_p_from_static",
+    "detect_static",
+    "double_integrate",
+    "evaluate",
+    "fit_against_encoder",
+    "fit_tumble",
+    "fuse",
+    "paper_f",
+    "paper_q",
+    "paper_q_printed",
+    "random_walk_sigma",
+    "rts_smooth",
+    "static_mean",
+    "steady_state_gain",
+    "__version__",
+]
+
+__version__: str
+MAX_STATES: int
+MAX_MEASUREMENTS: int
+FLAG_FIX: int
+FLAG_GATED: int
+FLAG_DROPOUT: int
+FLAG_ACCEL_INVALID: int
+FLAG_ENCODER_INVALID: int
+FLAG_OUT_OF_ORDER: int
+FLAG_UNINITIALISED: int
+FLAG_NAMES: list[str]
+
+_F64 = NDArray[np.float64]
+
+class StrutError(ValueError):
+    """Base class of every error raised by strut_kf (a ``ValueError``)."""
+
+class NonFiniteError(StrutError):
+    """An input held NaN or infinity where a finite value is required."""
+
+class NotPositiveDefiniteError(StrutError):
+    """A matrix that must be (semi-)definite was not (Cholesky failed)."""
+
+class NotSymmetricError(StrutError):
+    """A matrix that must be symmetric was not."""
+
+class InvalidTimeStepError(StrutError):
+    """A time step was zero, negative or not finite."""
+
+class NonMonotonicTimeError(StrutError):
+    """Timestamps went backwards."""
+
+class InvalidParameterError(StrutError):
+    """A parameter was outside its valid range (also: unsupported sizes such as N = 10)."""
+
+class GatedError(StrutError):
+    """A measurement was rejected by the innovation gate; the state is unchanged.
+
+    The instance carries the rejected measurement's NIS as attribute ``nis``.
+    """
+
+class NoConvergenceError(StrutError):
+    """An iteration did not converge."""
+
+class LengthMismatchError(StrutError):
+    """Inputs had inconsistent lengths."""
+
+class TooShortError(StrutError):
+    """A series was too short for the operation."""
+
+class NotFoundError(StrutError):
+    """Nothing to work with was found (e.g. no valid encoder fix in a run)."""
+
+class ShapeError(StrutError):
+    """An array had the wrong shape (the message names the expected one)."""
+
+@final
+class Innovation:
+    """The innovation of one update (all values of the prior, before the update)."""
+
+    @property
+    def y(self) -> _F64:
+        """Innovation ``z − H x⁻``, shape ``(M,)``; zero where ``z`` was missing."""
+    @property
+    def S(self) -> _F64:
+        """Innovation covariance ``H P⁻ Hᵀ + R``, shape ``(M, M)``; unit diagonal where missing."""
+    @property
+    def nis(self) -> float:
+        """Normalised innovation squared ``yᵀ S⁻¹ y`` (χ², one dof per present dimension)."""
+    @property
+    def log_likelihood(self) -> float:
+        """``ln N(y; 0, S)`` of the prior innovation (0 when the update was skipped)."""
+
+@final
+class KalmanFilter:
+    """Linear Kalman filter with N = 1…9 states and M = 1…6 measurement dimensions.
+
+    Backed by the core's const-generic ``KalmanFilter<f64, N, M>``: Joseph-form update with a
+    Cholesky solve, exactly symmetric ``P``, optional χ² gate. ``N`` comes from ``x0``. ``M``
+    is fixed by ``dim_z`` or else by the length of ``z`` at the first :meth:`update`; after
+    that a ``z`` of another length raises :class:`ShapeError`.
+
+    Arguments:
+        x0: initial state, shape ``(N,)`` or ``(N, 1)``.
+        P0: initial covariance, shape ``(N, N)``; finite, symmetric, positive semi-definite.
+        dim_z: measurement dimension M (1…6), or ``None`` to take it from the first update.
+
+    Raises:
+        InvalidParameterError: N or ``dim_z`` out of range.
+        ShapeError: ``P0`` not ``(N, N)``.
+        NonFiniteError, NotSymmetricError, NotPositiveDefiniteError: bad ``x0``/``P0``.
+    """
+
+    def __new__(cls, x0: ArrayLike, P0: ArrayLike, dim_z: Optional[int] = None) -> "KalmanFilter": ...
+    @property
+    def dim_x(self) -> int:
+        """Number of states N."""
+    @property
+    def dim_z(self) -> Optional[int]:
+        """Measurement dimension M, or ``None`` until fixed."""
+    @property
+    def x(self) -> _F64:
+        """State estimate, shape ``(N,)`` (a copy)."""
+    @property
+    def P(self) -> _F64:
+        """State covariance, shape ``(N, N)`` (a copy, exactly symmetric)."""
+    @property
+    def K(self) -> _F64:
+        """Gain of the last update, shape ``(N, M)`` (zero before the first)."""
+    @property
+    def gate(self) -> Optional[float]:
+        """χ² gate threshold on the NIS, or ``None``. Settable (see :meth:`set_gate`)."""
+    @gate.setter
+    def gate(self, threshold: Optional[float]) -> None: ...
+    def set_gate(self, threshold: Optional[float]) -> None:
+        """Sets (or with ``None`` removes) the innovation gate.
+
+        Arguments:
+            threshold: χ² threshold (finite, > 0), e.g. 6.63 for 1 % false rejections at M = 1.
+
+        Raises:
+            InvalidParameterError: threshold not finite and > 0.
+        """
+    def set_state(self, x: ArrayLike, P: ArrayLike) -> None:
+        """Replaces the estimate and its covariance (checked as in the constructor).
+
+        Raises:
+            ShapeError, NonFiniteError, NotSymmetricError, NotPositiveDefiniteError.
+        """
+    def predict(
+        self,
+        F: ArrayLike,
+        Q: ArrayLike,
+        B: Optional[ArrayLike] = None,
+        u: Optional[ArrayLike] = None,
+    ) -> None:
+        """Time update ``x ← F x (+ B u)``, ``P ← F P Fᵀ + Q``.
+
+        Arguments:
+            F: transition, ``(N, N)``, finite.
+            Q: process noise, ``(N, N)``, symmetric positive semi-definite.
+            B: control matrix ``(N, U)`` (U = 1…9), together with ``u``.
+            u: control input ``(U,)``.
+
+        Raises:
+            ShapeError: wrong shapes. NonFiniteError, NotSymmetricError,
+            NotPositiveDefiniteError: bad ``F``/``Q``/``B``/``u`` (the filter is unchanged).
+            InvalidParameterError: only one of ``B`` and ``u`` given.
+        """
+    def update(self, z: ArrayLike, H: ArrayLike, R: ArrayLike) -> Innovation:
+        """Measurement update ``z = H x + v``, ``v ~ N(0, R)``, in Joseph form.
+
+        NaN entries of ``z`` are missing (exact masked update: their rows of ``H`` and
+        rows/columns of ``R`` are ignored, NaN allowed there); an all-NaN ``z`` leaves the
+        filter unchanged and returns a zero innovation. ``±inf`` is an error.
+
+        Arguments:
+            z: measurement ``(M,)`` (or ``(M, 1)``; a scalar for M = 1).
+            H: measurement matrix ``(M, N)``.
+            R: measurement noise ``(M, M)``, symmetric positive definite.
+
+        Returns:
+            The prior :class:`Innovation`.
+
+        Raises:
+            ShapeError: wrong shapes, or ``z`` of another length than the fixed M.
+            GatedError: NIS above the gate (filter unchanged).
+            NonFiniteError, NotSymmetricError, NotPositiveDefiniteError: bad inputs.
+        """
+
+def batch_filter(
+    x0: ArrayLike,
+    P0: ArrayLike,
+    F: ArrayLike,
+    Q: ArrayLike,
+    H: ArrayLike,
+    R: ArrayLike,
+    zs: ArrayLike,
+) -> tuple[_F64, _F64]:
+    """Runs a Kalman filter over all measurements, as filterpy's ``KalmanFilter.batch_filter``.
+
+    Each step predicts with ``F``, ``Q`` and then updates with the row ``zs[k]``; NaN entries
+    are missing (masked update) and an all-NaN row is no measurement (filterpy's ``None``).
+    Runs in Rust with the GIL released.
+
+    Arguments:
+        x0: initial state ``(N,)``, N = 1…9.
+        P0: initial covariance ``(N, N)``.
+        F: transition ``(N, N)``.
+        Q: process noise ``(N, N)``.
+        H: measurement matrix ``(M, N)`` (M = 1…6; ``(N,)`` for M = 1).
+        R: measurement noise ``(M, M)``.
+        zs: measurements ``(T, M)`` (``(T,)`` for M = 1).
+
+    Returns:
+        ``(xs, Ps)``: posterior means ``(T, N)`` and covariances ``(T, N, N)``.
+
+    Raises:
+        ShapeError: wrong shapes. InvalidParameterError: sizes out of range.
+        StrutError subclasses: a core error, its message prefixed with the failing step.
+    """
+
+def batch_filter_ll(
+    x0: ArrayLike,
+    P0: ArrayLike,
+    F: ArrayLike,
+    Q: ArrayLike,
+    H: ArrayLike,
+    R: ArrayLike,
+    zs: ArrayLike,
+) -> tuple[_F64, _F64, _F64]:
+    """:func:`batch_filter` that also returns each step's log-likelihood.
+
+    Returns:
+        ``(xs, Ps, log_likelihood)``, the last of shape ``(T,)``: ``ln N(y; 0, S)`` of each
+        step's prior innovation (over the present dimensions), 0 for a step without one.
+
+    Raises:
+        As :func:`batch_filter`.
+    """
+
+def rts_smooth(xs: ArrayLike, Ps: ArrayLike, Fs: ArrayLike, Qs: ArrayLike) -> tuple[_F64, _F64]:
+    """Rauch–Tung–Striebel smoothing of filtered estimates, as filterpy's ``rts_smoother``.
+
+    The priors ``F x_k``, ``F P_k Fᵀ + Q`` are recomputed from the posteriors by the core's
+    predict step; the backward pass is ``strut_kf::smoother::rts_smooth`` (Cholesky solve,
+    no inverse).
+
+    Arguments:
+        xs: filtered means ``(T, N)``.
+        Ps: filtered covariances ``(T, N, N)``.
+        Fs: transition ``(N, N)`` for every step, or ``(T, N, N)`` with ``Fs[k]`` the
+            transition from step ``k`` to ``k + 1`` (filterpy 2.0's indexing; the last one is
+            unused).
+        Qs: process noise, ``(N, N)`` or ``(T, N, N)``, indexed as ``Fs``.
+
+    Returns:
+        ``(xs_smooth, Ps_smooth)`` of the shapes of ``xs``, ``Ps``.
+
+    Raises:
+        ShapeError: wrong shapes. NotPositiveDefiniteError: a prior covariance is singular.
+        NonFiniteError, NotSymmetricError: bad inputs.
+    """
+
+def steady_state_gain(
+    F: ArrayLike,
+    Q: ArrayLike,
+    H: ArrayLike,
+    R: ArrayLike,
+    max_iter: int = 100000,
+    tol: Optional[float] = None,
+) -> tuple[_F64, _F64]:
+    """Steady-state Kalman gain by the core's DARE solver (doubling + Riccati recursion).
+
+    Arguments:
+        F, Q: ``(N, N)`` transition and process noise.
+        H, R: ``(M, N)`` measurement matrix and ``(M, M)`` noise.
+        max_iter: recursion-step limit.
+        tol: relative convergence tolerance (default 100 ε).
+
+    Returns:
+        ``(K, P)``: gain ``(N, M)`` and steady-state prior covariance ``(N, N)``.
+
+    Raises:
+        NoConvergenceError: the model is not detectable/stabilisable enough.
+        ShapeError, NonFiniteError, NotSymmetricError, NotPositiveDefiniteError,
+        InvalidParameterError.
+    """
+
+def constant_velocity(dt: float, q: float) -> tuple[_F64, _F64]:
+    """Constant-velocity model ``[p, v]``, continuous white acceleration of PSD ``q`` (m²/s³).
+
+    Returns:
+        ``(F, Q)``, each ``(2, 2)``; ``Q = q [[T³/3, T²/2], [T²/2, T]]``.
+
+    Raises:
+        InvalidTimeStepError: ``dt`` not finite and > 0.
+        InvalidParameterError: ``q`` negative or not finite.
+    """
+
+def constant_velocity_discrete(dt: float, sigma: float) -> tuple[_F64, _F64]:
+    """Constant-velocity model, piecewise-constant acceleration of σ ``sigma`` (m/s²).
+
+    Returns:
+        ``(F, Q)``, ``Q = σ² [[T⁴/4, T³/2], [T³/2, T²]]``.
+
+    Raises:
+        InvalidTimeStepError, InvalidParameterError.
+    """
+
+def constant_acceleration(dt: float, q: float) -> tuple[_F64, _F64]:
+    """Constant-acceleration model ``[p, v, a]``, continuous white jerk of PSD ``q`` (m²/s⁵).
+
+    Returns:
+        ``(F, Q)``, each ``(3, 3)``; exact Van Loan ``Q``.
+
+    Raises:
+        InvalidTimeStepError, InvalidParameterError.
+    """
+
+def constant_acceleration_discrete(dt: float, sigma: float) -> tuple[_F64, _F64]:
+    """Constant-acceleration model, piecewise-constant jerk (filterpy's
+    ``Q_discrete_white_noise(dim=3, dt, var=sigma**2)``).
+
+    Returns:
+        ``(F, Q)``, each ``(3, 3)``.
+
+    Raises:
+        InvalidTimeStepError, InvalidParameterError.
+    """
+
+def paper_f(dt: float) -> _F64:
+    """The paper's transition matrix, eq. (7), ``(3, 3)``.
+
+    Raises:
+        InvalidTimeStepError.
+    """
+
+def paper_q(dt: float, sigma: float) -> _F64:
+    """The paper's process noise, eq. (8) corrected (symmetric), ``(3, 3)``.
+
+    Arguments:
+        dt: filter step, s.
+        sigma: the paper's ``Q(0)``, variance of the acceleration-error increment a step, m²/s⁴.
+
+    Raises:
+        InvalidTimeStepError, InvalidParameterError.
+    """
+
+def paper_q_printed(dt: float, sigma: float) -> _F64:
+    """Eq. (8) exactly as printed (asymmetric: not a covariance; ``predict`` refuses it).
+
+    Raises:
+        InvalidTimeStepError, InvalidParameterError.
+    """
+
+def allan_deviation(
+    samples: ArrayLike, rate_hz: float, taus: Optional[ArrayLike] = None
+) -> tuple[_F64, _F64]:
+    """Overlapping Allan deviation, as allantools ``oadev(samples, rate_hz, data_type="freq",
+    taus=taus)``.
+
+    Arguments:
+        samples: frequency-type series (e.g. acceleration, m/s²), ``(n,)``, finite.
+        rate_hz: sample rate, Hz.
+        taus: averaging times, s (rounded to whole samples; invalid ones dropped), or
+            ``None`` for octaves.
+
+    Returns:
+        ``(taus, adev)``, each ``(k,)``, in increasing τ.
+
+    Raises:
+        NonFiniteError: NaN/inf samples. TooShortError: fewer than 3 samples.
+        InvalidParameterError: bad rate or taus.
+    """
+
+def allan_analysis(
+    samples: ArrayLike, rate_hz: float, taus: Optional[ArrayLike] = None
+) -> dict[str, object]:
+    """Allan points and the IEEE Std 952 noise terms read off them.
+
+    Returns:
+        dict with arrays ``taus``, ``adev``, ``adev_err``, ``m``, ``n`` and ``terms``: a dict
+        ``quantisation``, ``velocity_random_walk``, ``bias_instability``,
+        ``rate_random_walk``, each ``None`` or a dict ``value``, ``ci68``, ``ci95``,
+        ``tau_s``, ``unit``.
+
+    Raises:
+        As :func:`allan_deviation`; TooShortError when fewer than 2 points result.
+    """
+
+@final
+class Estimate:
+    """One fused estimate of the strut (SI units)."""
+
+    @property
+    def t_ns(self) -> int: ...
+    @property
+    def position_m(self) -> float: ...
+    @property
+    def velocity_mps(self) -> float: ...
+    @property
+    def accel_bias_mps2(self) -> float: ...
+    @property
+    def sigma_position_m(self) -> float: ...
+    @property
+    def sigma_velocity_mps(self) -> float: ...
+    @property
+    def sigma_accel_bias_mps2(self) -> float: ...
+    @property
+    def flags(self) -> int:
+        """``FLAG_*`` bits."""
+
+@final
+class FixOutcome:
+    """The outcome of an accepted encoder fix."""
+
+    @property
+    def innovation_m(self) -> float: ...
+    @property
+    def innovation_var_m2(self) -> float: ...
+    @property
+    def nis(self) -> float: ...
+    @property
+    def log_likelihood(self) -> float: ...
+
+_ConfigLike = Union[str, dict[str, object], None]
+
+@final
+class StrutFusion:
+    """The paper's streaming inertial/encoder fusion filter (Sec. IV), closed loop.
+
+    Arguments:
+        config: ``"paper"`` / ``None`` for the paper's configuration, or a dict overriding
+            any of ``q0_m2ps4`` (paper Q(0), m²/s⁴) or both ``accel_white_psd`` (m²/s³) and
+            ``bias_rw_psd`` (m²/s⁵), ``r_encoder_m2``, ``p0_diag`` (3 values),
+            ``gate_chi2`` (float or None), ``dropout_after_s``, ``max_latency_s``.
+
+    Raises:
+        InvalidParameterError: unknown key or invalid value. TypeError: not a str/dict.
+    """
+
+    def __new__(cls, config: _ConfigLike = None) -> "StrutFusion": ...
+    @property
+    def config(self) -> dict[str, object]:
+        """The configuration, as a dict of the constructor's keys."""
+    def step_accel(self, t_ns: int, accel_mps2: float) -> Estimate:
+        """One accelerometer sample (m/s², NaN = invalid, skipped) at ``t_ns``.
+
+        Raises:
+            NonMonotonicTimeError: time went backwards (nothing changed).
+        """
+    def fix_encoder(self, t_ns: int, position_m: float) -> FixOutcome:
+        """One encoder fix (m) at ``t_ns`` (earlier than the filter time by at most
+        ``max_latency_s``: applied as a delayed fix).
+
+        Raises:
+            NonFiniteError: position not finite. GatedError: rejected by the gate.
+            NonMonotonicTimeError: older than the latency limit.
+        """
+    def advance_to(self, t_ns: int) -> None:
+        """Advances the clock to ``t_ns`` holding the last acceleration.
+
+        Raises:
+            NonMonotonicTimeError.
+        """
+    def estimate(self) -> Estimate:
+        """The current estimate."""
+    def reset(self) -> None:
+        """Back to the uninitialised state (configuration and counters kept)."""
+    @property
+    def is_initialised(self) -> bool: ...
+    @property
+    def time_ns(self) -> Optional[int]: ...
+    @property
+    def state(self) -> _F64:
+        """Full state ``[p, v, c]`` (m, m/s, m/s²; ``c = −accel_bias``)."""
+    @property
+    def covariance(self) -> _F64:
+        """Full-state covariance ``(3, 3)``."""
+    @property
+    def counters(self) -> dict[str, int]:
+        """Counts: ``accel_samples``, ``accel_invalid``, ``fixes``, ``gated``,
+        ``encoder_invalid``, ``out_of_order``."""
+
+def fuse(
+    accel_t_ns: ArrayLike,
+    accel_mps2: ArrayLike,
+    encoder_t_ns: ArrayLike,
+    encoder_pos_m: ArrayLike,
+    *,
+    config: _ConfigLike = None,
+    accel_valid: Optional[ArrayLike] = None,
+    encoder_valid: Optional[ArrayLike] = None,
+    encoder_latency_s: float = 0.0,
+    smooth: bool = False,
+) -> dict[str, object]:
+    """Fuses a whole run offline (``strut_kf::offline::fuse_run``): one estimate per
+    accelerometer sample, encoder fixes merged in time order, optional RTS smoothing.
+
+    Arguments:
+        accel_t_ns, accel_mps2: accelerometer times (int ns, non-decreasing) and values.
+        encoder_t_ns, encoder_pos_m: encoder times and positions (m).
+        config: as :class:`StrutFusion`.
+        accel_valid, encoder_valid: optional masks (nonzero = valid).
+        encoder_latency_s: known encoder latency, s.
+        smooth: also return RTS-smoothed estimates.
+
+    Returns:
+        dict of arrays ``t_ns``, ``position_m``, ``velocity_mps``, ``accel_bias_mps2``,
+        ``sigma_position_m``, ``sigma_velocity_mps``, ``sigma_accel_bias_mps2``, ``flags``
+        (uint16), ``innovation_m``, ``innovation_var_m2``, ``nis`` (NaN without a fix); with
+        ``smooth`` also ``smoothed_position_m`` … ``smoothed_sigma_accel_bias_mps2``; and
+        ``log_likelihood``, ``mean_nis`` (floats), ``counters`` (dict).
+
+    Raises:
+        ShapeError: lengths differ. TypeError: non-integer timestamps.
+        NonMonotonicTimeError, TooShortError, NotFoundError (no valid encoder fix),
+        InvalidParameterError.
+    """
+
+def evaluate(
+    est_t_ns: ArrayLike,
+    est: ArrayLike,
+    ref_t_ns: ArrayLike,
+    ref_values: ArrayLike,
+    *,
+    ref_valid: Optional[ArrayLike] = None,
+    max_gap_ns: Optional[int] = None,
+) -> dict[str, Union[int, float]]:
+    """Error statistics of ``est − reference`` with the reference linearly interpolated to the
+    estimate times (``strut_kf::metrics::compare_to_reference``).
+
+    Arguments:
+        max_gap_ns: longest gap between valid reference samples that is bridged (default:
+            any).
+
+    Returns:
+        dict ``n``, ``skipped``, ``mean``, ``std`` (population, mean removed: the paper's
+        "STD error"), ``rms``, ``max_abs``.
+
+    Raises:
+        LengthMismatchError, NonMonotonicTimeError, TooShortError (nothing compared).
+    """
+
+@final
+class AccelErrorModel:
+    """The accelerometer error model of eq. (1)–(3). Keywords default to an ideal sensor.
+
+    Raises:
+        InvalidParameterError: a parameter out of range (e.g. ``scale_factor <= 0``).
+    """
+
+    def __new__(
+        cls,
+        *,
+        scale_factor: float = 1.0,
+        sensitivity_nominal_v_per_mps2: Optional[float] = None,
+        bias_mps2: float = 0.0,
+        cross_coupling_y: float = 0.0,
+        cross_coupling_z: float = 0.0,
+        temp_scale_coeff_per_k: float = 0.0,
+        temp_bias_coeff_mps2_per_k: float = 0.0,
+        reference_temp_k: float = 293.15,
+        inclination_rad: float = 0.0,
+        gravity_mps2: float = 9.80665,
+        white_density_mps2_per_rthz: float = 0.0,
+        bias_gm_sigma_mps2: float = 0.0,
+        bias_gm_corr_time_s: float = 1.0,
+        bias_random_walk_mps2_per_rts: float = 0.0,
+    ) -> "AccelErrorModel": ...
+    @staticmethod
+    def paper_rig(dt_s: float) -> "AccelErrorModel":
+        """The paper's rig: white noise σ = 0.3 m/s² a sample at interval ``dt_s``.
+
+        Raises:
+            InvalidTimeStepError.
+        """
+    def to_dict(self) -> dict[str, float]:
+        """The parameters (the constructor's keywords)."""
+    @property
+    def gravity_error_mps2(self) -> float:
+        """Misalignment error ``g·sin θ``, m/s²."""
+    def delta_a_p_mps2(self, accel_true_mps2: float = 0.0, temp_k: Optional[float] = None) -> float:
+        """The predictable error δa_p of eq. (3), m/s² (``temp_k`` default: reference)."""
+    def measure(
+        self,
+        accel_true_mps2: float,
+        *,
+        cross_y_mps2: float = 0.0,
+        cross_z_mps2: float = 0.0,
+        temp_k: Optional[float] = None,
+        w_mps2: float = 0.0,
+    ) -> float:
+        """Forward model: the measured acceleration (m/s², nominal sensitivity).
+
+        Raises:
+            NonFiniteError, InvalidParameterError.
+        """
+    def correct(
+        self,
+        accel_meas_mps2: float,
+        *,
+        cross_y_mps2: float = 0.0,
+        cross_z_mps2: float = 0.0,
+        temp_k: Optional[float] = None,
+        w_mps2: float = 0.0,
+    ) -> float:
+        """Inverse model (eq. 2/3): the pre-corrected acceleration, m/s².
+
+        Raises:
+            NonFiniteError, InvalidParameterError.
+        """
+    def correct_array(
+        self,
+        accel_meas_mps2: ArrayLike,
+        *,
+        cross_y_mps2: float = 0.0,
+        cross_z_mps2: float = 0.0,
+        temp_k: Optional[float] = None,
+    ) -> _F64:
+        """:meth:`correct` of a whole series at the same conditions (``w = 0``).
+
+        Raises:
+            ShapeError, NonFiniteError, InvalidParameterError.
+        """
+
+@final
+class Adc:
+    """A bipolar n-bit ADC (round to nearest) behind an accelerometer.
+
+    Arguments:
+        bits: 1…31. v_centre_v, v_half_range_v: input range ``centre ± half range``, V.
+        sensitivity_v_per_mps2: sensor sensitivity, V per m/s² (non-zero).
+
+    Raises:
+        InvalidParameterError.
+    """
+
+    def __new__(
+        cls, bits: int, v_centre_v: float, v_half_range_v: float, sensitivity_v_per_mps2: float
+    ) -> "Adc": ...
+    @staticmethod
+    def paper_rig(sensitivity_v_per_mps2: float) -> "Adc":
+        """The rig's 16-bit ±10 V DAQ (as assumed)."""
+    @property
+    def bits(self) -> int: ...
+    @property
+    def step_mps2(self) -> float: ...
+    @property
+    def step_v(self) -> float: ...
+    @property
+    def quantisation_noise_mps2(self) -> float:
+        """σ of the quantisation error, ``step/√12``, m/s²."""
+    @property
+    def range_mps2(self) -> tuple[float, float]: ...
+    def quantise_mps2(self, accel_mps2: float) -> tuple[int, bool]:
+        """``(code, saturated)``. Raises: NonFiniteError."""
+    def quantise_v(self, volts: float) -> tuple[int, bool]:
+        """``(code, saturated)``. Raises: NonFiniteError."""
+    def code_to_mps2(self, code: int) -> float: ...
+    def sample_mps2(self, accel_mps2: float) -> tuple[float, bool]:
+        """Quantise and reconstruct: ``(accel_mps2, saturated)``. Raises: NonFiniteError."""
+
+@final
+class Encoder:
+    """An incremental encoder (round to nearest) on a ball-screw strut drive.
+
+    Raises:
+        InvalidParameterError.
+    """
+
+    def __new__(
+        cls, lines_per_rev: int, quadrature_x4: bool, ratio: float, pitch_m: float
+    ) -> "Encoder": ...
+    @staticmethod
+    def paper_rig() -> "Encoder":
+        """500 ppr, 3:1 belt, 5 mm pitch: 3.33 µm a count."""
+    @property
+    def step_m(self) -> float: ...
+    @property
+    def quantisation_noise_m(self) -> float: ...
+    @property
+    def counts_per_rev(self) -> int: ...
+    def count(self, position_m: float) -> int:
+        """``round(position/step)``. Raises: NonFiniteError."""
+    def position_m(self, count: int) -> float: ...
+    def sample_m(self, position_m: float) -> float:
+        """Quantise and reconstruct a position, m. Raises: NonFiniteError."""
+
+def double_integrate(
+    accel_mps2: ArrayLike,
+    *,
+    dt_s: Optional[float] = None,
+    t_s: Optional[ArrayLike] = None,
+    v0_mps: float = 0.0,
+    p0_m: float = 0.0,
+    rule: str = "trapezoid",
+    rest_indices: Optional[list[int]] = None,
+) -> tuple[_F64, _F64]:
+    """Double integration (eq. 4–5) on a uniform (``dt_s``) or timed (``t_s``) grid.
+
+    Arguments:
+        rule: ``"trapezoid"`` or ``"simpson"``.
+        rest_indices: strictly increasing sample indices where velocity is reset to zero
+            (zero-velocity updates).
+
+    Returns:
+        ``(velocity_mps, position_m)``.
+
+    Raises:
+        InvalidParameterError, InvalidTimeStepError, NonFiniteError, ShapeError.
+    """
+
+def random_walk_sigma(vrw_mps2_per_rthz: float, t_s: float) -> tuple[float, float]:
+    """σ of integrated white noise after ``t_s``: ``(N·√t, N·√(t³/3))`` (Fig. 4)."""
+
+def detect_static(
+    accel_mps2: ArrayLike, window: int, threshold_mps2_sq: float, min_len: int
+) -> list[tuple[int, int]]:
+    """Static segments ``[start, end)`` by the moving-variance detector.
+
+    Raises:
+        InvalidParameterError, NotFoundError (no static segment).
+    """
+
+def static_mean(accel_mps2: ArrayLike, segs: list[tuple[int, int]]) -> tuple[float, float, int]:
+    """Mean over static segments: ``(value_mps2, std_unc_mps2, dof)``.
+
+    Raises:
+        InvalidParameterError, TooShortError.
+    """
+
+def delta_a_p_from_static(
+    accel_mps2: ArrayLike, segs: list[tuple[int, int]], scale_factor: float
+) -> tuple[float, float, int]:
+    """δa_p of eq. (3) from static segments: ``(value_mps2, std_unc_mps2, dof)``.
+
+    Raises:
+        InvalidParameterError, TooShortError.
+    """
+
+def fit_tumble(
+    angles_rad: ArrayLike, static_means_mps2: ArrayLike, gravity_mps2: float = 9.80665
+) -> dict[str, object]:
+    """Tumble calibration (≥ 4 positions).
+
+    Returns:
+        dict ``scale_factor``, ``bias_mps2``, ``misalignment_rad`` (each
+        ``(value, std_unc, dof)``) and ``rms_residual_mps2``.
+
+    Raises:
+        LengthMismatchError, TooShortError, NotPositiveDefiniteError.
+    """
+
+def fit_against_encoder(
+    accel_meas_mps2: ArrayLike, encoder_pos_m: ArrayLike, dt_s: float, stride: int
+) -> dict[str, object]:
+    """Scale factor and offset from a moving run against the encoder.
+
+    Returns:
+        dict ``scale_factor``, ``offset_mps2`` (each ``(value, std_unc, dof)``), ``windows``.
+
+    Raises:
+        LengthMismatchError, InvalidTimeStepError, InvalidParameterError, TooShortError.
+    """

@@ -1,0 +1,49 @@
+"""The type stubs of the native module agree with it (mypy's stubtest), and type-check."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import strut_kf
+import strut_kf._native as native
+
+
+def test_stubtest_clean():
+    proc = subprocess.run(
+        [sys.executable, "-m", "mypy.stubtest", "strut_kf._native"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_package_is_typed():
+    pkg = Path(strut_kf.__file__).parent
+    assert (pkg / "py.typed").exists()
+    assert (pkg / "_native.pyi").exists()
+
+
+def test_all_reexports_the_native_module():
+    assert sorted(strut_kf.__all__) == sorted(native.__all__)
+    for name in strut_kf.__all__:
+        assert getattr(strut_kf, name) is getattr(native, name)
+
+
+def test_exception_hierarchy():
+    for name in native.__all__:
+        obj = getattr(native, name)
+        if isinstance(obj, type) and issubclass(obj, Exception):
+            assert issubclass(obj, strut_kf.StrutError)
+            assert issubclass(obj, ValueError)
+            assert obj.__module__ == "strut_kf._native"
+
+
+def test_main_runs():
+    proc = subprocess.run(
+        [sys.executable, "-m", "strut_kf"], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "STD error" in proc.stdout
