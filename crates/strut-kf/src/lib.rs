@@ -30,6 +30,7 @@ extern crate alloc;
 pub mod accel;
 pub mod allan;
 pub mod calibrate;
+pub mod driver;
 pub mod error;
 pub mod fusion;
 pub mod integrate;

@@ -16,6 +16,7 @@ use alloc::vec::Vec;
 
 use nalgebra::{ComplexField, SMatrix, SVector};
 
+use crate::driver::{Observer, Output, RunDriver};
 use crate::error::{Error, Result};
 use crate::fusion::{
     Estimate, FixOutcome, FusionConfig, FusionCounters, StrutFusion, flags, model,
@@ -66,64 +67,36 @@ struct Node {
     p_post: SMatrix<f64, 3, 3>,
 }
 
-struct Driver {
-    f: StrutFusion<f64>,
-    nodes: Option<Vec<Node>>,
-    pending_flags: u16,
-    pending_fix: Option<FixOutcome<f64>>,
-    ll: f64,
-    nis_sum: f64,
-}
+/// Records one node per filter stop (prior) and its posterior after fixes, for RTS.
+struct NodeRecorder(Vec<Node>);
 
-impl Driver {
-    fn push_node(&mut self) {
-        let Some(nodes) = self.nodes.as_mut() else {
-            return;
-        };
-        if !self.f.is_initialised() {
-            return;
-        }
-        let t = self.f.time_ns().unwrap_or(0);
-        let (x, p) = (*self.f.state(), *self.f.covariance());
-        match nodes.last_mut() {
+impl Observer<f64> for NodeRecorder {
+    fn stopped(&mut self, f: &StrutFusion<f64>) {
+        let (x, p) = (*f.state(), *f.covariance());
+        self.0.push(Node {
+            t_ns: f.time_ns().unwrap_or(0),
+            x_prior: x,
+            p_prior: p,
+            x_post: x,
+            p_post: p,
+        });
+    }
+    fn updated(&mut self, f: &StrutFusion<f64>) {
+        let (x, p) = (*f.state(), *f.covariance());
+        let t = f.time_ns().unwrap_or(0);
+        match self.0.last_mut() {
             Some(last) if last.t_ns == t => {
                 last.x_post = x;
                 last.p_post = p;
             }
-            _ => nodes.push(Node {
+            // The initialising fix (or a delayed fix before any stop): a node of its own.
+            _ => self.0.push(Node {
                 t_ns: t,
                 x_prior: x,
                 p_prior: p,
                 x_post: x,
                 p_post: p,
             }),
-        }
-    }
-
-    fn fix(&mut self, t_ns: u64, position_m: f64, valid: bool) {
-        if !valid {
-            self.pending_flags |= flags::ENCODER_INVALID;
-            // Count it as the streaming filter would.
-            let _ = self.f.fix_encoder(t_ns, f64::NAN);
-            return;
-        }
-        if let Some(now) = self.f.time_ns()
-            && t_ns > now
-            && self.f.is_initialised()
-            && self.f.advance_to(t_ns).is_ok()
-        {
-            self.push_node();
-        }
-        match self.f.fix_encoder(t_ns, position_m) {
-            Ok(o) => {
-                self.pending_flags |= flags::FIX;
-                self.ll += o.log_likelihood;
-                self.nis_sum += o.nis;
-                self.pending_fix = Some(o);
-                self.push_node();
-            }
-            Err(Error::Gated { .. }) => self.pending_flags |= flags::GATED,
-            Err(_) => self.pending_flags |= flags::ENCODER_INVALID,
         }
     }
 }
@@ -156,66 +129,69 @@ pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Resul
         });
     }
     let latency_ns = ComplexField::round(opts.encoder_latency_s * 1e9) as u64;
-    let mut d = Driver {
-        f: StrutFusion::new(*cfg)?,
-        nodes: opts.smooth.then(Vec::new),
-        pending_flags: 0,
-        pending_fix: None,
-        ll: 0.0,
-        nis_sum: 0.0,
-    };
+    let mut d = RunDriver::new(*cfg)?;
+    let mut rec = NodeRecorder(Vec::new());
     let n = run.accel.len();
     let mut estimates = Vec::with_capacity(n);
     let mut fixes = Vec::with_capacity(n);
     let mut node_of: Vec<usize> = Vec::with_capacity(if opts.smooth { n } else { 0 });
+    let mut collect = |o: Option<Output<f64>>, nodes: usize| {
+        if let Some(o) = o {
+            estimates.push(o.estimate);
+            fixes.push(o.fix);
+            if opts.smooth {
+                node_of.push(nodes.saturating_sub(1));
+            }
+        }
+    };
     let enc = &run.encoder;
     let enc_t = |j: usize| enc.t_ns[j].saturating_sub(latency_ns);
     let mut j = 0usize;
     for i in 0..n {
         let t = run.accel.t_ns[i];
         while j < enc.len() && enc_t(j) < t {
-            d.fix(enc_t(j), enc.position_m[j], enc.valid[j]);
+            // An output handed out by a call belongs to the nodes recorded before it.
+            let before = rec.0.len();
+            let o = if opts.smooth {
+                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec)
+            } else {
+                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut ())
+            };
+            collect(o, before);
             j += 1;
         }
-        let a = if run.accel.valid[i] {
-            run.accel.accel_mps2[i]
+        let before = rec.0.len();
+        let o = if opts.smooth {
+            d.accel(t, run.accel.accel_mps2[i], run.accel.valid[i], &mut rec)
         } else {
-            f64::NAN
+            d.accel(t, run.accel.accel_mps2[i], run.accel.valid[i], &mut ())
         };
-        // Time cannot go backwards here (validated), so step_accel only fails on overflow.
-        let _ = d.f.step_accel(t, a)?;
-        d.push_node();
+        collect(o, before);
         while j < enc.len() && enc_t(j) == t {
-            d.fix(enc_t(j), enc.position_m[j], enc.valid[j]);
+            let before = rec.0.len();
+            let o = if opts.smooth {
+                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec)
+            } else {
+                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut ())
+            };
+            collect(o, before);
             j += 1;
-        }
-        let mut e = d.f.estimate();
-        e.flags |= d.pending_flags;
-        estimates.push(e);
-        fixes.push(d.pending_fix.take());
-        d.pending_flags = 0;
-        if let Some(nodes) = &d.nodes {
-            node_of.push(nodes.len().saturating_sub(1));
         }
     }
-    let counters = *d.f.counters();
-    let accepted = counters.fixes.saturating_sub(1); // the first fix initialises, no innovation
-    let mean_nis = if accepted > 0 {
-        d.nis_sum / accepted as f64
+    collect(d.finish(), rec.0.len());
+    let counters = *d.filter().counters();
+    let smoothed = if opts.smooth && !rec.0.is_empty() {
+        Some(smooth(cfg, &rec.0, &node_of, &estimates)?)
     } else {
-        f64::NAN
-    };
-    let smoothed = match d.nodes {
-        Some(nodes) if !nodes.is_empty() => Some(smooth(cfg, &nodes, &node_of, &estimates)?),
-        _ => None,
+        None
     };
     Ok(FusedRun {
         estimates,
         fixes,
         smoothed,
         counters,
-        log_likelihood: d.ll,
-        mean_nis,
+        log_likelihood: d.log_likelihood(),
+        mean_nis: d.mean_nis(),
     })
 }
 
