@@ -372,6 +372,7 @@ pub fn best_configs(
         &TuneOptions {
             objective,
             params,
+            fuse: fuse_options(&run, false),
             ..TuneOptions::default()
         },
     )
@@ -388,10 +389,7 @@ pub fn best_configs(
         &TuneOptions {
             objective,
             params,
-            fuse: FuseOptions {
-                smooth: true,
-                ..FuseOptions::default()
-            },
+            fuse: fuse_options(&run, true),
             ..TuneOptions::default()
         },
     )
@@ -421,16 +419,23 @@ pub const PAPER_STD_MM: [Option<f64>; 7] = [
     None,
 ];
 
+/// Fusion options for `run`: the encoder latency from the run's metadata key
+/// `encoder.latency_s` (written by the simulator and carried by the MCAP `strut_kf.run`
+/// record) when present and valid, else none.
+pub fn fuse_options(run: &Run, smooth: bool) -> FuseOptions {
+    let encoder_latency_s = run
+        .meta("encoder.latency_s")
+        .and_then(|v| v.parse::<f64>().ok())
+        .filter(|v| v.is_finite() && *v >= 0.0)
+        .unwrap_or(0.0);
+    FuseOptions {
+        smooth,
+        encoder_latency_s,
+    }
+}
+
 fn fused(run: &Run, cfg: &FusionConfig<f64>, smooth: bool) -> Result<FusedRun> {
-    fuse_run(
-        run,
-        cfg,
-        &FuseOptions {
-            smooth,
-            ..FuseOptions::default()
-        },
-    )
-    .map_err(core("fusion"))
+    fuse_run(run, cfg, &fuse_options(run, smooth)).map_err(core("fusion"))
 }
 
 /// The accuracy of every row on one run.
@@ -605,7 +610,12 @@ pub fn paper_table(sim: &SimConfig, seeds: &[u64], calibration_seed: u64) -> Res
             };
             Row {
                 name: ROWS[r],
-                paper_std_mm: PAPER_STD_MM[r],
+                // The paper's figures belong to its rig: shown for the `gao2007` preset only.
+                paper_std_mm: if sim.name == "gao2007" {
+                    PAPER_STD_MM[r]
+                } else {
+                    None
+                },
                 pos_std_mm: col(&|a| a.position.std),
                 pos_rms_mm: col(&|a| a.position.rms),
                 pos_max_mm: col(&|a| a.position.max_abs),

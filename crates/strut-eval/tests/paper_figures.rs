@@ -28,7 +28,10 @@ fn gao2007_table_reaches_the_paper_and_beats_it() {
     assert!(std("KF paper, pre-corrected") <= 0.12, "{t}");
     // The project's best forward filter is ≥ 3× better than the paper's configuration and
     // better than the encoder alone on the structural error it cannot see.
-    assert!(std("best forward (project)") * 3.0 <= std("KF paper, pre-corrected"), "{t}");
+    assert!(
+        std("best forward (project)") * 3.0 <= std("KF paper, pre-corrected"),
+        "{t}"
+    );
     assert!(std("best forward (project)") < std("encoder only"), "{t}");
     // RTS smoothing improves the velocity estimate. (It does not improve the position STD on
     // this preset: see BENCHMARKS/README figures and the fusion issue's note.)
