@@ -12,6 +12,11 @@
 //!
 //! Every method checks its inputs first and changes nothing when it returns an error.
 
+// The per-step helpers are `inline(always)`: measured (callgrind, BENCHMARKS.md), LLVM kept
+// `mat_mul`, `joseph_scalar` & co. out of line and returned their matrices through `memcpy`.
+// The checks use `&`, not `&&`, on purpose: no branch per entry, so they vectorise.
+#![allow(clippy::inline_always, clippy::needless_bitwise_bool)]
+
 use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use crate::error::{Error, Result};
@@ -19,16 +24,66 @@ use crate::error::{Error, Result};
 /// ln(2π), for the Gaussian log-likelihood.
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
-/// True when every entry is finite (no short-circuit, so it vectorises).
-#[inline]
+/// True when every entry is finite (no short-circuit, over the contiguous storage, so it
+/// vectorises; nalgebra's strided `iter()` does not).
+#[allow(clippy::eq_op)] // `v - v` is the finiteness test itself
+#[inline(always)]
 pub(crate) fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(
     m: &SMatrix<T, R, C>,
 ) -> bool {
-    m.iter().fold(true, |acc, v| acc & v.is_finite())
+    // `v − v` is +0 for every finite `v` and NaN for ±∞ and NaN: one subtraction and one
+    // packed compare per pair of entries (a 64-bit `is_finite` needs integer shuffles on
+    // baseline x86-64).
+    m.as_slice()
+        .iter()
+        .fold(true, |acc, &v| acc & (v - v == T::zero()))
+}
+
+/// Entry-wise `a == b` (IEEE: NaN differs from everything), without short-circuit so that it
+/// vectorises.
+#[inline(always)]
+fn same_entries<T: RealField + Copy, const R: usize, const C: usize>(
+    a: &SMatrix<T, R, C>,
+    b: &SMatrix<T, R, C>,
+) -> bool {
+    a.as_slice()
+        .iter()
+        .zip(b.as_slice())
+        .fold(true, |acc, (x, y)| acc & (*x == *y))
+}
+
+/// `Σ t[i] + extra`, summed as a balanced tree: ⌈log₂(N + 1)⌉ dependent additions instead of
+/// `N` (the sums of the filter sit on the step-to-step dependency chain through `P` and `x`).
+/// Fully unrolled for a fixed `N`.
+#[inline(always)]
+pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra: T) -> T {
+    let mut len = N;
+    let mut extra = Some(extra);
+    while len > 1 {
+        let half = len / 2;
+        for i in 0..half {
+            t[i] = t[2 * i] + t[2 * i + 1];
+        }
+        if len % 2 == 1 {
+            let last = t[len - 1];
+            t[half] = match extra.take() {
+                Some(e) => last + e,
+                None => last,
+            };
+            len = half + 1;
+        } else {
+            len = half;
+        }
+    }
+    match (N, extra) {
+        (0, Some(e)) => e,
+        (_, Some(e)) => t[0] + e,
+        (_, None) => t[0],
+    }
 }
 
 /// `A x` for small fixed sizes (plain loops, fully unrolled by the compiler).
-#[inline]
+#[inline(always)]
 pub(crate) fn mat_vec<T: RealField + Copy, const R: usize, const C: usize>(
     a: &SMatrix<T, R, C>,
     x: &SVector<T, C>,
@@ -47,7 +102,7 @@ pub(crate) fn mat_vec<T: RealField + Copy, const R: usize, const C: usize>(
 }
 
 /// `A B` for small fixed sizes (plain loops, fully unrolled by the compiler).
-#[inline]
+#[inline(always)]
 pub(crate) fn mat_mul<T: RealField + Copy, const R: usize, const K: usize, const C: usize>(
     a: &SMatrix<T, R, K>,
     b: &SMatrix<T, K, C>,
@@ -123,6 +178,8 @@ pub(crate) fn to_f64<T: RealField + Copy>(v: T) -> f64 {
 }
 
 /// Checks a process-noise matrix: finite, symmetric, positive semi-definite.
+#[cold]
+#[inline(never)]
 pub(crate) fn check_q<T: RealField + Copy, const N: usize>(q: &SMatrix<T, N, N>) -> Result<()> {
     if !all_finite(q) {
         return Err(Error::NonFinite { what: "Q" });
@@ -137,6 +194,8 @@ pub(crate) fn check_q<T: RealField + Copy, const N: usize>(q: &SMatrix<T, N, N>)
 }
 
 /// Checks a measurement-noise matrix: finite, symmetric, positive definite.
+#[cold]
+#[inline(never)]
 pub(crate) fn check_r<T: RealField + Copy, const M: usize>(r: &SMatrix<T, M, M>) -> Result<()> {
     if !all_finite(r) {
         return Err(Error::NonFinite { what: "R" });
@@ -151,7 +210,7 @@ pub(crate) fn check_r<T: RealField + Copy, const M: usize>(r: &SMatrix<T, M, M>)
 }
 
 /// Upper triangle of `A Bᵀ + C` mirrored into a symmetric matrix (`C` read upper).
-#[inline]
+#[inline(always)]
 fn sym_abt_plus_c<T: RealField + Copy, const N: usize, const K: usize>(
     a: &SMatrix<T, N, K>,
     b: &SMatrix<T, N, K>,
@@ -160,10 +219,10 @@ fn sym_abt_plus_c<T: RealField + Copy, const N: usize, const K: usize>(
     let mut out = SMatrix::<T, N, N>::zeros();
     for j in 0..N {
         for i in 0..=j {
-            let mut s = c[(i, j)];
-            for k in 0..K {
-                s += a[(i, k)] * b[(j, k)];
-            }
+            let s = tree_sum(
+                core::array::from_fn::<T, K, _>(|k| a[(i, k)] * b[(j, k)]),
+                c[(i, j)],
+            );
             out[(i, j)] = s;
             out[(j, i)] = s;
         }
@@ -181,7 +240,7 @@ fn sym_abt_plus_c<T: RealField + Copy, const N: usize, const K: usize>(
 /// `r ≪ hph`), so the `r k kᵀ` term that keeps `P` positive survives; the first-order
 /// insensitivity to errors in `k` is the Joseph property. The upper triangle is computed and
 /// mirrored.
-#[inline]
+#[inline(always)]
 fn joseph_scalar<T: RealField + Copy, const N: usize>(
     p: &SMatrix<T, N, N>,
     ph: &SVector<T, N>,
@@ -347,18 +406,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         Ok(())
     }
 
-    #[inline]
+    #[inline(always)]
     fn accept_q(&mut self, q: &SMatrix<T, N, N>) -> Result<()> {
-        if *q != self.q_ok {
+        if !same_entries(q, &self.q_ok) {
             check_q(q)?;
             self.q_ok = *q;
         }
         Ok(())
     }
 
-    #[inline]
+    #[inline(always)]
     fn accept_r(&mut self, r: &SMatrix<T, M, M>) -> Result<()> {
-        if *r != self.r_ok {
+        if !same_entries(r, &self.r_ok) {
             check_r(r)?;
             self.r_ok = *r;
         }
@@ -369,16 +428,30 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     ///
     /// `F` must be finite, `Q` finite, symmetric and positive semi-definite (checked in full
     /// only when `Q` differs from the last accepted one).
-    #[allow(non_snake_case)]
     pub fn predict(&mut self, f: &SMatrix<T, N, N>, q: &SMatrix<T, N, N>) -> Result<()> {
+        let (x, p) = self.predicted(f, q)?;
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
+    /// The checked time update `(F x, F P Fᵀ + Q)`, without committing it.
+    #[allow(non_snake_case)]
+    #[inline(always)]
+    fn predicted(
+        &mut self,
+        f: &SMatrix<T, N, N>,
+        q: &SMatrix<T, N, N>,
+    ) -> Result<(SVector<T, N>, SMatrix<T, N, N>)> {
         if !all_finite(f) {
             return Err(Error::NonFinite { what: "F" });
         }
         self.accept_q(q)?;
         let x = mat_vec(f, &self.x); // eq. (7)
         let FP = mat_mul(f, &self.p);
-        let p = sym_abt_plus_c(&FP, f, q);
-        self.commit_predict(x, p)
+        let p = sym_abt_plus_c(&FP, f, q); // eq. (8)
+        Self::check_predicted(&x, &p)?;
+        Ok((x, p))
     }
 
     /// Time update with a control input: `x ← F x + B u`, `P ← F P Fᵀ + Q`.
@@ -403,20 +476,22 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         let x = mat_vec(f, &self.x) + mat_vec(b, u);
         let FP = mat_mul(f, &self.p);
         let p = sym_abt_plus_c(&FP, f, q);
-        self.commit_predict(x, p)
-    }
-
-    #[inline]
-    fn commit_predict(&mut self, x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<()> {
-        // Overflow guard: only huge (finite) inputs can make the result non-finite.
-        if !(all_finite(&x) && all_finite(&p)) {
-            return Err(Error::NonFinite {
-                what: "predicted state (overflow)",
-            });
-        }
+        Self::check_predicted(&x, &p)?;
         self.x = x;
         self.p = p;
         Ok(())
+    }
+
+    #[inline(always)]
+    fn check_predicted(x: &SVector<T, N>, p: &SMatrix<T, N, N>) -> Result<()> {
+        // Overflow guard: only huge (finite) inputs can make the result non-finite.
+        if all_finite(x) & all_finite(p) {
+            Ok(())
+        } else {
+            Err(Error::NonFinite {
+                what: "predicted state (overflow)",
+            })
+        }
     }
 
     /// Measurement update (eq. 9) with `z = H x + v`, `v ~ N(0, R)`, in Joseph form.
@@ -560,78 +635,152 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         if !all_finite(h) {
             return Err(Error::NonFinite { what: "H" });
         }
-        let ph = self.p * h.transpose();
-        let hph = h.dot(&ph.transpose());
-        let hx = h.dot(&self.x.transpose());
-        self.scalar_core(z, hx, &ph, hph, r)
+        let ph = mat_vec(&self.p, &h.transpose());
+        let hph = tree_sum(core::array::from_fn::<T, N, _>(|i| h[i] * ph[i]), T::zero());
+        let hx = tree_sum(
+            core::array::from_fn::<T, N, _>(|i| h[i] * self.x[i]),
+            T::zero(),
+        );
+        let (x, p, k, innovation) = scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?;
+        self.commit(x, p, k);
+        Ok(innovation)
     }
 
     /// Update with a direct measurement of state `index` (`H = e_indexᵀ`, e.g. the encoder
     /// position of eq. 9 with `index = 0`): the numbers of [`update`](Self::update) with that
-    /// `H`, without any product with `H`. `index ≥ N` is [`Error::InvalidParameter`].
+    /// `H`, without any product with `H` (only column `index` of `P` is read for the gain).
+    /// `index ≥ N` is [`Error::InvalidParameter`].
     pub fn update_unit(&mut self, z: T, index: usize, r: T) -> Result<Innovation<T, 1>> {
-        if index >= N {
-            return Err(Error::InvalidParameter {
-                what: "index must be < N",
-            });
-        }
-        if !(z.is_finite()) {
-            return Err(Error::NonFinite { what: "z" });
-        }
-        let ph = self.p.column(index).into_owned();
-        let hph = self.p[(index, index)];
-        let hx = self.x[index];
-        self.scalar_core(z, hx, &ph, hph, r)
+        let (x, p, k, innovation) = unit_step(&self.x, &self.p, self.gate, z, index, r)?;
+        self.commit(x, p, k);
+        Ok(innovation)
     }
 
-    #[inline]
-    fn scalar_core(
+    /// Time update and direct measurement of state `index` in one call: exactly
+    /// [`predict(f, q)`](Self::predict) followed by
+    /// [`update_unit(z, index, r)`](Self::update_unit) — the same numbers, errors and state
+    /// afterwards — but without storing and reloading the predicted state in between (the
+    /// controller's per-sample path: one accelerometer step and one encoder fix).
+    ///
+    /// When the time update fails, nothing changes. When the measurement update fails
+    /// (invalid `index`, `z` or `r`, `S` not positive, gated, overflow), the filter keeps the
+    /// *predicted* state, as after the two separate calls, and the error is returned.
+    pub fn predict_update_unit(
         &mut self,
+        f: &SMatrix<T, N, N>,
+        q: &SMatrix<T, N, N>,
         z: T,
-        hx: T,
-        ph: &SVector<T, N>,
-        hph: T,
+        index: usize,
         r: T,
     ) -> Result<Innovation<T, 1>> {
-        if !r.is_finite() {
-            return Err(Error::NonFinite { what: "R" });
+        let (x_prior, p_prior) = self.predicted(f, q)?;
+        match unit_step(&x_prior, &p_prior, self.gate, z, index, r) {
+            Ok((x, p, k, innovation)) => {
+                self.commit(x, p, k);
+                Ok(innovation)
+            }
+            Err(e) => {
+                self.x = x_prior;
+                self.p = p_prior;
+                Err(e)
+            }
         }
-        if r <= T::zero() {
-            return Err(Error::NotPositiveDefinite { what: "R" });
-        }
-        let y = z - hx; // eq. (9)
-        let s = hph + r;
-        // r and P are finite, so s is: `<=` cannot miss a NaN here.
-        if s <= T::zero() {
-            return Err(Error::NotPositiveDefinite { what: "S" });
-        }
-        let s_inv = T::one() / s;
-        let nis = y * y * s_inv;
-        if let Some(t) = self.gate
-            && nis > t
-        {
-            return Err(Error::Gated { nis: to_f64(nis) });
-        }
-        let k = ph * s_inv;
-        let x = self.x + k * y;
-        let p = joseph_scalar(&self.p, ph, &k, hph, r);
-        if !(all_finite(&x) && all_finite(&p)) {
-            return Err(Error::NonFinite {
-                what: "updated state (overflow)",
-            });
-        }
+    }
+
+    #[inline(always)]
+    fn commit(&mut self, x: SVector<T, N>, p: SMatrix<T, N, N>, k: SVector<T, N>) {
         self.x = x;
         self.p = p;
         self.gain = k;
-        let half: T = nalgebra::convert(0.5);
-        let ln_2pi: T = nalgebra::convert(LN_2PI);
-        Ok(Innovation {
-            y: SVector::<T, 1>::new(y),
-            s: SMatrix::<T, 1, 1>::new(s),
-            nis,
-            log_likelihood: -half * (nis + s.ln() + ln_2pi),
-        })
     }
+}
+
+/// The checked update of `(x, P)` with a direct measurement of state `index`; the filter is
+/// not touched.
+#[allow(clippy::type_complexity)]
+#[inline(always)]
+fn unit_step<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+    gate: Option<T>,
+    z: T,
+    index: usize,
+    r: T,
+) -> Result<(
+    SVector<T, N>,
+    SMatrix<T, N, N>,
+    SVector<T, N>,
+    Innovation<T, 1>,
+)> {
+    if index >= N {
+        return Err(Error::InvalidParameter {
+            what: "index must be < N",
+        });
+    }
+    if !(z.is_finite()) {
+        return Err(Error::NonFinite { what: "z" });
+    }
+    let ph = p.column(index).into_owned();
+    scalar_step(x, p, gate, z, x[index], &ph, p[(index, index)], r)
+}
+
+/// The scalar measurement update of `(x, P)` given `hx = h x`, `ph = P hᵀ`, `hph = h P hᵀ`:
+/// gain, Joseph covariance ([`joseph_scalar`]), innovation. Returns the new `(x, P, k)` and
+/// the prior innovation; the filter is not touched.
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[inline(always)]
+fn scalar_step<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+    gate: Option<T>,
+    z: T,
+    hx: T,
+    ph: &SVector<T, N>,
+    hph: T,
+    r: T,
+) -> Result<(
+    SVector<T, N>,
+    SMatrix<T, N, N>,
+    SVector<T, N>,
+    Innovation<T, 1>,
+)> {
+    if !r.is_finite() {
+        return Err(Error::NonFinite { what: "R" });
+    }
+    if r <= T::zero() {
+        return Err(Error::NotPositiveDefinite { what: "R" });
+    }
+    let y = z - hx; // eq. (9)
+    let s = hph + r;
+    // r and P are finite, so s is: `<=` cannot miss a NaN here.
+    if s <= T::zero() {
+        return Err(Error::NotPositiveDefinite { what: "S" });
+    }
+    // One division, off the dependency chain of `P` only through the gain.
+    let s_inv = T::one() / s;
+    let nis = y * y * s_inv;
+    if let Some(t) = gate
+        && nis > t
+    {
+        return Err(Error::Gated { nis: to_f64(nis) });
+    }
+    let k = ph * s_inv;
+    let x_new = x + k * y;
+    let p_new = joseph_scalar(p, ph, &k, hph, r);
+    if !(all_finite(&x_new) & all_finite(&p_new)) {
+        return Err(Error::NonFinite {
+            what: "updated state (overflow)",
+        });
+    }
+    let half: T = nalgebra::convert(0.5);
+    let ln_2pi: T = nalgebra::convert(LN_2PI);
+    let innovation = Innovation {
+        y: SVector::<T, 1>::new(y),
+        s: SMatrix::<T, 1, 1>::new(s),
+        nis,
+        log_likelihood: -half * (nis + s.ln() + ln_2pi),
+    };
+    Ok((x_new, p_new, k, innovation))
 }
 
 #[cfg(test)]
@@ -674,5 +823,55 @@ mod tests {
         assert!((kf.p()[(0, 0)] - (2.0 - 4.0 / 3.0)).abs() < TOL);
         assert!((kf.p()[(0, 1)] - (0.5 - 1.0 / 3.0)).abs() < TOL);
         assert!((kf.p()[(1, 1)] - (1.0 - 0.25 / 3.0)).abs() < TOL);
+    }
+
+    #[test]
+    fn fused_predict_update_unit_equals_the_two_calls() {
+        let f = crate::models::paper_f(1e-3_f64).unwrap();
+        let q = crate::models::paper_q(1e-3_f64, 0.09).unwrap();
+        let p0 = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(1e-6, 4e-5, 3e-4));
+        let mut a = KalmanFilter::<f64, 3, 1>::new(SVector::zeros(), p0).unwrap();
+        let mut b = a.clone();
+        for k in 0..2000 {
+            let z = 1e-4 * (f64::from(k) * 1e-2).sin();
+            a.predict(&f, &q).unwrap();
+            let ia = a.update_unit(z, 0, 9e-12).unwrap();
+            let ib = b.predict_update_unit(&f, &q, z, 0, 9e-12).unwrap();
+            assert_eq!(ia, ib);
+            assert_eq!(a.x(), b.x());
+            assert_eq!(a.p(), b.p());
+            assert_eq!(a.last_gain(), b.last_gain());
+        }
+        // A rejected fix keeps the prediction, as after the two calls.
+        a.set_gate(Some(1.0)).unwrap();
+        b.set_gate(Some(1.0)).unwrap();
+        a.predict(&f, &q).unwrap();
+        assert!(matches!(
+            a.update_unit(1.0, 0, 9e-12),
+            Err(Error::Gated { .. })
+        ));
+        assert!(matches!(
+            b.predict_update_unit(&f, &q, 1.0, 0, 9e-12),
+            Err(Error::Gated { .. })
+        ));
+        assert_eq!((a.x(), a.p()), (b.x(), b.p()));
+        // A failing time update changes nothing.
+        let before = (*b.x(), *b.p());
+        let mut bad_f = f;
+        bad_f[(0, 1)] = f64::NAN;
+        assert!(b.predict_update_unit(&bad_f, &q, 0.0, 0, 9e-12).is_err());
+        assert_eq!((*b.x(), *b.p()), before);
+        // A bad index is an update error: the prediction is kept.
+        assert!(b.predict_update_unit(&f, &q, 0.0, 3, 9e-12).is_err());
+        a.predict(&f, &q).unwrap();
+        assert_eq!((a.x(), a.p()), (b.x(), b.p()));
+    }
+
+    #[test]
+    fn tree_sum_adds_everything() {
+        assert!((tree_sum([1.0_f64, 2.0, 3.0], 4.0) - 10.0).abs() < TOL);
+        assert!((tree_sum([1.0_f64; 9], 1.0) - 10.0).abs() < TOL);
+        assert!((tree_sum([1.0_f64; 6], 0.5) - 6.5).abs() < TOL);
+        assert!((tree_sum::<f64, 0>([], 2.0) - 2.0).abs() < TOL);
     }
 }

@@ -12,7 +12,7 @@
 use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use crate::error::{Error, Result};
-use crate::kalman::{all_finite, check_q, check_r, mat_vec};
+use crate::kalman::{all_finite, check_q, check_r, mat_vec, tree_sum};
 
 /// Upper bound on doubling steps (each one doubles the horizon: 2⁶⁰ Riccati steps).
 const MAX_DOUBLING: usize = 60;
@@ -287,9 +287,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> SteadyStateFilter<T, N
         if !all_finite(z) {
             return Err(Error::NonFinite { what: "z" });
         }
-        // x⁺ = F x + K (z − H F x) = (I − K H) F x + K z.
-        let y = z - mat_vec(&self.hf, &self.x);
-        self.x = mat_vec(&self.a, &self.x) + mat_vec(&self.k, z);
+        // x⁺ = F x + K (z − H F x) = (I − K H) F x + K z. Only `A x` is on the step-to-step
+        // dependency chain: `K z` is added inside a balanced sum (⌈log₂(N + 1)⌉ dependent
+        // additions after the products, not N).
+        let x = self.x;
+        let kz = mat_vec(&self.k, z);
+        let y = z - mat_vec(&self.hf, &x);
+        self.x = SVector::from_fn(|i, _| {
+            tree_sum(
+                core::array::from_fn::<T, N, _>(|j| self.a[(i, j)] * x[j]),
+                kz[i],
+            )
+        });
         Ok(y)
     }
 
