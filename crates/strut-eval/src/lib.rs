@@ -377,10 +377,10 @@ pub fn best_configs(
         },
     )
     .map_err(core("tuning the forward filter"))?;
-    // The smoother averages the accelerometer noise itself (both ways in time), and a causal
-    // low-pass would only add a lag it cannot undo: no low-pass in the smoothed model.
+    // The smoother averages the accelerometer noise itself (both ways in time); the low-pass
+    // stays, tuned, for the lag 2ζ/ω_n of the drive's damping it also stands in for.
     let smooth_base = FusionConfig {
-        compliance_tau_s: 0.0,
+        compliance_tau_s: 0.002,
         ..forward.config
     };
     let smoothed = tune(
@@ -697,7 +697,7 @@ impl fmt::Display for PaperTable {
                 ),
             };
             format!(
-                "{q}, R = {:.3e} m² (σ {:.2} µm), compliance 1/ω² = {:.3e} s² ({:.2} Hz), τ = {} ms",
+                "{q}, R = {:.3e} m² (σ {:.2} µm), compliance 1/ω² = {:.3e} s² ({:.2} Hz), τ = {:.2} ms",
                 c.r_encoder_m2,
                 c.r_encoder_m2.sqrt() * 1e6,
                 c.compliance_s2,

@@ -67,7 +67,8 @@ fn auto_tuning_is_within_ten_percent_of_the_best_grid_point() {
     };
     let r_axis = [1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6];
     let k_axis = [1e-4, 2e-4, 3e-4, 3.5e-4, 4e-4, 4.5e-4, 5e-4, 6e-4];
-    let grid = grid_search(&run, &base, &[&r_axis, &k_axis], &opts).unwrap();
+    let tau_axis = [0.002, 0.005, 0.01];
+    let grid = grid_search(&run, &base, &[&r_axis, &k_axis, &tau_axis], &opts).unwrap();
     let auto = tune(&run, &base, &opts).unwrap();
     assert!(
         auto.objective <= 1.1 * grid.objective,

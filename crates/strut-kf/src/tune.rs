@@ -45,7 +45,9 @@ pub struct TuneParams {
     pub process_noise: bool,
     /// `r_encoder_m2`.
     pub r: bool,
-    /// `compliance_s2` (only when the base configuration's is > 0).
+    /// `compliance_s2` (only when the base configuration's is > 0), and with it
+    /// `compliance_tau_s` when the base configuration's is > 0 (the low-pass also stands in
+    /// for the lag `2ζ/ω_n` of the drive's damping: `d ≈ −a(t − 2ζ/ω_n)/ω_n²`).
     pub compliance: bool,
 }
 
@@ -104,7 +106,7 @@ pub struct TuneResult {
     pub converged: bool,
 }
 
-/// The ln-parameters searched, in the order [process noise…, R, compliance], as selected by
+/// The ln-parameters searched, in the order [process noise…, R, compliance, τ], as selected by
 /// `sel`.
 fn params(cfg: &FusionConfig<f64>, sel: TuneParams) -> Result<Vec<f64>> {
     let ln = |v: f64, what: &'static str| {
@@ -140,6 +142,9 @@ fn params(cfg: &FusionConfig<f64>, sel: TuneParams) -> Result<Vec<f64>> {
     }
     if sel.compliance && cfg.compliance_s2 > 0.0 {
         p.push(ln(cfg.compliance_s2, "compliance_s2")?);
+        if cfg.compliance_tau_s > 0.0 {
+            p.push(ln(cfg.compliance_tau_s, "compliance_tau_s")?);
+        }
     }
     if p.is_empty() {
         return Err(Error::InvalidParameter {
@@ -172,6 +177,9 @@ fn with_params(base: &FusionConfig<f64>, sel: TuneParams, p: &[f64]) -> FusionCo
     }
     if sel.compliance && base.compliance_s2 > 0.0 {
         cfg.compliance_s2 = next();
+        if base.compliance_tau_s > 0.0 {
+            cfg.compliance_tau_s = next();
+        }
     }
     cfg
 }
