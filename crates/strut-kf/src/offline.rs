@@ -67,11 +67,15 @@ struct Node {
     p_post: SMatrix<f64, 3, 3>,
 }
 
-/// Records one node per filter stop (prior) and its posterior after fixes, for RTS.
-struct NodeRecorder(Vec<Node>);
+/// Records one node per filter stop (prior) and its posterior after fixes, for RTS; records
+/// nothing when disabled (a forward pass only).
+struct NodeRecorder(Vec<Node>, bool);
 
 impl Observer<f64> for NodeRecorder {
     fn stopped(&mut self, f: &StrutFusion<f64>) {
+        if !self.1 {
+            return;
+        }
         let (x, p) = (*f.state(), *f.covariance());
         self.0.push(Node {
             t_ns: f.time_ns().unwrap_or(0),
@@ -82,6 +86,9 @@ impl Observer<f64> for NodeRecorder {
         });
     }
     fn updated(&mut self, f: &StrutFusion<f64>) {
+        if !self.1 {
+            return;
+        }
         let (x, p) = (*f.state(), *f.covariance());
         let t = f.time_ns().unwrap_or(0);
         match self.0.last_mut() {
@@ -130,7 +137,7 @@ pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Resul
     }
     let latency_ns = ComplexField::round(opts.encoder_latency_s * 1e9) as u64;
     let mut d = RunDriver::new(*cfg)?;
-    let mut rec = NodeRecorder(Vec::new());
+    let mut rec = NodeRecorder(Vec::new(), opts.smooth);
     let n = run.accel.len();
     let mut estimates = Vec::with_capacity(n);
     let mut fixes = Vec::with_capacity(n);
@@ -152,28 +159,16 @@ pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Resul
         while j < enc.len() && enc_t(j) < t {
             // An output handed out by a call belongs to the nodes recorded before it.
             let before = rec.0.len();
-            let o = if opts.smooth {
-                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec)
-            } else {
-                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut ())
-            };
+            let o = d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec);
             collect(o, before);
             j += 1;
         }
         let before = rec.0.len();
-        let o = if opts.smooth {
-            d.accel(t, run.accel.accel_mps2[i], run.accel.valid[i], &mut rec)
-        } else {
-            d.accel(t, run.accel.accel_mps2[i], run.accel.valid[i], &mut ())
-        };
+        let o = d.accel(t, run.accel.accel_mps2[i], run.accel.valid[i], &mut rec);
         collect(o, before);
         while j < enc.len() && enc_t(j) == t {
             let before = rec.0.len();
-            let o = if opts.smooth {
-                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec)
-            } else {
-                d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut ())
-            };
+            let o = d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec);
             collect(o, before);
             j += 1;
         }
