@@ -1,0 +1,400 @@
+//! JSON configuration files of the fusion filter: [`FusionConfig<f64>`] (the core has no serde)
+//! plus the pre-correction offset a calibration found, as `strut calibrate -o` writes them and
+//! `strut fuse --config FILE` reads them.
+//!
+//! # Schema (format version 1)
+//!
+//! ```json
+//! {
+//!   "format": "strut_kf.fusion_config",
+//!   "version": 1,
+//!   "process_noise": { "model": "paper", "q0_m2ps4": 0.09 },
+//!   "r_encoder_m2": 9e-12,
+//!   "p0_diag": [1e-6, 4e-5, 3e-4],
+//!   "gate_chi2": null,
+//!   "dropout_after_s": 0.05,
+//!   "max_latency_s": 0.05,
+//!   "compliance_s2": 0.0,
+//!   "compliance_tau_s": 0.0,
+//!   "accel_offset_mps2": 0.0149,
+//!   "notes": ["free text"]
+//! }
+//! ```
+//!
+//! | key | unit | meaning ([`FusionConfig`] field) |
+//! |---|---|---|
+//! | `format`, `version` | – | optional; when present they must be `"strut_kf.fusion_config"` and `1` |
+//! | `process_noise` | – | `{"model": "paper", "q0_m2ps4"}` ([`ProcessNoise::Paper`], m²/s⁴ per step) or `{"model": "physical", "accel_white_psd_m2ps3", "bias_rw_psd_m2ps5"}` ([`ProcessNoise::Physical`]) |
+//! | `r_encoder_m2` | m² | variance of an encoder fix (`R`) |
+//! | `p0_diag` | m², m²/s², m²/s⁴ | initial covariance diagonal |
+//! | `gate_chi2` | – | χ² gate on the NIS (1 dof), `null` for none |
+//! | `dropout_after_s` | s | dropout flag after this long without a fix |
+//! | `max_latency_s` | s | oldest delayed fix still applied |
+//! | `compliance_s2` | s² | drive compliance `1/ω_n²` (0 = rigid) |
+//! | `compliance_tau_s` | s | low-pass of the compliance term's acceleration |
+//! | `accel_offset_mps2` | m/s² | optional: pre-correction δa_p subtracted from every accelerometer sample before fusion |
+//! | `notes` | – | optional free text (where the values came from) |
+//!
+//! Every [`FusionConfig`] key is required, unknown keys are refused (a typo must not fall back
+//! to a default silently), and the result must pass [`FusionConfig::validate`].
+//! Floats are written in the shortest form that parses back to the same `f64`.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use strut_kf::fusion::{FusionConfig, ProcessNoise};
+
+use crate::error::IoError;
+
+/// The value of the `format` key.
+pub const CONFIG_FORMAT: &str = "strut_kf.fusion_config";
+/// The format version this module writes and reads.
+pub const CONFIG_VERSION: u32 = 1;
+
+/// A configuration file: the filter's configuration and what else a calibration found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigFile {
+    /// The filter's configuration.
+    pub fusion: FusionConfig<f64>,
+    /// Pre-correction offset δa_p (m/s²) to subtract from every accelerometer sample.
+    pub accel_offset_mps2: Option<f64>,
+    /// Free-text notes (provenance of the values).
+    pub notes: Vec<String>,
+}
+
+impl From<FusionConfig<f64>> for ConfigFile {
+    fn from(fusion: FusionConfig<f64>) -> Self {
+        ConfigFile {
+            fusion,
+            accel_offset_mps2: None,
+            notes: Vec::new(),
+        }
+    }
+}
+
+/// An error reading or writing a configuration file.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file could not be opened, read or written ([`IoError::Open`], [`IoError::NotAFile`],
+    /// [`IoError::Empty`], [`IoError::Io`]).
+    Io(IoError),
+    /// The text is not JSON of this schema (syntax, missing or unknown key, wrong type).
+    Json {
+        /// The file, when the text came from one.
+        path: Option<PathBuf>,
+        /// Line of the error (1-based; 0 when unknown).
+        line: usize,
+        /// Column of the error (1-based; 0 when unknown).
+        column: usize,
+        /// What serde_json said.
+        detail: String,
+    },
+    /// The values parse but do not make a valid configuration.
+    Invalid {
+        /// The file, when the text came from one.
+        path: Option<PathBuf>,
+        /// What is wrong.
+        detail: String,
+    },
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let name = |p: &Option<PathBuf>| {
+            p.as_ref()
+                .map_or_else(|| "configuration".to_owned(), |p| p.display().to_string())
+        };
+        match self {
+            ConfigError::Io(e) => write!(f, "{e}"),
+            ConfigError::Json {
+                path,
+                line,
+                column,
+                detail,
+            } => write!(
+                f,
+                "{}: not a valid fusion configuration (line {line}, column {column}): {detail}",
+                name(path)
+            ),
+            ConfigError::Invalid { path, detail } => {
+                write!(f, "{}: invalid fusion configuration: {detail}", name(path))
+            }
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ConfigError::Io(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl ConfigError {
+    fn with_path(self, p: &Path) -> Self {
+        match self {
+            ConfigError::Json {
+                line,
+                column,
+                detail,
+                ..
+            } => ConfigError::Json {
+                path: Some(p.to_path_buf()),
+                line,
+                column,
+                detail,
+            },
+            ConfigError::Invalid { detail, .. } => ConfigError::Invalid {
+                path: Some(p.to_path_buf()),
+                detail,
+            },
+            e @ ConfigError::Io(_) => e,
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+enum NoiseJson {
+    Paper {
+        q0_m2ps4: f64,
+    },
+    Physical {
+        accel_white_psd_m2ps3: f64,
+        bias_rw_psd_m2ps5: f64,
+    },
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigJson {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    format: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    version: Option<u32>,
+    process_noise: NoiseJson,
+    r_encoder_m2: f64,
+    p0_diag: [f64; 3],
+    gate_chi2: Option<f64>,
+    dropout_after_s: f64,
+    max_latency_s: f64,
+    compliance_s2: f64,
+    compliance_tau_s: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    accel_offset_mps2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    notes: Vec<String>,
+}
+
+fn to_json(cfg: &ConfigFile) -> ConfigJson {
+    let c = &cfg.fusion;
+    ConfigJson {
+        format: Some(CONFIG_FORMAT.to_owned()),
+        version: Some(CONFIG_VERSION),
+        process_noise: match c.process_noise {
+            ProcessNoise::Paper { q0_m2ps4 } => NoiseJson::Paper { q0_m2ps4 },
+            ProcessNoise::Physical {
+                accel_white_psd,
+                bias_rw_psd,
+            } => NoiseJson::Physical {
+                accel_white_psd_m2ps3: accel_white_psd,
+                bias_rw_psd_m2ps5: bias_rw_psd,
+            },
+        },
+        r_encoder_m2: c.r_encoder_m2,
+        p0_diag: c.p0_diag,
+        gate_chi2: c.gate_chi2,
+        dropout_after_s: c.dropout_after_s,
+        max_latency_s: c.max_latency_s,
+        compliance_s2: c.compliance_s2,
+        compliance_tau_s: c.compliance_tau_s,
+        accel_offset_mps2: cfg.accel_offset_mps2,
+        notes: cfg.notes.clone(),
+    }
+}
+
+fn invalid(detail: String) -> ConfigError {
+    ConfigError::Invalid { path: None, detail }
+}
+
+fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
+    if let Some(f) = &j.format
+        && f != CONFIG_FORMAT
+    {
+        return Err(invalid(format!(
+            "format is {f:?}, expected {CONFIG_FORMAT:?}"
+        )));
+    }
+    if let Some(v) = j.version
+        && v != CONFIG_VERSION
+    {
+        return Err(invalid(format!(
+            "version {v} is not supported (this build reads version {CONFIG_VERSION})"
+        )));
+    }
+    let fusion = FusionConfig {
+        process_noise: match j.process_noise {
+            NoiseJson::Paper { q0_m2ps4 } => ProcessNoise::Paper { q0_m2ps4 },
+            NoiseJson::Physical {
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
+            } => ProcessNoise::Physical {
+                accel_white_psd: accel_white_psd_m2ps3,
+                bias_rw_psd: bias_rw_psd_m2ps5,
+            },
+        },
+        r_encoder_m2: j.r_encoder_m2,
+        p0_diag: j.p0_diag,
+        gate_chi2: j.gate_chi2,
+        dropout_after_s: j.dropout_after_s,
+        max_latency_s: j.max_latency_s,
+        compliance_s2: j.compliance_s2,
+        compliance_tau_s: j.compliance_tau_s,
+    };
+    fusion.validate().map_err(|e| invalid(e.to_string()))?;
+    if let Some(o) = j.accel_offset_mps2
+        && !o.is_finite()
+    {
+        return Err(invalid("accel_offset_mps2 must be finite".to_owned()));
+    }
+    Ok(ConfigFile {
+        fusion,
+        accel_offset_mps2: j.accel_offset_mps2,
+        notes: j.notes,
+    })
+}
+
+/// Parses a whole configuration file's text (see the module docs for the schema).
+pub fn config_file_from_json(text: &str) -> Result<ConfigFile, ConfigError> {
+    let j: ConfigJson = serde_json::from_str(text).map_err(|e| ConfigError::Json {
+        path: None,
+        line: e.line(),
+        column: e.column(),
+        detail: e.to_string(),
+    })?;
+    from_json(j)
+}
+
+/// Parses the fusion configuration of a configuration file's text (other keys are checked,
+/// then dropped).
+pub fn config_from_json(text: &str) -> Result<FusionConfig<f64>, ConfigError> {
+    config_file_from_json(text).map(|c| c.fusion)
+}
+
+/// The JSON text of a configuration file (pretty-printed, with a final newline).
+pub fn config_file_to_json(cfg: &ConfigFile) -> String {
+    // Serialising plain structs of floats and strings cannot fail; non-finite floats (which a
+    // valid configuration has none of) would be written as `null`.
+    let mut s = serde_json::to_string_pretty(&to_json(cfg)).unwrap_or_default();
+    s.push('\n');
+    s
+}
+
+/// The JSON text of a fusion configuration.
+pub fn config_to_json(cfg: &FusionConfig<f64>) -> String {
+    config_file_to_json(&ConfigFile::from(*cfg))
+}
+
+fn read_text(path: &Path) -> Result<String, ConfigError> {
+    let meta = std::fs::metadata(path).map_err(|source| {
+        ConfigError::Io(IoError::Open {
+            path: path.to_path_buf(),
+            source,
+        })
+    })?;
+    if !meta.is_file() {
+        return Err(ConfigError::Io(IoError::NotAFile {
+            path: path.to_path_buf(),
+        }));
+    }
+    if meta.len() == 0 {
+        return Err(ConfigError::Io(IoError::Empty {
+            path: path.to_path_buf(),
+        }));
+    }
+    std::fs::read_to_string(path).map_err(|source| {
+        ConfigError::Io(IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    })
+}
+
+/// Reads a whole configuration file.
+pub fn read_config_file(path: impl AsRef<Path>) -> Result<ConfigFile, ConfigError> {
+    let path = path.as_ref();
+    config_file_from_json(&read_text(path)?).map_err(|e| e.with_path(path))
+}
+
+/// Reads the fusion configuration of a configuration file.
+pub fn read_config(path: impl AsRef<Path>) -> Result<FusionConfig<f64>, ConfigError> {
+    read_config_file(path).map(|c| c.fusion)
+}
+
+/// Writes a whole configuration file (the configuration is validated first).
+pub fn write_config_file(path: impl AsRef<Path>, cfg: &ConfigFile) -> Result<(), ConfigError> {
+    let path = path.as_ref();
+    cfg.fusion
+        .validate()
+        .map_err(|e| invalid(e.to_string()).with_path(path))?;
+    std::fs::write(path, config_file_to_json(cfg)).map_err(|source| {
+        ConfigError::Io(IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    })
+}
+
+/// Writes a fusion configuration as a configuration file.
+pub fn write_config(path: impl AsRef<Path>, cfg: &FusionConfig<f64>) -> Result<(), ConfigError> {
+    write_config_file(path, &ConfigFile::from(*cfg))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trips_bit_for_bit() {
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.gate_chi2 = Some(16.0);
+        cfg.compliance_s2 = 1.0 / 3.0 * 1e-4;
+        let file = ConfigFile {
+            fusion: cfg,
+            accel_offset_mps2: Some(0.014_9),
+            notes: vec!["test".into()],
+        };
+        let text = config_file_to_json(&file);
+        assert_eq!(config_file_from_json(&text).unwrap(), file);
+        cfg.process_noise = ProcessNoise::Physical {
+            accel_white_psd: 9e-4 / 3.0,
+            bias_rw_psd: 1e-9,
+        };
+        assert_eq!(config_from_json(&config_to_json(&cfg)).unwrap(), cfg);
+    }
+
+    #[test]
+    fn bad_text_names_line_and_field() {
+        let good = config_to_json(&FusionConfig::paper());
+        let e = config_from_json("{ \"r_encoder_m2\": ").unwrap_err();
+        assert!(matches!(e, ConfigError::Json { line: 1, .. }), "{e}");
+        let typo = good.replace("\"r_encoder_m2\"", "\"r_encoder\"");
+        let e = config_from_json(&typo).unwrap_err();
+        assert!(e.to_string().contains("r_encoder"), "{e}");
+        let neg = good.replace("\"dropout_after_s\": 0.05", "\"dropout_after_s\": -1.0");
+        let e = config_from_json(&neg).unwrap_err();
+        assert!(
+            matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("dropout"),
+            "{e}"
+        );
+        let v2 = good.replace("\"version\": 1", "\"version\": 2");
+        assert!(matches!(
+            config_from_json(&v2),
+            Err(ConfigError::Invalid { .. })
+        ));
+    }
+}
