@@ -8,6 +8,7 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use strut_kf::Error;
+use strut_kf::batch::StepError;
 
 create_exception!(
     strut_kf._native,
@@ -88,18 +89,11 @@ create_exception!(
     "An array had the wrong shape (the message names the expected one)."
 );
 
-/// A core error on its way to Python.
+/// An error of the Rust crates on its way to Python: `E` is the core's [`Error`], a batch
+/// driver's [`StepError`], or the simulator's, MCAP layer's or evaluation's error. Call sites
+/// write `.map_err(PyStrutErr)?` whatever the crate.
 #[derive(Debug, Clone, Copy)]
-pub struct PyStrutErr(pub Error);
-
-/// A core error raised at step `step` of a batch driver.
-#[derive(Debug, Clone, Copy)]
-pub struct StepErr {
-    /// Index of the failing step (row of the input).
-    pub step: usize,
-    /// The core error.
-    pub err: Error,
-}
+pub struct PyStrutErr<E = Error>(pub E);
 
 /// The exception for a core error, with `message` as its text.
 fn exception(err: &Error, message: String) -> PyErr {
@@ -132,9 +126,9 @@ impl From<PyStrutErr> for PyErr {
     }
 }
 
-impl From<StepErr> for PyErr {
-    fn from(e: StepErr) -> Self {
-        exception(&e.err, format!("step {}: {}", e.step, e.err))
+impl From<PyStrutErr<StepError>> for PyErr {
+    fn from(e: PyStrutErr<StepError>) -> Self {
+        exception(&e.0.error, e.0.to_string())
     }
 }
 

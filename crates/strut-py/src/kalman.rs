@@ -7,15 +7,17 @@
 
 use nalgebra::{SMatrix, SVector};
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
+use strut_kf::batch::{self, BatchOutput, StepError};
 use strut_kf::kalman::KalmanFilter as CoreKf;
 use strut_kf::{Error, steady_state};
 
 use crate::convert::{Arr, MAX_M, array, check_m, check_n, opt_array, rows_of, smat, svec};
 use crate::dispatch::{with_n, with_nm};
-use crate::drivers::{self, BatchInput};
-use crate::error::{PyStrutErr, StepErr, param_err, shape_err};
+use crate::error::{PyStrutErr, param_err, shape_err};
 
 /// Largest control-input dimension of `predict(..., B, u)`.
 const MAX_U: usize = 9;
@@ -106,7 +108,7 @@ impl<const N: usize, const M: usize> Filter for Sized<N, M> {
     }
     fn update(&mut self, z: &[f64], h: &[f64], r: &[f64]) -> Result<Innov, Error> {
         let zv: SVector<f64, M> = svec(z);
-        let inn = drivers::update_nan(&mut self.0, &zv, &smat(h), &smat(r))?;
+        let inn = batch::update_nan(&mut self.0, &zv, &smat(h), &smat(r))?;
         let mut out = Innov {
             m: M,
             y: [0.0; MAX_M],
@@ -420,6 +422,23 @@ pub fn batch_filter_ll<'py>(
     batch_impl(py, x0, P0, F, Q, H, R, zs)
 }
 
+/// Calls `f` with the data and shape of `obj` as a row-major float64 slice: borrowed from a
+/// C-contiguous float64 array (no copy), else converted by [`array`].
+fn with_f64_slice<R>(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    f: impl FnOnce(&[f64], &[usize]) -> PyResult<R>,
+) -> PyResult<R> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>()
+        && let Ok(ro) = a.try_readonly()
+        && let Ok(data) = ro.as_slice()
+    {
+        return f(data, ro.shape());
+    }
+    let a = array(obj, name)?;
+    f(&a.data, &a.shape)
+}
+
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn batch_impl<'py>(
     py: Python<'py>,
@@ -443,48 +462,56 @@ fn batch_impl<'py>(
         _ => return Err(shape_err("H", &format!("(M, {n})"), &h.shape)),
     };
     let r = array(R, "R")?;
-    let z = array(zs, "zs")?;
-    let t = match z.shape.as_slice() {
-        [t, c] if *c == m => *t,
-        [t] if m == 1 => *t,
-        _ => return Err(shape_err("zs", &format!("(T, {m})"), &z.shape)),
-    };
-    let inp_owned = (
-        x.vector("x0", n)?.to_vec(),
-        p.matrix("P0", n, n)?.to_vec(),
-        f.matrix("F", n, n)?.to_vec(),
-        q.matrix("Q", n, n)?.to_vec(),
-        h.data.clone(),
-        r.matrix("R", m, m)?.to_vec(),
+    let (x, p, f, q, h, r) = (
+        x.vector("x0", n)?,
+        p.matrix("P0", n, n)?,
+        f.matrix("F", n, n)?,
+        q.matrix("Q", n, n)?,
+        h.data.as_slice(),
+        r.matrix("R", m, m)?,
     );
-    let len_p = t
-        .checked_mul(n * n)
-        .ok_or_else(|| param_err("zs is too long".to_owned()))?;
-    let zdata = z.data;
-    let (xs, ps, ll) = py.detach(move || -> Result<_, StepErr> {
-        let inp = BatchInput {
-            x0: &inp_owned.0,
-            p0: &inp_owned.1,
-            f: &inp_owned.2,
-            q: &inp_owned.3,
-            h: &inp_owned.4,
-            r: &inp_owned.5,
-            zs: &zdata,
+    with_f64_slice(zs, "zs", |zdata, zshape| {
+        let t = match zshape {
+            [t, c] if *c == m => *t,
+            [t] if m == 1 => *t,
+            _ => return Err(shape_err("zs", &format!("(T, {m})"), zshape)),
         };
-        let mut xs = vec![0.0; t * n];
-        let mut ps = vec![0.0; len_p];
-        let mut ll = vec![0.0; t];
-        with_nm!(n, m, |N, M| drivers::batch_filter::<N, M>(&inp, &mut xs, &mut ps, &mut ll)?,
-            _ => return Err(StepErr { step: 0, err: Error::InvalidParameter { what: "sizes" } }));
+        t.checked_mul(n * n)
+            .ok_or_else(|| param_err("zs is too long".to_owned()))?;
+        // The outputs are NumPy arrays from the start; the core writes into their buffers.
+        let xs = PyArray2::<f64>::zeros(py, [t, n], false);
+        let ps = PyArray3::<f64>::zeros(py, [t, n, n], false);
+        let ll = PyArray1::<f64>::zeros(py, t, false);
+        {
+            let (mut xw, mut pw, mut lw) = (xs.readwrite(), ps.readwrite(), ll.readwrite());
+            let mut out = BatchOutput {
+                xs: xw.as_slice_mut()?,
+                ps: pw.as_slice_mut()?,
+                log_likelihood: lw.as_slice_mut()?,
+            };
+            py.detach(|| -> Result<(), StepError> {
+                if m == 1 {
+                    with_n!(n, |N| {
+                        let mut kf = CoreKf::<f64, N, 1>::new(svec(x), smat(p))
+                            .map_err(|error| StepError { step: None, error })?;
+                        batch::batch_filter_scalar(
+                            &mut kf, &smat(f), &smat(q), &smat(h), r[0], zdata, &mut out,
+                        )
+                    }, _ => Err(StepError { step: None, error: Error::InvalidParameter { what: "N" } }))
+                } else {
+                    with_nm!(n, m, |N, M| {
+                        let mut kf = CoreKf::<f64, N, M>::new(svec(x), smat(p))
+                            .map_err(|error| StepError { step: None, error })?;
+                        batch::batch_filter(
+                            &mut kf, &smat(f), &smat(q), &smat(h), &smat(r), zdata, &mut out,
+                        )
+                    }, _ => Err(StepError { step: None, error: Error::InvalidParameter { what: "sizes" } }))
+                }
+            })
+            .map_err(PyStrutErr)?;
+        }
         Ok((xs, ps, ll))
-    })?;
-    let xs = Array2::from_shape_vec((t, n), xs).map_err(|e| param_err(e.to_string()))?;
-    let ps = Array3::from_shape_vec((t, n, n), ps).map_err(|e| param_err(e.to_string()))?;
-    Ok((
-        xs.into_pyarray(py),
-        ps.into_pyarray(py),
-        Array1::from(ll).into_pyarray(py),
-    ))
+    })
 }
 
 /// Transition/noise matrices given once `(N, N)` or per step `(T, N, N)`.
@@ -536,12 +563,22 @@ pub fn rts_smooth<'py>(
     let (xo, po) = with_n!(n, |N| {
         let fs = per_step::<N>(&f, "Fs", t)?;
         let qs = per_step::<N>(&q, "Qs", t)?;
-        py.detach(|| -> Result<_, StepErr> {
-            let mut xo = vec![0.0; t * N];
-            let mut po = vec![0.0; t * N * N];
-            drivers::rts_smooth::<N>(&xd, &pd, &fs, &qs, &mut xo, &mut po)?;
-            Ok((xo, po))
-        })?
+        let x_post: Vec<SVector<f64, N>> = xd.chunks_exact(N).map(svec).collect();
+        let p_post: Vec<SMatrix<f64, N, N>> = pd.chunks_exact(N * N).map(smat).collect();
+        let (x_s, p_s) = py.detach(|| -> Result<_, StepError> {
+            let mut x_s = vec![SVector::<f64, N>::zeros(); t];
+            let mut p_s = vec![SMatrix::<f64, N, N>::zeros(); t];
+            batch::rts_smooth_posteriors(&x_post, &p_post, &fs, &qs, &mut x_s, &mut p_s)?;
+            Ok((x_s, p_s))
+        })
+        .map_err(PyStrutErr)?;
+        let mut xo = vec![0.0; t * N];
+        let mut po = vec![0.0; t * N * N];
+        for (k, (xk, pk)) in x_s.iter().zip(&p_s).enumerate() {
+            xo[k * N..(k + 1) * N].copy_from_slice(xk.as_slice());
+            rows_of(pk, &mut po[k * N * N..(k + 1) * N * N]);
+        }
+        (xo, po)
     }, _ => return Err(param_err(format!("unsupported N = {n}"))));
     let xo = Array2::from_shape_vec((t, n), xo).map_err(|e| param_err(e.to_string()))?;
     let po = Array3::from_shape_vec((t, n, n), po).map_err(|e| param_err(e.to_string()))?;

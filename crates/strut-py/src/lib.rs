@@ -1,15 +1,14 @@
 //! Python bindings of strut-kf: the extension module `strut_kf._native`.
 //!
 //! Bindings only — argument conversion ([`convert`]), GIL release, error mapping ([`error`]).
-//! Every function calls the Rust API of `strut_kf`; the few loops that API lacks live in
-//! [`drivers`] as plain Rust over slices, ready to move into the core.
+//! Every function calls the Rust API of `strut_kf` (the batch loops are
+//! `strut_kf::batch`); the binding holds no logic of its own.
 //!
 //! `KalmanFilter` supports `N` = 1…9 states and `M` = 1…6 measurement dimensions, each size
 //! pair a monomorphised core filter chosen at run time ([`dispatch`]).
 
 mod convert;
 mod dispatch;
-pub mod drivers;
 pub mod error;
 mod fusion;
 mod kalman;
