@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Short fixed-time run of every fuzz target (CI smoke): SECONDS_PER_TARGET each (default 60),
+# one target at a time, starting from the committed seeds (fuzz/seeds/<target>) plus any local
+# corpus (fuzz/corpus/<target>). Fails on the first crash, hang (>10 s an input) or RSS above
+# 2 GiB; the reproducer lands in fuzz/artifacts/<target>/.
+#
+#   scripts/fuzz-smoke.sh            # every target, 60 s each
+#   SECONDS_PER_TARGET=600 scripts/fuzz-smoke.sh read_bytes
+#
+# Needs a nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
+set -euo pipefail
+cd "$(dirname "$0")/../fuzz"
+secs="${SECONDS_PER_TARGET:-60}"
+targets=("$@")
+if [ ${#targets[@]} -eq 0 ]; then
+  targets=(read_bytes read_mutated json_messages fusion_ops)
+fi
+cargo +nightly fuzz build
+for t in "${targets[@]}"; do
+  mkdir -p "corpus/$t"
+  echo "== $t: ${secs} s"
+  cargo +nightly fuzz run "$t" "corpus/$t" "seeds/$t" -- \
+    -max_total_time="$secs" -rss_limit_mb=2048 -timeout=10 -max_len=65536 \
+    -print_final_stats=1 2>&1 | tail -n 25
+  # cargo fuzz run exits non-zero on a crash; pipefail carries it.
+done
+echo "fuzz smoke: all targets ran ${secs} s without a crash"
