@@ -1,0 +1,476 @@
+//! The `strut` binary end to end: every command's help, the simulate → fuse round trip, the
+//! JSON report, the demo's files, and each kind of bad input with its message and exit code.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn strut(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_strut"))
+        .args(args)
+        .env_remove("RUST_BACKTRACE")
+        .output()
+        .expect("run strut")
+}
+
+fn code(o: &Output) -> i32 {
+    o.status.code().unwrap_or(-1)
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// A fresh folder for one test.
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("strut-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn simulated(d: &Path) -> PathBuf {
+    let run = d.join("run.mcap");
+    let o = strut(&["simulate", "--seed", "3", "-o", s(&run)]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    run
+}
+
+/// Asserts the exit code and that stderr contains every needle; no Rust panic or backtrace.
+fn fails(o: &Output, exit: i32, needles: &[&str]) {
+    let (out, err) = text(o);
+    assert_eq!(code(o), exit, "stdout:\n{out}\nstderr:\n{err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr lacks {n:?}:\n{err}");
+    }
+    assert!(
+        !err.contains("panicked") && !err.contains("stack backtrace"),
+        "{err}"
+    );
+}
+
+/// A hand-made MCAP: `(topic, schema name, schema, [(log_time, json)])` per channel, written
+/// channel after channel in the order given.
+fn raw_mcap(path: &Path, channels: &[(&str, &str, &str, Vec<(u64, String)>)]) {
+    let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = mcap::WriteOptions::new().create(f).unwrap();
+    let mut msgs = Vec::new();
+    for (topic, schema_name, schema, m) in channels {
+        let sid = w
+            .add_schema(schema_name, "jsonschema", schema.as_bytes())
+            .unwrap();
+        let cid = w.add_channel(sid, topic, "json", &BTreeMap::new()).unwrap();
+        for (seq, (t, body)) in m.iter().enumerate() {
+            msgs.push((*t, cid, seq as u32, body.clone()));
+        }
+    }
+    // File order = the order given (a test of time going backwards needs it).
+    for (t, cid, seq, body) in msgs {
+        let h = mcap::records::MessageHeader {
+            channel_id: cid,
+            sequence: seq,
+            log_time: t,
+            publish_time: t,
+        };
+        w.write_to_known_channel(&h, body.as_bytes()).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+fn accel_msg(t: u64, a: f64) -> (u64, String) {
+    (
+        t,
+        format!(
+            r#"{{"timestamp":{{"sec":{},"nsec":{}}},"accel_mps2":{a:?},"valid":true}}"#,
+            t / 1_000_000_000,
+            t % 1_000_000_000
+        ),
+    )
+}
+
+fn encoder_msg(t: u64, p: f64) -> (u64, String) {
+    (
+        t,
+        format!(
+            r#"{{"timestamp":{{"sec":{},"nsec":{}}},"position_m":{p:?},"valid":true}}"#,
+            t / 1_000_000_000,
+            t % 1_000_000_000
+        ),
+    )
+}
+
+fn strut_channels(
+    accel: Vec<(u64, String)>,
+    encoder: Vec<(u64, String)>,
+) -> Vec<(&'static str, &'static str, &'static str, Vec<(u64, String)>)> {
+    use strut_io::TopicKind;
+    vec![
+        (
+            "/strut/accel",
+            TopicKind::Accel.schema_name(),
+            TopicKind::Accel.schema(),
+            accel,
+        ),
+        (
+            "/strut/encoder",
+            TopicKind::Encoder.schema_name(),
+            TopicKind::Encoder.schema(),
+            encoder,
+        ),
+    ]
+}
+
+const MS: u64 = 1_000_000;
+
+#[test]
+fn help_works_for_every_command() {
+    let o = strut(&["--help"]);
+    assert_eq!(code(&o), 0);
+    let (out, _) = text(&o);
+    for c in [
+        "simulate",
+        "fuse",
+        "calibrate",
+        "allan",
+        "info",
+        "demo",
+        "EXIT CODES",
+        "3  the input file was truncated",
+    ] {
+        assert!(out.contains(c), "--help lacks {c}:\n{out}");
+    }
+    for c in ["simulate", "fuse", "calibrate", "allan", "info", "demo"] {
+        let o = strut(&[c, "--help"]);
+        assert_eq!(code(&o), 0, "{c} --help: {:?}", text(&o));
+        assert!(text(&o).0.contains("Usage: strut"), "{c}");
+    }
+    fails(&strut(&["frobnicate"]), 2, &["frobnicate"]);
+}
+
+#[test]
+fn simulate_fuse_round_trip_and_json_report() {
+    let d = dir("roundtrip");
+    let run = simulated(&d);
+    let out = d.join("fused.mcap");
+    let o = strut(&["fuse", s(&run), "-o", s(&out), "--json"]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let v: serde_json::Value = serde_json::from_str(text(&o).0.trim()).expect("one JSON object");
+    for k in [
+        "input",
+        "output",
+        "strut",
+        "config",
+        "samples",
+        "counters",
+        "nis_mean",
+        "accuracy",
+        "truncated",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k}: {v}");
+    }
+    let pos = &v["accuracy"]["position_mm"];
+    assert!(pos["std"].as_f64().unwrap() < 1.0, "{pos}");
+    assert!(v["accuracy"]["velocity_mmps"]["rms"].is_number());
+    assert!(v["counters"]["fixes"].as_u64().unwrap() > 100);
+    // The output holds the input's streams plus one estimate per accelerometer sample.
+    let input = strut_io::read_run(&run, "strut").unwrap();
+    let fused = strut_io::read_run(&out, "strut").unwrap();
+    assert_eq!(
+        fused,
+        Run {
+            metadata: fused.metadata.clone(),
+            ..input.clone()
+        }
+    );
+    let est = strut_io::read_estimates(&out, "strut").unwrap();
+    assert_eq!(est.len(), input.accel.len());
+    assert_eq!(
+        v["samples"]["accel"].as_u64().unwrap() as usize,
+        input.accel.len()
+    );
+    assert!(est.iter().any(|(_, e)| e.flags.iter().any(|f| f == "fix")));
+    // The streaming accuracy equals the batch metric on the written estimates.
+    let r = input.reference.as_ref().unwrap();
+    let t: Vec<u64> = est.iter().map(|e| e.0).collect();
+    let p: Vec<f64> = est.iter().map(|e| e.1.position_m).collect();
+    let batch = strut_kf::metrics::compare_to_reference(
+        &t,
+        &p,
+        &r.t_ns,
+        &r.position_m,
+        Some(&r.valid),
+        strut_eval::REFERENCE_MAX_GAP_NS,
+    )
+    .unwrap();
+    assert!((pos["std"].as_f64().unwrap() - batch.std * 1e3).abs() < 1e-9);
+    assert_eq!(pos["n"].as_u64().unwrap() as usize, batch.n);
+    // Smoothed, and human-readable.
+    let o = strut(&["fuse", s(&run), "-o", s(&d.join("smooth.mcap")), "--smooth"]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(text(&o).0.contains("position vs reference (mm)"));
+    // Never over the input.
+    fails(
+        &strut(&["fuse", s(&run), "-o", s(&run)]),
+        2,
+        &["overwrite the input"],
+    );
+    assert_eq!(strut_io::read_run(&run, "strut").unwrap(), input);
+}
+
+use strut_kf::run::Run;
+
+#[test]
+fn calibrate_writes_a_config_that_fuse_reads() {
+    let d = dir("calibrate");
+    let st = d.join("static.mcap");
+    let o = strut(&["simulate", "--static-s", "60", "-o", s(&st)]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let cfg = d.join("config.json");
+    let o = strut(&["calibrate", s(&st), "-o", s(&cfg)]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let file = strut_io::config::read_config_file(&cfg).unwrap();
+    assert!(file.accel_offset_mps2.is_some());
+    let o = strut(&["allan", s(&st), "--json"]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let v: serde_json::Value = serde_json::from_str(text(&o).0.trim()).unwrap();
+    assert!(v["points"].as_array().unwrap().len() > 5);
+    assert!(v["terms"]["velocity_random_walk"]["value"].is_number());
+    let run = simulated(&d);
+    let o = strut(&[
+        "fuse",
+        s(&run),
+        "-o",
+        s(&d.join("f.mcap")),
+        "--config",
+        s(&cfg),
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(text(&o).0.contains("pre-correction"));
+}
+
+#[test]
+fn demo_writes_its_files() {
+    let d = dir("demo");
+    let o = strut(&["demo", "--seeds", "3", "--out", s(&d)]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let (out, _) = text(&o);
+    assert!(out.contains("| KF paper, raw | 0.15 |"), "{out}");
+    for f in [
+        "table.md",
+        "table.json",
+        "fig6.csv",
+        "fig6.svg",
+        "fig7.csv",
+        "fig7.svg",
+    ] {
+        let p = d.join(f);
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > 100)
+                .unwrap_or(false),
+            "{f}"
+        );
+        assert!(out.contains(f), "not reported: {f}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("table.json")).unwrap()).unwrap();
+    assert_eq!(v["rows"].as_array().unwrap().len(), 7);
+    let fig6 = std::fs::read_to_string(d.join("fig6.csv")).unwrap();
+    assert!(
+        fig6.starts_with(
+            "t_s,laser_reference_mm,raw_inertial_mm,kf_paper_raw_mm,best_forward_mm\n"
+        )
+    );
+    assert!(
+        std::fs::read_to_string(d.join("fig7.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+}
+
+#[test]
+fn truncated_file_uses_the_intact_part_and_says_where() {
+    let d = dir("truncated");
+    let run = simulated(&d);
+    let bytes = std::fs::read(&run).unwrap();
+    let cut = d.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 5 + 7]).unwrap();
+    let out = d.join("out.mcap");
+    let o = strut(&["fuse", s(&cut), "-o", s(&out)]);
+    fails(&o, 3, &["truncated", "bytes", "--allow-truncated"]);
+    let est = strut_io::read_estimates(&out, "strut").unwrap();
+    assert!(est.len() > 1000, "{}", est.len());
+    let o = strut(&["fuse", s(&cut), "-o", s(&out), "--allow-truncated"]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(text(&o).1.contains("truncated"));
+    // Whole-run paths and info say the same.
+    fails(
+        &strut(&["fuse", s(&cut), "-o", s(&out), "--smooth"]),
+        3,
+        &["truncated"],
+    );
+    fails(&strut(&["info", s(&cut)]), 3, &["truncated"]);
+    assert!(text(&strut(&["info", s(&cut)])).0.contains("/strut/accel"));
+}
+
+#[test]
+fn foreign_mcap_lists_what_it_has() {
+    let d = dir("foreign");
+    let f = d.join("foreign.mcap");
+    raw_mcap(
+        &f,
+        &[(
+            "/camera/image",
+            "sensor_msgs/Image",
+            "{}",
+            vec![(0, "{}".into())],
+        )],
+    );
+    fails(
+        &strut(&["fuse", s(&f), "-o", s(&d.join("o.mcap"))]),
+        1,
+        &["/camera/image"],
+    );
+    let o = strut(&["info", s(&f)]);
+    assert_eq!(code(&o), 0);
+    assert!(text(&o).0.contains("not a strut-kf run"));
+}
+
+#[test]
+fn message_not_matching_its_schema() {
+    let d = dir("schema");
+    let f = d.join("bad.mcap");
+    let mut accel: Vec<_> = (0..10).map(|k| accel_msg(k * MS, 0.0)).collect();
+    accel.push((
+        10 * MS,
+        r#"{"timestamp":{"sec":0,"nsec":10000000},"accel":"x"}"#.into(),
+    ));
+    let enc = (0..11).map(|k| encoder_msg(k * MS, 0.1)).collect();
+    raw_mcap(&f, &strut_channels(accel, enc));
+    let out = d.join("o.mcap");
+    fails(
+        &strut(&["fuse", s(&f), "-o", s(&out)]),
+        1,
+        &[
+            "/strut/accel",
+            "sequence 10",
+            "does not match its schema",
+            "were fused and written",
+        ],
+    );
+    // Nothing intact lost: the samples before the bad message are in the output.
+    assert!(strut_io::read_estimates(&out, "strut").unwrap().len() >= 9);
+}
+
+#[test]
+fn time_going_backwards() {
+    let d = dir("backwards");
+    let f = d.join("back.mcap");
+    let accel = vec![
+        accel_msg(0, 0.0),
+        accel_msg(2 * MS, 0.0),
+        accel_msg(MS, 0.0),
+    ];
+    raw_mcap(&f, &strut_channels(accel, vec![encoder_msg(0, 0.1)]));
+    fails(
+        &strut(&["fuse", s(&f), "-o", s(&d.join("o.mcap"))]),
+        1,
+        &["/strut/accel", "time went backwards"],
+    );
+}
+
+#[test]
+fn duplicate_timestamps_are_kept_and_reported() {
+    let d = dir("dup");
+    let f = d.join("dup.mcap");
+    let mut accel: Vec<_> = (0..20).map(|k| accel_msg(k * MS, 0.0)).collect();
+    accel.insert(5, accel_msg(4 * MS, 0.0));
+    let enc = (0..20).map(|k| encoder_msg(k * MS, 0.1)).collect();
+    raw_mcap(&f, &strut_channels(accel, enc));
+    let o = strut(&["fuse", s(&f), "-o", s(&d.join("o.mcap"))]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(
+        text(&o)
+            .0
+            .contains("1 accelerometer samples share a timestamp"),
+        "{:?}",
+        text(&o)
+    );
+}
+
+#[test]
+fn empty_file_directory_and_missing_path() {
+    let d = dir("paths");
+    let empty = d.join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let out = d.join("o.mcap");
+    for cmd in ["fuse", "info", "allan", "calibrate"] {
+        let mut args = vec![cmd, s(&empty)];
+        if cmd == "fuse" {
+            args.extend(["-o", s(&out)]);
+        }
+        fails(&strut(&args), 1, &["empty.mcap", "empty"]);
+        args[1] = s(&d);
+        fails(&strut(&args), 1, &["not a regular file"]);
+        let missing = d.join("missing.mcap");
+        args[1] = s(&missing);
+        fails(&strut(&args), 1, &["missing.mcap", "cannot open"]);
+    }
+}
+
+#[test]
+fn unknown_preset_is_a_usage_error() {
+    let d = dir("preset");
+    fails(
+        &strut(&[
+            "simulate",
+            "--preset",
+            "nonesuch",
+            "-o",
+            s(&d.join("x.mcap")),
+        ]),
+        2,
+        &["nonesuch", "gao2007"],
+    );
+    fails(&strut(&["demo", "--preset", "nonesuch"]), 2, &["gao2007"]);
+}
+
+#[test]
+fn bad_config_json() {
+    let d = dir("config");
+    let run = simulated(&d);
+    let cfg = d.join("bad.json");
+    std::fs::write(&cfg, "{ \"process_noise\": { \"model\": \"paper\", \"q0_m2ps4\": 0.09 },\n  \"r_encoder\": 1e-12 }").unwrap();
+    fails(
+        &strut(&[
+            "fuse",
+            s(&run),
+            "-o",
+            s(&d.join("o.mcap")),
+            "--config",
+            s(&cfg),
+        ]),
+        1,
+        &["bad.json", "line 2", "r_encoder"],
+    );
+    std::fs::write(&cfg, "not json").unwrap();
+    fails(
+        &strut(&[
+            "fuse",
+            s(&run),
+            "-o",
+            s(&d.join("o.mcap")),
+            "--config",
+            s(&cfg),
+        ]),
+        1,
+        &["bad.json", "not a valid fusion configuration"],
+    );
+}
