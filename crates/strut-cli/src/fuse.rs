@@ -571,6 +571,7 @@ fn smooth(
     Ok(rep)
 }
 
+#[allow(clippy::too_many_lines)] // the JSON object and the text report
 fn print_report(
     a: &FuseArgs,
     r: &Report,

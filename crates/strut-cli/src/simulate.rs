@@ -122,9 +122,15 @@ impl Noise {
 /// Runs `bench-gen`: a sinusoidal stroke (0.2 Hz, ±100 mm about 150 mm), accelerometer with
 /// white noise 0.3 m/s² and a 0.015 m/s² bias, encoder quantised to 3.3 µm, laser with 0.2 µm
 /// noise — written sample by sample, never held in memory.
+#[allow(clippy::too_many_lines)] // one generator loop
 pub fn bench_gen(a: &BenchGenArgs) -> CmdResult {
     let ok = |v: f64| v.is_finite() && v > 0.0;
-    if !ok(a.duration_s) || !ok(a.rate_hz) || !ok(a.encoder_hz) || !(a.reference_hz >= 0.0) {
+    if !ok(a.duration_s)
+        || !ok(a.rate_hz)
+        || !ok(a.encoder_hz)
+        || !a.reference_hz.is_finite()
+        || a.reference_hz < 0.0
+    {
         return Err(CliError::usage(
             "--duration-s, --rate-hz and --encoder-hz must be > 0, --reference-hz >= 0",
         ));

@@ -56,9 +56,12 @@ fn fails(o: &Output, exit: i32, needles: &[&str]) {
     );
 }
 
+/// One channel of a hand-made MCAP: topic, schema name, schema, `(log_time, json)` messages.
+type Channel<'a> = (&'a str, &'a str, &'a str, Vec<(u64, String)>);
+
 /// A hand-made MCAP: `(topic, schema name, schema, [(log_time, json)])` per channel, written
 /// channel after channel in the order given.
-fn raw_mcap(path: &Path, channels: &[(&str, &str, &str, Vec<(u64, String)>)]) {
+fn raw_mcap(path: &Path, channels: &[Channel<'_>]) {
     let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut w = mcap::WriteOptions::new().create(f).unwrap();
     let mut msgs = Vec::new();
@@ -106,10 +109,7 @@ fn encoder_msg(t: u64, p: f64) -> (u64, String) {
     )
 }
 
-fn strut_channels(
-    accel: Vec<(u64, String)>,
-    encoder: Vec<(u64, String)>,
-) -> Vec<(&'static str, &'static str, &'static str, Vec<(u64, String)>)> {
+fn strut_channels(accel: Vec<(u64, String)>, encoder: Vec<(u64, String)>) -> Vec<Channel<'static>> {
     use strut_io::TopicKind;
     vec![
         (
@@ -271,12 +271,7 @@ fn demo_writes_its_files() {
         "fig7.svg",
     ] {
         let p = d.join(f);
-        assert!(
-            std::fs::metadata(&p)
-                .map(|m| m.len() > 100)
-                .unwrap_or(false),
-            "{f}"
-        );
+        assert!(std::fs::metadata(&p).is_ok_and(|m| m.len() > 100), "{f}");
         assert!(out.contains(f), "not reported: {f}");
     }
     let v: serde_json::Value =
