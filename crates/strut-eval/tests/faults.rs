@@ -162,10 +162,10 @@ fn outcome(c: &Case, run: &Run, es: &[Estimate<f64>], t_end: u64) -> Outcome {
     let t_last = es.last().map_or(0, |x| x.t_ns);
     let last_out = es
         .iter()
-        .filter(|e| e.t_ns >= t_end)
-        .filter(|e| dev(e) > band)
-        .map(|e| e.t_ns)
-        .last();
+        .rev()
+        .take_while(|e| e.t_ns >= t_end)
+        .find(|e| dev(e) > band)
+        .map(|e| e.t_ns);
     let recovered_at = match last_out {
         None => Some(t_end),
         Some(t) if t + hold <= t_last => Some(t),

@@ -280,7 +280,7 @@ fn soak<T: RealField + Copy>(steps: u64, r_m2: f64, seed: u64, fault: Fault) -> 
 
 fn assert_healthy(name: &str, f: &Figures) {
     println!("{name}: {f:#?}");
-    assert_eq!(f.max_asym, 0.0, "{name}: P not exactly symmetric");
+    assert!(f.max_asym.to_bits() == 0, "{name}: P not exactly symmetric");
     assert!(f.min_corr_eig > -1e-4, "{name}: P not PSD: {f:#?}");
     assert!(f.min_p_eig.is_finite(), "{name}");
     assert_eq!(f.nis.alarms_high, 0, "{name}: NIS divergence alarm: {f:#?}");
