@@ -29,6 +29,7 @@ extern crate alloc;
 
 pub mod accel;
 pub mod allan;
+pub mod bank;
 pub mod batch;
 pub mod calibrate;
 pub mod driver;

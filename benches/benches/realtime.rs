@@ -1,0 +1,206 @@
+//! Real-time figure: 6 struts at 10 kHz, an encoder fix every sample, 10 s of simulated time,
+//! through (a) 6 core `fusion::StrutFusion<f64>` filters and (b) one `bank::FilterBank<f64, 3>`
+//! of 6 filters (`step_with_control`: the measured acceleration as control input, the same model
+//! as `StrutFusion`).
+//!
+//! Every step (all 6 struts) is timed with `std::time::Instant` into a preallocated buffer; the
+//! bench prints the fraction of one core used (total step time / simulated time), the median,
+//! p99.9 and largest step time, the p99.9/median ratio, and the heap allocations counted by a
+//! counting global allocator while the steps ran. Steps run back to back (no pacing). Nothing
+//! is asserted. Run: `cargo bench -p strut-benches --bench realtime`.
+#![allow(missing_docs, unsafe_code)] // unsafe: the counting allocator only
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use nalgebra::{Matrix3, SVector, Vector3};
+use strut_benches::{Q0_M2PS4, R_M2, lcg_uniform};
+use strut_kf::bank::FilterBank;
+use strut_kf::fusion::{FusionConfig, StrutFusion};
+use strut_kf::models;
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const STRUTS: usize = 6;
+const RATE_HZ: f64 = 10_000.0;
+const SECONDS: f64 = 10.0;
+const DT_NS: u64 = 100_000;
+
+/// Per-step inputs of all struts: measured acceleration (m/s²) and encoder position (m).
+struct Inputs {
+    accel: Vec<[f64; STRUTS]>,
+    enc: Vec<[f64; STRUTS]>,
+}
+
+fn inputs(steps: usize) -> Inputs {
+    let step_m = 5e-3 / 1500.0;
+    let mut rng = 0x5eed_u64;
+    let mut accel = Vec::with_capacity(steps);
+    let mut enc = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let t = k as f64 / RATE_HZ;
+        let mut a = [0.0; STRUTS];
+        let mut e = [0.0; STRUTS];
+        for s in 0..STRUTS {
+            let w = 2.0 * core::f64::consts::PI * (0.5 + 0.1 * s as f64);
+            let p = 0.15 * (1.0 - (w * t).cos());
+            a[s] = 0.15 * w * w * (w * t).cos() + 0.02 + 0.3 * lcg_uniform(&mut rng);
+            e[s] = (p / step_m).round() * step_m;
+        }
+        accel.push(a);
+        enc.push(e);
+    }
+    Inputs { accel, enc }
+}
+
+struct Stats {
+    name: &'static str,
+    steps: usize,
+    total_s: f64,
+    median_ns: f64,
+    p999_ns: f64,
+    max_ns: f64,
+    allocs: usize,
+}
+
+fn stats(name: &'static str, ns: &mut [u64], allocs: usize) -> Stats {
+    let total: u64 = ns.iter().sum();
+    ns.sort_unstable();
+    let at = |q: f64| ns[((ns.len() - 1) as f64 * q).round() as usize] as f64;
+    Stats {
+        name,
+        steps: ns.len(),
+        total_s: total as f64 * 1e-9,
+        median_ns: at(0.5),
+        p999_ns: at(0.999),
+        max_ns: *ns.last().unwrap_or(&0) as f64,
+        allocs,
+    }
+}
+
+fn print(s: &Stats, timer_ns: f64) {
+    println!(
+        "{:<28} steps {:>7}  core used {:>6.3} %  median {:>7.1} ns  p99.9 {:>7.1} ns  max {:>9.1} ns  p99.9/median {:>5.2}  allocations {}  (timer overhead ~{timer_ns:.0} ns/step included)",
+        s.name,
+        s.steps,
+        100.0 * s.total_s / SECONDS,
+        s.median_ns,
+        s.p999_ns,
+        s.max_ns,
+        s.p999_ns / s.median_ns,
+        s.allocs
+    );
+}
+
+/// (a) six core fusion filters.
+fn run_fusion(inp: &Inputs, ns: &mut Vec<u64>) -> (usize, [f64; STRUTS]) {
+    let mut fs: Vec<StrutFusion<f64>> = (0..STRUTS)
+        .map(|_| StrutFusion::new(FusionConfig::paper()).unwrap())
+        .collect();
+    for (s, f) in fs.iter_mut().enumerate() {
+        f.step_accel(0, inp.accel[0][s]).unwrap();
+        f.fix_encoder(0, inp.enc[0][s]).unwrap();
+    }
+    ns.clear();
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for k in 1..inp.accel.len() {
+        let t_ns = k as u64 * DT_NS;
+        let t0 = Instant::now();
+        for (s, f) in fs.iter_mut().enumerate() {
+            let _ = black_box(f.step_accel(t_ns, inp.accel[k][s]));
+            let _ = black_box(f.fix_encoder(t_ns, inp.enc[k][s]));
+        }
+        ns.push(t0.elapsed().as_nanos() as u64);
+    }
+    let allocs = ALLOCS.load(Ordering::Relaxed) - before;
+    (allocs, core::array::from_fn(|s| fs[s].state()[0]))
+}
+
+/// (b) one bank of six filters, the same model (trapezoidal acceleration input).
+#[allow(non_snake_case)]
+fn run_bank(inp: &Inputs, ns: &mut Vec<u64>) -> (usize, [f64; STRUTS]) {
+    let dt = 1.0 / RATE_HZ;
+    let F = models::paper_f(dt).unwrap();
+    let Q = models::paper_q(dt, Q0_M2PS4).unwrap();
+    let b = Vector3::new(0.5 * dt * dt, dt, 0.0);
+    let cfg = FusionConfig::<f64>::paper();
+    let p0 = Matrix3::from_diagonal(&Vector3::from(cfg.p0_diag));
+    let x0: Vec<SVector<f64, 3>> = (0..STRUTS)
+        .map(|s| Vector3::new(inp.enc[0][s], 0.0, 0.0))
+        .collect();
+    let mut bank = FilterBank::<f64, 3>::new(STRUTS, &x0, &[p0]).unwrap();
+    let mut prev = inp.accel[0];
+    let mut us = [0.0; STRUTS];
+    ns.clear();
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for k in 1..inp.accel.len() {
+        let t0 = Instant::now();
+        let a = &inp.accel[k];
+        for s in 0..STRUTS {
+            us[s] = 0.5 * (prev[s] + a[s]);
+        }
+        prev = *a;
+        let _ = black_box(bank.step_with_control(&F, &Q, &b, &us, 0, &inp.enc[k], &[R_M2]));
+        ns.push(t0.elapsed().as_nanos() as u64);
+    }
+    let allocs = ALLOCS.load(Ordering::Relaxed) - before;
+    (
+        allocs,
+        core::array::from_fn(|s| bank.x(s).map_or(f64::NAN, |x| x[0])),
+    )
+}
+
+fn main() {
+    // criterion-style arguments (`--bench`, filters) are ignored.
+    let steps = (RATE_HZ * SECONDS) as usize + 1;
+    let inp = inputs(steps);
+    let mut ns = Vec::with_capacity(steps);
+    // Cost of the timing itself.
+    let mut timer = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        let t0 = Instant::now();
+        timer.push(t0.elapsed().as_nanos() as u64);
+    }
+    timer.sort_unstable();
+    let timer_ns = timer[timer.len() / 2] as f64;
+    println!(
+        "real time: {STRUTS} struts x {RATE_HZ} Hz, encoder fix every sample, {SECONDS} s simulated; 3 repetitions each"
+    );
+    for rep in 0..3 {
+        let (allocs, pa) = run_fusion(&inp, &mut ns);
+        let sa = stats("6 x StrutFusion<f64>", &mut ns, allocs);
+        let (allocs, pb) = run_bank(&inp, &mut ns);
+        let sb = stats("FilterBank<f64, 3> (K = 6)", &mut ns, allocs);
+        println!("-- repetition {}", rep + 1);
+        print(&sa, timer_ns);
+        print(&sb, timer_ns);
+        let worst = pa
+            .iter()
+            .zip(&pb)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0_f64, f64::max);
+        println!("   final positions: largest |fusion - bank| = {worst:.2e} m");
+    }
+}
