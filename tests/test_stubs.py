@@ -26,10 +26,16 @@ def test_package_is_typed():
     assert (pkg / "_native.pyi").exists()
 
 
+# Names of the Python layer (not in the native module).
+PYTHON_ONLY = {"format_table"}
+
+
 def test_all_reexports_the_native_module():
-    assert sorted(strut_kf.__all__) == sorted(native.__all__)
-    for name in strut_kf.__all__:
+    assert sorted(set(strut_kf.__all__) - PYTHON_ONLY) == sorted(native.__all__)
+    for name in native.__all__:
         assert getattr(strut_kf, name) is getattr(native, name)
+    for name in PYTHON_ONLY:
+        assert callable(getattr(strut_kf, name))
 
 
 def test_exception_hierarchy():

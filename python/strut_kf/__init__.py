@@ -2,7 +2,8 @@
 
 The Python face of the Rust crate ``strut-kf`` (the paper's Kalman filter, Sec. IV, and the
 machinery around it). Everything here is implemented in Rust (``strut_kf._native``); this
-module only re-exports it by name. Units are SI everywhere (m, m/s, m/s², s; timestamps in
+module only re-exports it by name, plus ``format_table`` (plain-text tables) and the optional
+``strut_kf.plot`` (matplotlib figures). Units are SI everywhere (m, m/s, m/s², s; timestamps in
 integer nanoseconds). Docstrings with arguments, returns and raised errors are in
 ``_native.pyi``.
 """
@@ -35,6 +36,9 @@ from strut_kf._native import (
     NotFoundError,
     NotPositiveDefiniteError,
     NotSymmetricError,
+    PaperTable,
+    Run,
+    RunFileError,
     ShapeError,
     StrutError,
     StrutFusion,
@@ -55,14 +59,24 @@ from strut_kf._native import (
     fit_against_encoder,
     fit_tumble,
     fuse,
+    inertial_only,
     paper_f,
     paper_q,
     paper_q_printed,
+    paper_table,
+    precorrect,
+    presets,
+    q_sweep,
     random_walk_sigma,
+    read_run,
     rts_smooth,
+    simulate,
     static_mean,
     steady_state_gain,
+    write_run,
 )
+
+from strut_kf._format import format_table
 
 __all__ = [
     "FLAG_ACCEL_INVALID",
@@ -92,6 +106,9 @@ __all__ = [
     "NotFoundError",
     "NotPositiveDefiniteError",
     "NotSymmetricError",
+    "PaperTable",
+    "Run",
+    "RunFileError",
     "ShapeError",
     "StrutError",
     "StrutFusion",
@@ -111,12 +128,21 @@ __all__ = [
     "evaluate",
     "fit_against_encoder",
     "fit_tumble",
+    "format_table",
     "fuse",
+    "inertial_only",
     "paper_f",
     "paper_q",
     "paper_q_printed",
+    "paper_table",
+    "precorrect",
+    "presets",
+    "q_sweep",
     "random_walk_sigma",
+    "read_run",
     "rts_smooth",
+    "simulate",
     "static_mean",
     "steady_state_gain",
+    "write_run",
 ]

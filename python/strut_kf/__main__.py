@@ -1,16 +1,18 @@
-"""``python -m strut_kf``: version and a self-check of the paper's filter on synthetic data."""
+"""``python -m strut_kf``: version, a self-check of the paper's filter on synthetic data, and
+``demo`` (the paper's table on the digital twin and its figures as PNG)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
 import strut_kf
 
 
-def _demo() -> int:
+def _selfcheck() -> int:
     """Fuse a synthetic 300 mm move (1 kHz accelerometer, 100 Hz encoder) and print errors."""
     rate_hz = 1000.0
     t_s = np.arange(0.0, 3.0, 1.0 / rate_hz)
@@ -28,15 +30,50 @@ def _demo() -> int:
     return 0
 
 
+def _demo(seeds: int, out: Path, preset: str, seed: int) -> int:
+    """Print the paper's table over ``seeds`` runs and write fig6/fig7/allan/errors PNGs."""
+    from strut_kf import plot  # matplotlib is needed from here on
+
+    table = strut_kf.paper_table(preset, seeds)
+    print(table)
+    out.mkdir(parents=True, exist_ok=True)
+    run = strut_kf.simulate(preset, seed)
+    paper = strut_kf.fuse(run)
+    best = strut_kf.fuse(strut_kf.precorrect(run)[0], config="best")
+    print()
+    print(strut_kf.format_table(
+        {"KF paper": strut_kf.evaluate(paper, run), "best forward": strut_kf.evaluate(best, run)},
+        title=f"Seed {seed} of {preset}:",
+    ))
+    static = strut_kf.simulate(preset, seed, settle_time_s=120.0)
+    plot.fig6(run, paper, path=out / "fig6.png")
+    plot.fig7(run, path=out / "fig7.png")
+    plot.allan(static, path=out / "allan.png")
+    plot.error_histograms(run, best, path=out / "errors.png")
+    for name in ("fig6.png", "fig7.png", "allan.png", "errors.png"):
+        print(f"wrote {out / name}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m strut_kf`` and the ``strut-kf`` script."""
     parser = argparse.ArgumentParser(prog="strut_kf", description=__doc__)
     parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command")
+    demo = sub.add_parser("demo", help="the paper's table on the twin and its figures (PNG)")
+    demo.add_argument("--seeds", type=int, default=20, help="Monte-Carlo runs (seeds 0..N-1)")
+    demo.add_argument("--out", type=Path, default=Path("out/demo"), help="directory of the PNGs")
+    demo.add_argument("--preset", default="gao2007", choices=strut_kf.presets())
+    demo.add_argument("--seed", type=int, default=0, help="seed of the run that is plotted")
     args = parser.parse_args(argv)
     if args.version:
         print(strut_kf.__version__)
         return 0
-    return _demo()
+    if args.command == "demo":
+        if args.seeds < 1:
+            parser.error("--seeds must be at least 1")
+        return _demo(args.seeds, args.out, args.preset, args.seed)
+    return _selfcheck()
 
 
 if __name__ == "__main__":

@@ -13,7 +13,8 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
 - Batch functions copy their inputs, release the GIL while they run, and return new arrays.
 """
 
-from typing import Optional, Union
+import os
+from typing import Optional, Sequence, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,10 +48,14 @@ __all__ = [
     "NotFoundError",
     "NotPositiveDefiniteError",
     "NotSymmetricError",
+    "PaperTable",
+    "Run",
+    "RunFileError",
     "ShapeError",
     "StrutError",
     "StrutFusion",
     "TooShortError",
+    "__version__",
     "allan_analysis",
     "allan_deviation",
     "batch_filter",
@@ -66,14 +71,21 @@ __all__ = [
     "fit_against_encoder",
     "fit_tumble",
     "fuse",
+    "inertial_only",
     "paper_f",
     "paper_q",
     "paper_q_printed",
+    "paper_table",
+    "precorrect",
+    "presets",
+    "q_sweep",
     "random_walk_sigma",
+    "read_run",
     "rts_smooth",
+    "simulate",
     "static_mean",
     "steady_state_gain",
-    "__version__",
+    "write_run",
 ]
 
 __version__: str
@@ -128,6 +140,10 @@ class TooShortError(StrutError):
 
 class NotFoundError(StrutError):
     """Nothing to work with was found (e.g. no valid encoder fix in a run)."""
+
+class RunFileError(StrutError):
+    """A run file could not be read or written (missing, not MCAP, truncated, bad message);
+    the message names the file and where."""
 
 class ShapeError(StrutError):
     """An array had the wrong shape (the message names the expected one)."""
@@ -541,6 +557,19 @@ class StrutFusion:
         """Counts: ``accel_samples``, ``accel_invalid``, ``fixes``, ``gated``,
         ``encoder_invalid``, ``out_of_order``."""
 
+@overload
+def fuse(
+    accel_t_ns: "Run",
+    accel_mps2: None = None,
+    encoder_t_ns: None = None,
+    encoder_pos_m: None = None,
+    *,
+    config: _ConfigLike = None,
+    encoder_latency_s: Optional[float] = None,
+    smooth: bool = False,
+    calibration_seed: int = 1000,
+) -> dict[str, object]: ...
+@overload
 def fuse(
     accel_t_ns: ArrayLike,
     accel_mps2: ArrayLike,
@@ -550,19 +579,28 @@ def fuse(
     config: _ConfigLike = None,
     accel_valid: Optional[ArrayLike] = None,
     encoder_valid: Optional[ArrayLike] = None,
-    encoder_latency_s: float = 0.0,
+    encoder_latency_s: Optional[float] = None,
     smooth: bool = False,
+    calibration_seed: int = 1000,
 ) -> dict[str, object]:
     """Fuses a whole run offline (``strut_kf::offline::fuse_run``): one estimate per
     accelerometer sample, encoder fixes merged in time order, optional RTS smoothing.
 
     Arguments:
-        accel_t_ns, accel_mps2: accelerometer times (int ns, non-decreasing) and values.
-        encoder_t_ns, encoder_pos_m: encoder times and positions (m).
-        config: as :class:`StrutFusion`.
-        accel_valid, encoder_valid: optional masks (nonzero = valid).
-        encoder_latency_s: known encoder latency, s.
+        accel_t_ns: a :class:`Run` (then no other positional argument; its validity masks
+            are used and the encoder latency is taken from its ``encoder.latency_s``
+            metadata), or the accelerometer times (int ns, non-decreasing).
+        accel_mps2: accelerometer values (array form).
+        encoder_t_ns, encoder_pos_m: encoder times and positions (m) (array form).
+        config: as :class:`StrutFusion`, or ``"best"`` with a ``Run``: the project's best
+            filter (``strut_eval::best_configs``: Q from the Allan deviation of a static run,
+            R and the drive compliance tuned against the laser on the calibration run
+            ``calibration_seed`` of the run's simulator configuration; the smoothing variant
+            with ``smooth=True``). Tuning takes seconds; the result is cached per process.
+        accel_valid, encoder_valid: optional masks (nonzero = valid), array form.
+        encoder_latency_s: known encoder latency, s (default: 0, or the run's metadata).
         smooth: also return RTS-smoothed estimates.
+        calibration_seed: seed of the calibration run of ``config="best"``.
 
     Returns:
         dict of arrays ``t_ns``, ``position_m``, ``velocity_mps``, ``accel_bias_mps2``,
@@ -572,11 +610,22 @@ def fuse(
         ``log_likelihood``, ``mean_nis`` (floats), ``counters`` (dict).
 
     Raises:
-        ShapeError: lengths differ. TypeError: non-integer timestamps.
-        NonMonotonicTimeError, TooShortError, NotFoundError (no valid encoder fix),
-        InvalidParameterError.
+        ShapeError: lengths differ. TypeError: non-integer timestamps, or neither a Run nor
+        the four arrays. NonMonotonicTimeError, TooShortError, NotFoundError (no valid
+        encoder fix; for ``"best"``, a run without rest segment), InvalidParameterError
+        (unknown config, ``"best"`` without a simulated run).
     """
 
+@overload
+def evaluate(
+    est_t_ns: dict[str, object],
+    est: "Run",
+    ref_t_ns: None = None,
+    ref_values: None = None,
+    *,
+    smoothed: bool = False,
+) -> dict[str, Optional[dict[str, Union[int, float]]]]: ...
+@overload
 def evaluate(
     est_t_ns: ArrayLike,
     est: ArrayLike,
@@ -589,16 +638,25 @@ def evaluate(
     """Error statistics of ``est − reference`` with the reference linearly interpolated to the
     estimate times (``strut_kf::metrics::compare_to_reference``).
 
+    Called as ``evaluate(estimates, run)`` with a :func:`fuse` result and its :class:`Run`:
+    the accuracy of the estimate (``strut_eval::accuracy``), position against the run's laser
+    reference (gaps up to 20 ms bridged), velocity against its truth when it has one.
+
     Arguments:
+        est_t_ns, est: estimate times (int ns) and values; or the estimates dict.
+        ref_t_ns, ref_values: the reference (array form); or, in place of ``est``, the Run.
         max_gap_ns: longest gap between valid reference samples that is bridged (default:
             any).
+        smoothed: with a Run, evaluate the ``smoothed_*`` columns (``fuse(smooth=True)``).
 
     Returns:
         dict ``n``, ``skipped``, ``mean``, ``std`` (population, mean removed: the paper's
-        "STD error"), ``rms``, ``max_abs``.
+        "STD error"), ``rms``, ``max_abs`` (SI units); with a Run, ``{"position": that dict,
+        "velocity": that dict or None}`` (see :func:`strut_kf.format_table`).
 
     Raises:
         LengthMismatchError, NonMonotonicTimeError, TooShortError (nothing compared).
+        NotFoundError: the run has no laser reference. TypeError: neither form.
     """
 
 @final
@@ -821,4 +879,258 @@ def fit_against_encoder(
 
     Raises:
         LengthMismatchError, InvalidTimeStepError, InvalidParameterError, TooShortError.
+    """
+
+_PathLike = Union[str, "os.PathLike[str]"]
+_U64 = NDArray[np.uint64]
+_Bool = NDArray[np.bool_]
+
+@final
+class Run:
+    """One strut's run (``strut_kf::run::Run``): accelerometer, encoder, optional laser
+    reference and ground truth, metadata. Made by :func:`simulate`, :func:`read_run` or
+    :meth:`from_arrays`. Every property returns a new NumPy copy. Two runs compare equal when
+    every stream is equal bit for bit and the metadata holds the same pairs."""
+
+    @staticmethod
+    def from_arrays(
+        accel_t_ns: ArrayLike,
+        accel_mps2: ArrayLike,
+        encoder_t_ns: ArrayLike,
+        encoder_position_m: ArrayLike,
+        *,
+        accel_valid: Optional[ArrayLike] = None,
+        encoder_valid: Optional[ArrayLike] = None,
+        encoder_count: Optional[ArrayLike] = None,
+        reference_t_ns: Optional[ArrayLike] = None,
+        reference_position_m: Optional[ArrayLike] = None,
+        reference_valid: Optional[ArrayLike] = None,
+        truth_t_ns: Optional[ArrayLike] = None,
+        truth_position_m: Optional[ArrayLike] = None,
+        truth_velocity_mps: Optional[ArrayLike] = None,
+        truth_accel_mps2: Optional[ArrayLike] = None,
+        metadata: Optional[dict[str, object]] = None,
+        strut: str = "strut",
+    ) -> "Run":
+        """A run from NumPy arrays.
+
+        Arguments:
+            accel_t_ns, accel_mps2: accelerometer times (int ns, non-decreasing) and m/s².
+            encoder_t_ns, encoder_position_m: encoder times and positions, m.
+            accel_valid, encoder_valid, reference_valid: masks (default all valid).
+            encoder_count: raw counts (integers).
+            reference_t_ns, reference_position_m: laser reference (both or neither).
+            truth_t_ns, truth_position_m, truth_velocity_mps, truth_accel_mps2: ground truth
+                (all four or none).
+            metadata: key/value pairs (values are stored as ``str(value)``).
+            strut: strut name (MCAP topic prefix).
+
+        Returns:
+            The run.
+
+        Raises:
+            ShapeError: a column's length differs from its times. TypeError: float times.
+            NonMonotonicTimeError: times go back. InvalidParameterError: half a stream given.
+        """
+    @property
+    def strut(self) -> str: ...
+    @property
+    def accel_t_ns(self) -> _U64: ...
+    @property
+    def accel_mps2(self) -> _F64: ...
+    @property
+    def accel_valid(self) -> _Bool: ...
+    @property
+    def accel_temperature_c(self) -> Optional[_F64]: ...
+    @property
+    def encoder_t_ns(self) -> _U64: ...
+    @property
+    def encoder_position_m(self) -> _F64: ...
+    @property
+    def encoder_valid(self) -> _Bool: ...
+    @property
+    def encoder_count(self) -> Optional[NDArray[np.int64]]: ...
+    @property
+    def reference_t_ns(self) -> Optional[_U64]: ...
+    @property
+    def reference_position_m(self) -> Optional[_F64]: ...
+    @property
+    def reference_valid(self) -> Optional[_Bool]: ...
+    @property
+    def truth_t_ns(self) -> Optional[_U64]: ...
+    @property
+    def truth_position_m(self) -> Optional[_F64]: ...
+    @property
+    def truth_velocity_mps(self) -> Optional[_F64]: ...
+    @property
+    def truth_accel_mps2(self) -> Optional[_F64]: ...
+    @property
+    def metadata(self) -> dict[str, str]: ...
+    def __eq__(self, other: object, /) -> bool: ...
+
+def simulate(preset: str = "gao2007", seed: int = 0, **overrides: object) -> Run:
+    """Runs the seeded digital twin of the rig (``strut_sim::simulate``); the same preset,
+    overrides and seed give a bit-identical run.
+
+    Arguments:
+        preset: one of :func:`presets` (``"gao2007"``, ``"inclined_compliant"``, ``"ideal"``).
+        seed: seed of every random stream.
+        overrides: ``accel_rate_hz``, ``encoder_rate_hz``, ``laser_rate_hz`` (Hz);
+            ``encoder_latency_s``; ``accel_dropout_probability``,
+            ``encoder_dropout_probability``; ``compliance_hz`` (enables the drive compliance
+            at that natural frequency), ``compliance`` (bool); ``backlash_m`` (0 disables);
+            ``laser`` (bool), ``laser_noise_sigma_m``; ``accel_bias_mps2``,
+            ``accel_white_density`` (m/s²/√Hz); ``settle_time_s``; ``strut`` (name).
+
+    Returns:
+        The run, with truth and (unless disabled) the laser reference; its metadata records
+        the whole configuration and the seed.
+
+    Raises:
+        InvalidParameterError: unknown preset or override key, a value out of range, the
+            motion out of the travel, too many samples. TypeError: a value of the wrong type.
+    """
+
+def presets() -> list[str]:
+    """The names of the simulator presets.
+
+    Returns:
+        The names, the paper's rig (``"gao2007"``) first.
+    """
+
+def read_run(path: _PathLike, strut: str = "strut") -> Run:
+    """Reads one strut's run from an MCAP run file (``strut_io::read_run``,
+    ``docs/mcap-schema.md``).
+
+    Arguments:
+        path: the file.
+        strut: which strut (topic prefix ``/<strut>/``).
+
+    Returns:
+        The run, bit for bit as written.
+
+    Raises:
+        RunFileError: the file is missing, empty, not MCAP, truncated, holds a malformed
+            message or no such strut (the message lists the struts there are).
+    """
+
+def write_run(
+    path: _PathLike,
+    run: Run,
+    estimates: Optional[dict[str, object]] = None,
+    compression: str = "zstd",
+) -> int:
+    """Writes a run, and optionally the estimates of :func:`fuse` on ``/<strut>/estimate``,
+    to a new MCAP file (``strut_io::write_run``, ``write_run_with_estimates``).
+
+    Arguments:
+        path: the file (created or replaced).
+        run: the run.
+        estimates: a :func:`fuse` result (``t_ns``, ``position_m``, ``velocity_mps``,
+            ``accel_bias_mps2``, ``sigma_position_m``, ``sigma_velocity_mps``, and when
+            present ``innovation_m``, ``nis``, ``flags``).
+        compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
+
+    Returns:
+        The number of messages written.
+
+    Raises:
+        RunFileError: the file cannot be created or written. InvalidParameterError: unknown
+        compression, an estimates dict without a column. ShapeError: columns of differing
+        length.
+    """
+
+@final
+class PaperTable:
+    """The paper's accuracy table on the twin (``strut_eval::paper_table``); ``str()`` is the
+    markdown table (with the paper's published figures for ``gao2007``)."""
+
+    @property
+    def preset(self) -> str: ...
+    @property
+    def seeds(self) -> list[int]: ...
+    @property
+    def calibration_seed(self) -> int: ...
+    @property
+    def rows(self) -> list[dict[str, object]]:
+        """One dict a method: ``name``, ``paper_std_mm`` (or None) and ``pos_std_mm``,
+        ``pos_rms_mm``, ``pos_max_mm``, ``vel_std_mmps``, ``vel_rms_mmps``, ``vel_max_mmps``,
+        each ``{"mean", "ci95"}`` over the seeds (mm, mm/s)."""
+    @property
+    def best(self) -> dict[str, object]:
+        """The best forward configuration (a :func:`fuse` config dict)."""
+    @property
+    def best_smooth(self) -> dict[str, object]:
+        """The best smoothing configuration."""
+    def to_dict(self) -> dict[str, object]:
+        """Everything above as one dict.
+
+        Returns:
+            ``preset``, ``seeds``, ``calibration_seed``, ``rows``, ``best``, ``best_smooth``.
+        """
+
+def paper_table(
+    preset: str = "gao2007",
+    seeds: Union[int, Sequence[int], None] = None,
+    *,
+    calibration_seed: int = 1000,
+) -> PaperTable:
+    """The paper's table (Sec. IV) on the twin: raw / pre-corrected inertial, encoder only,
+    the paper's KF on raw and pre-corrected data, the project's best forward and smoothed
+    filters, each over many seeds (mean ± 95 % CI). Runs on all cores.
+
+    Arguments:
+        preset: the twin's preset.
+        seeds: a number ``N`` (seeds ``0..N-1``, default 20) or the list of seeds.
+        calibration_seed: seed of the run the best filters are tuned on (not evaluated).
+
+    Returns:
+        The table.
+
+    Raises:
+        InvalidParameterError: unknown preset. NotFoundError: no seed.
+    """
+
+def q_sweep(run: Run, q0s: Optional[Sequence[float]] = None) -> dict[str, _F64]:
+    """The data of the paper's Fig. 7 (``strut_eval::q_sweep``): the paper's filter on the
+    pre-corrected run for each ``Q(0)``.
+
+    Arguments:
+        run: a run with truth.
+        q0s: the ``Q(0)`` values, m²/s⁴ (default the paper's 100², 1², 0.01²).
+
+    Returns:
+        dict ``q0s`` ``(k,)``, ``t_ns`` ``(n,)``, ``true_velocity_mps`` ``(n,)`` and
+        ``velocity_mps`` ``(k, n)``.
+
+    Raises:
+        NotFoundError: the run has no truth or no rest segment.
+    """
+
+def inertial_only(run: Run) -> dict[str, NDArray[np.generic]]:
+    """Pure inertial position and velocity (eq. 4–5; ``strut_eval::inertial_only``):
+    trapezoidal double integration from rest at the first valid encoder position.
+
+    Arguments:
+        run: the run.
+
+    Returns:
+        dict ``t_ns`` (uint64), ``position_m``, ``velocity_mps``.
+
+    Raises:
+        NotFoundError: no valid accelerometer or encoder sample.
+    """
+
+def precorrect(run: Run) -> tuple[Run, tuple[float, float]]:
+    """The run with δa_p of eq. (3), estimated from the accelerometer at rest, removed
+    (``strut_eval::precorrect``).
+
+    Arguments:
+        run: the run.
+
+    Returns:
+        ``(corrected_run, (delta_a_p_mps2, std_unc_mps2))``.
+
+    Raises:
+        NotFoundError: the run has no segment at rest.
     """

@@ -89,6 +89,14 @@ create_exception!(
     "An array had the wrong shape (the message names the expected one)."
 );
 
+create_exception!(
+    strut_kf._native,
+    RunFileError,
+    StrutError,
+    "A run file could not be read or written (missing, not MCAP, truncated, bad message); \
+     the message names the file and where."
+);
+
 /// An error of the Rust crates on its way to Python: `E` is the core's [`Error`], a batch
 /// driver's [`StepError`], or the simulator's, MCAP layer's or evaluation's error. Call sites
 /// write `.map_err(PyStrutErr)?` whatever the crate.
@@ -123,6 +131,34 @@ fn exception(err: &Error, message: String) -> PyErr {
 impl From<PyStrutErr> for PyErr {
     fn from(e: PyStrutErr) -> Self {
         exception(&e.0, e.0.to_string())
+    }
+}
+
+impl From<PyStrutErr<strut_sim::SimError>> for PyErr {
+    fn from(e: PyStrutErr<strut_sim::SimError>) -> Self {
+        match &e.0 {
+            strut_sim::SimError::Core(err) => exception(err, e.0.to_string()),
+            // Unknown preset, a parameter out of range, motion out of travel, too many samples.
+            _ => InvalidParameterError::new_err(e.0.to_string()),
+        }
+    }
+}
+
+impl From<PyStrutErr<strut_io::IoError>> for PyErr {
+    fn from(e: PyStrutErr<strut_io::IoError>) -> Self {
+        RunFileError::new_err(e.0.to_string())
+    }
+}
+
+impl From<PyStrutErr<strut_eval::EvalError>> for PyErr {
+    fn from(e: PyStrutErr<strut_eval::EvalError>) -> Self {
+        let message = e.0.to_string();
+        match e.0 {
+            strut_eval::EvalError::Sim(s) => PyStrutErr(s).into(),
+            strut_eval::EvalError::Core { error, .. } => exception(&error, message),
+            // The run lacks a reference, the truth, a segment at rest, …
+            _ => NotFoundError::new_err(message),
+        }
     }
 }
 

@@ -89,7 +89,7 @@ pub fn config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<FusionConfig<f64>
 }
 
 /// The configuration as a dict (the keys `config_from` accepts).
-fn config_dict<'py>(py: Python<'py>, cfg: &FusionConfig<f64>) -> PyResult<Bound<'py, PyDict>> {
+pub fn config_dict<'py>(py: Python<'py>, cfg: &FusionConfig<f64>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     match cfg.process_noise {
         ProcessNoise::Paper { q0_m2ps4 } => d.set_item("q0_m2ps4", q0_m2ps4)?,
@@ -310,68 +310,106 @@ fn estimate_columns(
     Ok(())
 }
 
-/// The offline driver over whole arrays (`strut_kf::offline::fuse_run`).
+/// The offline driver (`strut_kf::offline::fuse_run`) over a `Run` or whole arrays.
 #[pyfunction]
-#[pyo3(signature = (accel_t_ns, accel_mps2, encoder_t_ns, encoder_pos_m, *, config = None,
-                    accel_valid = None, encoder_valid = None, encoder_latency_s = 0.0,
-                    smooth = false))]
+#[pyo3(signature = (accel_t_ns, accel_mps2 = None, encoder_t_ns = None, encoder_pos_m = None, *,
+                    config = None, accel_valid = None, encoder_valid = None,
+                    encoder_latency_s = None, smooth = false,
+                    calibration_seed = 1000))]
 #[allow(clippy::too_many_arguments)]
 pub fn fuse<'py>(
     py: Python<'py>,
     accel_t_ns: &Bound<'py, PyAny>,
-    accel_mps2: &Bound<'py, PyAny>,
-    encoder_t_ns: &Bound<'py, PyAny>,
-    encoder_pos_m: &Bound<'py, PyAny>,
+    accel_mps2: Option<&Bound<'py, PyAny>>,
+    encoder_t_ns: Option<&Bound<'py, PyAny>>,
+    encoder_pos_m: Option<&Bound<'py, PyAny>>,
     config: Option<&Bound<'py, PyAny>>,
     accel_valid: Option<&Bound<'py, PyAny>>,
     encoder_valid: Option<&Bound<'py, PyAny>>,
-    encoder_latency_s: f64,
+    encoder_latency_s: Option<f64>,
     smooth: bool,
+    calibration_seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let cfg = config_from(config)?;
-    let at = times_ns(accel_t_ns, "accel_t_ns")?;
-    let a = array(accel_mps2, "accel_mps2")?;
-    let av = a.series("accel_mps2")?;
-    if av.len() != at.len() {
-        return Err(shape_err(
-            "accel_mps2",
-            &format!("({},)", at.len()),
-            &a.shape,
-        ));
-    }
-    let et = times_ns(encoder_t_ns, "encoder_t_ns")?;
-    let e = array(encoder_pos_m, "encoder_pos_m")?;
-    let ev = e.series("encoder_pos_m")?;
-    if ev.len() != et.len() {
-        return Err(shape_err(
-            "encoder_pos_m",
-            &format!("({},)", et.len()),
-            &e.shape,
-        ));
-    }
-    let run = Run {
-        strut: "strut".to_owned(),
-        accel: AccelStream {
-            valid: mask(accel_valid, "accel_valid", at.len())?,
-            t_ns: at,
-            accel_mps2: av.to_vec(),
-            ..AccelStream::default()
-        },
-        encoder: PositionStream {
-            valid: mask(encoder_valid, "encoder_valid", et.len())?,
-            t_ns: et,
-            position_m: ev.to_vec(),
-            ..PositionStream::default()
-        },
-        ..Run::default()
+    let best = config.is_some_and(|c| c.extract::<String>().is_ok_and(|s| s == "best"));
+    let out = if let Ok(r) = accel_t_ns.cast::<crate::run::Run>() {
+        if accel_mps2.is_some() || encoder_t_ns.is_some() || encoder_pos_m.is_some() {
+            return Err(param_err(
+                "fuse(run, ...) takes the run alone, no arrays after it".to_owned(),
+            ));
+        }
+        let r = r.get();
+        let cfg = if best {
+            let (fwd, sm) = crate::eval::best_for(py, r, calibration_seed)?;
+            if smooth { sm } else { fwd }
+        } else {
+            config_from(config)?
+        };
+        let mut opts = strut_eval::fuse_options(&r.inner, smooth);
+        if let Some(l) = encoder_latency_s {
+            opts.encoder_latency_s = l;
+        }
+        py.detach(|| fuse_run(&r.inner, &cfg, &opts))
+            .map_err(PyStrutErr)?
+    } else {
+        if best {
+            return Err(param_err(
+                "config=\"best\" needs a Run (the best filter is tuned on its simulator \
+                 configuration)"
+                    .to_owned(),
+            ));
+        }
+        let cfg = config_from(config)?;
+        let missing = |name: &str| {
+            pyo3::exceptions::PyTypeError::new_err(format!(
+                "fuse() needs a Run or the four arrays; {name} is missing"
+            ))
+        };
+        let accel_mps2 = accel_mps2.ok_or_else(|| missing("accel_mps2"))?;
+        let encoder_t_ns = encoder_t_ns.ok_or_else(|| missing("encoder_t_ns"))?;
+        let encoder_pos_m = encoder_pos_m.ok_or_else(|| missing("encoder_pos_m"))?;
+        let at = times_ns(accel_t_ns, "accel_t_ns")?;
+        let a = array(accel_mps2, "accel_mps2")?;
+        let av = a.series("accel_mps2")?;
+        if av.len() != at.len() {
+            return Err(shape_err(
+                "accel_mps2",
+                &format!("({},)", at.len()),
+                &a.shape,
+            ));
+        }
+        let et = times_ns(encoder_t_ns, "encoder_t_ns")?;
+        let e = array(encoder_pos_m, "encoder_pos_m")?;
+        let ev = e.series("encoder_pos_m")?;
+        if ev.len() != et.len() {
+            return Err(shape_err(
+                "encoder_pos_m",
+                &format!("({},)", et.len()),
+                &e.shape,
+            ));
+        }
+        let run = Run {
+            strut: "strut".to_owned(),
+            accel: AccelStream {
+                valid: mask(accel_valid, "accel_valid", at.len())?,
+                t_ns: at,
+                accel_mps2: av.to_vec(),
+                ..AccelStream::default()
+            },
+            encoder: PositionStream {
+                valid: mask(encoder_valid, "encoder_valid", et.len())?,
+                t_ns: et,
+                position_m: ev.to_vec(),
+                ..PositionStream::default()
+            },
+            ..Run::default()
+        };
+        let opts = FuseOptions {
+            smooth,
+            encoder_latency_s: encoder_latency_s.unwrap_or(0.0),
+        };
+        py.detach(|| fuse_run(&run, &cfg, &opts))
+            .map_err(PyStrutErr)?
     };
-    let opts = FuseOptions {
-        smooth,
-        encoder_latency_s,
-    };
-    let out = py
-        .detach(|| fuse_run(&run, &cfg, &opts))
-        .map_err(PyStrutErr)?;
     let d = PyDict::new(py);
     let t: Vec<u64> = out.estimates.iter().map(|e| e.t_ns).collect();
     d.set_item("t_ns", Array1::from(t).into_pyarray(py))?;
@@ -402,18 +440,32 @@ pub fn fuse<'py>(
     Ok(d)
 }
 
-/// Error statistics of `estimate − reference` (`strut_kf::metrics::compare_to_reference`).
+/// Error statistics of `estimate − reference` (`strut_kf::metrics::compare_to_reference`),
+/// or, given `(estimates, run)`, the accuracy of a `fuse` result on its run.
 #[pyfunction]
-#[pyo3(signature = (est_t_ns, est, ref_t_ns, ref_values, *, ref_valid = None, max_gap_ns = None))]
+#[pyo3(signature = (est_t_ns, est, ref_t_ns = None, ref_values = None, *, ref_valid = None,
+                    max_gap_ns = None, smoothed = false))]
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate<'py>(
     py: Python<'py>,
     est_t_ns: &Bound<'py, PyAny>,
     est: &Bound<'py, PyAny>,
-    ref_t_ns: &Bound<'py, PyAny>,
-    ref_values: &Bound<'py, PyAny>,
+    ref_t_ns: Option<&Bound<'py, PyAny>>,
+    ref_values: Option<&Bound<'py, PyAny>>,
     ref_valid: Option<&Bound<'py, PyAny>>,
     max_gap_ns: Option<u64>,
+    smoothed: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    if let (Ok(estimates), Ok(run)) = (est_t_ns.cast::<PyDict>(), est.cast::<crate::run::Run>()) {
+        return crate::eval::accuracy(py, estimates, run.get(), smoothed);
+    }
+    let missing = |name: &str| {
+        pyo3::exceptions::PyTypeError::new_err(format!(
+            "evaluate() takes (estimates dict, Run) or four arrays; {name} is missing"
+        ))
+    };
+    let ref_t_ns = ref_t_ns.ok_or_else(|| missing("ref_t_ns"))?;
+    let ref_values = ref_values.ok_or_else(|| missing("ref_values"))?;
     let et = times_ns(est_t_ns, "est_t_ns")?;
     let ea = array(est, "est")?;
     let rt = times_ns(ref_t_ns, "ref_t_ns")?;
@@ -428,12 +480,5 @@ pub fn evaluate<'py>(
         max_gap_ns.unwrap_or(u64::MAX),
     )
     .map_err(PyStrutErr)?;
-    let d = PyDict::new(py);
-    d.set_item("n", s.n)?;
-    d.set_item("skipped", s.skipped)?;
-    d.set_item("mean", s.mean)?;
-    d.set_item("std", s.std)?;
-    d.set_item("rms", s.rms)?;
-    d.set_item("max_abs", s.max_abs)?;
-    Ok(d)
+    crate::eval::stats_dict(py, &s)
 }

@@ -10,9 +10,11 @@
 mod convert;
 mod dispatch;
 pub mod error;
+mod eval;
 mod fusion;
 mod kalman;
 mod models;
+mod run;
 mod sensors;
 
 use pyo3::prelude::*;
@@ -22,6 +24,8 @@ use pyo3::prelude::*;
 mod _native {
     use pyo3::prelude::*;
 
+    #[pymodule_export]
+    use crate::eval::{PaperTable, inertial_only, paper_table, precorrect, q_sweep};
     #[pymodule_export]
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse};
     #[pymodule_export]
@@ -33,6 +37,8 @@ mod _native {
         allan_analysis, allan_deviation, constant_acceleration, constant_acceleration_discrete,
         constant_velocity, constant_velocity_discrete, paper_f, paper_q, paper_q_printed,
     };
+    #[pymodule_export]
+    use crate::run::{Run, presets, read_run, simulate, write_run};
     #[pymodule_export]
     use crate::sensors::{
         AccelErrorModel, Adc, Encoder, delta_a_p_from_static, detect_static, double_integrate,
@@ -49,7 +55,8 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use error::{
         GatedError, InvalidParameterError, InvalidTimeStepError, LengthMismatchError,
         NoConvergenceError, NonFiniteError, NonMonotonicTimeError, NotFoundError,
-        NotPositiveDefiniteError, NotSymmetricError, ShapeError, StrutError, TooShortError,
+        NotPositiveDefiniteError, NotSymmetricError, RunFileError, ShapeError, StrutError,
+        TooShortError,
     };
     use strut_kf::fusion::flags;
     let py = m.py();
@@ -78,6 +85,7 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("TooShortError", py.get_type::<TooShortError>())?;
     m.add("NotFoundError", py.get_type::<NotFoundError>())?;
     m.add("ShapeError", py.get_type::<ShapeError>())?;
+    m.add("RunFileError", py.get_type::<RunFileError>())?;
     m.add("FLAG_FIX", flags::FIX)?;
     m.add("FLAG_GATED", flags::GATED)?;
     m.add("FLAG_DROPOUT", flags::DROPOUT)?;
