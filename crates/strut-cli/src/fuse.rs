@@ -9,7 +9,7 @@ use clap::Args;
 use strut_io::config::{ConfigFile, config_to_json, read_config_file};
 use strut_io::{Event, ReadOptions, RunWriter};
 use strut_kf::driver::{Output, RunDriver};
-use strut_kf::fusion::{FusionConfig, FusionCounters, ProcessNoise};
+use strut_kf::fusion::{FusionConfig, FusionCounters, ProcessNoise, flags};
 use strut_kf::metrics::{ErrorStats, ReferenceComparator, compare_to_reference};
 use strut_kf::offline::{FuseOptions, fuse_run};
 use strut_kf::run::Run;
@@ -59,6 +59,11 @@ pub struct FuseArgs {
     /// Accept a truncated input (use its intact part) with exit code 0 instead of 3.
     #[arg(long)]
     pub allow_truncated: bool,
+    /// Write every N-th estimate to `/S/estimate` (and every estimate flagged gated, dropout,
+    /// invalid or out of order); the accuracy is computed on all of them. For high rates:
+    /// the one-message-per-estimate JSON topic is most of the cost of `fuse`.
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub estimate_every: u64,
     #[command(flatten)]
     pub write: WriteArgs,
 }
@@ -320,6 +325,7 @@ fn fuse_metadata(
     w.set_metadata("fuse.accel_offset_mps2", &format!("{offset:?}"))?;
     w.set_metadata("fuse.encoder_latency_s", &format!("{:?}", a.latency_s))?;
     w.set_metadata("fuse.flags", &crate::common::FLAG_NAMES.join(","))?;
+    w.set_metadata("fuse.estimate_every", &a.estimate_every.to_string())?;
     Ok(())
 }
 
@@ -333,6 +339,8 @@ struct Pass<'a> {
     vel: Box<ReferenceComparator<PENDING>>,
     ref_q: VecDeque<(u64, f64, bool)>,
     truth_q: VecDeque<(u64, f64)>,
+    every: u64,
+    k: u64,
 }
 
 impl Pass<'_> {
@@ -356,8 +364,17 @@ impl Pass<'_> {
         }
         self.pos.push_estimate(t, o.estimate.position_m);
         self.vel.push_estimate(t, o.estimate.velocity_mps);
-        let s = self.enc.sample(&o.estimate, o.fix.as_ref());
-        self.w.write_estimate(self.strut, t, s)?;
+        let k = self.k;
+        self.k += 1;
+        let events = flags::GATED
+            | flags::DROPOUT
+            | flags::ACCEL_INVALID
+            | flags::ENCODER_INVALID
+            | flags::OUT_OF_ORDER;
+        if k.is_multiple_of(self.every) || o.estimate.flags & events != 0 {
+            let s = self.enc.sample(&o.estimate, o.fix.as_ref());
+            self.w.write_estimate(self.strut, t, s)?;
+        }
         Ok(())
     }
 
@@ -426,6 +443,8 @@ fn stream(
         vel: Box::new(ReferenceComparator::new(MAX_GAP_NS)),
         ref_q: VecDeque::new(),
         truth_q: VecDeque::new(),
+        every: a.estimate_every,
+        k: 0,
     };
     let mut rep = Report {
         strut: strut.to_owned(),
