@@ -16,30 +16,27 @@ use crate::error::{PyStrutErr, param_err};
 use crate::fusion::config_dict;
 use crate::run::{Run, sim_config};
 
+/// The best forward and smoothing configurations.
+type BestPair = (FusionConfig<f64>, FusionConfig<f64>);
+
 /// The best configurations already tuned in this process, by simulator configuration and
 /// calibration seed (tuning takes seconds; the result depends on nothing else).
-static BEST: Mutex<Vec<(SimConfig, u64, (FusionConfig<f64>, FusionConfig<f64>))>> =
-    Mutex::new(Vec::new());
+static BEST: Mutex<Vec<(SimConfig, u64, BestPair)>> = Mutex::new(Vec::new());
 
 /// `strut_eval::best_configs` for the simulator configuration of `run`: the one that made it
 /// (`simulate`), else the preset named by its `sim.name` metadata.
-pub fn best_for(
-    py: Python<'_>,
-    run: &Run,
-    calibration_seed: u64,
-) -> PyResult<(FusionConfig<f64>, FusionConfig<f64>)> {
-    let sim = match &run.sim {
-        Some(s) => s.clone(),
-        None => {
-            let name = run.inner.meta("sim.name").ok_or_else(|| {
-                param_err(
-                    "config=\"best\" needs a simulated run (its simulator configuration is \
-                     what the best filter is tuned on); this run has no sim.name metadata"
-                        .to_owned(),
-                )
-            })?;
-            sim_config(name, None)?
-        }
+pub fn best_for(py: Python<'_>, run: &Run, calibration_seed: u64) -> PyResult<BestPair> {
+    let sim = if let Some(s) = &run.sim {
+        s.clone()
+    } else {
+        let name = run.inner.meta("sim.name").ok_or_else(|| {
+            param_err(
+                "config=\"best\" needs a simulated run (its simulator configuration is \
+                 what the best filter is tuned on); this run has no sim.name metadata"
+                    .to_owned(),
+            )
+        })?;
+        sim_config(name, None)?
     };
     if let Ok(cache) = BEST.lock()
         && let Some((_, _, c)) = cache
@@ -119,7 +116,7 @@ pub fn accuracy<'py>(
     Ok(d)
 }
 
-fn summary<'py>(py: Python<'py>, s: Summary) -> PyResult<Bound<'py, PyDict>> {
+fn summary(py: Python<'_>, s: Summary) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("mean", s.mean)?;
     d.set_item("ci95", s.ci95)?;

@@ -316,7 +316,8 @@ fn estimate_columns(
                     config = None, accel_valid = None, encoder_valid = None,
                     encoder_latency_s = None, smooth = false,
                     calibration_seed = 1000))]
-#[allow(clippy::too_many_arguments)]
+// Two call forms (a Run, or the four arrays) share one output builder.
+#[allow(clippy::too_many_arguments, clippy::too_many_lines)]
 pub fn fuse<'py>(
     py: Python<'py>,
     accel_t_ns: &Bound<'py, PyAny>,

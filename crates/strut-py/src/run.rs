@@ -385,6 +385,7 @@ pub fn presets() -> Vec<&'static str> {
 /// Reads one strut's run from an MCAP file (`strut_io::read_run`).
 #[pyfunction]
 #[pyo3(signature = (path, strut = "strut"))]
+#[allow(clippy::needless_pass_by_value)] // pyo3 extracts the path as an owned PathBuf
 pub fn read_run(py: Python<'_>, path: std::path::PathBuf, strut: &str) -> PyResult<Run> {
     let inner = py
         .detach(|| strut_io::read_run(&path, strut))
@@ -457,6 +458,7 @@ fn estimate_samples(d: &Bound<'_, PyDict>) -> PyResult<Vec<(u64, EstimateSample)
 /// (`strut_io::write_run` / `write_run_with_estimates`). Returns the number of messages.
 #[pyfunction]
 #[pyo3(signature = (path, run, estimates = None, compression = "zstd"))]
+#[allow(clippy::needless_pass_by_value)] // pyo3 extracts the path as an owned PathBuf
 pub fn write_run(
     py: Python<'_>,
     path: std::path::PathBuf,
