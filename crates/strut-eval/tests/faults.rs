@@ -584,22 +584,36 @@ fn clock_offset_between_streams() {
     }
 }
 
-/// Finding F3: a gated filter on the *raw* inclined run (gravity along the strut, a bias far
-/// outside P0's σ) rejects its first fixes, drifts, and the gate then rejects every later fix:
-/// the filter never re-acquires the encoder (flags gated+dropout on every estimate; RMS error
-/// ~10² m). The test states the expected behaviour and fails until the library has a gate
-/// escape (docs/reliability.md).
+/// Finding F3: a gated filter on the *raw* inclined run (gravity along the strut, 4.9 m/s², a
+/// bias far outside the paper's P0 σ of 17 mm/s² meant for pre-corrected data) rejects its
+/// first fixes, drifts, and the gate then rejects every later fix (next test). With
+/// `reacquire_after` set, the filter re-acquires the encoder after that many gated fixes in a
+/// row (flagged `reinitialised`), which bounds the drift to what builds up in between.
 #[test]
-#[ignore = "bug F3: gate lock-out on an un-pre-corrected inclined run (docs/reliability.md)"]
-fn gate_does_not_lock_out_on_raw_inclined_run() {
+fn reacquisition_bounds_the_gate_lock_out_on_raw_inclined_run() {
     let sim = SimConfig::preset("inclined_compliant").unwrap();
     let run = simulate(&sim, 3).unwrap();
-    let out = fuse(&run, &config(&sim, Some(GATE)));
+    let locked = fuse(&run, &config(&sim, Some(GATE)));
+    let mut cfg = config(&sim, Some(GATE));
+    cfg.reacquire_after = 20;
+    let out = fuse(&run, &cfg);
+    let rms = |o: &FusedRun| rms_after(&errors(&run, &o.estimates), 500 * MS);
+    let (rms_locked, rms_reacq) = (rms(&locked), rms(&out));
+    println!(
+        "| inclined_compliant raw | gate 25, reacquire_after 20 | gated+reinitialised | 20 fixes | RMS {:.3} mm (locked out: {:.1} m), {} re-acquisitions |",
+        rms_reacq * 1e3,
+        rms_locked,
+        out.counters.reinitialised
+    );
+    assert!(out.counters.reinitialised > 0);
     assert!(
-        out.counters.gated * 100 < out.counters.fixes,
-        "gated {} of {} fixes",
-        out.counters.gated,
-        out.counters.fixes + out.counters.gated
+        out.estimates
+            .iter()
+            .any(|e| e.flags & flags::REINITIALISED != 0)
+    );
+    assert!(
+        rms_reacq * 100.0 < rms_locked,
+        "{rms_reacq} vs {rms_locked}"
     );
 }
 

@@ -16,6 +16,8 @@
 //!   "max_latency_s": 0.05,
 //!   "compliance_s2": 0.0,
 //!   "compliance_tau_s": 0.0,
+//!   "max_gap_s": 60.0,
+//!   "reacquire_after": 0,
 //!   "accel_offset_mps2": 0.0149,
 //!   "notes": ["free text"]
 //! }
@@ -32,10 +34,12 @@
 //! | `max_latency_s` | s | oldest delayed fix still applied |
 //! | `compliance_s2` | s² | drive compliance `1/ω_n²` (0 = rigid) |
 //! | `compliance_tau_s` | s | low-pass of the compliance term's acceleration |
+//! | `max_gap_s` | s | optional (default 60): a longer gap re-initialises the filter |
+//! | `reacquire_after` | – | optional (default 0 = never): gated fixes in a row after which the next re-acquires the encoder |
 //! | `accel_offset_mps2` | m/s² | optional: pre-correction δa_p subtracted from every accelerometer sample before fusion |
 //! | `notes` | – | optional free text (where the values came from) |
 //!
-//! Every [`FusionConfig`] key is required, unknown keys are refused (a typo must not fall back
+//! Every other [`FusionConfig`] key is required, unknown keys are refused (a typo must not fall back
 //! to a default silently), and the result must pass [`FusionConfig::validate`].
 //! Floats are written in the shortest form that parses back to the same `f64`.
 
@@ -184,10 +188,24 @@ struct ConfigJson {
     max_latency_s: f64,
     compliance_s2: f64,
     compliance_tau_s: f64,
+    #[serde(default = "default_max_gap_s")]
+    max_gap_s: f64,
+    #[serde(default = "default_reacquire_after")]
+    reacquire_after: u32,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     accel_offset_mps2: Option<f64>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     notes: Vec<String>,
+}
+
+/// The default of the optional `max_gap_s` key: that of [`FusionConfig::paper`].
+fn default_max_gap_s() -> f64 {
+    FusionConfig::<f64>::paper().max_gap_s
+}
+
+/// The default of the optional `reacquire_after` key: that of [`FusionConfig::paper`].
+fn default_reacquire_after() -> u32 {
+    FusionConfig::<f64>::paper().reacquire_after
 }
 
 fn to_json(cfg: &ConfigFile) -> ConfigJson {
@@ -212,6 +230,8 @@ fn to_json(cfg: &ConfigFile) -> ConfigJson {
         max_latency_s: c.max_latency_s,
         compliance_s2: c.compliance_s2,
         compliance_tau_s: c.compliance_tau_s,
+        max_gap_s: c.max_gap_s,
+        reacquire_after: c.reacquire_after,
         accel_offset_mps2: cfg.accel_offset_mps2,
         notes: cfg.notes.clone(),
     }
@@ -254,6 +274,8 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
         max_latency_s: j.max_latency_s,
         compliance_s2: j.compliance_s2,
         compliance_tau_s: j.compliance_tau_s,
+        max_gap_s: j.max_gap_s,
+        reacquire_after: j.reacquire_after,
     };
     fusion.validate().map_err(|e| invalid(e.to_string()))?;
     if let Some(o) = j.accel_offset_mps2

@@ -126,6 +126,9 @@ pub(crate) struct RawReader {
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, Rc<ChannelInfo>>,
     pub bytes_read: u64,
+    /// Length of the file when opened: no read request is granted more than what is left,
+    /// so a corrupt record length cannot make the reader allocate beyond the file's size.
+    file_len: u64,
     eof: bool,
     done: bool,
     past_data_end: bool,
@@ -136,7 +139,7 @@ pub(crate) struct RawReader {
 
 impl RawReader {
     pub fn open(path: &Path, opts: &ReadOptions) -> Result<RawReader, IoError> {
-        let (src, _) = open(path)?;
+        let (src, file_len) = open(path)?;
         let lr_opts = LinearReaderOptions::default()
             .with_validate_chunk_crcs(opts.validate_crcs)
             .with_validate_data_section_crc(opts.validate_crcs)
@@ -148,6 +151,7 @@ impl RawReader {
             schemas: HashMap::new(),
             channels: HashMap::new(),
             bytes_read: 0,
+            file_len,
             eof: false,
             done: false,
             past_data_end: false,
@@ -270,8 +274,11 @@ impl RawReader {
             };
             match event {
                 LinearReadEvent::ReadRequest(need) => {
+                    // Never more than the file has left (at least one byte, to see the end).
+                    let left = self.file_len.saturating_sub(self.bytes_read).max(1);
+                    let grant = need.min(usize::try_from(left).unwrap_or(usize::MAX));
                     let n = loop {
-                        match self.src.read(self.lr.insert(need)) {
+                        match self.src.read(self.lr.insert(grant)) {
                             Ok(n) => break n,
                             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
                             Err(source) => {
@@ -1086,11 +1093,15 @@ pub struct StrutEvents {
 fn read_summary(path: &Path) -> Option<mcap::Summary> {
     use mcap::sans_io::{SummaryReadEvent, SummaryReader};
     let mut file = File::open(path).ok()?;
+    // A corrupt length cannot ask for more than the file holds.
+    let len = usize::try_from(file.metadata().ok()?.len())
+        .unwrap_or(usize::MAX)
+        .max(1);
     let mut reader = SummaryReader::new();
     while let Some(event) = reader.next_event() {
         match event.ok()? {
             SummaryReadEvent::ReadRequest(need) => {
-                let n = file.read(reader.insert(need)).ok()?;
+                let n = file.read(reader.insert(need.min(len))).ok()?;
                 reader.notify_read(n);
             }
             SummaryReadEvent::SeekRequest(to) => {

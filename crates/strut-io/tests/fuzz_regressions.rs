@@ -4,11 +4,9 @@ use strut_io::{ReadOptions, read_recording};
 
 /// Finding F1: a mutated record length makes the reader ask mcap's `LinearReader` for a buffer
 /// of that length (here ~7.5·10¹⁷ bytes): the allocation fails and the process aborts instead
-/// of returning `Err`. Ignored because it aborts the test binary until fixed (proposed fix:
-/// cap the read request at the bytes left in the file, `crates/strut-io/src/read.rs`
-/// `RawReader::next_inner`).
+/// of returning `Err`. Fixed: every read request is capped at the bytes left in the file
+/// (`crates/strut-io/src/read.rs`, `RawReader::next_inner` and `read_summary`).
 #[test]
-#[ignore = "bug F1: aborts the process on allocation (docs/reliability.md)"]
 fn huge_record_length_is_an_error_not_an_abort() {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),

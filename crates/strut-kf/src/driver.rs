@@ -196,7 +196,7 @@ impl<T: RealField + Copy> RunDriver<T> {
                     self.nis_sum += to_f64(o.nis);
                 }
                 obs.updated(&self.filter);
-                self.mark(flags::FIX);
+                self.mark(flags::FIX | (self.filter.estimate().flags & flags::REINITIALISED));
                 self.set_fix(o);
             }
             Err(Error::Gated { .. }) => self.mark(flags::GATED),

@@ -70,8 +70,13 @@ pub mod flags {
     pub const OUT_OF_ORDER: u16 = 1 << 5;
     /// The filter has not been initialised by an encoder fix yet.
     pub const UNINITIALISED: u16 = 1 << 6;
+    /// The filter started again: after a gap longer than
+    /// [`FusionConfig::max_gap_s`](super::FusionConfig) (position from the next fix), or when
+    /// [`FusionConfig::reacquire_after`](super::FusionConfig) fixes in a row were gated (this
+    /// fix re-acquired the encoder with the covariance inflated by P0).
+    pub const REINITIALISED: u16 = 1 << 7;
     /// The names of the bits, in bit order (for files and reports).
-    pub const NAMES: [&str; 7] = [
+    pub const NAMES: [&str; 8] = [
         "fix",
         "gated",
         "dropout",
@@ -79,6 +84,7 @@ pub mod flags {
         "encoder_invalid",
         "out_of_order",
         "uninitialised",
+        "reinitialised",
     ];
 }
 
@@ -172,6 +178,19 @@ pub struct FusionConfig<T> {
     /// the noise that `compliance_s2·a_M` brings into each fix by `√((2τ + dt)/dt)` at a lag of
     /// about τ. Ignored when `compliance_s2` is 0.
     pub compliance_tau_s: T,
+    /// A gap longer than this (s) between two steps of the filter re-initialises it: the
+    /// inertial prediction across it is meaningless, and a covariance grown over hours or
+    /// years loses its precision (a later fix could make it indefinite). The next fix sets the
+    /// position (velocity zero, bias kept); estimates until then are flagged
+    /// [`flags::UNINITIALISED`], the fix [`flags::REINITIALISED`].
+    pub max_gap_s: T,
+    /// After this many encoder fixes in a row rejected by the gate, the next one is accepted by
+    /// re-initialising the position from it, with the covariance inflated by P0 (flagged
+    /// [`flags::REINITIALISED`]): a gate must not lock the encoder out for good after a real
+    /// jump. 0 = never (a gated encoder stays out: the right choice when a jump means lost
+    /// counts or a stuck encoder, which re-acquisition would take for the truth; the estimate
+    /// is flagged `gated` and `dropout` instead).
+    pub reacquire_after: u32,
 }
 
 impl<T: RealField + Copy> FusionConfig<T> {
@@ -185,7 +204,8 @@ impl<T: RealField + Copy> FusionConfig<T> {
     ///   position uncertainty of 1 m on a 300 mm strut.) The filter forgets `P0` within a few
     ///   fixes, so the choice hardly moves the results; the test
     ///   `paper_p0_choice_does_not_matter_after_convergence` shows it.
-    /// - no gate (the paper has none), dropout flag after 50 ms, latency limit 50 ms.
+    /// - no gate (the paper has none), dropout flag after 50 ms, latency limit 50 ms;
+    ///   re-initialisation after a 60 s gap, no re-acquisition after gated fixes.
     pub fn paper() -> Self {
         Self {
             process_noise: ProcessNoise::Paper { q0_m2ps4: c(0.09) },
@@ -196,6 +216,8 @@ impl<T: RealField + Copy> FusionConfig<T> {
             max_latency_s: c(0.05),
             compliance_s2: T::zero(),
             compliance_tau_s: T::zero(),
+            max_gap_s: c(60.0),
+            reacquire_after: 0,
         }
     }
 
@@ -241,6 +263,11 @@ impl<T: RealField + Copy> FusionConfig<T> {
         if !(self.dropout_after_s.is_finite() && self.dropout_after_s > T::zero()) {
             return Err(Error::InvalidParameter {
                 what: "dropout_after_s must be finite and > 0",
+            });
+        }
+        if !(self.max_gap_s.is_finite() && self.max_gap_s > T::zero()) {
+            return Err(Error::InvalidParameter {
+                what: "max_gap_s must be finite and > 0",
             });
         }
         if !ok(self.compliance_tau_s) {
@@ -322,6 +349,8 @@ pub struct FusionCounters {
     pub encoder_invalid: u64,
     /// Samples (either stream) refused because their time went backwards.
     pub out_of_order: u64,
+    /// Re-initialisations (long gaps, re-acquisitions after the gate).
+    pub reinitialised: u64,
 }
 
 #[inline]
@@ -396,6 +425,7 @@ pub struct StrutFusion<T: RealField + Copy> {
     a_lp_t_ns: Option<u64>,
     last_fix_ns: Option<u64>,
     initialised: bool,
+    gated_in_row: u32,
     counters: FusionCounters,
     /// Flags of the current estimate (reset by every accelerometer sample).
     flags: u16,
@@ -419,6 +449,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
             a_lp_t_ns: None,
             last_fix_ns: None,
             initialised: false,
+            gated_in_row: 0,
             counters: FusionCounters::default(),
             flags: flags::UNINITIALISED,
             cache_dt_ns: 0,
@@ -544,6 +575,14 @@ impl<T: RealField + Copy> StrutFusion<T> {
         if dt_ns == 0 {
             return Ok(());
         }
+        if c::<T>(dt_ns as f64 * 1e-9) > self.cfg.max_gap_s {
+            // Too long to predict across: start again from the next fix.
+            self.initialised = false;
+            self.t_ns = Some(t_ns);
+            self.counters.reinitialised += 1;
+            self.flags |= flags::UNINITIALISED;
+            return Ok(());
+        }
         if dt_ns != self.cache_dt_ns {
             let dt_s: T = c(dt_ns as f64 * 1e-9);
             self.cache = model(&self.cfg.process_noise, dt_s)?;
@@ -554,6 +593,27 @@ impl<T: RealField + Copy> StrutFusion<T> {
             .predict_with_control(f, q, b, &SVector::<T, 1>::new(u))?; // eq. (4)–(8)
         self.t_ns = Some(t_ns);
         Ok(())
+    }
+
+    /// Accepts a fix the gate keeps rejecting: position from the fix, velocity and bias kept,
+    /// covariance inflated by P0 (always PSD: a sum of PSD matrices).
+    fn reacquire(&mut self, t_ns: u64, position_m: T, nis: f64) -> Result<FixOutcome<T>> {
+        let x = self.kf.x();
+        let innovation_m = position_m - x[0];
+        let x_new = SVector::<T, 3>::new(position_m, x[1], x[2]);
+        let p_new = self.kf.p() + Self::p0(&self.cfg);
+        self.kf.set_state(x_new, p_new)?;
+        self.gated_in_row = 0;
+        self.counters.fixes += 1;
+        self.counters.reinitialised += 1;
+        self.flags |= flags::FIX | flags::REINITIALISED;
+        self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
+        Ok(FixOutcome {
+            innovation_m,
+            innovation_var_m2: p_new[(0, 0)],
+            nis: c(nis),
+            log_likelihood: T::zero(),
+        })
     }
 
     /// Advances the filter's clock to `t_ns` (ns) without a new sample, integrating with the
@@ -634,8 +694,12 @@ impl<T: RealField + Copy> StrutFusion<T> {
             });
         }
         if !self.initialised {
-            // First fix: position from the encoder, velocity and bias zero, P0.
-            let x0 = SVector::<T, 3>::new(position_m, T::zero(), T::zero());
+            // First fix (or the first after a long gap): position from the encoder, velocity
+            // zero, the bias kept (zero on a new filter), P0.
+            let x0 = SVector::<T, 3>::new(position_m, T::zero(), self.kf.x()[2]);
+            if self.counters.fixes > 0 {
+                self.flags |= flags::REINITIALISED;
+            }
             self.kf.set_state(x0, Self::p0(&self.cfg))?;
             self.initialised = true;
             self.t_ns = Some(self.t_ns.map_or(t_ns, |t| t.max(t_ns)));
@@ -686,15 +750,21 @@ impl<T: RealField + Copy> StrutFusion<T> {
         };
         match result {
             Ok(innov) => {
+                self.gated_in_row = 0;
                 self.counters.fixes += 1;
                 self.flags |= flags::FIX;
                 self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
                 Ok(innov.into())
             }
             Err(e) => {
-                if matches!(e, Error::Gated { .. }) {
+                if let Error::Gated { nis } = e {
                     self.counters.gated += 1;
                     self.flags |= flags::GATED;
+                    self.gated_in_row = self.gated_in_row.saturating_add(1);
+                    if self.cfg.reacquire_after > 0 && self.gated_in_row >= self.cfg.reacquire_after
+                    {
+                        return self.reacquire(t_ns, position_m, nis);
+                    }
                 } else {
                     self.counters.encoder_invalid += 1;
                     self.flags |= flags::ENCODER_INVALID;
@@ -1037,5 +1107,59 @@ mod tests {
         let mut cfg = FusionConfig::<f64>::paper();
         cfg.compliance_s2 = -1.0;
         assert!(StrutFusion::new(cfg).is_err());
+    }
+
+    #[test]
+    fn gate_lockout_is_broken_by_reacquisition() {
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.gate_chi2 = Some(25.0);
+        cfg.reacquire_after = 5;
+        let mut f = StrutFusion::new(cfg).unwrap();
+        f.fix_encoder(0, 0.1).unwrap();
+        for k in 1..=100u64 {
+            f.step_accel(k * MS, 0.0).unwrap();
+            f.fix_encoder(k * MS, 0.1).unwrap();
+        }
+        // The encoder jumps by 1 mm (lost counts) and stays there.
+        let mut reacquired_at = None;
+        for k in 101..=120u64 {
+            f.step_accel(k * MS, 0.0).unwrap();
+            if let Ok(o) = f.fix_encoder(k * MS, 0.101)
+                && reacquired_at.is_none()
+            {
+                assert!(f.estimate().flags & flags::REINITIALISED != 0);
+                assert!((o.innovation_m - 1e-3).abs() < 1e-6);
+                reacquired_at = Some(k);
+            }
+        }
+        assert_eq!(
+            reacquired_at,
+            Some(105),
+            "the 5th gated fix in a row re-acquires"
+        );
+        assert!((f.estimate().position_m - 0.101).abs() < 1e-6);
+        assert_eq!(f.counters().gated, 4 + 1);
+        assert_eq!(f.counters().reinitialised, 1);
+    }
+
+    #[test]
+    fn a_gap_of_years_reinitialises_instead_of_losing_definiteness() {
+        let mut f = StrutFusion::new(FusionConfig::<f64>::paper()).unwrap();
+        f.fix_encoder(0, 0.1).unwrap();
+        for k in 1..=100u64 {
+            f.step_accel(k * MS, 0.01).unwrap();
+            f.fix_encoder(k * MS, 0.1).unwrap();
+        }
+        let bias = f.estimate().accel_bias_mps2;
+        let years = 100 * MS + 3 * 365 * 24 * 3600 * 1_000_000_000;
+        let e = f.step_accel(years, 0.01).unwrap();
+        assert!(e.flags & flags::UNINITIALISED != 0);
+        f.fix_encoder(years, 0.2).unwrap();
+        let e = f.estimate();
+        assert!((e.position_m - 0.2).abs() < 1e-12);
+        assert!((e.accel_bias_mps2 - bias).abs() < 1e-12, "bias kept");
+        assert!(e.flags & flags::REINITIALISED != 0 && e.flags & flags::FIX != 0);
+        assert!(e.sigma_position_m > 0.0 && e.sigma_position_m.is_finite());
+        assert_eq!(f.counters().reinitialised, 1);
     }
 }

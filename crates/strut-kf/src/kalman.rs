@@ -24,6 +24,17 @@ use crate::error::{Error, Result};
 /// ln(2π), for the Gaussian log-likelihood.
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
+/// What an update that lost definiteness reports (a variance came out negative: the prior
+/// covariance was too large, by many orders, for the precision of the measurement).
+const LOST_PSD: &str =
+    "updated P (a variance came out negative: prior covariance too large for the measurement)";
+
+/// Whether a covariance has a negative variance (the cheap necessary PSD check after an update).
+#[inline]
+fn has_negative_diagonal<T: RealField + Copy, const N: usize>(p: &SMatrix<T, N, N>) -> bool {
+    (0..N).any(|i| p[(i, i)] < T::zero())
+}
+
 /// True when every entry is finite (no short-circuit, over the contiguous storage, so it
 /// vectorises; nalgebra's strided `iter()` does not).
 #[allow(clippy::eq_op)] // `v - v` is the finiteness test itself
@@ -610,6 +621,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
                 what: "updated state (overflow)",
             });
         }
+        if has_negative_diagonal(&p) {
+            return Err(Error::NotPositiveDefinite { what: LOST_PSD });
+        }
         self.x = x;
         self.p = p;
         self.gain = K;
@@ -771,6 +785,9 @@ fn scalar_step<T: RealField + Copy, const N: usize>(
         return Err(Error::NonFinite {
             what: "updated state (overflow)",
         });
+    }
+    if has_negative_diagonal(&p_new) {
+        return Err(Error::NotPositiveDefinite { what: LOST_PSD });
     }
     let half: T = nalgebra::convert(0.5);
     let ln_2pi: T = nalgebra::convert(LN_2PI);

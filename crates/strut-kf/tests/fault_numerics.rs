@@ -39,7 +39,6 @@ fn long_gaps_keep_p_psd() {
 /// (−4.0 in the fuzzer's case), silently (σ_v is clamped to 0 by `estimate()`). Proposed fix in
 /// docs/reliability.md (a maximum propagation interval that re-initialises the filter).
 #[test]
-#[ignore = "bug: P loses PSD after a gap of years (docs/reliability.md, finding F2)"]
 fn gap_of_years_keeps_p_psd() {
     for gap in [1_000_000, 100_000_000, 3_000_000_000] {
         let (ok, f) = after_gap(gap);
@@ -51,7 +50,6 @@ fn gap_of_years_keeps_p_psd() {
 /// harness is reproduced by `cargo run --release --bin replay -- <file>` in `fuzz/`; here the
 /// essential sequence: a filter left at P_vv ≈ 2·10¹⁶ m²/s² gets a fix 84 µs later.
 #[test]
-#[ignore = "bug: P loses PSD after a gap of years (docs/reliability.md, finding F2)"]
 fn huge_velocity_variance_then_fix_keeps_p_psd() {
     let mut f = StrutFusion::new(FusionConfig::<f64>::paper()).unwrap();
     f.fix_encoder(0, 0.1).unwrap();
