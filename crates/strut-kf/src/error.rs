@@ -82,7 +82,10 @@ impl fmt::Display for Error {
             }
             Error::InvalidParameter { what } => write!(f, "invalid parameter: {what}"),
             Error::Gated { nis } => {
-                write!(f, "measurement rejected by the innovation gate (NIS = {nis})")
+                write!(
+                    f,
+                    "measurement rejected by the innovation gate (NIS = {nis})"
+                )
             }
             Error::NoConvergence { iterations } => {
                 write!(f, "no convergence after {iterations} iterations")
@@ -91,7 +94,10 @@ impl fmt::Display for Error {
                 write!(f, "length mismatch: expected {expected}, got {got}")
             }
             Error::TooShort { needed, got } => {
-                write!(f, "series too short: need at least {needed} samples, got {got}")
+                write!(
+                    f,
+                    "series too short: need at least {needed} samples, got {got}"
+                )
             }
             Error::NotFound { what } => write!(f, "not found: {what}"),
         }
