@@ -60,6 +60,7 @@ __all__ = [
     "allan_deviation",
     "batch_filter",
     "batch_filter_ll",
+    "batch_filter_many",
     "constant_acceleration",
     "constant_acceleration_discrete",
     "constant_velocity",
@@ -311,6 +312,42 @@ def batch_filter_ll(
 
     Raises:
         As :func:`batch_filter`.
+    """
+
+def batch_filter_many(
+    x0: ArrayLike,
+    P0: ArrayLike,
+    F: ArrayLike,
+    Q: ArrayLike,
+    H: ArrayLike,
+    R: ArrayLike,
+    zs: ArrayLike,
+    threads: int = 2,
+) -> tuple[_F64, _F64]:
+    """K independent filters of one model run together by the core's filter bank.
+
+    Each filter has :func:`batch_filter`'s semantics (predict, then update with its column
+    of ``zs``); the bank stores them as a structure of arrays, vectorised across filters, and
+    splits them over ``threads`` threads with the GIL released (Monte-Carlo runs, the six
+    struts of a hexapod).
+
+    Arguments:
+        x0: initial means ``(K, N)``, or ``(N,)`` for all.
+        P0: initial covariances ``(K, N, N)``, or ``(N, N)`` for all.
+        F: transition ``(N, N)``.
+        Q: process noise ``(N, N)``.
+        H: a unit row ``(1, N)`` or ``(N,)``: the bank measures one state directly.
+        R: measurement variance, a scalar for all or ``(K,)``.
+        zs: measurements ``(T, K)``; NaN = no measurement for that filter at that step.
+        threads: worker threads (>= 1).
+
+    Returns:
+        ``(xs, Ps)``: the means ``(T, K, N)`` after every step and the final covariances
+        ``(K, N, N)``.
+
+    Raises:
+        ShapeError: wrong shapes. InvalidParameterError: H not a unit row, threads < 1, N
+        outside 1..9. NonFiniteError, NotPositiveDefiniteError, NotSymmetricError: bad inputs.
     """
 
 def rts_smooth(xs: ArrayLike, Ps: ArrayLike, Fs: ArrayLike, Qs: ArrayLike) -> tuple[_F64, _F64]:

@@ -630,3 +630,120 @@ pub fn steady_state_gain<'py>(
         Ok((mat2(py, kr, N, M)?, mat2(py, pr, N, N)?))
     }, _ => Err(param_err(format!("unsupported sizes N = {n}, M = {m}"))))
 }
+
+/// The states `(T, K, N)` of every filter after every step and the final covariances
+/// `(K, N, N)` of [`batch_filter_many`].
+type ManyOut<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
+
+/// `K` independent filters of one model (F, Q, a unit-row H) stepped together by the core's
+/// filter bank (`strut_kf::bank`, structure of arrays, vectorised across filters, split over
+/// `threads` threads), with [`batch_filter`]'s semantics for each: predict, then update with
+/// its column of `zs` (NaN = no measurement for that filter at that step).
+///
+/// `x0` is `(K, N)` or `(N,)` (the same for all), `P0` `(K, N, N)` or `(N, N)`, `H` a unit row
+/// `(1, N)`/`(N,)` (the bank's measurement: one state observed directly), `R` a scalar or `(K,)`
+/// variances, `zs` `(T, K)`.
+#[pyfunction]
+#[pyo3(signature = (x0, P0, F, Q, H, R, zs, threads = 2))]
+// `float_cmp`: a unit row is exactly ones and zeros, nothing in between.
+#[allow(non_snake_case, clippy::too_many_arguments, clippy::float_cmp)]
+pub fn batch_filter_many<'py>(
+    py: Python<'py>,
+    x0: &Bound<'py, PyAny>,
+    P0: &Bound<'py, PyAny>,
+    F: &Bound<'py, PyAny>,
+    Q: &Bound<'py, PyAny>,
+    H: &Bound<'py, PyAny>,
+    R: &Bound<'py, PyAny>,
+    zs: &Bound<'py, PyAny>,
+    threads: usize,
+) -> PyResult<ManyOut<'py>> {
+    let f = array(F, "F")?;
+    let n = check_n(f.square("F")?)?;
+    let q = array(Q, "Q")?;
+    let q = q.matrix("Q", n, n)?.to_vec();
+    let f = f.matrix("F", n, n)?.to_vec();
+    let h = array(H, "H")?;
+    let h = match h.shape.as_slice() {
+        [c] | [1, c] if *c == n => h.data.clone(),
+        _ => return Err(shape_err("H", &format!("(1, {n})"), &h.shape)),
+    };
+    let index = match h.iter().position(|&v| v == 1.0) {
+        Some(i)
+            if h.iter()
+                .enumerate()
+                .all(|(j, &v)| v == if j == i { 1.0 } else { 0.0 }) =>
+        {
+            i
+        }
+        _ => {
+            return Err(param_err(
+                "batch_filter_many needs H to be a unit row e_i (one state measured directly)"
+                    .to_owned(),
+            ));
+        }
+    };
+    if threads == 0 {
+        return Err(param_err("threads must be >= 1".to_owned()));
+    }
+    let z = array(zs, "zs")?;
+    let (t, k) = match z.shape.as_slice() {
+        [t, k] if *k > 0 => (*t, *k),
+        _ => return Err(shape_err("zs", "(T, K)", &z.shape)),
+    };
+    let x = array(x0, "x0")?;
+    let x = match x.shape.as_slice() {
+        [a] if *a == n => x.data.clone(),
+        [a, b] if *a == k && *b == n => x.data.clone(),
+        _ => return Err(shape_err("x0", &format!("({k}, {n}) or ({n},)"), &x.shape)),
+    };
+    let p = array(P0, "P0")?;
+    let p = match p.shape.as_slice() {
+        [a, b] if *a == n && *b == n => p.data.clone(),
+        [c, a, b] if *c == k && *a == n && *b == n => p.data.clone(),
+        _ => {
+            return Err(shape_err(
+                "P0",
+                &format!("({k}, {n}, {n}) or ({n}, {n})"),
+                &p.shape,
+            ));
+        }
+    };
+    let r = array(R, "R")?;
+    let r = match r.shape.as_slice() {
+        [] | [1] => r.data.clone(),
+        [a] if *a == k => r.data.clone(),
+        _ => return Err(shape_err("R", &format!("() or ({k},)"), &r.shape)),
+    };
+    t.checked_mul(k)
+        .and_then(|v| v.checked_mul(n))
+        .ok_or_else(|| param_err("zs is too long".to_owned()))?;
+    let xs = PyArray3::<f64>::zeros(py, [t, k, n], false);
+    let ps = PyArray3::<f64>::zeros(py, [k, n, n], false);
+    {
+        let (mut xw, mut pw) = (xs.readwrite(), ps.readwrite());
+        let (xo, po) = (xw.as_slice_mut()?, pw.as_slice_mut()?);
+        let zdata = &z.data;
+        py.detach(|| -> Result<(), Error> {
+            with_n!(n, |N| {
+                let x0s: Vec<SVector<f64, N>> = x.chunks_exact(N).map(svec).collect();
+                let p0s: Vec<SMatrix<f64, N, N>> = p.chunks_exact(N * N).map(smat).collect();
+                let mut bank = strut_kf::bank::FilterBank::<f64, N>::new(k, &x0s, &p0s)?;
+                bank.run_parallel(&smat(&f), &smat(&q), index, zdata, &r, xo, threads)?;
+                for (j, out) in po.chunks_exact_mut(N * N).enumerate() {
+                    if let Some(pk) = bank.p(j) {
+                        // Row-major for NumPy.
+                        for a in 0..N {
+                            for b in 0..N {
+                                out[a * N + b] = pk[(a, b)];
+                            }
+                        }
+                    }
+                }
+                Ok(())
+            }, _ => Err(Error::InvalidParameter { what: "N" }))
+        })
+        .map_err(PyStrutErr)?;
+    }
+    Ok((xs, ps))
+}

@@ -30,7 +30,8 @@ mod _native {
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse};
     #[pymodule_export]
     use crate::kalman::{
-        Innovation, KalmanFilter, batch_filter, batch_filter_ll, rts_smooth, steady_state_gain,
+        Innovation, KalmanFilter, batch_filter, batch_filter_ll, batch_filter_many, rts_smooth,
+        steady_state_gain,
     };
     #[pymodule_export]
     use crate::models::{
