@@ -65,6 +65,8 @@ fn config(b: &[u8; 64]) -> FusionConfig<f64> {
     if ctl & 64 != 0 {
         c.max_latency_s = f64::from(b[10]) * 1e-3;
         c.dropout_after_s = f64::from(b[11]) * 1e-3 + 1e-6;
+        c.max_gap_s = f64::from(b[12]) * 1e-2 + 1e-3;
+        c.reacquire_after = u32::from(b[13] % 8);
     }
     if ctl & 128 != 0 {
         // Raw floats anywhere: exercises `validate`.
@@ -101,6 +103,8 @@ fn to_f32(c: &FusionConfig<f64>) -> FusionConfig<f32> {
         max_latency_s: f(c.max_latency_s),
         compliance_s2: f(c.compliance_s2),
         compliance_tau_s: f(c.compliance_tau_s),
+        max_gap_s: f(c.max_gap_s),
+        reacquire_after: c.reacquire_after,
     }
 }
 
