@@ -8,6 +8,10 @@
 #   SECONDS_PER_TARGET=600 scripts/fuzz-smoke.sh read_bytes
 #
 # Needs a nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
+#
+# -malloc_limit_mb=4300: the mcap crate's record parser reserves a string's u32 length (up to
+# 4 GiB, virtual, never touched) before it checks the record's size (finding F6,
+# docs/reliability.md); everything above that is a real finding.
 set -euo pipefail
 cd "$(dirname "$0")/../fuzz"
 secs="${SECONDS_PER_TARGET:-60}"
@@ -20,8 +24,13 @@ for t in "${targets[@]}"; do
   mkdir -p "corpus/$t"
   echo "== $t: ${secs} s"
   cargo +nightly fuzz run "$t" "corpus/$t" "seeds/$t" -- \
-    -max_total_time="$secs" -rss_limit_mb=2048 -timeout=10 -max_len=65536 \
-    -print_final_stats=1 2>&1 | tail -n 25
+    -max_total_time="$secs" -rss_limit_mb=2048 -malloc_limit_mb=4300 -timeout=10 \
+    -max_len=65536 -print_final_stats=1 > "/tmp/fuzz-smoke-$t.log" 2>&1 || {
+      grep -E "panicked|ERROR|SUMMARY|Test unit|artifact" "/tmp/fuzz-smoke-$t.log" | head -n 20
+      echo "fuzz smoke: $t failed (full log /tmp/fuzz-smoke-$t.log)"
+      exit 1
+    }
+  tail -n 12 "/tmp/fuzz-smoke-$t.log"
   # cargo fuzz run exits non-zero on a crash; pipefail carries it.
 done
 echo "fuzz smoke: all targets ran ${secs} s without a crash"

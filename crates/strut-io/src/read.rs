@@ -118,6 +118,17 @@ pub(crate) fn open(path: &Path) -> Result<(File, u64), IoError> {
     Ok((file, meta.len()))
 }
 
+/// The largest record (or decompressed chunk) the readers accept, bytes: 64 times the file's
+/// size (zstd on this format's JSON compresses well under 64:1), at least 64 MiB and at most
+/// 4 GiB. A corrupt length field beyond it is an error (`RecordTooLarge`/`ChunkTooLarge`)
+/// instead of an allocation of that size or an arithmetic overflow inside the mcap crate
+/// (both found by the fuzzer, docs/reliability.md).
+fn record_length_limit(file_len: u64) -> usize {
+    const MIN: u64 = 64 << 20;
+    const MAX: u64 = 4 << 30;
+    usize::try_from(file_len.saturating_mul(64).clamp(MIN, MAX)).unwrap_or(usize::MAX)
+}
+
 /// Streams the records of a file in file order; memory is bounded by the largest chunk.
 pub(crate) struct RawReader {
     pub path: PathBuf,
@@ -141,6 +152,7 @@ impl RawReader {
     pub fn open(path: &Path, opts: &ReadOptions) -> Result<RawReader, IoError> {
         let (src, file_len) = open(path)?;
         let lr_opts = LinearReaderOptions::default()
+            .with_record_length_limit(record_length_limit(file_len))
             .with_validate_chunk_crcs(opts.validate_crcs)
             .with_validate_data_section_crc(opts.validate_crcs)
             .with_validate_summary_section_crc(opts.validate_crcs);
@@ -1097,7 +1109,11 @@ fn read_summary(path: &Path) -> Option<mcap::Summary> {
     let len = usize::try_from(file.metadata().ok()?.len())
         .unwrap_or(usize::MAX)
         .max(1);
-    let mut reader = SummaryReader::new();
+    let mut reader = SummaryReader::new_with_options(
+        mcap::sans_io::summary_reader::SummaryReaderOptions::default()
+            .with_file_size(len as u64)
+            .with_record_length_limit(record_length_limit(len as u64)),
+    );
     while let Some(event) = reader.next_event() {
         match event.ok()? {
             SummaryReadEvent::ReadRequest(need) => {
