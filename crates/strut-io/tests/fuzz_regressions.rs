@@ -2,16 +2,24 @@
 
 use strut_io::{ReadOptions, read_recording};
 
+/// The regression input `name` (committed under `fuzz/regressions/`); panics when it is
+/// missing, so no test here can pass on a file that is not there.
+fn input(name: &str) -> String {
+    let path = format!("{}/../../fuzz/regressions/{name}", env!("CARGO_MANIFEST_DIR"));
+    assert!(
+        std::path::Path::new(&path).is_file(),
+        "regression input {path} is missing"
+    );
+    path
+}
+
 /// Finding F1: a mutated record length makes the reader ask mcap's `LinearReader` for a buffer
 /// of that length (here ~7.5·10¹⁷ bytes): the allocation fails and the process aborts instead
 /// of returning `Err`. Fixed: every read request is capped at the bytes left in the file
 /// (`crates/strut-io/src/read.rs`, `RawReader::next_inner` and `read_summary`).
 #[test]
 fn huge_record_length_is_an_error_not_an_abort() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../fuzz/regressions/read_mutated-huge-alloc.mcap"
-    );
+    let path = &input("read_mutated-huge-alloc.mcap");
     let mut opts = ReadOptions::default();
     opts.validate_crcs = false;
     assert!(read_recording(path, None, &opts).is_err());
@@ -23,10 +31,7 @@ fn huge_record_length_is_an_error_not_an_abort() {
 /// (`crates/strut-io/src/read.rs`, `record_length_limit`).
 #[test]
 fn record_length_near_u64_max_is_an_error_not_a_panic() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../fuzz/regressions/read_bytes-length-overflow.mcap"
-    );
+    let path = &input("read_bytes-length-overflow.mcap");
     for allow in [false, true] {
         let opts = if allow {
             ReadOptions::allow_truncated()
@@ -44,10 +49,7 @@ fn record_length_near_u64_max_is_an_error_not_a_panic() {
 /// the file is an error, the process survives.
 #[test]
 fn huge_string_length_in_a_record_is_an_error() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../fuzz/regressions/read_bytes-string-reserve.mcap"
-    );
+    let path = &input("read_bytes-string-reserve.mcap");
     let mut opts = ReadOptions::default();
     opts.validate_crcs = false;
     let _ = read_recording(path, None, &opts);
