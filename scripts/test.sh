@@ -38,6 +38,14 @@ fi
 step "node: @mcap/core and decompressors for the MCAP format check (tools/mcap-ts-check)"
 npm ci --prefix tools/mcap-ts-check --no-audit --no-fund
 
+step "fuzz: smoke run of every target (scripts/fuzz-smoke.sh, 30 s each, fixed seed)"
+if rustup toolchain list | grep -q '^nightly'; then
+  command -v cargo-fuzz >/dev/null 2>&1 || cargo install cargo-fuzz --locked
+  SECONDS_PER_TARGET="${FUZZ_SECONDS:-30}" bash scripts/fuzz-smoke.sh
+else
+  echo "no nightly toolchain on this machine (cargo-fuzz needs one): fuzz smoke not run"
+fi
+
 step "python: tests"
 set +e
 python -m pytest tests -q

@@ -71,7 +71,8 @@ pub mod flags {
     /// The filter has not been initialised by an encoder fix yet.
     pub const UNINITIALISED: u16 = 1 << 6;
     /// The filter started again: after a gap longer than
-    /// [`FusionConfig::max_gap_s`](super::FusionConfig) (position from the next fix), or when
+    /// [`FusionConfig::max_gap_s`](super::FusionConfig) or a prediction that lost definiteness
+    /// to rounding (position from the next fix), or when
     /// [`FusionConfig::reacquire_after`](super::FusionConfig) fixes in a row were gated (this
     /// fix re-acquired the encoder with the covariance inflated by P0).
     pub const REINITIALISED: u16 = 1 << 7;
@@ -589,8 +590,20 @@ impl<T: RealField + Copy> StrutFusion<T> {
             self.cache_dt_ns = dt_ns;
         }
         let (f, b, q) = &self.cache;
-        self.kf
-            .predict_with_control(f, q, b, &SVector::<T, 1>::new(u))?; // eq. (4)–(8)
+        match self
+            .kf
+            .predict_with_control(f, q, b, &SVector::<T, 1>::new(u)) // eq. (4)–(8)
+        {
+            Ok(()) => {}
+            // The prediction overflowed or lost definiteness to rounding (extreme covariances,
+            // f32): nothing sensible can be carried forward, so start again from the next fix.
+            Err(Error::NotPositiveDefinite { .. } | Error::NonFinite { .. }) => {
+                self.initialised = false;
+                self.counters.reinitialised += 1;
+                self.flags |= flags::UNINITIALISED;
+            }
+            Err(e) => return Err(e),
+        }
         self.t_ns = Some(t_ns);
         Ok(())
     }

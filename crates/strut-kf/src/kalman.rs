@@ -24,15 +24,34 @@ use crate::error::{Error, Result};
 /// ln(2π), for the Gaussian log-likelihood.
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
-/// What an update that lost definiteness reports (a variance came out negative: the prior
-/// covariance was too large, by many orders, for the precision of the measurement).
+/// What an update that lost definiteness reports (a negative variance or a correlation above
+/// one: the prior covariance spanned too many orders of magnitude for the measurement).
 const LOST_PSD: &str =
     "updated P (a variance came out negative: prior covariance too large for the measurement)";
 
-/// Whether a covariance has a negative variance (the cheap necessary PSD check after an update).
+/// Whether a covariance has visibly lost positive semi-definiteness: a negative variance, or a
+/// 2×2 minor `P_ij² > P_ii·P_jj` beyond rounding of the largest entry (`1e-8·max|P|²`, the
+/// allowance the fuzzer's invariant uses). A cheap necessary test, O(N²), no factorisation.
 #[inline]
-fn has_negative_diagonal<T: RealField + Copy, const N: usize>(p: &SMatrix<T, N, N>) -> bool {
-    (0..N).any(|i| p[(i, i)] < T::zero())
+fn lost_psd<T: RealField + Copy, const N: usize>(p: &SMatrix<T, N, N>) -> bool {
+    let mut scale = T::zero();
+    for v in p.as_slice() {
+        scale = scale.max(v.abs());
+    }
+    let slack = scale * scale * nalgebra::convert::<f64, T>(1e-8);
+    for i in 0..N {
+        let pii = p[(i, i)];
+        if pii < T::zero() {
+            return true;
+        }
+        for j in 0..i {
+            let pij = p[(i, j)];
+            if pij * pij > pii * p[(j, j)] + slack {
+                return true;
+            }
+        }
+    }
+    false
 }
 
 /// True when every entry is finite (no short-circuit, over the contiguous storage, so it
@@ -496,13 +515,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     #[inline(always)]
     fn check_predicted(x: &SVector<T, N>, p: &SMatrix<T, N, N>) -> Result<()> {
         // Overflow guard: only huge (finite) inputs can make the result non-finite.
-        if all_finite(x) & all_finite(p) {
-            Ok(())
-        } else {
-            Err(Error::NonFinite {
+        if !(all_finite(x) & all_finite(p)) {
+            return Err(Error::NonFinite {
                 what: "predicted state (overflow)",
-            })
+            });
         }
+        // Cancellation in F P Fᵀ (f32, covariances spanning many orders) can cost definiteness.
+        if lost_psd(p) {
+            return Err(Error::NotPositiveDefinite {
+                what: "predicted P (lost positive semi-definiteness to rounding)",
+            });
+        }
+        Ok(())
     }
 
     /// Measurement update (eq. 9) with `z = H x + v`, `v ~ N(0, R)`, in Joseph form.
@@ -621,7 +645,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
                 what: "updated state (overflow)",
             });
         }
-        if has_negative_diagonal(&p) {
+        if lost_psd(&p) {
             return Err(Error::NotPositiveDefinite { what: LOST_PSD });
         }
         self.x = x;
@@ -786,7 +810,7 @@ fn scalar_step<T: RealField + Copy, const N: usize>(
             what: "updated state (overflow)",
         });
     }
-    if has_negative_diagonal(&p_new) {
+    if lost_psd(&p_new) {
         return Err(Error::NotPositiveDefinite { what: LOST_PSD });
     }
     let half: T = nalgebra::convert(0.5);
