@@ -5,7 +5,10 @@ use strut_io::{ReadOptions, read_recording};
 /// The regression input `name` (committed under `fuzz/regressions/`); panics when it is
 /// missing, so no test here can pass on a file that is not there.
 fn input(name: &str) -> String {
-    let path = format!("{}/../../fuzz/regressions/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../fuzz/regressions/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     assert!(
         std::path::Path::new(&path).is_file(),
         "regression input {path} is missing"
