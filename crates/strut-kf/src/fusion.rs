@@ -311,6 +311,29 @@ pub struct Estimate<T> {
     pub flags: u16,
 }
 
+impl<T: RealField + Copy> Estimate<T> {
+    /// The estimate of the full state `x = [p, v, c]` with covariance `p` (`accel_bias = −c`;
+    /// σ of a variance rounded below zero is 0).
+    pub(crate) fn from_state(
+        t_ns: u64,
+        x: &SVector<T, 3>,
+        p: &SMatrix<T, 3, 3>,
+        flags: u16,
+    ) -> Self {
+        let sigma = |i: usize| p[(i, i)].max(T::zero()).sqrt();
+        Self {
+            t_ns,
+            position_m: x[0],
+            velocity_mps: x[1],
+            accel_bias_mps2: -x[2],
+            sigma_position_m: sigma(0),
+            sigma_velocity_mps: sigma(1),
+            sigma_accel_bias_mps2: sigma(2),
+            flags,
+        }
+    }
+}
+
 /// The outcome of an accepted encoder fix.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FixOutcome<T> {
@@ -519,16 +542,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 fl |= flags::DROPOUT;
             }
         }
-        Estimate {
-            t_ns: self.t_ns.unwrap_or(0),
-            position_m: x[0],
-            velocity_mps: x[1],
-            accel_bias_mps2: -x[2],
-            sigma_position_m: p[(0, 0)].max(T::zero()).sqrt(),
-            sigma_velocity_mps: p[(1, 1)].max(T::zero()).sqrt(),
-            sigma_accel_bias_mps2: p[(2, 2)].max(T::zero()).sqrt(),
-            flags: fl,
-        }
+        Estimate::from_state(self.t_ns.unwrap_or(0), x, p, fl)
     }
 
     /// Advances the compliance term's low-pass with a new valid sample.

@@ -216,17 +216,7 @@ fn smooth(
             if e.flags & flags::UNINITIALISED != 0 {
                 return *e;
             }
-            let (x, p) = (xs[k], ps[k]);
-            Estimate {
-                t_ns: e.t_ns,
-                position_m: x[0],
-                velocity_mps: x[1],
-                accel_bias_mps2: -x[2],
-                sigma_position_m: ComplexField::sqrt(p[(0, 0)].max(0.0)),
-                sigma_velocity_mps: ComplexField::sqrt(p[(1, 1)].max(0.0)),
-                sigma_accel_bias_mps2: ComplexField::sqrt(p[(2, 2)].max(0.0)),
-                flags: e.flags,
-            }
+            Estimate::from_state(e.t_ns, &xs[k], &ps[k], e.flags)
         })
         .collect())
 }
