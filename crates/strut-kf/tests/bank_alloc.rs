@@ -47,7 +47,7 @@ fn bank_steps_do_not_allocate() {
     let before = ALLOCS.load(Ordering::SeqCst);
     for k in 0..10_000u32 {
         for (i, z) in zs.iter_mut().enumerate() {
-            *z = if (k as usize + i) % 9 == 0 {
+            *z = if (k as usize + i).is_multiple_of(9) {
                 f64::NAN
             } else {
                 1e-6 * f64::from(k)
