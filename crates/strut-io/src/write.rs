@@ -14,6 +14,11 @@ use crate::schema::{
     EstimateSample, ReferenceMsg, ReferenceSample, Timestamp, TopicKind, TruthMsg, TruthSample,
 };
 
+/// zstd level used when [`WriterOptions::compression_level`] is 0. On `strut fuse` output
+/// (1 MiB chunks of this format's JSON) level 1 compressed at 490 MB/s to 4.28:1, level 3
+/// (zstd's default) at 261 MB/s to 4.07:1.
+const ZSTD_DEFAULT_LEVEL: u32 = 1;
+
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[non_exhaustive]
@@ -53,7 +58,9 @@ pub struct WriterOptions {
     pub compression: Compression,
     /// Target uncompressed chunk size, bytes (default 1 MiB).
     pub chunk_size: u64,
-    /// Compression level; 0 = the compressor's default.
+    /// Compression level; 0 = the format's default: zstd level 1 (about twice as fast as zstd's
+    /// own default, level 3, and as small on this format's JSON, measured on `strut fuse`
+    /// output), lz4's default.
     pub compression_level: u32,
     /// zstd worker threads; 0 (default) compresses on the calling thread, which keeps a
     /// controller's thread budget and makes the output deterministic.
@@ -211,7 +218,10 @@ impl RunWriter {
             .use_chunks(true)
             .emit_message_indexes(true)
             .emit_chunk_indexes(true)
-            .compression_level(opts.compression_level)
+            .compression_level(match (opts.compression, opts.compression_level) {
+                (Compression::Zstd, 0) => ZSTD_DEFAULT_LEVEL,
+                (_, level) => level,
+            })
             .compression_threads(opts.compression_threads)
             .library(format!(
                 "strut-io/{} ({})",
