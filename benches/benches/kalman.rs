@@ -9,12 +9,12 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{RealField, SMatrix, SVector};
 use strut_benches::{
     NaiveKf, Z_LEN, multi_axis_model, multi_axis_p0, paper_model, paper_p0, z_stream,
 };
-use strut_kf::kalman::KalmanFilter;
+use strut_kf::kalman::{FixedModel, KalmanFilter};
 use strut_kf::steady_state::SteadyStateFilter;
 
 const MASK: usize = Z_LEN - 1;
@@ -71,6 +71,17 @@ fn strut_kf_variants<T: RealField + Copy>(c: &mut Criterion, ty: &str) {
         });
     });
 
+    // The fast path: the model validated once, predict + encoder fix in one pass.
+    let model = FixedModel::new(F, Q).unwrap();
+    let mut kf = KalmanFilter::<T, 3, 1>::new(SVector::zeros(), paper_p0()).unwrap();
+    g.bench_function("strut_kf_step_unit_fixed", |b| {
+        b.iter(|| {
+            let z = zs[k & MASK];
+            k = k.wrapping_add(1);
+            black_box(kf.step_unit(black_box(&model), black_box(z), 0, black_box(r)))
+        });
+    });
+
     let mut ss = SteadyStateFilter::new(&F, &Q, &H, &R, SVector::zeros()).unwrap();
     g.bench_function("strut_kf_steady_state", |b| {
         b.iter(|| {
@@ -79,6 +90,19 @@ fn strut_kf_variants<T: RealField + Copy>(c: &mut Criterion, ty: &str) {
             black_box(ss.step(black_box(&z)))
         });
     });
+
+    // The steady-state filter over a recording (state in registers): one iteration = one
+    // block of Z_LEN samples; criterion's throughput gives the time a sample.
+    let zv: Vec<SVector<T, 1>> = zs.iter().map(|&z| SVector::<T, 1>::new(z)).collect();
+    let mut xs = vec![SVector::<T, 3>::zeros(); zv.len()];
+    g.throughput(Throughput::Elements(zv.len() as u64));
+    g.bench_function("strut_kf_steady_state_batch", |b| {
+        b.iter(|| {
+            ss.filter_into(black_box(&zv), &mut xs).unwrap();
+            black_box(&xs);
+        });
+    });
+    g.throughput(Throughput::Elements(1));
 
     let mut naive = NaiveKf {
         x: SVector::zeros(),

@@ -21,6 +21,9 @@ use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use crate::error::{Error, Result};
 
+mod fixed;
+pub use fixed::{FixedModel, ScalarInnovation};
+
 /// ln(2π), for the Gaussian log-likelihood.
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
@@ -86,8 +89,22 @@ fn same_entries<T: RealField + Copy, const R: usize, const C: usize>(
 /// `N` (the sums of the filter sit on the step-to-step dependency chain through `P` and `x`).
 /// Fully unrolled for a fixed `N`.
 #[inline(always)]
-pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra: T) -> T {
-    let mut len = N;
+pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(t: [T; N], extra: T) -> T {
+    tree_sum_len(t, N, extra)
+}
+
+/// [`tree_sum`] of the first `len` entries of `t` (`len ≤ N`; the rest are ignored). Fully
+/// unrolled where `len` is a constant after inlining (the filter's loops over `i < N`).
+#[inline(always)]
+pub(crate) fn tree_sum_len<T: RealField + Copy, const N: usize>(
+    mut t: [T; N],
+    len: usize,
+    extra: T,
+) -> T {
+    let mut len = len.min(N);
+    if len == 0 {
+        return extra;
+    }
     let mut extra = Some(extra);
     while len > 1 {
         let half = len / 2;
@@ -105,10 +122,9 @@ pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra
             len = half;
         }
     }
-    match (N, extra) {
-        (0, Some(e)) => e,
-        (_, Some(e)) => t[0] + e,
-        (_, None) => t[0],
+    match extra {
+        Some(e) => t[0] + e,
+        None => t[0],
     }
 }
 

@@ -225,6 +225,9 @@ pub struct SteadyStateFilter<T: RealField + Copy, const N: usize, const M: usize
     /// `H F`, for the innovation `y = z − H F x` off the recursion's critical path.
     hf: SMatrix<T, M, N>,
     k: SMatrix<T, N, M>,
+    /// `A²` and `A K`: two steps at once in [`filter_into`](Self::filter_into).
+    a2: SMatrix<T, N, N>,
+    ak: SMatrix<T, N, M>,
     p_prior: SMatrix<T, N, N>,
     x: SVector<T, N>,
 }
@@ -251,6 +254,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> SteadyStateFilter<T, N
             a,
             hf,
             k,
+            a2: a * a,
+            ak: a * k,
             p_prior,
             x: x0,
         })
@@ -300,6 +305,61 @@ impl<T: RealField + Copy, const N: usize, const M: usize> SteadyStateFilter<T, N
             )
         });
         Ok(y)
+    }
+
+    /// Runs the filter over a recording: `xs[i]` = the estimate after measurement `zs[i]`, the
+    /// numbers of calling [`step`](Self::step) for each `z` in turn to rounding (tested to
+    /// 1e-12 relative).
+    ///
+    /// Faster than a loop of `step`: the state stays in registers, and samples go in pairs
+    /// with the recursion unrolled once, `x₂ = A² x₀ + A K z₁ + K z₂` (`A²`, `A K`
+    /// precomputed), so the step-to-step dependency chain — one multiplication and two
+    /// additions — is paid once per *two* samples; `x₁ = A x₀ + K z₁` is computed beside it
+    /// (BENCHMARKS.md: ns per sample). `A` is stable (spectral radius < 1), so the unrolled
+    /// form rounds no worse than the step.
+    ///
+    /// Every `z` is checked first (finite); on an error (a non-finite `z`, or `xs` shorter or
+    /// longer than `zs`: [`Error::LengthMismatch`]) nothing is written and the filter is
+    /// unchanged.
+    pub fn filter_into(&mut self, zs: &[SVector<T, M>], xs: &mut [SVector<T, N>]) -> Result<()> {
+        if xs.len() != zs.len() {
+            return Err(Error::LengthMismatch {
+                expected: zs.len(),
+                got: xs.len(),
+            });
+        }
+        if !zs.iter().fold(true, |ok, z| ok & all_finite(z)) {
+            return Err(Error::NonFinite { what: "z" });
+        }
+        let (a, a2) = (&self.a, &self.a2);
+        let one = |x: &SVector<T, N>, kz: &SVector<T, N>| {
+            SVector::<T, N>::from_fn(|i, _| {
+                tree_sum(core::array::from_fn::<T, N, _>(|j| a[(i, j)] * x[j]), kz[i])
+            })
+        };
+        let mut x = self.x;
+        let mut z_pairs = zs.chunks_exact(2);
+        let mut x_pairs = xs.chunks_exact_mut(2);
+        for (z, out) in (&mut z_pairs).zip(&mut x_pairs) {
+            let kz1 = mat_vec(&self.k, &z[0]);
+            let kz2 = mat_vec(&self.k, &z[1]);
+            let akz1 = mat_vec(&self.ak, &z[0]);
+            let x1 = one(&x, &kz1);
+            x = SVector::from_fn(|i, _| {
+                tree_sum(
+                    core::array::from_fn::<T, N, _>(|j| a2[(i, j)] * x[j]),
+                    akz1[i] + kz2[i],
+                )
+            });
+            out[0] = x1;
+            out[1] = x;
+        }
+        for (z, out) in z_pairs.remainder().iter().zip(x_pairs.into_remainder()) {
+            x = one(&x, &mat_vec(&self.k, z));
+            *out = x;
+        }
+        self.x = x;
+        Ok(())
     }
 
     /// Predict only (no measurement this step): `x ← F x`.

@@ -1,12 +1,16 @@
-//! No heap allocation in predict, update, update_unit, update_scalar, update_masked and the
-//! steady-state step (a counting global allocator; this test crate alone needs `unsafe`).
+//! No heap allocation in predict, update, update_unit, update_scalar, update_masked, the fast
+//! `step_unit` and the steady-state step and batch (a counting global allocator; this test crate alone needs `unsafe`).
 #![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{Matrix1, Matrix1x3, Matrix2, Matrix2x3, Matrix3, Vector1, Vector2, Vector3};
-use strut_kf::{kalman::KalmanFilter, models, steady_state::SteadyStateFilter};
+use strut_kf::{
+    kalman::{FixedModel, KalmanFilter},
+    models,
+    steady_state::SteadyStateFilter,
+};
 
 struct Counting;
 
@@ -44,6 +48,10 @@ fn hot_paths_do_not_allocate() {
     let h2 = Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
     let r2 = Matrix2::new(1e-6, 0.0, 0.0, 1e-4);
     let mut ss = SteadyStateFilter::new(&f, &q, &h, &r, Vector3::zeros()).unwrap();
+    let model = FixedModel::new(f, q).unwrap();
+    let mut kf3 = kf.clone();
+    let zs = [Vector1::new(1e-6); 16];
+    let mut xs = [Vector3::zeros(); 16];
     let before = ALLOCS.load(Ordering::SeqCst);
     let mut acc = 0.0;
     for k in 0..1000 {
@@ -70,6 +78,10 @@ fn hot_paths_do_not_allocate() {
         acc += ss.step(&Vector1::new(z)).unwrap()[0];
         ss.predict_only();
         let _ = kf.update_unit(f64::NAN, 0, 1.0); // error path too
+        acc += kf3.step_unit(&model, z, 0, 9e-12).unwrap().nis;
+        let _ = kf3.step_unit(&model, f64::NAN, 0, 9e-12); // its cold path
+        ss.filter_into(&zs, &mut xs).unwrap();
+        acc += xs[15][0];
     }
     let after = ALLOCS.load(Ordering::SeqCst);
     assert!(acc.is_finite());

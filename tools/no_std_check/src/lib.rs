@@ -24,7 +24,7 @@ use strut_kf::allan::{self, AdevPoint, NoiseType};
 use strut_kf::calibrate::{self, Segment, StaticDetector};
 use strut_kf::fusion::{FusionConfig, StrutFusion};
 use strut_kf::integrate::{self, Grid, Rule, StreamingIntegrator};
-use strut_kf::kalman::KalmanFilter;
+use strut_kf::kalman::{FixedModel, KalmanFilter};
 use strut_kf::metrics;
 use strut_kf::sensors::{Adc, Encoder};
 use strut_kf::steady_state::{SteadyStateFilter, solve_dare};
@@ -91,6 +91,9 @@ fn exercise_filters<T: RealField + Copy>(z: T) -> Result<T> {
     let mut kf3 = KalmanFilter::<T, 3, 1>::new(SVector::zeros(), SMatrix::identity())?;
     kf3.predict(&f3, &(q3 + q3d))?;
     acc += kf3.update_unit(z, 1, c(1.0))?.nis;
+    // The fast path with a model validated once.
+    let model = FixedModel::new(F, Q)?;
+    acc += kf.step_unit(&model, z, 0, r)?.log_likelihood();
 
     // Steady state.
     let (p_inf, k_inf) = solve_dare(&F, &Q, &H, &R, 10_000, c(1e-6))?;
@@ -98,6 +101,10 @@ fn exercise_filters<T: RealField + Copy>(z: T) -> Result<T> {
     let y = ss.step(&SVector::<T, 1>::new(z))?;
     ss.predict_only();
     ss.set_x(*ss.x())?;
+    let zs = [SVector::<T, 1>::new(z); 3];
+    let mut xs_ss = [SVector::<T, 3>::zeros(); 3];
+    ss.filter_into(&zs, &mut xs_ss)?;
+    acc += xs_ss[2][0];
     acc += y[0] + p_inf[(0, 0)] + k_inf[0] + ss.gain()[0] + ss.p_prior()[(1, 1)] + ss.x()[0];
 
     // RTS smoother over caller storage (3 nodes).

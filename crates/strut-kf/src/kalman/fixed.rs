@@ -1,0 +1,380 @@
+//! The controller's fast path: one predict and one direct measurement with a **time-invariant
+//! model** validated once.
+//!
+//! A controller at 1–20 kHz steps the same `F` and `Q` every sample (eq. 7–8 with a fixed
+//! `dt`). [`FixedModel`] checks them once (finite `F`; finite, symmetric, positive
+//! semi-definite `Q`) and records whether `F` is unit upper triangular (ones on the diagonal,
+//! zeros below — the paper's `F = [[1, T, T²/2], [0, 1, T], [0, 0, 1]]` and the strut fusion's
+//! transition). [`KalmanFilter::step_unit`] then does predict + encoder fix in one pass:
+//!
+//! - **Predict** (eq. 6–8): `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` (upper triangle, mirrored); for a unit
+//!   upper-triangular `F` the products with its structural zeros and ones are skipped (the
+//!   filter bank's kernel, [`crate::bank`]): 38 instead of 96 flops for `N = 3`.
+//! - **Update** with `H = e_mᵀ` (eq. 9): `s = P⁻_mm + r`, `k = P⁻ e_m / s`. For a unit `H` the
+//!   Joseph form `(I − k h) P⁻ (I − k h)ᵀ + r k kᵀ` equals `P⁻ − k kᵀ s` exactly; it is evaluated
+//!   in the form that cancels nothing where cancellation hurts: row `m` as `P⁻_mj · r/s` (so
+//!   `P_mm` stays positive however small `r` is against `P⁻_mm`), the other entries as
+//!   `P⁻_ij − k_i P⁻_jm`. The division's result is used by two multiplications only, which
+//!   keeps the step-to-step dependency chain through `P` short (BENCHMARKS.md).
+//! - **Checks**: one combined test of the committed result instead of a branch per check — `z`
+//!   and `r` finite, `r > 0`, `s > 0`, the gate, the posterior finite (an overflowed prediction
+//!   shows up there: every entry of `x⁻`, `P⁻` flows into it) and the posterior's cheap
+//!   definiteness test (no negative variance, no 2×2 minor above one). Only when the test fails
+//!   does a cold path run the exact checks of
+//!   [`predict_update_unit`](KalmanFilter::predict_update_unit), so the error and the state
+//!   afterwards are those of the two separate calls.
+//! - **Innovation**: [`ScalarInnovation`] holds `y`, `s` and the NIS; the log-likelihood (one
+//!   `ln`) is computed on demand.
+//!
+//! The numbers agree with [`predict`](KalmanFilter::predict) + [`update_unit`](KalmanFilter::update_unit)
+//! (Joseph form) to rounding: tested to 1e-12 relative over 10⁵ paper-model steps. One
+//! difference: the two-call path also rejects a *predicted* covariance that lost definiteness
+//! to rounding; here only the committed posterior is tested (it is what the filter keeps).
+
+use nalgebra::{RealField, SMatrix, SVector};
+
+use super::{KalmanFilter, LN_2PI, all_finite, check_q, tree_sum, tree_sum_len, unit_step};
+use crate::error::{Error, Result};
+
+/// A time-invariant model `(F, Q)` for [`KalmanFilter::step_unit`], validated once.
+///
+/// `F` (dimensionless transition for one step, eq. 7) must be finite; `Q` (process noise of one
+/// step, in the states' units squared, eq. 8) finite, symmetric and positive semi-definite.
+///
+/// ```
+/// use nalgebra::{Matrix3, Vector3};
+/// use strut_kf::kalman::{FixedModel, KalmanFilter};
+/// use strut_kf::models;
+///
+/// let dt_s = 1e-4; // 10 kHz
+/// let model = FixedModel::new(models::paper_f(dt_s)?, models::paper_q(dt_s, 0.09)?)?;
+/// assert!(model.is_unit_upper_triangular());
+/// let p0 = Matrix3::from_diagonal(&Vector3::new(1e-6, 4e-5, 3e-4));
+/// let mut kf = KalmanFilter::<f64, 3, 1>::new(Vector3::zeros(), p0)?;
+/// for k in 0..1000 {
+///     let z_m = 1e-6 * f64::from(k); // encoder position, m
+///     let inn = kf.step_unit(&model, z_m, 0, 9e-12)?; // predict + fix H = [1 0 0]
+///     assert!(inn.nis >= 0.0 && inn.log_likelihood().is_finite());
+/// }
+/// # Ok::<(), strut_kf::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedModel<T: RealField + Copy, const N: usize> {
+    f: SMatrix<T, N, N>,
+    q: SMatrix<T, N, N>,
+    upper: bool,
+}
+
+impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
+    /// Checks `F` and `Q` and records the structure of `F`.
+    pub fn new(f: SMatrix<T, N, N>, q: SMatrix<T, N, N>) -> Result<Self> {
+        if !all_finite(&f) {
+            return Err(Error::NonFinite { what: "F" });
+        }
+        check_q(&q)?;
+        let mut upper = true;
+        for i in 0..N {
+            upper &= f[(i, i)] == T::one();
+            for j in 0..i {
+                upper &= f[(i, j)] == T::zero();
+            }
+        }
+        // Q is symmetric to √ε; the kernel reads its upper triangle.
+        Ok(Self { f, q, upper })
+    }
+
+    /// The transition `F`.
+    pub fn f(&self) -> &SMatrix<T, N, N> {
+        &self.f
+    }
+
+    /// The process noise `Q`.
+    pub fn q(&self) -> &SMatrix<T, N, N> {
+        &self.q
+    }
+
+    /// Whether `F` has ones on its diagonal and zeros below it (the kernel then skips them).
+    pub fn is_unit_upper_triangular(&self) -> bool {
+        self.upper
+    }
+}
+
+/// The prior innovation of a scalar update, as returned by [`KalmanFilter::step_unit`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScalarInnovation<T> {
+    /// Innovation `y = z − x⁻_m` (unit of the measurement).
+    pub y: T,
+    /// Innovation variance `s = P⁻_mm + r` (unit of the measurement, squared).
+    pub s: T,
+    /// Normalised innovation squared `y² / s` (dimensionless, χ² with one degree of freedom).
+    pub nis: T,
+}
+
+impl<T: RealField + Copy> ScalarInnovation<T> {
+    /// `ln N(y; 0, s) = −½ (y²/s + ln s + ln 2π)`, computed on demand (one `ln`).
+    pub fn log_likelihood(&self) -> T {
+        let half: T = nalgebra::convert(0.5);
+        let ln_2pi: T = nalgebra::convert(LN_2PI);
+        -half * (self.nis + self.s.ln() + ln_2pi)
+    }
+}
+
+/// The products `F_ik v(k)` of row `i` of `F` with the entries `k ≥ lo` of a vector (`lo = i + 1`
+/// for a unit upper-triangular `F`, else 0), packed to the front, and how many there are.
+#[inline(always)]
+fn row_products<T: RealField + Copy, const N: usize, const UPPER: bool>(
+    f: &SMatrix<T, N, N>,
+    i: usize,
+    v: &dyn Fn(usize) -> T,
+) -> ([T; N], usize) {
+    let lo = if UPPER { i + 1 } else { 0 };
+    let t = core::array::from_fn(|t| {
+        if lo + t < N {
+            f[(i, lo + t)] * v(lo + t)
+        } else {
+            T::zero()
+        }
+    });
+    (t, N - lo)
+}
+
+/// `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` (upper triangle, mirrored). `UPPER`: `F` is unit upper
+/// triangular, its structural zeros and ones are skipped. Every sum is a balanced tree
+/// ([`tree_sum_len`]): the sums sit on the step-to-step dependency chain through `P`.
+#[inline(always)]
+fn predict_kernel<T: RealField + Copy, const N: usize, const UPPER: bool>(
+    m: &FixedModel<T, N>,
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> (SVector<T, N>, SMatrix<T, N, N>) {
+    let f = &m.f;
+    let zero = T::zero();
+    let row = |i: usize, v: &dyn Fn(usize) -> T| row_products::<T, N, UPPER>(f, i, v);
+    let mut xn = SVector::<T, N>::zeros();
+    let mut fp = SMatrix::<T, N, N>::zeros();
+    for i in 0..N {
+        let (t, len) = row(i, &|k| x[k]);
+        xn[i] = tree_sum_len(t, len, if UPPER { x[i] } else { zero }); // eq. (7)
+        // Row i of F P; with UPPER only the columns j ≥ i are read below.
+        let j0 = if UPPER { i } else { 0 };
+        for j in j0..N {
+            let (t, len) = row(i, &|k| p[(k, j)]);
+            fp[(i, j)] = tree_sum_len(t, len, if UPPER { p[(i, j)] } else { zero });
+        }
+    }
+    let mut pn = SMatrix::<T, N, N>::zeros();
+    for i in 0..N {
+        for j in i..N {
+            // (F P Fᵀ)_ij + Q_ij = Σ_k (F P)_ik F_jk + Q_ij; with UPPER, F_jk = 0 for k < j
+            // and F_jj = 1, so (F P)_ij joins Q_ij as the term off the products. Eq. (8).
+            let (t, len) = row(j, &|k| fp[(i, k)]);
+            let extra = if UPPER {
+                fp[(i, j)] + m.q[(i, j)]
+            } else {
+                m.q[(i, j)]
+            };
+            let v = tree_sum_len(t, len, extra);
+            pn[(i, j)] = v;
+            pn[(j, i)] = v;
+        }
+    }
+    (xn, pn)
+}
+
+/// The posterior of a direct measurement of state `mi` (cancellation-free form, module doc).
+/// Returns `(x⁺, P⁺, k, y, s, nis)`.
+///
+/// The products that do not need `1/s` (`P⁻_im P⁻_jm`, `P⁻_mj r`, `P⁻_im y`) are formed while
+/// the division runs, so each entry is one multiplication (and one subtraction) after it.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn unit_kernel<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+    mi: usize,
+    z: T,
+    r: T,
+) -> (SVector<T, N>, SMatrix<T, N, N>, SVector<T, N>, T, T, T) {
+    let y = z - x[mi]; // eq. (9)
+    let s = p[(mi, mi)] + r;
+    let inv = T::one() / s;
+    let nis = y * y * inv;
+    let mut k = SVector::<T, N>::zeros();
+    let mut xn = SVector::<T, N>::zeros();
+    for i in 0..N {
+        k[i] = p[(i, mi)] * inv;
+        xn[i] = x[i] + (p[(i, mi)] * y) * inv;
+    }
+    let mut pn = SMatrix::<T, N, N>::zeros();
+    for i in 0..N {
+        for j in i..N {
+            let v = if i == mi || j == mi {
+                (p[(i, j)] * r) * inv // P⁻_mj r / s: no cancellation
+            } else {
+                p[(i, j)] - (p[(i, mi)] * p[(j, mi)]) * inv
+            };
+            pn[(i, j)] = v;
+            pn[(j, i)] = v;
+        }
+    }
+    (xn, pn, k, y, s, nis)
+}
+
+/// The fast path's test of the posterior it is about to commit, in few instructions and
+/// without a branch per entry (measured: the full per-entry checks cost more than the
+/// kernel itself). True when it is safe to commit:
+///
+/// - **finite**: the sum of every entry of `x` and of the upper triangle of `P` is finite (a NaN
+///   or ±∞ anywhere makes it NaN or ±∞; a sum that overflows from finite entries, above
+///   ~1e308 m², is refused too — conservative);
+/// - **no visible loss of definiteness**: no negative variance and no 2×2 minor
+///   `P_ij² > P_ii P_jj + 1e-8·(max_i P_ii)²`. This is [`super::lost_psd`]'s test with the
+///   largest *variance* in place of the largest |entry| (equal for a positive semi-definite
+///   `P`, never larger), so it refuses everything that test refuses.
+///
+/// A refusal sends the step to the exact cold path, so being stricter only costs time.
+#[inline(always)]
+fn posterior_ok<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> bool {
+    let zero = T::zero();
+    let rows: [T; N] = core::array::from_fn(|i| {
+        let lo = i;
+        let t = core::array::from_fn::<T, N, _>(|t| if lo + t < N { p[(i, lo + t)] } else { zero });
+        tree_sum_len(t, N - lo, x[i])
+    });
+    let total = tree_sum(rows, zero);
+    #[allow(clippy::eq_op)]
+    let finite = total - total == zero;
+    let diag: [T; N] = core::array::from_fn(|i| p[(i, i)]);
+    let dmax = tree_max(diag);
+    let dmin = -tree_max(core::array::from_fn::<T, N, _>(|i| -diag[i]));
+    let slack = dmax * dmax * nalgebra::convert::<f64, T>(1e-8);
+    // Smallest margin `P_ii P_jj + slack − P_ij²` over the pairs i < j.
+    let mut margin = slack;
+    for j in 1..N {
+        let m_j = tree_max(core::array::from_fn::<T, N, _>(|i| {
+            if i < j {
+                p[(i, j)] * p[(i, j)] - p[(i, i)] * diag[j]
+            } else {
+                -slack
+            }
+        }));
+        let m = slack - m_j;
+        margin = if m < margin { m } else { margin };
+    }
+    finite & (dmin >= zero) & (margin >= zero)
+}
+
+/// `max(a, b)` as a compare-and-select, one `maxsd` (`T::max` is NaN-aware and costs five
+/// instructions; NaNs are caught by the finiteness test beside it).
+#[inline(always)]
+fn max_select<T: RealField + Copy>(a: T, b: T) -> T {
+    if a > b { a } else { b }
+}
+
+/// `max t[i]` as a balanced tree (NaN-unaware, see [`max_select`]; 0 for `N = 0`).
+#[inline(always)]
+fn tree_max<T: RealField + Copy, const N: usize>(mut t: [T; N]) -> T {
+    let mut len = N;
+    if len == 0 {
+        return T::zero();
+    }
+    while len > 1 {
+        let half = len / 2;
+        for i in 0..half {
+            t[i] = max_select(t[2 * i], t[2 * i + 1]);
+        }
+        if len % 2 == 1 {
+            t[half] = t[len - 1];
+            len = half + 1;
+        } else {
+            len = half;
+        }
+    }
+    t[0]
+}
+
+impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
+    /// Predict with a [`FixedModel`] and update with a direct measurement `z` of state `index`
+    /// (`H = e_indexᵀ`, the encoder fix of eq. 9) with variance `r`: the controller's per-sample
+    /// path (module documentation of [`crate::kalman`]'s `fixed` part above).
+    ///
+    /// Numbers: those of [`predict_update_unit`](Self::predict_update_unit) to rounding (the
+    /// covariance is updated in the cancellation-free form `P⁻ − k kᵀ s` instead of Joseph's).
+    /// Errors and the state afterwards: as for
+    /// [`predict_update_unit`](Self::predict_update_unit) — a bad `z`/`r`/`index`, a gated fix or
+    /// an update that overflows keeps the prediction; a prediction that overflows changes
+    /// nothing.
+    #[inline]
+    pub fn step_unit(
+        &mut self,
+        model: &FixedModel<T, N>,
+        z: T,
+        index: usize,
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
+        if index >= N {
+            return self.step_unit_failed(model, z, index, r);
+        }
+        let (xp, pp) = if model.upper {
+            predict_kernel::<T, N, true>(model, &self.x, &self.p)
+        } else {
+            predict_kernel::<T, N, false>(model, &self.x, &self.p)
+        };
+        let (x, p, k, y, s, nis) = unit_kernel(&xp, &pp, index, z, r);
+        let zero = T::zero();
+        let gate_ok = match self.gate {
+            Some(t) => nis <= t,
+            None => true,
+        };
+        // One combined test (`&`, no branch per check): z and r finite, r > 0, s > 0, gate,
+        // posterior finite and not visibly indefinite.
+        #[allow(clippy::eq_op, clippy::needless_bitwise_bool)]
+        let ok = (z - z == zero)
+            & (r - r == zero)
+            & (r > zero)
+            & (s > zero)
+            & gate_ok
+            & posterior_ok(&x, &p);
+        if !ok {
+            return self.step_unit_failed(model, z, index, r);
+        }
+        self.x = x;
+        self.p = p;
+        self.gain = k;
+        Ok(ScalarInnovation { y, s, nis })
+    }
+
+    /// The cold path of [`step_unit`](Self::step_unit): the exact checks of
+    /// `predict_update_unit`, in its order, with its state afterwards. When they all pass (the
+    /// fast form's definiteness test failed where Joseph's did not), the Joseph update is
+    /// committed.
+    #[cold]
+    #[inline(never)]
+    fn step_unit_failed(
+        &mut self,
+        model: &FixedModel<T, N>,
+        z: T,
+        index: usize,
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
+        let (xp, pp) = self.predicted(&model.f, &model.q)?;
+        match unit_step(&xp, &pp, self.gate, z, index, r) {
+            Ok((x, p, k, inn)) => {
+                self.commit(x, p, k);
+                Ok(ScalarInnovation {
+                    y: inn.y[0],
+                    s: inn.s[(0, 0)],
+                    nis: inn.nis,
+                })
+            }
+            Err(e) => {
+                self.x = xp;
+                self.p = pp;
+                Err(e)
+            }
+        }
+    }
+}
