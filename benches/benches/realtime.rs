@@ -6,7 +6,8 @@
 //! Every step (all 6 struts) is timed with `std::time::Instant` into a preallocated buffer; the
 //! bench prints the fraction of one core used (total step time / simulated time), the median,
 //! p99.9 and largest step time, the p99.9/median ratio, and the heap allocations counted by a
-//! counting global allocator while the steps ran. Steps run back to back (no pacing). Nothing
+//! counting global allocator while the steps ran. Twice: played at 10 kHz (each step starts on
+//! a 100 µs tick, as in a controller: 10 s of wall time a repetition) and back to back. Nothing
 //! is asserted. Run: `cargo bench -p strut-benches --bench realtime`.
 #![allow(missing_docs, unsafe_code)] // unsafe: the counting allocator only
 
@@ -114,8 +115,41 @@ fn print(s: &Stats, timer_ns: f64) {
     );
 }
 
+/// The controller's clock: with `paced`, [`Pacer::wait`] spins until the next 100 µs tick, so
+/// the steps are played at 10 kHz as a controller runs them (a host interrupt then lands in a
+/// step only as often as the steps fill the time, ~0.4 %); without it the steps run back to back
+/// (a stress test: every host interrupt of the run hits some step).
+struct Pacer {
+    next: Option<Instant>,
+}
+
+impl Pacer {
+    fn new(paced: bool) -> Self {
+        Self {
+            next: paced.then(Instant::now),
+        }
+    }
+
+    fn wait(&mut self) {
+        let Some(next) = self.next.as_mut() else {
+            return;
+        };
+        let period = std::time::Duration::from_nanos(DT_NS);
+        *next += period;
+        let mut now = Instant::now();
+        while now < *next {
+            std::hint::spin_loop();
+            now = Instant::now();
+        }
+        // Fell behind (descheduled): restart the clock instead of bursting to catch up.
+        if now - *next > period {
+            *next = now;
+        }
+    }
+}
+
 /// (a) six core fusion filters.
-fn run_fusion(inp: &Inputs, ns: &mut Vec<u64>) -> (usize, [f64; STRUTS]) {
+fn run_fusion(inp: &Inputs, ns: &mut Vec<u64>, paced: bool) -> (usize, [f64; STRUTS]) {
     let mut fs: Vec<StrutFusion<f64>> = (0..STRUTS)
         .map(|_| StrutFusion::new(FusionConfig::paper()).unwrap())
         .collect();
@@ -124,13 +158,19 @@ fn run_fusion(inp: &Inputs, ns: &mut Vec<u64>) -> (usize, [f64; STRUTS]) {
         f.fix_encoder(0, inp.enc[0][s]).unwrap();
     }
     ns.clear();
+    let mut clock = Pacer::new(paced);
     let before = ALLOCS.load(Ordering::Relaxed);
     for k in 1..inp.accel.len() {
         let t_ns = k as u64 * DT_NS;
+        clock.wait();
+        // The samples arrive as a controller gets them, already in cache (read untimed: the
+        // replay buffer is 9.6 MB and each new 4 KB page of it is a DRAM miss the prefetcher
+        // does not cover, ~100 ns in 2 % of the steps).
+        let (acc, enc) = (black_box(inp.accel[k]), black_box(inp.enc[k]));
         let t0 = Instant::now();
         for (s, f) in fs.iter_mut().enumerate() {
-            let _ = black_box(f.step_accel(t_ns, inp.accel[k][s]));
-            let _ = black_box(f.fix_encoder(t_ns, inp.enc[k][s]));
+            let _ = black_box(f.step_accel(t_ns, acc[s]));
+            let _ = black_box(f.fix_encoder(t_ns, enc[s]));
         }
         ns.push(t0.elapsed().as_nanos() as u64);
     }
@@ -140,7 +180,7 @@ fn run_fusion(inp: &Inputs, ns: &mut Vec<u64>) -> (usize, [f64; STRUTS]) {
 
 /// (b) one bank of six filters, the same model (trapezoidal acceleration input).
 #[allow(non_snake_case)]
-fn run_bank(inp: &Inputs, ns: &mut Vec<u64>) -> (usize, [f64; STRUTS]) {
+fn run_bank(inp: &Inputs, ns: &mut Vec<u64>, paced: bool) -> (usize, [f64; STRUTS]) {
     let dt = 1.0 / RATE_HZ;
     let F = models::paper_f(dt).unwrap();
     let Q = models::paper_q(dt, Q0_M2PS4).unwrap();
@@ -154,15 +194,17 @@ fn run_bank(inp: &Inputs, ns: &mut Vec<u64>) -> (usize, [f64; STRUTS]) {
     let mut prev = inp.accel[0];
     let mut us = [0.0; STRUTS];
     ns.clear();
+    let mut clock = Pacer::new(paced);
     let before = ALLOCS.load(Ordering::Relaxed);
     for k in 1..inp.accel.len() {
+        clock.wait();
+        let (a, enc) = (black_box(inp.accel[k]), black_box(inp.enc[k])); // as in run_fusion
         let t0 = Instant::now();
-        let a = &inp.accel[k];
         for s in 0..STRUTS {
             us[s] = 0.5 * (prev[s] + a[s]);
         }
-        prev = *a;
-        let _ = black_box(bank.step_with_control(&F, &Q, &b, &us, 0, &inp.enc[k], &[R_M2]));
+        prev = a;
+        let _ = black_box(bank.step_with_control(&F, &Q, &b, &us, 0, &enc, &[R_M2]));
         ns.push(t0.elapsed().as_nanos() as u64);
     }
     let allocs = ALLOCS.load(Ordering::Relaxed) - before;
@@ -185,22 +227,31 @@ fn main() {
     }
     timer.sort_unstable();
     let timer_ns = timer[timer.len() / 2] as f64;
+    let timer_p999 = timer[((timer.len() - 1) as f64 * 0.999).round() as usize];
     println!(
         "real time: {STRUTS} struts x {RATE_HZ} Hz, encoder fix every sample, {SECONDS} s simulated; 3 repetitions each"
     );
-    for rep in 0..3 {
-        let (allocs, pa) = run_fusion(&inp, &mut ns);
-        let sa = stats("6 x StrutFusion<f64>", &mut ns, allocs);
-        let (allocs, pb) = run_bank(&inp, &mut ns);
-        let sb = stats("FilterBank<f64, 3> (K = 6)", &mut ns, allocs);
-        println!("-- repetition {}", rep + 1);
-        print(&sa, timer_ns);
-        print(&sb, timer_ns);
-        let worst = pa
-            .iter()
-            .zip(&pb)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0_f64, f64::max);
-        println!("   final positions: largest |fusion - bank| = {worst:.2e} m");
+    println!(
+        "timer alone (Instant::now twice, nothing between): median {timer_ns:.0} ns, p99.9 {timer_p999} ns"
+    );
+    // Touch the timing buffer once, so that no page fault lands in a timed step.
+    ns.resize(steps, 0);
+    for (paced, label) in [(true, "played at 10 kHz (paced)"), (false, "back to back")] {
+        println!("== {label}");
+        for rep in 0..3 {
+            let (allocs, pa) = run_fusion(&inp, &mut ns, paced);
+            let sa = stats("6 x StrutFusion<f64>", &mut ns, allocs);
+            let (allocs, pb) = run_bank(&inp, &mut ns, paced);
+            let sb = stats("FilterBank<f64, 3> (K = 6)", &mut ns, allocs);
+            println!("-- repetition {}", rep + 1);
+            print(&sa, timer_ns);
+            print(&sb, timer_ns);
+            let worst = pa
+                .iter()
+                .zip(&pb)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0_f64, f64::max);
+            println!("   final positions: largest |fusion - bank| = {worst:.2e} m");
+        }
     }
 }
