@@ -128,6 +128,24 @@ pub(crate) fn tree_sum_len<T: RealField + Copy, const N: usize>(
     }
 }
 
+/// The state `(x, P)` read entry by entry (`P` from its upper triangle), for the fast path
+/// [`KalmanFilter::step_unit`]. The previous step stored it entry by entry; a wide load that spans two of those
+/// stores cannot be served from the store buffer and waits until the stores *retire*, which
+/// puts the previous step's checks on the step-to-step chain (measured: 28 → 18 ns a fast step
+/// on a loaded machine, BENCHMARKS.md). `black_box` keeps LLVM from merging the scalar loads;
+/// it changes no value.
+#[inline(always)]
+pub(crate) fn read_state<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> (SVector<T, N>, SMatrix<T, N, N>) {
+    let bb = core::hint::black_box::<T>;
+    (
+        SVector::from_fn(|i, _| bb(x[i])),
+        SMatrix::from_fn(|i, j| bb(p[(i.min(j), i.max(j))])),
+    )
+}
+
 /// `A x` for small fixed sizes (plain loops, fully unrolled by the compiler).
 #[inline(always)]
 pub(crate) fn mat_vec<T: RealField + Copy, const R: usize, const C: usize>(

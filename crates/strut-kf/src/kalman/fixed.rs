@@ -23,6 +23,9 @@
 //!   does a cold path run the exact checks of
 //!   [`predict_update_unit`](KalmanFilter::predict_update_unit), so the error and the state
 //!   afterwards are those of the two separate calls.
+//! - **Memory**: the state is read entry by entry (`read_state`), so that every load is served
+//!   from the previous step's stores in the store buffer instead of waiting for them to retire
+//!   (which would put the checks' latency on the step-to-step chain).
 //! - **Innovation**: [`ScalarInnovation`] holds `y`, `s` and the NIS; the log-likelihood (one
 //!   `ln`) is computed on demand.
 //!
@@ -33,7 +36,9 @@
 
 use nalgebra::{RealField, SMatrix, SVector};
 
-use super::{KalmanFilter, LN_2PI, all_finite, check_q, tree_sum, tree_sum_len, unit_step};
+use super::{
+    KalmanFilter, LN_2PI, all_finite, check_q, read_state, tree_sum, tree_sum_len, unit_step,
+};
 use crate::error::{Error, Result};
 
 /// A time-invariant model `(F, Q)` for [`KalmanFilter::step_unit`], validated once.
@@ -249,22 +254,16 @@ fn posterior_ok<T: RealField + Copy, const N: usize>(
     let finite = total - total == zero;
     let diag: [T; N] = core::array::from_fn(|i| p[(i, i)]);
     let dmax = tree_max(diag);
-    let dmin = -tree_max(core::array::from_fn::<T, N, _>(|i| -diag[i]));
     let slack = dmax * dmax * nalgebra::convert::<f64, T>(1e-8);
-    // Smallest margin `P_ii P_jj + slack − P_ij²` over the pairs i < j.
-    let mut margin = slack;
+    let diag_ok = diag.iter().fold(true, |ok, &d| ok & (d >= zero));
+    // Largest `P_ij² − P_ii P_jj` over the pairs i < j (`−slack` when there are none).
+    let mut worst = -slack;
     for j in 1..N {
-        let m_j = tree_max(core::array::from_fn::<T, N, _>(|i| {
-            if i < j {
-                p[(i, j)] * p[(i, j)] - p[(i, i)] * diag[j]
-            } else {
-                -slack
-            }
-        }));
-        let m = slack - m_j;
-        margin = if m < margin { m } else { margin };
+        for i in 0..j {
+            worst = max_select(worst, p[(i, j)] * p[(i, j)] - diag[i] * diag[j]);
+        }
     }
-    finite & (dmin >= zero) & (margin >= zero)
+    finite & diag_ok & (worst <= slack)
 }
 
 /// `max(a, b)` as a compare-and-select, one `maxsd` (`T::max` is NaN-aware and costs five
@@ -318,10 +317,11 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         if index >= N {
             return self.step_unit_failed(model, z, index, r);
         }
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
         let (xp, pp) = if model.upper {
-            predict_kernel::<T, N, true>(model, &self.x, &self.p)
+            predict_kernel::<T, N, true>(model, &x0, &p0)
         } else {
-            predict_kernel::<T, N, false>(model, &self.x, &self.p)
+            predict_kernel::<T, N, false>(model, &x0, &p0)
         };
         let (x, p, k, y, s, nis) = unit_kernel(&xp, &pp, index, z, r);
         let zero = T::zero();
