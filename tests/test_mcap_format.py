@@ -34,6 +34,7 @@ SCHEMA_OF_SUFFIX = {
     "reference": "strut_kf.ReferenceSample",
     "truth": "strut_kf.TruthSample",
     "estimate": "strut_kf.StrutEstimate",
+    "estimate_block": "strut_kf.StrutEstimateBlock",
 }
 
 
@@ -147,6 +148,41 @@ def test_block_file_marks_its_decimated_plot_topic(fixtures: tuple[Path, dict[st
     plot = [(p["timestamp"]["sec"] * 10**9 + p["timestamp"]["nsec"], p["accel_mps2"]) for _, c, _, p in messages if c.topic == "/strut/accel"]
     assert plot == flat[::10]
     assert manifest["run_blocks.mcap"]["/strut/accel"] == 60
+
+
+def test_block_file_keeps_estimate_blocks_and_a_marked_decimated_estimate(fixtures: tuple[Path, dict[str, dict[str, int]]]) -> None:
+    folder, manifest = fixtures
+    with (folder / "run_blocks.mcap").open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    by_topic = {c.topic: c for c in summary.channels.values()}
+    assert by_topic["/strut/estimate"].metadata == {
+        "strut_kf.role": "decimated",
+        "strut_kf.source": "/strut/estimate_block",
+        "strut_kf.decimation": "4",
+    }
+    messages, _ = _read_all(folder / "run_blocks.mcap")
+    blocks = [b for _, c, _, b in messages if c.topic == "/strut/estimate_block"]
+    keys = ["position_m", "velocity_mps", "accel_bias_mps2", "sigma_position_m", "sigma_velocity_mps", "innovation_m", "nis", "flags"]
+    for b in blocks:
+        assert len({len(b[k]) for k in keys}) == 1
+        assert all((i is None) == (n is None) for i, n in zip(b["innovation_m"], b["nis"]))
+    flat = [
+        (b["timestamp"]["sec"] * 10**9 + b["timestamp"]["nsec"] + i * b["period_ns"], {k: b[k][i] for k in keys})
+        for b in blocks
+        for i in range(len(b["position_m"]))
+    ]
+    assert len(flat) == 60
+    assert any(e["innovation_m"] is None for _, e in flat) and any(e["flags"] for _, e in flat)
+    # The decimated copy holds every 4th estimate of the blocks, bit for bit.
+    plot = []
+    for _, c, _, p in messages:
+        if c.topic == "/strut/estimate":
+            t = p.pop("timestamp")
+            plot.append((t["sec"] * 10**9 + t["nsec"], p))
+    expect = [(t, {k: v for k, v in e.items() if v is not None}) for t, e in flat[::4]]
+    assert plot == expect
+    assert manifest["run_blocks.mcap"]["/strut/estimate"] == 15
 
 
 def test_nan_given_to_the_writer_is_invalid_zero(fixtures: tuple[Path, dict[str, dict[str, int]]]) -> None:

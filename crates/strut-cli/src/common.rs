@@ -5,7 +5,7 @@ use std::fmt;
 use std::io::IsTerminal;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use strut_io::{AccelLayout, EstimateSample, WriterOptions};
+use strut_io::{AccelLayout, EstimateLayout, EstimateSample, WriterOptions};
 use strut_kf::fusion::{Estimate, FixOutcome, flags};
 
 /// A failed command: the message for stderr and the process exit code (1 data/runtime error,
@@ -192,7 +192,31 @@ pub fn writer_options(
             plot_decimation: dec,
         }
     };
-    WriterOptions::with_compression(compression).accel_layout(layout)
+    // Compression on a second thread: the fusion thread only encodes JSON.
+    WriterOptions::with_compression(compression)
+        .accel_layout(layout)
+        .background(true)
+}
+
+/// The estimate layout of `fuse`'s output: blocks of `block` estimates on `/S/estimate_block`
+/// (0 = one estimate a message on `/S/estimate`); by default blocks of 1000 when the
+/// accelerometer runs above 2 kHz (the rule of the accelerometer's blocks), with a decimated
+/// `/S/estimate` of about 100 Hz for plotting. `every` is `--estimate-every`.
+pub fn estimate_layout(block: Option<usize>, rate_hz: Option<f64>, every: u64) -> EstimateLayout {
+    let block_len = block.unwrap_or(if rate_hz.is_some_and(|r| r > 2000.0) {
+        1000
+    } else {
+        0
+    });
+    if block_len == 0 {
+        return EstimateLayout::Samples;
+    }
+    let written_hz = rate_hz.map(|r| r / every.max(1) as f64);
+    let dec = written_hz.map_or(10, |r| (r / 100.0).round().max(1.0) as usize);
+    EstimateLayout::Blocks {
+        block_len,
+        plot_decimation: dec,
+    }
 }
 
 /// Statistics in mm (or mm/s) as JSON.

@@ -17,8 +17,8 @@ use strut_kf::tune::{Objective, TuneOptions, tune};
 
 use crate::WriteArgs;
 use crate::common::{
-    CliError, CmdResult, EstimateEncoder, core, num, progress, stats_json, truncation,
-    writer_options,
+    CliError, CmdResult, EstimateEncoder, core, estimate_layout, num, progress, stats_json,
+    truncation, writer_options,
 };
 
 /// Largest reference gap interpolated across (as the paper's evaluation, strut-eval).
@@ -64,6 +64,11 @@ pub struct FuseArgs {
     /// the one-message-per-estimate JSON topic is most of the cost of `fuse`.
     #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub estimate_every: u64,
+    /// Estimates per `/S/estimate_block` message (0 = one estimate a message on
+    /// `/S/estimate`). Default: blocks of 1000 when the accelerometer runs above 2 kHz, with
+    /// a decimated `/S/estimate` of about 100 Hz for plotting; else one a message.
+    #[arg(long, value_name = "N")]
+    pub estimate_block: Option<usize>,
     #[command(flatten)]
     pub write: WriteArgs,
 }
@@ -426,7 +431,8 @@ fn stream(
         [a0, a1, ..] if a1 > a0 => Some(1e9 / (a1 - a0) as f64),
         _ => None,
     };
-    let opts = writer_options(a.write.compression.into(), a.write.block, rate);
+    let opts = writer_options(a.write.compression.into(), a.write.block, rate)
+        .estimate_layout(estimate_layout(a.estimate_block, rate, a.estimate_every));
     let mut w = RunWriter::create(&a.output, &opts)?;
     w.add_strut(strut)?;
     fuse_metadata(&mut w, &ev.metadata(), a, cfg, label, offset)?;
@@ -580,7 +586,8 @@ fn smooth(
             compare_to_reference(&t, &v, &tr.t_ns, &tr.velocity_mps, None, MAX_GAP_NS).ok();
     }
     let rate = accel_dt_s(&run).map(|d| 1.0 / d);
-    let opts = writer_options(a.write.compression.into(), a.write.block, rate);
+    let opts = writer_options(a.write.compression.into(), a.write.block, rate)
+        .estimate_layout(estimate_layout(a.estimate_block, rate, 1));
     let mut w = RunWriter::create(&a.output, &opts)?;
     w.add_strut(&run.strut)?;
     let meta = std::mem::take(&mut run.metadata);

@@ -10,8 +10,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use strut_io::{
-    AccelLayout, AccelSample, Compression, EncoderSample, IoError, RunWriter, WriteStats,
-    WriterOptions, write_run_with_estimates, write_runs,
+    AccelLayout, AccelSample, Compression, EncoderSample, EstimateLayout, IoError, RunWriter,
+    WriteStats, WriterOptions, write_run_with_estimates, write_runs,
 };
 
 fn nan_file(path: &Path) -> Result<WriteStats, IoError> {
@@ -72,7 +72,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ),
         (
             "run_blocks.mcap",
-            WriterOptions::default().accel_layout(blocks),
+            WriterOptions::default()
+                .accel_layout(blocks)
+                .estimate_layout(EstimateLayout::Blocks {
+                    block_len: 25,
+                    plot_decimation: 4,
+                }),
         ),
     ] {
         let stats = write_run_with_estimates(out.join(name), &run, &est, &opts)?;

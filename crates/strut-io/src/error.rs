@@ -143,6 +143,14 @@ pub enum IoError {
         /// The strut.
         strut: String,
     },
+    /// A strut has estimates both on an unmarked `/S/estimate` and on `/S/estimate_block`, so
+    /// the reader cannot tell which is the full series.
+    AmbiguousEstimate {
+        /// The file.
+        path: PathBuf,
+        /// The strut.
+        strut: String,
+    },
     /// The writer was given something it cannot write (bad strut name, unknown strut, time
     /// going backwards, reserved metadata key, non-finite truth, mismatched block columns, use
     /// after `finish`).
@@ -243,6 +251,13 @@ impl fmt::Display for IoError {
                 crate::schema::CHANNEL_ROLE_KEY,
                 crate::schema::ROLE_DECIMATED
             ),
+            IoError::AmbiguousEstimate { path, strut } => write!(
+                f,
+                "{}: strut {strut}: estimates on both /{strut}/estimate (not marked {}={}) and /{strut}/estimate_block",
+                path.display(),
+                crate::schema::CHANNEL_ROLE_KEY,
+                crate::schema::ROLE_DECIMATED
+            ),
             IoError::InvalidInput { path, detail } => {
                 write!(f, "{}: {detail}", path.display())
             }
@@ -277,6 +292,7 @@ impl IoError {
             | IoError::NoStrut { path, .. }
             | IoError::StrutNotFound { path, .. }
             | IoError::AmbiguousAccel { path, .. }
+            | IoError::AmbiguousEstimate { path, .. }
             | IoError::InvalidInput { path, .. } => path,
         }
     }

@@ -25,7 +25,7 @@ pub struct TopicInfo {
     pub message_encoding: String,
     /// `(strut, kind)` when it is a strut topic.
     pub role: Option<(String, TopicKind)>,
-    /// A decimated plotting copy of `/S/accel_block` (not fused).
+    /// A decimated plotting copy of `/S/accel_block` (not fused) or of `/S/estimate_block`.
     pub decimated: bool,
     /// Messages.
     pub messages: u64,
@@ -350,5 +350,10 @@ fn count_item(info: &mut TopicInfo, item: &Item) {
             info.sample_at(*t);
         }
         Item::Truth(t, _) | Item::Estimate(t, _) => info.sample_at(*t),
+        Item::EstimateBlock(v) => {
+            for (t, _) in v {
+                info.sample_at(*t);
+            }
+        }
     }
 }

@@ -36,6 +36,7 @@ mod error;
 mod inspect;
 mod read;
 pub mod schema;
+mod sink;
 mod write;
 
 pub use error::{IoError, Location};
@@ -48,6 +49,6 @@ pub use schema::{
     AccelBlock, AccelSample, EncoderSample, EstimateSample, ReferenceSample, TopicKind, TruthSample,
 };
 pub use write::{
-    AccelLayout, Compression, RunWriter, Stamp, WriteStats, WriterOptions, write_run,
-    write_run_with_estimates, write_runs,
+    AccelLayout, Compression, EstimateLayout, RunWriter, Stamp, WriteStats, WriterOptions,
+    write_run, write_run_with_estimates, write_runs,
 };

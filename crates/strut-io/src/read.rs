@@ -15,8 +15,9 @@ use strut_kf::run::{AccelStream, PositionStream, Run, Truth};
 
 use crate::error::{IoError, Location};
 use crate::schema::{
-    self, AccelBlock, AccelBlockIn, AccelMsg, AccelSample, EncoderMsg, EncoderSample, EstimateIn,
-    EstimateSample, ReferenceMsg, ReferenceSample, Timestamp, TopicKind, TruthMsg, TruthSample,
+    self, AccelBlock, AccelBlockIn, AccelMsg, AccelSample, EncoderMsg, EncoderSample,
+    EstimateBlockIn, EstimateIn, EstimateSample, ReferenceMsg, ReferenceSample, Timestamp,
+    TopicKind, TruthMsg, TruthSample,
 };
 
 /// What the reader does with two samples of one topic that share a timestamp.
@@ -259,7 +260,7 @@ impl RawReader {
                     detail,
                 });
             }
-            info.decimated = kind == TopicKind::Accel
+            info.decimated = matches!(kind, TopicKind::Accel | TopicKind::Estimate)
                 && metadata.get(schema::CHANNEL_ROLE_KEY).map(String::as_str)
                     == Some(schema::ROLE_DECIMATED);
         }
@@ -392,6 +393,8 @@ pub(crate) enum Item {
     Reference(u64, ReferenceSample),
     Truth(u64, TruthSample),
     Estimate(u64, EstimateSample),
+    /// `/S/estimate_block`, expanded: `(t_ns, estimate)` of each estimate (one or more).
+    EstimateBlock(Vec<(u64, EstimateSample)>),
 }
 
 fn decode_err(path: &Path, topic: &str, sequence: u32, log_time: u64, detail: String) -> IoError {
@@ -561,6 +564,56 @@ pub(crate) fn decode(
                 },
             )
         }
+        TopicKind::EstimateBlock => {
+            let m: EstimateBlockIn = parse(path, topic, sequence, log_time, data)?;
+            let t0_ns = ts(m.timestamp)?;
+            let n = m.position_m.len();
+            let consistent = [
+                m.velocity_mps.len(),
+                m.accel_bias_mps2.len(),
+                m.sigma_position_m.len(),
+                m.sigma_velocity_mps.len(),
+                m.innovation_m.len(),
+                m.nis.len(),
+                m.flags.len(),
+            ]
+            .iter()
+            .all(|&l| l == n);
+            let err = |detail: String| decode_err(path, topic, sequence, log_time, detail);
+            if !consistent {
+                return Err(err("block arrays differ in length".into()));
+            }
+            if n == 0 || (n > 1 && m.period_ns == 0) {
+                return Err(err(format!(
+                    "block of {n} estimates with period_ns {}",
+                    m.period_ns
+                )));
+            }
+            if m.period_ns
+                .checked_mul(n as u64 - 1)
+                .and_then(|d| d.checked_add(t0_ns))
+                .is_none()
+            {
+                return Err(err("block's last estimate time overflows u64 ns".into()));
+            }
+            let mut out = Vec::with_capacity(n);
+            for (i, flags) in m.flags.into_iter().enumerate() {
+                out.push((
+                    t0_ns + m.period_ns * i as u64,
+                    EstimateSample {
+                        position_m: m.position_m[i],
+                        velocity_mps: m.velocity_mps[i],
+                        accel_bias_mps2: m.accel_bias_mps2[i],
+                        sigma_position_m: m.sigma_position_m[i],
+                        sigma_velocity_mps: m.sigma_velocity_mps[i],
+                        innovation_m: m.innovation_m[i],
+                        nis: m.nis[i],
+                        flags,
+                    },
+                ));
+            }
+            Item::EstimateBlock(out)
+        }
     })
 }
 
@@ -574,6 +627,7 @@ impl Item {
             | Item::Truth(t, _)
             | Item::Estimate(t, _) => (*t, *t),
             Item::Block(b) => (b.t0_ns, b.t_ns(b.len().saturating_sub(1))),
+            Item::EstimateBlock(v) => (v.first().map_or(0, |e| e.0), v.last().map_or(0, |e| e.0)),
         }
     }
     /// Presence of the optional columns.
@@ -601,10 +655,17 @@ struct ChanCheck {
     columns: Option<[bool; 3]>,
 }
 
+/// Which topics of a strut had accelerometer samples / estimates: one-sample, block.
 #[derive(Default, Clone, Copy)]
-struct AccelSources {
+struct Sources {
     samples: bool,
     blocks: bool,
+}
+
+#[derive(Default, Clone, Copy)]
+struct AccelSources {
+    accel: Sources,
+    estimate: Sources,
 }
 
 /// Decodes the strut topics of the wanted struts, checking time order, duplicates, optional
@@ -707,7 +768,7 @@ impl Decoder {
             Some(_) => {}
         }
         if let (Some((strut, _)), Item::Accel(..) | Item::Block(_)) = (&chan.role, item) {
-            let src = self.accel_sources.entry(strut.clone()).or_default();
+            let src = &mut self.accel_sources.entry(strut.clone()).or_default().accel;
             if matches!(item, Item::Block(_)) {
                 src.blocks = true;
             } else {
@@ -715,6 +776,25 @@ impl Decoder {
             }
             if src.samples && src.blocks {
                 return Err(IoError::AmbiguousAccel {
+                    path: path.clone(),
+                    strut: strut.clone(),
+                });
+            }
+        }
+        if let (Some((strut, _)), Item::Estimate(..) | Item::EstimateBlock(_)) = (&chan.role, item)
+        {
+            let src = &mut self
+                .accel_sources
+                .entry(strut.clone())
+                .or_default()
+                .estimate;
+            if matches!(item, Item::EstimateBlock(_)) {
+                src.blocks = true;
+            } else {
+                src.samples = true;
+            }
+            if src.samples && src.blocks {
+                return Err(IoError::AmbiguousEstimate {
                     path: path.clone(),
                     strut: strut.clone(),
                 });
@@ -906,6 +986,7 @@ pub fn read_recording(
                 tr.accel_mps2.push(x.accel_mps2);
             }
             Item::Estimate(t, e) => b.estimates.get_or_insert_with(Vec::new).push((t, e)),
+            Item::EstimateBlock(v) => b.estimates.get_or_insert_with(Vec::new).extend(v),
         }
     }
     // Channels without messages still say which streams a strut has.
@@ -922,7 +1003,7 @@ pub fn read_recording(
                 TopicKind::Truth => {
                     b.truth.get_or_insert_with(Truth::default);
                 }
-                TopicKind::Estimate => {
+                TopicKind::Estimate | TopicKind::EstimateBlock => {
                     b.estimates.get_or_insert_with(Vec::new);
                 }
                 _ => {}
@@ -1070,7 +1151,7 @@ fn stream_of(kind: TopicKind) -> Option<usize> {
         TopicKind::Encoder => Some(1),
         TopicKind::Reference => Some(2),
         TopicKind::Truth => Some(3),
-        TopicKind::Estimate => None,
+        TopicKind::Estimate | TopicKind::EstimateBlock => None,
     }
 }
 
@@ -1258,7 +1339,7 @@ impl StrutEvents {
             Item::Encoder(t_ns, sample) => q.push_back(Event::Encoder { t_ns, sample }),
             Item::Reference(t_ns, sample) => q.push_back(Event::Reference { t_ns, sample }),
             Item::Truth(t_ns, sample) => q.push_back(Event::Truth { t_ns, sample }),
-            Item::Estimate(..) => return,
+            Item::Estimate(..) | Item::EstimateBlock(_) => return,
         }
         if let Some(e) = q.back() {
             self.last_t[k] = Some(e.t_ns());

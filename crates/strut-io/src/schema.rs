@@ -56,19 +56,22 @@ pub enum TopicKind {
     Reference,
     /// `/S/truth`, simulated runs only.
     Truth,
-    /// `/S/estimate`, fusion output.
+    /// `/S/estimate`, fusion output (or its decimated plotting copy).
     Estimate,
+    /// `/S/estimate_block`, many fusion estimates a message.
+    EstimateBlock,
 }
 
 impl TopicKind {
     /// Every kind, in the order of the format's documentation.
-    pub const ALL: [TopicKind; 6] = [
+    pub const ALL: [TopicKind; 7] = [
         TopicKind::Accel,
         TopicKind::AccelBlock,
         TopicKind::Encoder,
         TopicKind::Reference,
         TopicKind::Truth,
         TopicKind::Estimate,
+        TopicKind::EstimateBlock,
     ];
 
     /// The topic suffix after `/S/`.
@@ -80,6 +83,7 @@ impl TopicKind {
             TopicKind::Reference => "reference",
             TopicKind::Truth => "truth",
             TopicKind::Estimate => "estimate",
+            TopicKind::EstimateBlock => "estimate_block",
         }
     }
 
@@ -92,6 +96,7 @@ impl TopicKind {
             TopicKind::Reference => "strut_kf.ReferenceSample",
             TopicKind::Truth => "strut_kf.TruthSample",
             TopicKind::Estimate => "strut_kf.StrutEstimate",
+            TopicKind::EstimateBlock => "strut_kf.StrutEstimateBlock",
         }
     }
 
@@ -104,6 +109,7 @@ impl TopicKind {
             TopicKind::Reference => REFERENCE_SCHEMA,
             TopicKind::Truth => TRUTH_SCHEMA,
             TopicKind::Estimate => ESTIMATE_SCHEMA,
+            TopicKind::EstimateBlock => ESTIMATE_BLOCK_SCHEMA,
         }
     }
 
@@ -376,6 +382,21 @@ pub(crate) struct EstimateOut<'a> {
     pub flags: &'a [String],
 }
 
+/// `/S/estimate_block` as read (written by hand in `write.rs`).
+#[derive(Debug, Deserialize)]
+pub(crate) struct EstimateBlockIn {
+    pub timestamp: Timestamp,
+    pub period_ns: u64,
+    pub position_m: Vec<f64>,
+    pub velocity_mps: Vec<f64>,
+    pub accel_bias_mps2: Vec<f64>,
+    pub sigma_position_m: Vec<f64>,
+    pub sigma_velocity_mps: Vec<f64>,
+    pub innovation_m: Vec<Option<f64>>,
+    pub nis: Vec<Option<f64>>,
+    pub flags: Vec<Vec<String>>,
+}
+
 #[derive(Debug, Deserialize)]
 pub(crate) struct EstimateIn {
     pub timestamp: Timestamp,
@@ -543,6 +564,39 @@ pub const ESTIMATE_SCHEMA: &str = r#"{
     }
   },
   "required": ["timestamp", "position_m", "velocity_mps", "accel_bias_mps2", "sigma_position_m", "sigma_velocity_mps", "flags"]
+}"#;
+
+/// JSON schema of `strut_kf.StrutEstimateBlock`.
+pub const ESTIMATE_BLOCK_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "strut_kf.StrutEstimateBlock",
+  "description": "Estimates of the inertial/encoder fusion filter at a fixed period; estimate i is at timestamp + i*period_ns. Parallel arrays of one length.",
+  "type": "object",
+  "properties": {
+    "timestamp": {
+      "type": "object",
+      "description": "Time of the first estimate on the run clock (= log_time)",
+      "properties": {
+        "sec": { "type": "integer", "minimum": 0 },
+        "nsec": { "type": "integer", "minimum": 0, "maximum": 999999999 }
+      },
+      "required": ["sec", "nsec"]
+    },
+    "period_ns": { "type": "integer", "minimum": 0, "description": "Estimate period, ns (0 only in a one-estimate block)" },
+    "position_m": { "type": "array", "items": { "type": "number" }, "description": "Estimated strut extension, m" },
+    "velocity_mps": { "type": "array", "items": { "type": "number" }, "description": "Estimated velocity, m/s" },
+    "accel_bias_mps2": { "type": "array", "items": { "type": "number" }, "description": "Estimated accelerometer bias, m/s^2" },
+    "sigma_position_m": { "type": "array", "items": { "type": "number", "minimum": 0 }, "description": "1-sigma of position, m" },
+    "sigma_velocity_mps": { "type": "array", "items": { "type": "number", "minimum": 0 }, "description": "1-sigma of velocity, m/s" },
+    "innovation_m": { "type": "array", "items": { "type": ["number", "null"] }, "description": "Encoder innovation p_inertial - p_encoder, m; null for an estimate without an encoder fix" },
+    "nis": { "type": "array", "items": { "type": ["number", "null"], "minimum": 0 }, "description": "Normalised innovation squared; null for an estimate without an encoder fix" },
+    "flags": {
+      "type": "array",
+      "items": { "type": "array", "items": { "type": "string" } },
+      "description": "Event names of each estimate, as strut_kf.StrutEstimate's flags (readers keep unknown names)"
+    }
+  },
+  "required": ["timestamp", "period_ns", "position_m", "velocity_mps", "accel_bias_mps2", "sigma_position_m", "sigma_velocity_mps", "innovation_m", "nis", "flags"]
 }"#;
 
 #[cfg(test)]

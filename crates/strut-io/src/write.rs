@@ -13,6 +13,7 @@ use crate::schema::{
     self, AccelBlock, AccelBlockOut, AccelMsg, AccelSample, EncoderMsg, EncoderSample, EstimateOut,
     EstimateSample, ReferenceMsg, ReferenceSample, Timestamp, TopicKind, TruthMsg, TruthSample,
 };
+use crate::sink::Sink;
 
 /// zstd level used when [`WriterOptions::compression_level`] is 0. On `strut fuse` output
 /// (1 MiB chunks of this format's JSON) level 1 compressed at 490 MB/s to 4.28:1, level 3
@@ -50,6 +51,25 @@ pub enum AccelLayout {
     },
 }
 
+/// How a strut's estimates are laid out in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum EstimateLayout {
+    /// One estimate a message on `/S/estimate`.
+    #[default]
+    Samples,
+    /// Blocks of up to `block_len` equally spaced estimates on `/S/estimate_block`, plus every
+    /// `plot_decimation`-th estimate on a `/S/estimate` channel marked
+    /// `strut_kf.role = "decimated"` for plotting (0 = no plotting copy). A new block starts
+    /// whenever the spacing changes, so any series of estimates is stored exactly.
+    Blocks {
+        /// Most estimates in one block message (≥ 1).
+        block_len: usize,
+        /// Keep every n-th estimate on the decimated `/S/estimate` (0 = none).
+        plot_decimation: usize,
+    },
+}
+
 /// Options of [`RunWriter::create`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[non_exhaustive]
@@ -67,6 +87,13 @@ pub struct WriterOptions {
     pub compression_threads: u32,
     /// Accelerometer layout of struts added with [`RunWriter::add_strut`].
     pub accel_layout: AccelLayout,
+    /// Estimate layout of every strut (default one estimate a message).
+    pub estimate_layout: EstimateLayout,
+    /// Frame, compress and write on a second thread (default false). The calling thread only
+    /// encodes JSON and hands 64 KiB batches of messages over a bounded queue, so memory stays
+    /// flat; the file is byte for byte the same. An I/O error of the file then comes back from a
+    /// later `write_*` call or from [`RunWriter::finish`] instead of the call that caused it.
+    pub background: bool,
 }
 
 impl Default for WriterOptions {
@@ -77,6 +104,8 @@ impl Default for WriterOptions {
             compression_level: 0,
             compression_threads: 0,
             accel_layout: AccelLayout::Samples,
+            estimate_layout: EstimateLayout::Samples,
+            background: false,
         }
     }
 }
@@ -93,6 +122,19 @@ impl WriterOptions {
     #[must_use]
     pub fn accel_layout(mut self, layout: AccelLayout) -> Self {
         self.accel_layout = layout;
+        self
+    }
+    /// These options with the given estimate layout.
+    #[must_use]
+    pub fn estimate_layout(mut self, layout: EstimateLayout) -> Self {
+        self.estimate_layout = layout;
+        self
+    }
+    /// These options with (or without) the background writer thread
+    /// ([`WriterOptions::background`]).
+    #[must_use]
+    pub fn background(mut self, background: bool) -> Self {
+        self.background = background;
         self
     }
 }
@@ -140,11 +182,31 @@ struct Pending {
     publish_ns: u64,
 }
 
+/// The estimates of the block being collected (sanitised; slots reused across blocks).
+#[derive(Default)]
+struct EstPending {
+    t0_ns: u64,
+    period_ns: u64,
+    publish_ns: u64,
+    len: usize,
+    samples: Vec<EstimateSample>,
+}
+
+impl EstPending {
+    fn t_ns(&self, i: usize) -> u64 {
+        self.t0_ns + self.period_ns * i as u64
+    }
+}
+
 struct StrutState {
     name: String,
     layout: AccelLayout,
-    chans: [Option<Chan>; 6],
+    chans: [Option<Chan>; 7],
     pending: Option<Pending>,
+    est: EstPending,
+    /// Estimates given so far (block layout: counts toward the decimation).
+    est_count: u64,
+    last_est_ns: Option<u64>,
     /// Samples written so far (block layout: counts toward the decimation).
     accel_samples: u64,
     /// Time of the last accel sample given (both layouts).
@@ -161,6 +223,7 @@ fn kind_index(k: TopicKind) -> usize {
         TopicKind::Reference => 3,
         TopicKind::Truth => 4,
         TopicKind::Estimate => 5,
+        TopicKind::EstimateBlock => 6,
     }
 }
 
@@ -175,9 +238,13 @@ fn kind_index(k: TopicKind) -> usize {
 /// error and does not sync: always call `finish`.
 pub struct RunWriter {
     path: PathBuf,
-    mcap: Option<mcap::Writer<BufWriter<File>>>,
+    mcap: Option<Sink>,
     struts: Vec<StrutState>,
-    schema_ids: [Option<u16>; 6],
+    schema_ids: [Option<u16>; 7],
+    estimate_layout: EstimateLayout,
+    /// Schemas and channels created so far (ids are assigned here, as mcap would).
+    n_schemas: u16,
+    n_channels: u16,
     file_metadata: Vec<(String, String)>,
     default_layout: AccelLayout,
     started: bool,
@@ -230,12 +297,16 @@ impl RunWriter {
             ))
             .create(BufWriter::with_capacity(1 << 16, file))
             .map_err(|e| mcap_err(&path, e))?;
+        let mcap = Sink::new(mcap, opts.background).map_err(|e| mcap_err(&path, e))?;
         let layout = opts.accel_layout;
         let w = RunWriter {
             path,
             mcap: Some(mcap),
             struts: Vec::new(),
-            schema_ids: [None; 6],
+            schema_ids: [None; 7],
+            estimate_layout: opts.estimate_layout,
+            n_schemas: 0,
+            n_channels: 0,
             file_metadata: Vec::new(),
             default_layout: layout,
             started: false,
@@ -245,6 +316,9 @@ impl RunWriter {
         };
         if let AccelLayout::Blocks { block_len: 0, .. } = layout {
             return Err(w.invalid("AccelLayout::Blocks needs block_len >= 1".into()));
+        }
+        if let EstimateLayout::Blocks { block_len: 0, .. } = opts.estimate_layout {
+            return Err(w.invalid("EstimateLayout::Blocks needs block_len >= 1".into()));
         }
         Ok(w)
     }
@@ -306,8 +380,11 @@ impl RunWriter {
         self.struts.push(StrutState {
             name: name.to_owned(),
             layout,
-            chans: [None, None, None, None, None, None],
+            chans: [None, None, None, None, None, None, None],
             pending: None,
+            est: EstPending::default(),
+            est_count: 0,
+            last_est_ns: None,
             accel_samples: 0,
             last_accel_ns: None,
             accel_columns: None,
@@ -360,7 +437,7 @@ impl RunWriter {
             .ok_or_else(|| self.invalid(format!("unknown strut {strut:?}; call add_strut first")))
     }
 
-    fn mcap(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, IoError> {
+    fn mcap(&mut self) -> Result<&mut Sink, IoError> {
         match self.mcap.as_mut() {
             Some(m) => Ok(m),
             None => Err(IoError::InvalidInput {
@@ -420,14 +497,17 @@ impl RunWriter {
         let schema_id = if let Some(id) = self.schema_ids[ki] {
             id
         } else {
-            let id = self
-                .mcap()?
+            // mcap numbers schemas from 1.
+            let id = self.n_schemas + 1;
+            self.mcap()?
                 .add_schema(
+                    id,
                     kind.schema_name(),
                     schema::SCHEMA_ENCODING,
-                    kind.schema().as_bytes(),
+                    kind.schema(),
                 )
                 .map_err(|e| mcap_err(&path, e))?;
+            self.n_schemas = id;
             self.schema_ids[ki] = Some(id);
             id
         };
@@ -452,10 +532,33 @@ impl RunWriter {
                 plot_decimation.to_string(),
             );
         }
-        let id = self
-            .mcap()?
-            .add_channel(schema_id, &topic, schema::MESSAGE_ENCODING, &meta)
+        if kind == TopicKind::Estimate
+            && let EstimateLayout::Blocks {
+                plot_decimation, ..
+            } = self.estimate_layout
+        {
+            meta.insert(
+                schema::CHANNEL_ROLE_KEY.to_owned(),
+                schema::ROLE_DECIMATED.to_owned(),
+            );
+            meta.insert(
+                schema::CHANNEL_SOURCE_KEY.to_owned(),
+                TopicKind::EstimateBlock.topic(&name),
+            );
+            meta.insert(
+                schema::CHANNEL_DECIMATION_KEY.to_owned(),
+                plot_decimation.to_string(),
+            );
+        }
+        // mcap numbers channels from 0.
+        let id = self.n_channels;
+        if id == u16::MAX {
+            return Err(self.invalid("too many channels".into()));
+        }
+        self.mcap()?
+            .add_channel(id, schema_id, &topic, schema::MESSAGE_ENCODING, meta)
             .map_err(|e| mcap_err(&path, e))?;
+        self.n_channels = id + 1;
         self.struts[si].chans[ki] = Some(Chan {
             id,
             topic,
@@ -524,7 +627,7 @@ impl RunWriter {
                 detail: "write after finish()".into(),
             });
         };
-        m.write_to_known_channel(&header, &self.buf)
+        m.write_message(&header, &self.buf)
             .map_err(|e| mcap_err(&path, e))
     }
 
@@ -890,6 +993,19 @@ impl RunWriter {
     ) -> Result<(), IoError> {
         let stamp = t.into();
         let si = self.strut_index(strut)?;
+        if let EstimateLayout::Blocks { block_len, .. } = self.estimate_layout {
+            self.check_open("write_estimate")?;
+            return self.push_estimate(si, stamp, est, block_len);
+        }
+        self.write_estimate_msg(si, stamp, est)
+    }
+
+    fn write_estimate_msg(
+        &mut self,
+        si: usize,
+        stamp: Stamp,
+        est: &EstimateSample,
+    ) -> Result<(), IoError> {
         let mut ok = true;
         let position_m = sanitize(est.position_m, &mut ok);
         let velocity_mps = sanitize(est.velocity_mps, &mut ok);
@@ -915,6 +1031,115 @@ impl RunWriter {
         };
         self.encode(&msg)?;
         self.emit(si, TopicKind::Estimate, stamp, [false; 4])
+    }
+
+    /// Adds an estimate to the strut's estimate block (a new block when the spacing changes).
+    fn push_estimate(
+        &mut self,
+        si: usize,
+        stamp: Stamp,
+        est: &EstimateSample,
+        block_len: usize,
+    ) -> Result<(), IoError> {
+        let t = stamp.log_ns;
+        let st = &self.struts[si];
+        if let Some(last) = st.last_est_ns
+            && t < last
+        {
+            return Err(self.invalid(format!(
+                "topic /{}/estimate_block: time went backwards from {last} ns to {t} ns",
+                st.name
+            )));
+        }
+        let p = &st.est;
+        let fits = match p.len {
+            0 => false,
+            1 => t > p.t0_ns,
+            n => {
+                p.period_ns
+                    .checked_mul(n as u64)
+                    .and_then(|d| d.checked_add(p.t0_ns))
+                    == Some(t)
+            }
+        };
+        if !fits {
+            self.flush_estimates(si)?;
+        }
+        let st = &mut self.struts[si];
+        st.last_est_ns = Some(t);
+        let p = &mut st.est;
+        if p.len == 0 {
+            p.t0_ns = t;
+            p.period_ns = 0;
+            p.publish_ns = stamp.publish_ns;
+        } else if p.len == 1 {
+            p.period_ns = t - p.t0_ns;
+        }
+        if p.samples.len() == p.len {
+            p.samples.push(EstimateSample::default());
+        }
+        let slot = &mut p.samples[p.len];
+        let mut ok = true;
+        slot.position_m = sanitize(est.position_m, &mut ok);
+        slot.velocity_mps = sanitize(est.velocity_mps, &mut ok);
+        slot.accel_bias_mps2 = sanitize(est.accel_bias_mps2, &mut ok);
+        slot.sigma_position_m = sanitize(est.sigma_position_m, &mut ok);
+        slot.sigma_velocity_mps = sanitize(est.sigma_velocity_mps, &mut ok);
+        slot.innovation_m = sanitize_opt(est.innovation_m, &mut ok);
+        slot.nis = sanitize_opt(est.nis, &mut ok);
+        slot.flags.clone_from(&est.flags);
+        if !ok && !slot.flags.iter().any(|f| f == schema::flags::NON_FINITE) {
+            slot.flags.push(schema::flags::NON_FINITE.to_owned());
+        }
+        p.len += 1;
+        if p.len >= block_len {
+            self.flush_estimates(si)?;
+        }
+        Ok(())
+    }
+
+    /// Writes the strut's collected estimate block (and its decimated plotting estimates).
+    fn flush_estimates(&mut self, si: usize) -> Result<(), IoError> {
+        let p = std::mem::take(&mut self.struts[si].est);
+        if p.len == 0 {
+            self.struts[si].est = p;
+            return Ok(());
+        }
+        encode_estimate_block(&mut self.buf, &p);
+        let r = self.emit(
+            si,
+            TopicKind::EstimateBlock,
+            Stamp {
+                log_ns: p.t0_ns,
+                publish_ns: p.publish_ns,
+            },
+            [false; 4],
+        );
+        let decimation = match self.estimate_layout {
+            EstimateLayout::Blocks {
+                plot_decimation, ..
+            } => plot_decimation as u64,
+            EstimateLayout::Samples => 0,
+        };
+        let mut r2 = Ok(());
+        if r.is_ok() {
+            for i in 0..p.len {
+                let k = self.struts[si].est_count;
+                self.struts[si].est_count += 1;
+                if decimation > 0 && k.is_multiple_of(decimation) {
+                    let t = p.t_ns(i);
+                    r2 = self.write_estimate_msg(si, t.into(), &p.samples[i]);
+                    if r2.is_err() {
+                        break;
+                    }
+                }
+            }
+        }
+        // Keep the slots (their flag vectors) for the next block.
+        let mut p = p;
+        p.len = 0;
+        self.struts[si].est = p;
+        r.and(r2)
     }
 
     /// Writes a series of estimates of one strut.
@@ -1033,14 +1258,14 @@ impl RunWriter {
         self.start()?;
         for si in 0..self.struts.len() {
             self.flush_block(si)?;
+            self.flush_estimates(si)?;
         }
         self.finished = true;
         let path = self.path.clone();
-        let Some(mut m) = self.mcap.take() else {
+        let Some(m) = self.mcap.take() else {
             return Err(self.invalid("finish() twice".into()));
         };
-        m.finish().map_err(|e| mcap_err(&path, e))?;
-        let buffered = m.into_inner();
+        let buffered = m.finish().map_err(|e| mcap_err(&path, e))?;
         let file = buffered.into_inner().map_err(|e| IoError::Io {
             path: path.clone(),
             source: e.into_error(),
@@ -1059,7 +1284,7 @@ impl Drop for RunWriter {
         // writer's own Drop then writes the summary and swallows any error.
         if !self.finished && self.mcap.is_some() {
             for si in 0..self.struts.len() {
-                if self.flush_block(si).is_err() {
+                if self.flush_block(si).is_err() || self.flush_estimates(si).is_err() {
                     break;
                 }
             }
@@ -1145,4 +1370,75 @@ pub fn write_runs(
         w.write_run(run)?;
     }
     w.finish()
+}
+
+fn push_f64_array(buf: &mut Vec<u8>, key: &str, xs: impl Iterator<Item = f64>) {
+    use serde_json::ser::{CompactFormatter, Formatter};
+    buf.extend_from_slice(b",\"");
+    buf.extend_from_slice(key.as_bytes());
+    buf.extend_from_slice(b"\":[");
+    for (i, x) in xs.enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        let _ = CompactFormatter.write_f64(buf, x);
+    }
+    buf.push(b']');
+}
+
+fn push_opt_array(buf: &mut Vec<u8>, key: &str, xs: impl Iterator<Item = Option<f64>>) {
+    use serde_json::ser::{CompactFormatter, Formatter};
+    buf.extend_from_slice(b",\"");
+    buf.extend_from_slice(key.as_bytes());
+    buf.extend_from_slice(b"\":[");
+    for (i, x) in xs.enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        match x {
+            Some(x) => {
+                let _ = CompactFormatter.write_f64(buf, x);
+            }
+            None => buf.extend_from_slice(b"null"),
+        }
+    }
+    buf.push(b']');
+}
+
+/// The JSON of a `strut_kf.StrutEstimateBlock` message (every number finite).
+fn encode_estimate_block(buf: &mut Vec<u8>, p: &EstPending) {
+    use serde_json::ser::{CompactFormatter, Formatter};
+    let ts = Timestamp::from_ns(p.t0_ns);
+    let e = &p.samples[..p.len];
+    buf.clear();
+    buf.extend_from_slice(b"{\"timestamp\":{\"sec\":");
+    let _ = CompactFormatter.write_u64(buf, ts.sec);
+    buf.extend_from_slice(b",\"nsec\":");
+    let _ = CompactFormatter.write_u32(buf, ts.nsec);
+    buf.extend_from_slice(b"},\"period_ns\":");
+    let _ = CompactFormatter.write_u64(buf, p.period_ns);
+    push_f64_array(buf, "position_m", e.iter().map(|s| s.position_m));
+    push_f64_array(buf, "velocity_mps", e.iter().map(|s| s.velocity_mps));
+    push_f64_array(buf, "accel_bias_mps2", e.iter().map(|s| s.accel_bias_mps2));
+    push_f64_array(
+        buf,
+        "sigma_position_m",
+        e.iter().map(|s| s.sigma_position_m),
+    );
+    push_f64_array(
+        buf,
+        "sigma_velocity_mps",
+        e.iter().map(|s| s.sigma_velocity_mps),
+    );
+    push_opt_array(buf, "innovation_m", e.iter().map(|s| s.innovation_m));
+    push_opt_array(buf, "nis", e.iter().map(|s| s.nis));
+    buf.extend_from_slice(b",\"flags\":[");
+    for (i, s) in e.iter().enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        // Flag names go through serde_json, which escapes whatever a caller put there.
+        let _ = serde_json::to_writer(&mut *buf, &s.flags);
+    }
+    buf.extend_from_slice(b"]}");
 }
