@@ -351,6 +351,17 @@ fn multi_axis<const N: usize>(c: &mut Criterion) {
             ))
         });
     });
+    // Block-diagonal chains of unit upper-triangular blocks: unit upper triangular too.
+    let model = FixedModel::new(F, Q).unwrap();
+    let mut kf = KalmanFilter::<f64, N, 1>::new(SVector::zeros(), multi_axis_p0()).unwrap();
+    g.bench_function("strut_kf_step_unit_fixed", |b| {
+        b.iter(|| {
+            let z = zs[k & MASK];
+            let idx = 3 * (k % axes);
+            k = k.wrapping_add(1);
+            black_box(kf.step_unit(black_box(&model), black_box(z), idx, black_box(r)))
+        });
+    });
     g.finish();
 }
 
