@@ -14,8 +14,9 @@
 //!   Joseph form `(I − k h) P⁻ (I − k h)ᵀ + r k kᵀ` equals `P⁻ − k kᵀ s` exactly; it is evaluated
 //!   in the form that cancels nothing where cancellation hurts: row `m` as `P⁻_mj · r/s` (so
 //!   `P_mm` stays positive however small `r` is against `P⁻_mm`), the other entries as
-//!   `P⁻_ij − k_i P⁻_jm`. The division's result is used by two multiplications only, which
-//!   keeps the step-to-step dependency chain through `P` short (BENCHMARKS.md).
+//!   `P⁻_ij − k_i P⁻_jm`. The products that do not need `1/s` are formed while the division
+//!   runs, so every entry is one multiplication (and a subtraction) after it: the step-to-step
+//!   dependency chain through `P` stays short (BENCHMARKS.md).
 //! - **Checks**: one combined test of the committed result instead of a branch per check — `z`
 //!   and `r` finite, `r > 0`, `s > 0`, the gate, the posterior finite (an overflowed prediction
 //!   shows up there: every entry of `x⁻`, `P⁻` flows into it) and the posterior's cheap
@@ -30,7 +31,9 @@
 //!   `ln`) is computed on demand.
 //!
 //! The numbers agree with [`predict`](KalmanFilter::predict) + [`update_unit`](KalmanFilter::update_unit)
-//! (Joseph form) to rounding: tested to 1e-12 relative over 10⁵ paper-model steps. One
+//! (Joseph form) to rounding: `P`, the gain and `s` to 1e-12 relative, `x` to 1e-10 (its
+//! acceleration entry amplifies the rounding of the innovation by its large gain) over 10⁵
+//! paper-model steps, `tests/kalman_fixed.rs`. One
 //! difference: the two-call path also rejects a *predicted* covariance that lost definiteness
 //! to rounding; here only the committed posterior is tested (it is what the filter keeps).
 
@@ -43,7 +46,7 @@ use crate::error::{Error, Result};
 
 /// A time-invariant model `(F, Q)` for [`KalmanFilter::step_unit`], validated once.
 ///
-/// `F` (dimensionless transition for one step, eq. 7) must be finite; `Q` (process noise of one
+/// `F` (the state transition over one step, eq. 7) must be finite; `Q` (process noise of one
 /// step, in the states' units squared, eq. 8) finite, symmetric and positive semi-definite.
 ///
 /// ```
