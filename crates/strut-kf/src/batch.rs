@@ -93,23 +93,26 @@ pub struct BatchOutput<'a, T> {
     /// Posterior covariances, `T × N × N` (each exactly symmetric).
     pub ps: &'a mut [T],
     /// Log-likelihood `ln N(y; 0, S)` of each step's prior innovation, `T`; `0` for a step
-    /// without any measurement.
+    /// without any measurement. Empty when the caller does not want it (the drivers then
+    /// neither store nor need it; a `T`-row series still writes `xs` and `ps`).
     pub log_likelihood: &'a mut [T],
 }
 
 impl<T> BatchOutput<'_, T> {
-    /// Checks that the buffers hold `t` rows of an `N`-state filter.
-    fn check<const N: usize>(&self, t: usize) -> Result<(), StepError> {
+    /// Checks that the buffers hold `t` rows of an `N`-state filter (the log-likelihood may
+    /// instead be empty: not wanted). Returns whether the log-likelihood is wanted.
+    fn check<const N: usize>(&self, t: usize) -> Result<bool, StepError> {
+        let want_ll = !self.log_likelihood.is_empty();
         for (expected, got) in [
             (t * N, self.xs.len()),
             (t * N * N, self.ps.len()),
-            (t, self.log_likelihood.len()),
+            (if want_ll { t } else { 0 }, self.log_likelihood.len()),
         ] {
             if expected != got {
                 return Err(StepError::args(Error::LengthMismatch { expected, got }));
             }
         }
-        Ok(())
+        Ok(want_ll)
     }
 }
 
@@ -119,6 +122,7 @@ impl<T> BatchOutput<'_, T> {
 ///
 /// # Errors
 /// As the update called.
+#[inline]
 pub fn update_nan<T: RealField + Copy, const N: usize, const M: usize>(
     kf: &mut KalmanFilter<T, N, M>,
     z: &SVector<T, M>,
@@ -171,10 +175,52 @@ fn rows<T>(zs: &[T], m: usize) -> Result<usize, StepError> {
     Ok(zs.len() / m)
 }
 
+/// The update of one row of a series: the time update and the measurement update of that
+/// row, returning its log-likelihood (`0` for a row without a measurement).
+///
+/// A trait with always-inlined `step`s rather than a closure: LLVM inlines a closure called
+/// from both loops of [`drive`] only at its discretion, and out of line the log-likelihood
+/// (a `ln`) is computed even where it is not stored; inlined it is dead code there.
+/// `Z` is what the series holds per row: a value (`M = 1`) or a row slice.
+trait Row<T: RealField + Copy, const N: usize, const M: usize, Z> {
+    fn step(&self, kf: &mut KalmanFilter<T, N, M>, z: Z) -> crate::Result<T>;
+}
+
+/// The loop of every series driver: for each row `z` of the series, `row.step(kf, z)`, then
+/// the filter's posterior into the row's outputs. The log-likelihood is stored only when
+/// `out` has room for it (an empty slice: not wanted). Inlined into each driver, so that for
+/// each model size the loop and the filter's steps are one monomorphic function.
+#[inline(always)]
+#[allow(clippy::inline_always)] // the per-sample path; measured (benches/python/bench_batch.py)
+fn drive<T: RealField + Copy, const N: usize, const M: usize, Z, R: Row<T, N, M, Z>>(
+    kf: &mut KalmanFilter<T, N, M>,
+    zs: impl Iterator<Item = Z>,
+    out: &mut BatchOutput<'_, T>,
+    row: &R,
+) -> Result<(), StepError> {
+    let rows = zs.zip(
+        out.xs
+            .chunks_exact_mut(N)
+            .zip(out.ps.chunks_exact_mut(N * N)),
+    );
+    // One loop, so one call site of the filter's steps (which LLVM then inlines); the
+    // log-likelihood slots run out at once when there are none.
+    let mut lls = out.log_likelihood.iter_mut();
+    for (k, (z, (x_out, p_out))) in rows.enumerate() {
+        let ll = row.step(kf, z).map_err(StepError::at(k))?;
+        if let Some(slot) = lls.next() {
+            *slot = ll;
+        }
+        store(kf, x_out, p_out);
+    }
+    Ok(())
+}
+
 /// filterpy's `batch_filter` for a time-invariant model: for each row `z` of `zs`
 /// (`T × M`, row-major), predict with `F`, `Q` (eq. 6–8), then update with `z`, `H`, `R`
 /// (eq. 9) by [`update_nan`] (NaN entries missing; an all-NaN row is predict only). Writes the
-/// posterior of every step into `out` and leaves `kf` at the last one.
+/// posterior of every step into `out` (and its log-likelihood, unless
+/// `out.log_likelihood` is empty) and leaves `kf` at the last one.
 ///
 /// For `M = 1` prefer [`batch_filter_scalar`] (the scalar fast paths).
 ///
@@ -182,6 +228,7 @@ fn rows<T>(zs: &[T], m: usize) -> Result<usize, StepError> {
 /// [`Error::LengthMismatch`] (with `step: None`) when `zs` is not a whole number of rows or an
 /// output buffer does not hold `T` rows; otherwise the first failing step's error and index.
 /// The outputs before that step are written; `kf` holds the state where the step failed.
+#[inline]
 pub fn batch_filter<T: RealField + Copy, const N: usize, const M: usize>(
     kf: &mut KalmanFilter<T, N, M>,
     f: &SMatrix<T, N, N>,
@@ -193,21 +240,72 @@ pub fn batch_filter<T: RealField + Copy, const N: usize, const M: usize>(
 ) -> Result<(), StepError> {
     let t = rows(zs, M)?;
     out.check::<N>(t)?;
-    let steps = zs.chunks_exact(M).zip(out.xs.chunks_exact_mut(N)).zip(
-        out.ps
-            .chunks_exact_mut(N * N)
-            .zip(out.log_likelihood.iter_mut()),
-    );
-    for (k, ((z, x_out), (p_out, ll))) in steps.enumerate() {
-        let at = StepError::at(k);
-        kf.predict(f, q).map_err(&at)?;
+    drive(kf, zs.chunks_exact(M), out, &VectorRow { f, q, h, r })
+}
+
+/// A row of [`batch_filter`]: predict, then [`update_nan`].
+struct VectorRow<'a, T, const N: usize, const M: usize> {
+    f: &'a SMatrix<T, N, N>,
+    q: &'a SMatrix<T, N, N>,
+    h: &'a SMatrix<T, M, N>,
+    r: &'a SMatrix<T, M, M>,
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> Row<T, N, M, &[T]>
+    for VectorRow<'_, T, N, M>
+{
+    #[inline(always)]
+    #[allow(clippy::inline_always)]
+    fn step(&self, kf: &mut KalmanFilter<T, N, M>, z: &[T]) -> crate::Result<T> {
+        kf.predict(self.f, self.q)?;
         let z = SVector::<T, M>::from_column_slice(z);
-        *ll = update_nan(kf, &z, h, r)
-            .map_err(&at)?
-            .map_or(T::zero(), |i| i.log_likelihood);
-        store(kf, x_out, p_out);
+        Ok(update_nan(kf, &z, self.h, self.r)?.map_or(T::zero(), |i| i.log_likelihood))
     }
-    Ok(())
+}
+
+/// A row of [`batch_filter_scalar`] with a unit row `H = e_indexᵀ`: the fused
+/// [`KalmanFilter::predict_update_unit`], or `predict` alone for a missing value.
+struct UnitRow<'a, T, const N: usize> {
+    f: &'a SMatrix<T, N, N>,
+    q: &'a SMatrix<T, N, N>,
+    index: usize,
+    r: T,
+}
+
+impl<T: RealField + Copy, const N: usize> Row<T, N, 1, T> for UnitRow<'_, T, N> {
+    #[inline(always)]
+    #[allow(clippy::inline_always)]
+    fn step(&self, kf: &mut KalmanFilter<T, N, 1>, z: T) -> crate::Result<T> {
+        if is_nan(z) {
+            kf.predict(self.f, self.q).map(|()| T::zero())
+        } else {
+            kf.predict_update_unit(self.f, self.q, z, self.index, self.r)
+                .map(|i| i.log_likelihood)
+        }
+    }
+}
+
+/// A row of [`batch_filter_scalar`] with a general measurement row `h`: `predict`, then
+/// [`KalmanFilter::update_scalar`] unless the value is missing.
+struct ScalarRow<'a, T, const N: usize> {
+    f: &'a SMatrix<T, N, N>,
+    q: &'a SMatrix<T, N, N>,
+    h: &'a SMatrix<T, 1, N>,
+    r: T,
+}
+
+impl<T: RealField + Copy, const N: usize> Row<T, N, 1, T> for ScalarRow<'_, T, N> {
+    #[inline(always)]
+    #[allow(clippy::inline_always)]
+    fn step(&self, kf: &mut KalmanFilter<T, N, 1>, z: T) -> crate::Result<T> {
+        kf.predict(self.f, self.q)?;
+        if is_nan(z) {
+            Ok(T::zero())
+        } else {
+            kf.update_scalar(z, self.h, self.r)
+                .map(|i| i.log_likelihood)
+        }
+    }
 }
 
 /// The index `i` when `h` is the unit row `e_iᵀ` (exact zeros and one exact one).
@@ -226,12 +324,14 @@ fn unit_index<T: RealField + Copy, const N: usize>(h: &SMatrix<T, 1, N>) -> Opti
 /// [`batch_filter`] for scalar measurements (`M = 1`): `zs` holds `T` values (NaN =
 /// missing), `h` is the measurement row, `r` its noise variance. When `h` is a unit row
 /// `e_iᵀ` (the encoder fix of eq. 9, `H = [1 0 0]`), detected once before the loop, each step
-/// is [`KalmanFilter::predict`] + [`KalmanFilter::update_unit`]; otherwise `predict` +
+/// is [`KalmanFilter::predict_update_unit`] (exactly `predict` + `update_unit`, without the
+/// round trip of the prior through the filter); otherwise `predict` +
 /// [`KalmanFilter::update_scalar`]. Both give the numbers of [`KalmanFilter::update`] (the
-/// same Joseph update, in vector operations).
+/// same Joseph update, in vector operations). A missing value is `predict` only.
 ///
 /// # Errors
 /// As [`batch_filter`].
+#[inline]
 pub fn batch_filter_scalar<T: RealField + Copy, const N: usize>(
     kf: &mut KalmanFilter<T, N, 1>,
     f: &SMatrix<T, N, N>,
@@ -242,38 +342,11 @@ pub fn batch_filter_scalar<T: RealField + Copy, const N: usize>(
     out: &mut BatchOutput<'_, T>,
 ) -> Result<(), StepError> {
     out.check::<N>(zs.len())?;
-    let steps = zs.iter().zip(out.xs.chunks_exact_mut(N)).zip(
-        out.ps
-            .chunks_exact_mut(N * N)
-            .zip(out.log_likelihood.iter_mut()),
-    );
+    let zs = zs.iter().copied();
     match unit_index(h) {
-        Some(index) => {
-            for (k, ((&z, x_out), (p_out, ll))) in steps.enumerate() {
-                let at = StepError::at(k);
-                kf.predict(f, q).map_err(&at)?;
-                *ll = if is_nan(z) {
-                    T::zero()
-                } else {
-                    kf.update_unit(z, index, r).map_err(&at)?.log_likelihood
-                };
-                store(kf, x_out, p_out);
-            }
-        }
-        None => {
-            for (k, ((&z, x_out), (p_out, ll))) in steps.enumerate() {
-                let at = StepError::at(k);
-                kf.predict(f, q).map_err(&at)?;
-                *ll = if is_nan(z) {
-                    T::zero()
-                } else {
-                    kf.update_scalar(z, h, r).map_err(&at)?.log_likelihood
-                };
-                store(kf, x_out, p_out);
-            }
-        }
+        Some(index) => drive(kf, zs, out, &UnitRow { f, q, index, r }),
+        None => drive(kf, zs, out, &ScalarRow { f, q, h, r }),
     }
-    Ok(())
 }
 
 /// `v[k]`, or `v[0]` when one matrix serves every step.
@@ -429,6 +502,76 @@ mod tests {
         // Missing rows are predict-only: the covariance grows.
         assert!(ps[6 * 9] > ps[4 * 9]);
         assert!(rel(kf.x().as_slice(), hand.x().as_slice()) < FAST_PATH_REL);
+    }
+
+    #[test]
+    fn unit_path_is_predict_then_update_unit_exactly() {
+        // The fused step must give the bits of the two separate calls, log-likelihood too.
+        const T: usize = 64;
+        let (f, q, kf0) = paper();
+        let mut z = zs(T);
+        z[9] = f64::NAN;
+        let (mut xs, mut ps, mut ll) = ([0.0; T * 3], [0.0; T * 9], [0.0; T]);
+        let mut kf = kf0.clone();
+        let h = RowVector3::new(1.0, 0.0, 0.0);
+        let out = &mut BatchOutput {
+            xs: &mut xs,
+            ps: &mut ps,
+            log_likelihood: &mut ll,
+        };
+        batch_filter_scalar(&mut kf, &f, &q, &h, 9e-12, &z, out).unwrap();
+        let mut hand = kf0;
+        for k in 0..T {
+            hand.predict(&f, &q).unwrap();
+            let l = if z[k].is_nan() {
+                0.0
+            } else {
+                hand.update_unit(z[k], 0, 9e-12).unwrap().log_likelihood
+            };
+            assert_eq!(&xs[k * 3..k * 3 + 3], hand.x().as_slice(), "{k}");
+            assert_eq!(&ps[k * 9..k * 9 + 9], hand.p().as_slice(), "{k}");
+            assert_eq!(ll[k].to_bits(), l.to_bits(), "{k}");
+        }
+        assert_eq!(kf.x(), hand.x());
+        assert_eq!(kf.p(), hand.p());
+    }
+
+    #[test]
+    fn empty_log_likelihood_is_not_wanted() {
+        const T: usize = 16;
+        let (f, q, kf0) = paper();
+        let z = zs(T);
+        let h = RowVector3::new(1.0, 0.0, 0.0);
+        let (mut xs, mut ps, mut ll) = ([0.0; T * 3], [0.0; T * 9], [0.0; T]);
+        let mut kf = kf0.clone();
+        let out = &mut BatchOutput {
+            xs: &mut xs,
+            ps: &mut ps,
+            log_likelihood: &mut ll,
+        };
+        batch_filter_scalar(&mut kf, &f, &q, &h, 9e-12, &z[..T], out).unwrap();
+        let (mut xs2, mut ps2) = ([0.0; T * 3], [0.0; T * 9]);
+        let out = &mut BatchOutput {
+            xs: &mut xs2,
+            ps: &mut ps2,
+            log_likelihood: &mut [],
+        };
+        let mut kf2 = kf0.clone();
+        batch_filter_scalar(&mut kf2, &f, &q, &h, 9e-12, &z[..T], out).unwrap();
+        assert_eq!(xs, xs2);
+        assert_eq!(ps, ps2);
+        // The general vector driver too.
+        let h1 = nalgebra::Matrix1x3::new(1.0, 0.0, 0.0);
+        let r1 = nalgebra::Matrix1::new(9e-12);
+        let out = &mut BatchOutput {
+            xs: &mut xs2,
+            ps: &mut ps2,
+            log_likelihood: &mut [],
+        };
+        let mut kf3 = kf0;
+        batch_filter(&mut kf3, &f, &q, &h1, &r1, &z[..T], out).unwrap();
+        assert!(rel(&xs2, &xs) < FAST_PATH_REL);
+        assert!(rel(&ps2, &ps) < FAST_PATH_REL);
     }
 
     #[test]
