@@ -139,6 +139,17 @@ def test_methods_garbage_never_panic():
                 pass
 
 
+def _readonly_out():
+    xs, ps = np.empty((20, 3)), np.empty((20, 3, 3))
+    xs.flags.writeable = False
+    return xs, ps
+
+
+def _aliased_out():
+    ps = np.empty((20, 3, 3))
+    return ps.reshape(-1)[:60].reshape(20, 3), ps  # xs is the start of Ps's memory
+
+
 # Specific bad inputs that must raise, with the class they raise.
 MUST_RAISE = [
     # wrong shapes name the expected shape
@@ -152,6 +163,18 @@ MUST_RAISE = [
     (lambda: strut_kf.rts_smooth(np.zeros((5, 3)), np.array([I3] * 5), np.array([F3] * 4), Q3), strut_kf.ShapeError, None),
     (lambda: strut_kf.KalmanFilter(np.zeros(3), I3).predict(np.eye(4), Q3), strut_kf.ShapeError, r"\(3, 3\)"),
     (lambda: strut_kf.KalmanFilter(np.zeros(3), I3).update([0.0], np.ones((1, 2)), R1), strut_kf.ShapeError, r"\(1, 3\)"),
+    # out= of batch_filter: shapes, types, layout, aliasing
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.empty((20, 3)), np.empty((19, 3, 3)))), strut_kf.ShapeError, r"\(20, 3, 3\)"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.empty((20, 2)), np.empty((20, 3, 3)))), strut_kf.ShapeError, r"\(20, 3\)"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.empty(60), np.empty((20, 3, 3)))), strut_kf.ShapeError, r"\(20, 3\)"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.empty((20, 3), np.float32), np.empty((20, 3, 3)))), TypeError, "float64"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=[np.empty((20, 3)), np.empty((20, 3, 3))]), TypeError, "tuple"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.empty((20, 3)),)), TypeError, "tuple of 2"),
+    (lambda: strut_kf.batch_filter_ll(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.empty((20, 3)), np.empty((20, 3, 3)))), TypeError, "tuple of 3"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.empty((3, 20)).T, np.empty((20, 3, 3)))), strut_kf.InvalidParameterError, "C-contiguous"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=(np.zeros((20, 3)), np.zeros((20, 3, 3)))[::-1]), strut_kf.ShapeError, None),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=_readonly_out()), strut_kf.InvalidParameterError, "writeable"),
+    (lambda: strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS, out=_aliased_out()), strut_kf.InvalidParameterError, "share no memory"),
     # dtypes
     (lambda: strut_kf.KalmanFilter(np.array(["a", "b", "c"]), I3), TypeError, "real numeric"),
     (lambda: strut_kf.KalmanFilter(np.zeros(3, complex), I3), TypeError, "complex"),
@@ -197,3 +220,13 @@ def test_bad_input_raises(case):
     fn, exc, match = MUST_RAISE[case]
     with pytest.raises(exc, match=match):
         fn()
+
+
+def test_batch_filter_out_overlapping_zs_is_refused():
+    buf = np.zeros(80)
+    zs = buf[:20].reshape(20, 1)
+    with pytest.raises(strut_kf.InvalidParameterError, match="share no memory"):
+        strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, zs, out=(buf[:60].reshape(20, 3), np.empty((20, 3, 3))))
+    # Disjoint parts of one buffer are fine.
+    xs, _ = strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, zs, out=(buf[20:].reshape(20, 3), np.empty((20, 3, 3))))
+    assert np.array_equal(xs, strut_kf.batch_filter(np.zeros(3), I3, F3, Q3, H3, R1, ZS)[0])

@@ -224,6 +224,55 @@ def test_batch_filter_accepts_int_and_float32(rng):
     assert np.array_equal(xs_c, xs)
 
 
+def test_batch_filter_reads_any_memory_layout(rng):
+    """A Fortran-ordered or strided zs gives the numbers of the C-ordered one (zs is read in
+    place only when C-contiguous; a Fortran array's memory is its transpose)."""
+    model = random_model(rng, 3, 2)
+    zs = with_missing_rows(rng, simulate(rng, model, STEPS))
+    xs, ps, ll = strut_kf.batch_filter_ll(*model, zs)
+    for other in (np.asfortranarray(zs), np.repeat(zs, 2, axis=0)[::2]):
+        xo, po, lo = strut_kf.batch_filter_ll(*model, other)
+        assert np.array_equal(xo, xs) and np.array_equal(po, ps) and np.array_equal(lo, ll)
+
+
+@pytest.mark.parametrize("n,m", [(3, 1), (2, 1), (3, 2)])
+def test_batch_filter_out_equals_fresh(rng, n, m):
+    """out= fills the given arrays with the numbers of a fresh call and returns them."""
+    model = random_model(rng, n, m)
+    zs = with_missing_rows(rng, simulate(rng, model, STEPS))
+    xs, ps = strut_kf.batch_filter(*model, zs)
+    out = (np.full((STEPS, n), np.nan), np.full((STEPS, n, n), np.nan))
+    got = strut_kf.batch_filter(*model, zs, out=out)
+    assert got[0] is out[0] and got[1] is out[1]
+    assert np.array_equal(out[0], xs) and np.array_equal(out[1], ps)
+    # Reused: overwritten with the same numbers.
+    strut_kf.batch_filter(*model, zs, out=out)
+    assert np.array_equal(out[0], xs) and np.array_equal(out[1], ps)
+    xs_l, ps_l, ll = strut_kf.batch_filter_ll(*model, zs)
+    assert np.array_equal(xs_l, xs) and np.array_equal(ps_l, ps)
+    out3 = (np.empty((STEPS, n)), np.empty((STEPS, n, n)), np.empty(STEPS))
+    got = strut_kf.batch_filter_ll(*model, zs, out=out3)
+    assert all(g is o for g, o in zip(got, out3))
+    assert np.array_equal(out3[2], ll)
+    assert strut_kf.batch_filter(*model, zs, out=None)[0].shape == (STEPS, n)
+
+
+def test_batch_filter_paper_model_matches_filterpy_long(rng):
+    """The paper's model (the unit-row fast path of the binding) against filterpy over a
+    longer series with gaps, posteriors and log-likelihoods."""
+    dt = 1e-3
+    f, q = strut_kf.paper_f(dt), strut_kf.paper_q(dt, 0.09)
+    h, r = np.array([[1.0, 0.0, 0.0]]), np.array([[9e-12]])
+    x0, p0 = np.zeros(3), np.diag([1e-6, 4e-5, 3e-4])
+    zs = (1e-7 * np.cumsum(rng.standard_normal(2000))).reshape(-1, 1)
+    zs[100:140] = np.nan
+    xs, ps, ll = strut_kf.batch_filter_ll(x0, p0, f, q, h, r, zs)
+    fx, fp = filterpy_batch((x0, p0, f, q, h, r), zs)
+    assert rel_err(xs, fx) <= TOL_FILTERPY
+    assert rel_err(ps, fp) <= TOL_FILTERPY
+    assert np.all(ll[100:140] == 0.0) and np.all(ll[:100] != 0.0)
+
+
 def test_batch_filter_error_names_step(rng):
     model = random_model(rng, 2, 1)
     zs = simulate(rng, model, 10)

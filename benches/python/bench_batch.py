@@ -2,17 +2,36 @@
 
 Run:  python benches/python/bench_batch.py [--samples 1000000] [--filterpy-samples 20000]
 
-Prints ns/sample of ``strut_kf.batch_filter`` (1e6 samples), of filterpy's
-``KalmanFilter.batch_filter`` (fewer samples, per-sample figure), their ratio, and the cost of
-one streaming ``KalmanFilter.predict`` + ``update`` call pair. Best of ``--repeat`` runs.
-Not a test: figures depend on the machine (say which when you quote them).
+Prints, in one process and on the same measurements (encoder positions of a random walk,
+the paper's F, Q of eq. 7-8, H = [1 0 0], R = (3 µm)²):
+
+- ``strut_kf.batch_filter`` (1e6 samples) with fresh outputs, as filterpy allocates its own:
+  the means ``(T, 3)`` and covariances ``(T, 3, 3)`` are new NumPy arrays every call, so the
+  figure includes allocating and first-touching their ~100 bytes a sample;
+- the same with ``out=`` arrays reused between calls (no allocation, pages already mapped);
+- ``batch_filter_ll`` (also the log-likelihood, fresh outputs);
+- filterpy's ``KalmanFilter.batch_filter`` (fewer samples; per-sample figure). It returns
+  and so materialises four arrays — posterior means and covariances *and* the priors —
+  where ``batch_filter`` returns the posteriors only: the ratio is for the posteriors, which
+  is what both are used for (filterpy has no way to skip the priors);
+- ``batch_filter_many`` (K filters through the core's filter bank) on 1 and 2 threads, per
+  filter-step;
+- one streaming ``KalmanFilter.predict`` + ``update`` call pair from Python.
+
+Each figure is the best of ``--repeat`` runs, the runs of the different cases interleaved
+(round robin) so that a burst of load from another process hits them alike; the median is
+printed beside it. The load average is printed before and after. Not a test: figures depend
+on the machine (say which, and the load, when you quote them).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import statistics
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -29,13 +48,15 @@ def paper_model(dt: float = 1e-3):
     return x0, p0, f, q, h, r
 
 
-def best(fn, repeat: int) -> float:
-    times = []
+def timed(cases: dict[str, Callable[[], object]], repeat: int) -> dict[str, list[float]]:
+    """Seconds of each case, `repeat` times, the cases interleaved."""
+    times: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        for name, fn in cases.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return times
 
 
 def main() -> None:
@@ -43,15 +64,16 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=1_000_000)
     ap.add_argument("--filterpy-samples", type=int, default=20_000)
     ap.add_argument("--stream-samples", type=int, default=200_000)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--many-filters", type=int, default=64)
+    ap.add_argument("--many-steps", type=int, default=20_000)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
 
     x0, p0, f, q, h, r = paper_model()
     rng = np.random.default_rng(0)
-    zs = (1e-4 * np.cumsum(rng.standard_normal(args.samples)) * 1e-3).reshape(-1, 1)
-
-    t_rust = best(lambda: strut_kf.batch_filter(x0, p0, f, q, h, r, zs), args.repeat)
-    ns_rust = t_rust / args.samples * 1e9
+    n = args.samples
+    zs = (1e-4 * np.cumsum(rng.standard_normal(n)) * 1e-3).reshape(-1, 1)
+    out = (np.empty((n, 3)), np.empty((n, 3, 3)))
 
     from filterpy.kalman import KalmanFilter as FpKF
 
@@ -62,8 +84,9 @@ def main() -> None:
         kf.F, kf.Q, kf.H, kf.R = f, q, h, r
         kf.batch_filter(list(zs[: args.filterpy_samples]))
 
-    t_fp = best(run_filterpy, args.repeat)
-    ns_fp = t_fp / args.filterpy_samples * 1e9
+    k, t_many = args.many_filters, args.many_steps
+    zs_many = (1e-4 * np.cumsum(rng.standard_normal((t_many, k)), axis=0) * 1e-3).copy()
+    r_many = np.full(k, 9e-12)
 
     kf = strut_kf.KalmanFilter(x0, p0, dim_z=1)
     z = np.zeros(1)
@@ -75,14 +98,47 @@ def main() -> None:
             predict(f, q)
             update(z, h, r)
 
-    t_stream = best(run_stream, args.repeat)
-    ns_stream = t_stream / n_stream * 1e9
+    cases: dict[str, tuple[Callable[[], object], int]] = {
+        "batch_filter (fresh outputs)": (
+            lambda: strut_kf.batch_filter(x0, p0, f, q, h, r, zs),
+            n,
+        ),
+        "batch_filter (out= reused)": (
+            lambda: strut_kf.batch_filter(x0, p0, f, q, h, r, zs, out=out),
+            n,
+        ),
+        "batch_filter_ll (fresh outputs)": (
+            lambda: strut_kf.batch_filter_ll(x0, p0, f, q, h, r, zs),
+            n,
+        ),
+        "filterpy batch_filter": (run_filterpy, args.filterpy_samples),
+        f"batch_filter_many K={k}, 1 thread": (
+            lambda: strut_kf.batch_filter_many(x0, p0, f, q, h, r_many, zs_many, threads=1),
+            k * t_many,
+        ),
+        f"batch_filter_many K={k}, 2 threads": (
+            lambda: strut_kf.batch_filter_many(x0, p0, f, q, h, r_many, zs_many, threads=2),
+            k * t_many,
+        ),
+        "streaming predict+update pair": (run_stream, n_stream),
+    }
+    load0 = os.getloadavg()
+    times = timed({name: fn for name, (fn, _) in cases.items()}, args.repeat)
+    load1 = os.getloadavg()
 
-    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-    print(f"strut_kf.batch_filter   {args.samples:>9} samples: {ns_rust:8.1f} ns/sample")
-    print(f"filterpy batch_filter   {args.filterpy_samples:>9} samples: {ns_fp:8.1f} ns/sample")
-    print(f"speed-up over filterpy: {ns_fp / ns_rust:8.0f} x")
-    print(f"streaming predict+update pair ({n_stream} pairs): {ns_stream:8.1f} ns/pair")
+    ns = {}
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"python {platform.python_version()}, numpy {np.__version__}")
+    print(f"load average before {load0[0]:.2f}, after {load1[0]:.2f}; best (median) of {args.repeat}")
+    for name, (_, count) in cases.items():
+        best = min(times[name]) / count * 1e9
+        med = statistics.median(times[name]) / count * 1e9
+        ns[name] = best
+        unit = "filter-step" if "many" in name else ("pair" if "pair" in name else "sample")
+        print(f"{name:<36} {count:>9}: {best:9.1f} ns/{unit} ({med:.1f})")
+    fp = ns["filterpy batch_filter"]
+    print(f"speed-up over filterpy, fresh outputs:   {fp / ns['batch_filter (fresh outputs)']:6.0f} x")
+    print(f"speed-up over filterpy, out= reused:     {fp / ns['batch_filter (out= reused)']:6.0f} x")
 
 
 if __name__ == "__main__":

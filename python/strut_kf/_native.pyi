@@ -10,7 +10,9 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
   shape, e.g. ``F must have shape (3, 3), got (2, 2)``.
 - Errors of the core raise a subclass of :class:`StrutError` (itself a ``ValueError``).
 - Timestamps are integer nanoseconds (int64/uint64 arrays); float arrays raise ``TypeError``.
-- Batch functions copy their inputs, release the GIL while they run, and return new arrays.
+- Batch functions copy their inputs, release the GIL while they run, and return new arrays
+  (``batch_filter``/``batch_filter_ll`` read a C-contiguous float64 ``zs`` in place and can
+  write into preallocated arrays given as ``out=``).
 """
 
 import os
@@ -271,12 +273,14 @@ def batch_filter(
     H: ArrayLike,
     R: ArrayLike,
     zs: ArrayLike,
+    *,
+    out: Optional[tuple[_F64, _F64]] = None,
 ) -> tuple[_F64, _F64]:
     """Runs a Kalman filter over all measurements, as filterpy's ``KalmanFilter.batch_filter``.
 
     Each step predicts with ``F``, ``Q`` and then updates with the row ``zs[k]``; NaN entries
     are missing (masked update) and an all-NaN row is no measurement (filterpy's ``None``).
-    Runs in Rust with the GIL released.
+    Runs in Rust with the GIL released, writing straight into the output arrays.
 
     Arguments:
         x0: initial state ``(N,)``, N = 1…9.
@@ -286,12 +290,20 @@ def batch_filter(
         H: measurement matrix ``(M, N)`` (M = 1…6; ``(N,)`` for M = 1).
         R: measurement noise ``(M, M)``.
         zs: measurements ``(T, M)`` (``(T,)`` for M = 1).
+        out: optional preallocated outputs ``(xs, Ps)``: C-contiguous, writeable float64
+            arrays of shapes ``(T, N)`` and ``(T, N, N)``, sharing no memory with ``zs``.
+            They are filled and returned (no new arrays: for repeated runs of one length,
+            this saves allocating and first-touching ~100 bytes a step). On an error the
+            rows before the failing step are written.
 
     Returns:
-        ``(xs, Ps)``: posterior means ``(T, N)`` and covariances ``(T, N, N)``.
+        ``(xs, Ps)``: posterior means ``(T, N)`` and covariances ``(T, N, N)`` (the arrays
+        of ``out`` when given).
 
     Raises:
-        ShapeError: wrong shapes. InvalidParameterError: sizes out of range.
+        ShapeError: wrong shapes (``out`` included). InvalidParameterError: sizes out of
+        range; ``out`` not C-contiguous, read-only or overlapping another argument.
+        TypeError: ``out`` not a tuple of two float64 arrays.
         StrutError subclasses: a core error, its message prefixed with the failing step.
     """
 
@@ -303,8 +315,13 @@ def batch_filter_ll(
     H: ArrayLike,
     R: ArrayLike,
     zs: ArrayLike,
+    *,
+    out: Optional[tuple[_F64, _F64, _F64]] = None,
 ) -> tuple[_F64, _F64, _F64]:
     """:func:`batch_filter` that also returns each step's log-likelihood.
+
+    ``out``, when given, is ``(xs, Ps, log_likelihood)`` (the last ``(T,)``), as for
+    :func:`batch_filter`.
 
     Returns:
         ``(xs, Ps, log_likelihood)``, the last of shape ``(T,)``: ``ln N(y; 0, S)`` of each

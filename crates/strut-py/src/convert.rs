@@ -25,6 +25,17 @@ pub struct Arr {
 
 /// Copies a float64 array out in row-major order (contiguous or not).
 fn copy_f64(a: &Bound<'_, PyArrayDyn<f64>>) -> Arr {
+    // The common case (a small C-contiguous array: a matrix of the model, one measurement)
+    // as one copy, without registering a borrow with rust-numpy's borrow checker, which
+    // cost more than the copy itself (half of a streaming `predict` call, callgrind).
+    if a.is_c_contiguous()
+        && let Ok(data) = a.to_vec()
+    {
+        return Arr {
+            data,
+            shape: a.shape().to_vec(),
+        };
+    }
     let ro = a.readonly();
     let view = ro.as_array();
     let shape = view.shape().to_vec();

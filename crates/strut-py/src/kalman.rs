@@ -386,9 +386,10 @@ type BatchOut<'py> = (
 );
 
 /// filterpy's `KalmanFilter.batch_filter` semantics (predict, then update, each row of `zs`):
-/// posterior means `(T, N)` and covariances `(T, N, N)`.
+/// posterior means `(T, N)` and covariances `(T, N, N)`. With `out=(xs, Ps)` (C-contiguous
+/// float64 arrays of those shapes) the results are written there and `out` is returned.
 #[pyfunction]
-#[pyo3(signature = (x0, P0, F, Q, H, R, zs))]
+#[pyo3(signature = (x0, P0, F, Q, H, R, zs, *, out = None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn batch_filter<'py>(
     py: Python<'py>,
@@ -399,15 +400,16 @@ pub fn batch_filter<'py>(
     H: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
     zs: &Bound<'py, PyAny>,
+    out: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<MeansCovs<'py>> {
-    let (xs, ps, _) = batch_impl(py, x0, P0, F, Q, H, R, zs)?;
+    let (xs, ps, _) = batch_impl(py, x0, P0, F, Q, H, R, zs, out, false)?;
     Ok((xs, ps))
 }
 
 /// [`batch_filter`] that also returns each step's log-likelihood `(T,)` (0 where the step had
-/// no measurement).
+/// no measurement); `out=(xs, Ps, log_likelihood)`.
 #[pyfunction]
-#[pyo3(signature = (x0, P0, F, Q, H, R, zs))]
+#[pyo3(signature = (x0, P0, F, Q, H, R, zs, *, out = None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn batch_filter_ll<'py>(
     py: Python<'py>,
@@ -418,18 +420,117 @@ pub fn batch_filter_ll<'py>(
     H: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
     zs: &Bound<'py, PyAny>,
+    out: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<BatchOut<'py>> {
-    batch_impl(py, x0, P0, F, Q, H, R, zs)
+    let (xs, ps, ll) = batch_impl(py, x0, P0, F, Q, H, R, zs, out, true)?;
+    let ll = ll.ok_or_else(|| param_err("internal: log-likelihood not allocated".to_owned()))?;
+    Ok((xs, ps, ll))
+}
+
+/// Outputs of [`batch_impl`]; the log-likelihood only when asked for.
+type BatchArrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Option<Bound<'py, PyArray1<f64>>>,
+);
+
+/// Fresh output arrays for `t` steps of an `n`-state filter, **uninitialised** (`numpy.empty`,
+/// not `zeros`: zeroing would write every page once more before the filter writes it — for
+/// these sizes NumPy's `calloc` memsets reused heap memory). Nothing reads them before the
+/// core has written every entry: on an error they are dropped unseen. Made by NumPy itself
+/// (a few µs) rather than by the unsafe `PyArray::new`, so that a failed allocation is
+/// Python's `MemoryError`, not a panic.
+fn fresh_outputs(py: Python<'_>, t: usize, n: usize, want_ll: bool) -> PyResult<BatchArrays<'_>> {
+    let empty = py.import("numpy")?.getattr("empty")?;
+    let xs = empty.call1(((t, n),))?.cast_into::<PyArray2<f64>>()?;
+    let ps = empty.call1(((t, n, n),))?.cast_into::<PyArray3<f64>>()?;
+    let ll = if want_ll {
+        Some(empty.call1(((t,),))?.cast_into::<PyArray1<f64>>()?)
+    } else {
+        None
+    };
+    Ok((xs, ps, ll))
+}
+
+/// One array of `out=`: a C-contiguous, writeable float64 array of shape `shape`.
+fn out_array<'py, D: numpy::ndarray::Dimension>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    shape: &[usize],
+) -> PyResult<Bound<'py, numpy::PyArray<f64, D>>> {
+    let Ok(a) = obj.cast::<PyArrayDyn<f64>>() else {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+            "{name} must be a float64 numpy array, got {}",
+            obj.get_type()
+                .name()
+                .map_or_else(|_| "an object".to_owned(), |n| n.to_string())
+        )));
+    };
+    if a.shape() != shape {
+        return Err(shape_err(name, &crate::error::fmt_shape(shape), a.shape()));
+    }
+    if !a.is_c_contiguous() {
+        return Err(param_err(format!("{name} must be C-contiguous")));
+    }
+    a.cast::<numpy::PyArray<f64, D>>()
+        .cloned()
+        .map_err(|_| shape_err(name, &crate::error::fmt_shape(shape), a.shape()))
+}
+
+/// The caller's `out=` tuple: `(xs, Ps)`, or `(xs, Ps, log_likelihood)` when `want_ll`.
+fn given_outputs<'py>(
+    out: &Bound<'py, PyAny>,
+    t: usize,
+    n: usize,
+    want_ll: bool,
+) -> PyResult<BatchArrays<'py>> {
+    let want = if want_ll { 3 } else { 2 };
+    let items: Vec<Bound<'py, PyAny>> = match out.cast::<pyo3::types::PyTuple>() {
+        Ok(tuple) if tuple.len() == want => tuple.iter().collect(),
+        _ => {
+            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "out must be a tuple of {want} arrays ({})",
+                if want_ll {
+                    "xs, Ps, log_likelihood"
+                } else {
+                    "xs, Ps"
+                }
+            )));
+        }
+    };
+    let xs = out_array(&items[0], "out[0] (xs)", &[t, n])?;
+    let ps = out_array(&items[1], "out[1] (Ps)", &[t, n, n])?;
+    let ll = if want_ll {
+        Some(out_array(&items[2], "out[2] (log_likelihood)", &[t])?)
+    } else {
+        None
+    };
+    Ok((xs, ps, ll))
+}
+
+/// `readwrite` that names the array when it is read-only or aliases another argument.
+fn writable<'py, D: numpy::ndarray::Dimension>(
+    a: &Bound<'py, numpy::PyArray<f64, D>>,
+    name: &str,
+) -> PyResult<numpy::PyReadwriteArray<'py, f64, D>> {
+    a.try_readwrite().map_err(|e| {
+        param_err(format!(
+            "{name} must be writeable and share no memory with another argument ({e})"
+        ))
+    })
 }
 
 /// Calls `f` with the data and shape of `obj` as a row-major float64 slice: borrowed from a
-/// C-contiguous float64 array (no copy), else converted by [`array`].
+/// C-contiguous float64 array (no copy), else converted by [`array`]. (C-contiguous, not
+/// just contiguous: rust-numpy's `as_slice` also hands out a Fortran-ordered array's
+/// memory, which read as rows would be the transpose.)
 fn with_f64_slice<R>(
     obj: &Bound<'_, PyAny>,
     name: &str,
     f: impl FnOnce(&[f64], &[usize]) -> PyResult<R>,
 ) -> PyResult<R> {
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>()
+        && a.is_c_contiguous()
         && let Ok(ro) = a.try_readonly()
         && let Ok(data) = ro.as_slice()
     {
@@ -449,7 +550,9 @@ fn batch_impl<'py>(
     H: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
     zs: &Bound<'py, PyAny>,
-) -> PyResult<BatchOut<'py>> {
+    out: Option<&Bound<'py, PyAny>>,
+    want_ll: bool,
+) -> PyResult<BatchArrays<'py>> {
     let x = array(x0, "x0")?;
     let n = check_n(x.vector_len("x0")?)?;
     let p = array(P0, "P0")?;
@@ -479,15 +582,25 @@ fn batch_impl<'py>(
         t.checked_mul(n * n)
             .ok_or_else(|| param_err("zs is too long".to_owned()))?;
         // The outputs are NumPy arrays from the start; the core writes into their buffers.
-        let xs = PyArray2::<f64>::zeros(py, [t, n], false);
-        let ps = PyArray3::<f64>::zeros(py, [t, n, n], false);
-        let ll = PyArray1::<f64>::zeros(py, t, false);
+        let (xs, ps, ll) = match out {
+            Some(o) if !o.is_none() => given_outputs(o, t, n, want_ll)?,
+            _ => fresh_outputs(py, t, n, want_ll)?,
+        };
         {
-            let (mut xw, mut pw, mut lw) = (xs.readwrite(), ps.readwrite(), ll.readwrite());
+            let mut xw = writable(&xs, "out[0] (xs)")?;
+            let mut pw = writable(&ps, "out[1] (Ps)")?;
+            let mut lw = ll
+                .as_ref()
+                .map(|a| writable(a, "out[2] (log_likelihood)"))
+                .transpose()?;
             let mut out = BatchOutput {
                 xs: xw.as_slice_mut()?,
                 ps: pw.as_slice_mut()?,
-                log_likelihood: lw.as_slice_mut()?,
+                // Empty: not wanted (the core then does not store it).
+                log_likelihood: match lw.as_mut() {
+                    Some(l) => l.as_slice_mut()?,
+                    None => &mut [],
+                },
             };
             py.detach(|| -> Result<(), StepError> {
                 if m == 1 {
