@@ -33,6 +33,7 @@
 
 pub mod config;
 mod error;
+mod fastjson;
 mod inspect;
 mod read;
 pub mod schema;

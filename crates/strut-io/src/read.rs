@@ -454,7 +454,10 @@ pub(crate) fn decode(
     };
     Ok(match kind {
         TopicKind::Accel => {
-            let m: AccelMsg = parse(path, topic, sequence, log_time, data)?;
+            let m: AccelMsg = match crate::fastjson::accel(data) {
+                Some(m) => m,
+                None => parse(path, topic, sequence, log_time, data)?,
+            };
             Item::Accel(
                 ts(m.timestamp)?,
                 AccelSample {
@@ -467,7 +470,10 @@ pub(crate) fn decode(
             )
         }
         TopicKind::AccelBlock => {
-            let m: AccelBlockIn = parse(path, topic, sequence, log_time, data)?;
+            let m: AccelBlockIn = match crate::fastjson::accel_block(data) {
+                Some(m) => m,
+                None => parse(path, topic, sequence, log_time, data)?,
+            };
             let t0_ns = ts(m.timestamp)?;
             let n = m.accel_mps2.len();
             let consistent = m.valid.len() == n
@@ -517,7 +523,10 @@ pub(crate) fn decode(
             })
         }
         TopicKind::Encoder => {
-            let m: EncoderMsg = parse(path, topic, sequence, log_time, data)?;
+            let m: EncoderMsg = match crate::fastjson::encoder(data) {
+                Some(m) => m,
+                None => parse(path, topic, sequence, log_time, data)?,
+            };
             Item::Encoder(
                 ts(m.timestamp)?,
                 EncoderSample {
@@ -528,7 +537,10 @@ pub(crate) fn decode(
             )
         }
         TopicKind::Reference => {
-            let m: ReferenceMsg = parse(path, topic, sequence, log_time, data)?;
+            let m: ReferenceMsg = match crate::fastjson::reference(data) {
+                Some(m) => m,
+                None => parse(path, topic, sequence, log_time, data)?,
+            };
             Item::Reference(
                 ts(m.timestamp)?,
                 ReferenceSample {
