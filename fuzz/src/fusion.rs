@@ -19,7 +19,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 pub static TRACE: AtomicBool = AtomicBool::new(false);
 use strut_kf::driver::RunDriver;
 use strut_kf::fusion::{FusionConfig, ProcessNoise, StrutFusion};
-use strut_kf::kalman::KalmanFilter;
+use strut_kf::kalman::{FixedModel, KalmanFilter};
 
 fn f64_at(b: &[u8], i: usize) -> f64 {
     let mut a = [0u8; 8];
@@ -265,7 +265,28 @@ fn kalman_op(kf: &mut KalmanFilter<f64, 2, 1>, op: u8, ring: &[f64; 8]) {
             kf.update_masked(&SVector::<f64, 1>::new(ring[0]), &mask, &h, &r)
                 .is_ok()
         }
-        _ => kf.update_unit(ring[1], 0, ring[2]).is_ok(),
+        _ if ring[7].to_bits() & 2 == 0 => kf.update_unit(ring[1], 0, ring[2]).is_ok(),
+        _ => {
+            // The fast path: a model validated once, predict + unit update in one call.
+            let f = SMatrix::<f64, 2, 2>::new(1.0, ring[0], 0.0, 1.0);
+            let q = SMatrix::<f64, 2, 2>::new(ring[3], ring[4], ring[4], ring[5]);
+            if let Ok(m) = FixedModel::new(f, q) {
+                // On an update error the prediction is kept (as after predict + update_unit);
+                // on a prediction error nothing changes.
+                let mut predicted = kf.clone();
+                let predicted_ok = predicted.predict(&f, &q).is_ok();
+                let index = (ring[6].to_bits() & 1) as usize;
+                if kf.step_unit(&m, ring[1], index, ring[2]).is_err() {
+                    let want = if predicted_ok {
+                        (*predicted.x(), *predicted.p())
+                    } else {
+                        before
+                    };
+                    assert_eq!(want, (*kf.x(), *kf.p()), "step_unit: state after an error");
+                }
+            }
+            true // checked above
+        }
     };
     if !ok {
         assert_eq!(
