@@ -469,3 +469,52 @@ fn bad_config_json() {
         &["bad.json", "not a valid fusion configuration"],
     );
 }
+
+#[test]
+fn estimate_blocks_hold_the_same_estimates_as_one_estimate_messages() {
+    let d = dir("estblocks");
+    let run = d.join("bench.mcap");
+    let o = strut(&["bench-gen", "--duration-s", "2", "-o", s(&run)]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    for every in ["1", "10"] {
+        let blocks = d.join(format!("blocks{every}.mcap"));
+        let samples = d.join(format!("samples{every}.mcap"));
+        let o = strut(&["fuse", s(&run), "-o", s(&blocks), "--estimate-every", every]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let o = strut(&[
+            "fuse",
+            s(&run),
+            "-o",
+            s(&samples),
+            "--estimate-every",
+            every,
+            "--estimate-block",
+            "0",
+        ]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let a = strut_io::read_estimates(&blocks, "strut").unwrap();
+        let b = strut_io::read_estimates(&samples, "strut").unwrap();
+        assert_eq!(a, b, "--estimate-every {every}");
+        let n = if every == "1" { 20_000 } else { 2_000 };
+        assert!(a.len() >= n, "{} estimates", a.len());
+        // 10 kHz: blocks, and a marked ~100 Hz plotting copy.
+        let info = strut_io::inspect(&blocks).unwrap();
+        let plot = info.topic("/strut/estimate").unwrap();
+        assert!(plot.decimated);
+        assert!(
+            plot.messages >= 200 && plot.messages < 260,
+            "{}",
+            plot.messages
+        );
+        assert_eq!(
+            info.topic("/strut/estimate_block").unwrap().samples,
+            a.len() as u64
+        );
+        assert!(
+            strut_io::inspect(&samples)
+                .unwrap()
+                .topic("/strut/estimate_block")
+                .is_none()
+        );
+    }
+}
