@@ -402,7 +402,12 @@ fn stream(
     offset: f64,
     label: &str,
 ) -> Result<Report, CliError> {
-    let mut ev = strut_io::events(&a.input, strut, &ReadOptions::allow_truncated())?;
+    // Decompression and decoding on a second thread (compression on a third).
+    let mut ev = strut_io::events(
+        &a.input,
+        strut,
+        &ReadOptions::allow_truncated().background(true),
+    )?;
     // Look ahead to the second accelerometer sample for the rate (the output's layout).
     let mut head: Vec<Event> = Vec::new();
     let mut accel_seen = Vec::new();

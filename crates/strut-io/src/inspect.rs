@@ -2,7 +2,7 @@
 
 use std::fmt;
 use std::path::{Path, PathBuf};
-use std::rc::Rc;
+use std::sync::Arc;
 
 use crate::error::IoError;
 use crate::read::{ChannelInfo, Item, Raw, RawReader, ReadOptions, decode};
@@ -237,7 +237,7 @@ pub fn inspect(path: impl AsRef<Path>) -> Result<Inspection, IoError> {
         size_bytes: size,
         ..Inspection::default()
     };
-    let mut infos: Vec<(Rc<ChannelInfo>, TopicInfo)> = Vec::new();
+    let mut infos: Vec<(Arc<ChannelInfo>, TopicInfo)> = Vec::new();
     let mut buf = Vec::new();
     let mut records = 0u64;
     let mut struts_list: Vec<String> = Vec::new();
@@ -269,10 +269,10 @@ pub fn inspect(path: impl AsRef<Path>) -> Result<Inspection, IoError> {
                 sequence,
                 log_time,
             } => {
-                let i = if let Some(i) = infos.iter().position(|(c, _)| Rc::ptr_eq(c, &chan)) {
+                let i = if let Some(i) = infos.iter().position(|(c, _)| Arc::ptr_eq(c, &chan)) {
                     i
                 } else {
-                    infos.push((Rc::clone(&chan), TopicInfo::default()));
+                    infos.push((Arc::clone(&chan), TopicInfo::default()));
                     infos.len() - 1
                 };
                 let info = &mut infos[i].1;
@@ -295,15 +295,15 @@ pub fn inspect(path: impl AsRef<Path>) -> Result<Inspection, IoError> {
         }
     }
     for c in &raw.seen {
-        if !infos.iter().any(|(x, _)| Rc::ptr_eq(x, c)) {
-            infos.push((Rc::clone(c), TopicInfo::default()));
+        if !infos.iter().any(|(x, _)| Arc::ptr_eq(x, c)) {
+            infos.push((Arc::clone(c), TopicInfo::default()));
         }
     }
     // File order of the channel records.
     infos.sort_by_key(|(c, _)| {
         raw.seen
             .iter()
-            .position(|x| Rc::ptr_eq(x, c))
+            .position(|x| Arc::ptr_eq(x, c))
             .unwrap_or(usize::MAX)
     });
     for (c, mut info) in infos {

@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::fs::File;
 use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
-use std::rc::Rc;
+use std::sync::Arc;
 
 use mcap::McapError;
 use mcap::records::{Metadata, Record, op};
@@ -42,6 +42,10 @@ pub struct ReadOptions {
     pub duplicates: DuplicatePolicy,
     /// Check chunk and data-section CRCs (default true).
     pub validate_crcs: bool,
+    /// [`events`] only: decompress and decode on a second thread (default false), which hands
+    /// the decoded messages over in batches through a bounded queue (at most a few times 8192
+    /// samples in flight). Same events, same errors, in the same order.
+    pub background: bool,
 }
 
 impl Default for ReadOptions {
@@ -50,6 +54,7 @@ impl Default for ReadOptions {
             allow_truncated: false,
             duplicates: DuplicatePolicy::Keep,
             validate_crcs: true,
+            background: false,
         }
     }
 }
@@ -61,6 +66,12 @@ impl ReadOptions {
             allow_truncated: true,
             ..ReadOptions::default()
         }
+    }
+    /// These options with (or without) decoding on a second thread ([`ReadOptions::background`]).
+    #[must_use]
+    pub fn background(mut self, background: bool) -> Self {
+        self.background = background;
+        self
     }
     /// These options with the given duplicate policy.
     #[must_use]
@@ -89,7 +100,7 @@ pub(crate) enum Raw {
         library: String,
     },
     Message {
-        chan: Rc<ChannelInfo>,
+        chan: Arc<ChannelInfo>,
         sequence: u32,
         log_time: u64,
     },
@@ -136,7 +147,7 @@ pub(crate) struct RawReader {
     src: File,
     lr: LinearReader,
     schemas: HashMap<u16, (String, String)>,
-    channels: HashMap<u16, Rc<ChannelInfo>>,
+    channels: HashMap<u16, Arc<ChannelInfo>>,
     pub bytes_read: u64,
     /// Length of the file when opened: no read request is granted more than what is left,
     /// so a corrupt record length cannot make the reader allocate beyond the file's size.
@@ -146,7 +157,7 @@ pub(crate) struct RawReader {
     past_data_end: bool,
     pub last: Option<(String, u32, u64)>,
     /// Every channel seen, in file order.
-    pub seen: Vec<Rc<ChannelInfo>>,
+    pub seen: Vec<Arc<ChannelInfo>>,
 }
 
 impl RawReader {
@@ -349,10 +360,10 @@ impl RawReader {
                                 &c.metadata,
                                 &c.message_encoding,
                             ) {
-                                Ok(i) => Rc::new(i),
+                                Ok(i) => Arc::new(i),
                                 Err(e) => return Some(Err(e)),
                             };
-                            self.seen.push(Rc::clone(&info));
+                            self.seen.push(Arc::clone(&info));
                             self.channels.insert(c.id, info);
                         }
                         Record::Message { header, data } => {
@@ -362,7 +373,7 @@ impl RawReader {
                                     header.channel_id,
                                 ))));
                             };
-                            let chan = Rc::clone(chan);
+                            let chan = Arc::clone(chan);
                             buf.clear();
                             buf.extend_from_slice(&data);
                             self.last =
@@ -686,7 +697,7 @@ pub(crate) struct Decoder {
     pub raw: RawReader,
     opts: ReadOptions,
     filter: Option<String>,
-    checks: HashMap<*const ChannelInfo, ChanCheck>,
+    checks: HashMap<usize, ChanCheck>,
     accel_sources: HashMap<String, AccelSources>,
     buf: Vec<u8>,
     pub metadata: Vec<Metadata>,
@@ -705,7 +716,7 @@ impl Decoder {
         })
     }
 
-    pub fn next(&mut self) -> Option<Result<(Rc<ChannelInfo>, Item), IoError>> {
+    pub fn next(&mut self) -> Option<Result<(Arc<ChannelInfo>, Item), IoError>> {
         loop {
             let raw = match self.raw.next(&mut self.buf)? {
                 Ok(r) => r,
@@ -741,10 +752,15 @@ impl Decoder {
         }
     }
 
-    fn check(&mut self, chan: &Rc<ChannelInfo>, sequence: u32, item: &Item) -> Result<(), IoError> {
+    fn check(
+        &mut self,
+        chan: &Arc<ChannelInfo>,
+        sequence: u32,
+        item: &Item,
+    ) -> Result<(), IoError> {
         let path = &self.raw.path;
         let (first, last) = item.span();
-        let c = self.checks.entry(Rc::as_ptr(chan)).or_default();
+        let c = self.checks.entry(Arc::as_ptr(chan).addr()).or_default();
         if let Some(prev) = c.last_ns {
             if first < prev {
                 return Err(IoError::TimeWentBack {
@@ -818,69 +834,217 @@ impl Decoder {
     /// Strut names: the `strut_kf.struts` list of the run record first, then any other strut
     /// that has a channel, in file order.
     pub fn struts(&self) -> Vec<String> {
-        let mut out: Vec<String> = Vec::new();
-        for m in &self.metadata {
-            if m.name == schema::RUN_METADATA
-                && let Some(list) = m.metadata.get(schema::KEY_STRUTS)
-            {
-                for s in list.split(',').filter(|s| !s.is_empty()) {
-                    if !out.iter().any(|o| o == s) {
-                        out.push(s.to_owned());
-                    }
-                }
-            }
-        }
-        for c in &self.raw.seen {
-            if let Some((s, _)) = &c.role
-                && !out.contains(s)
-            {
-                out.push(s.clone());
-            }
-        }
-        out
+        struts_of(&self.metadata, &self.raw.seen)
     }
 
     fn not_found(&self, strut: Option<&str>) -> IoError {
-        let available = self.struts();
-        if available.is_empty() {
-            IoError::NoStrut {
-                path: self.raw.path.clone(),
-                topics: self
-                    .raw
-                    .seen
-                    .iter()
-                    .map(|c| format!("{} ({})", c.topic, c.schema_name))
-                    .collect(),
-            }
-        } else {
-            IoError::StrutNotFound {
-                path: self.raw.path.clone(),
-                strut: strut.unwrap_or_default().to_owned(),
-                available,
-            }
-        }
+        not_found_in(&self.raw.path, &self.metadata, &self.raw.seen, strut)
     }
 
     /// The user metadata of `strut`: the run record's keys, then its strut record's keys.
     fn strut_metadata(&self, strut: &str) -> Vec<(String, String)> {
-        let per = format!("{}{strut}", schema::STRUT_METADATA_PREFIX);
-        let mut out = Vec::new();
-        for m in self
-            .metadata
-            .iter()
-            .filter(|m| m.name == schema::RUN_METADATA)
+        strut_metadata_of(&self.metadata, strut)
+    }
+}
+
+fn struts_of(metadata: &[Metadata], seen: &[Arc<ChannelInfo>]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for m in metadata {
+        if m.name == schema::RUN_METADATA
+            && let Some(list) = m.metadata.get(schema::KEY_STRUTS)
         {
-            out.extend(
-                m.metadata
-                    .iter()
-                    .filter(|(k, _)| !k.starts_with(schema::RESERVED_KEY_PREFIX))
-                    .map(|(k, v)| (k.clone(), v.clone())),
-            );
+            for s in list.split(',').filter(|s| !s.is_empty()) {
+                if !out.iter().any(|o| o == s) {
+                    out.push(s.to_owned());
+                }
+            }
         }
-        for m in self.metadata.iter().filter(|m| m.name == per) {
-            out.extend(m.metadata.iter().map(|(k, v)| (k.clone(), v.clone())));
+    }
+    for c in seen {
+        if let Some((s, _)) = &c.role
+            && !out.contains(s)
+        {
+            out.push(s.clone());
         }
-        out
+    }
+    out
+}
+
+fn not_found_in(
+    path: &Path,
+    metadata: &[Metadata],
+    seen: &[Arc<ChannelInfo>],
+    strut: Option<&str>,
+) -> IoError {
+    let available = struts_of(metadata, seen);
+    if available.is_empty() {
+        IoError::NoStrut {
+            path: path.to_path_buf(),
+            topics: seen
+                .iter()
+                .map(|c| format!("{} ({})", c.topic, c.schema_name))
+                .collect(),
+        }
+    } else {
+        IoError::StrutNotFound {
+            path: path.to_path_buf(),
+            strut: strut.unwrap_or_default().to_owned(),
+            available,
+        }
+    }
+}
+
+fn strut_metadata_of(metadata: &[Metadata], strut: &str) -> Vec<(String, String)> {
+    let per = format!("{}{strut}", schema::STRUT_METADATA_PREFIX);
+    let mut out = Vec::new();
+    for m in metadata.iter().filter(|m| m.name == schema::RUN_METADATA) {
+        out.extend(
+            m.metadata
+                .iter()
+                .filter(|(k, _)| !k.starts_with(schema::RESERVED_KEY_PREFIX))
+                .map(|(k, v)| (k.clone(), v.clone())),
+        );
+    }
+    for m in metadata.iter().filter(|m| m.name == per) {
+        out.extend(m.metadata.iter().map(|(k, v)| (k.clone(), v.clone())));
+    }
+    out
+}
+
+// ---- a decoder on its own thread -------------------------------------------------------------
+
+/// What the decoding thread hands over, in file order.
+enum Fed {
+    Item(Arc<ChannelInfo>, Item),
+    Metadata(Metadata),
+    Channel(Arc<ChannelInfo>),
+    Err(IoError),
+}
+
+/// Decoded messages per batch at most, and samples per batch at most (a block counts its
+/// samples), so that the queue holds a bounded number of samples.
+const FEED_ITEMS: usize = 256;
+const FEED_SAMPLES: usize = 8192;
+/// Batches in flight.
+const FEED_QUEUE: usize = 4;
+
+fn feed(mut dec: Decoder, tx: &std::sync::mpsc::SyncSender<Vec<Fed>>) {
+    let mut batch = Vec::with_capacity(FEED_ITEMS);
+    let mut samples = 0usize;
+    let (mut n_meta, mut n_seen) = (0usize, 0usize);
+    loop {
+        let r = dec.next();
+        // Records read before this message go first.
+        batch.extend(dec.metadata[n_meta..].iter().cloned().map(Fed::Metadata));
+        n_meta = dec.metadata.len();
+        batch.extend(dec.raw.seen[n_seen..].iter().cloned().map(Fed::Channel));
+        n_seen = dec.raw.seen.len();
+        let end = match r {
+            None => true,
+            Some(Err(e)) => {
+                batch.push(Fed::Err(e));
+                true
+            }
+            Some(Ok((chan, item))) => {
+                samples += match &item {
+                    Item::Block(b) => b.len(),
+                    Item::EstimateBlock(v) => v.len(),
+                    _ => 1,
+                };
+                batch.push(Fed::Item(chan, item));
+                false
+            }
+        };
+        if end || batch.len() >= FEED_ITEMS || samples >= FEED_SAMPLES {
+            let full = std::mem::replace(&mut batch, Vec::with_capacity(FEED_ITEMS));
+            samples = 0;
+            // The reader went away: stop.
+            if tx.send(full).is_err() {
+                return;
+            }
+        }
+        if end {
+            return;
+        }
+    }
+}
+
+/// The caller's side of a decoder on its own thread.
+struct Feed {
+    path: PathBuf,
+    rx: std::sync::mpsc::Receiver<Vec<Fed>>,
+    batch: std::vec::IntoIter<Fed>,
+    metadata: Vec<Metadata>,
+    seen: Vec<Arc<ChannelInfo>>,
+}
+
+impl Feed {
+    fn next(&mut self) -> Option<Result<(Arc<ChannelInfo>, Item), IoError>> {
+        loop {
+            match self.batch.next() {
+                Some(Fed::Item(c, i)) => return Some(Ok((c, i))),
+                Some(Fed::Err(e)) => return Some(Err(e)),
+                Some(Fed::Metadata(m)) => self.metadata.push(m),
+                Some(Fed::Channel(c)) => self.seen.push(c),
+                None => match self.rx.recv() {
+                    Ok(b) => self.batch = b.into_iter(),
+                    Err(_) => return None,
+                },
+            }
+        }
+    }
+}
+
+/// Where [`StrutEvents`] gets its decoded messages.
+enum Source {
+    Direct(Box<Decoder>),
+    Thread(Feed),
+}
+
+impl Source {
+    fn new(dec: Decoder, background: bool) -> Result<Source, IoError> {
+        if !background {
+            return Ok(Source::Direct(Box::new(dec)));
+        }
+        let path = dec.raw.path.clone();
+        let (tx, rx) = std::sync::mpsc::sync_channel(FEED_QUEUE);
+        std::thread::Builder::new()
+            .name("strut-io reader".into())
+            .spawn(move || feed(dec, &tx))
+            .map_err(|source| IoError::Io {
+                path: path.clone(),
+                source,
+            })?;
+        Ok(Source::Thread(Feed {
+            path,
+            rx,
+            batch: Vec::new().into_iter(),
+            metadata: Vec::new(),
+            seen: Vec::new(),
+        }))
+    }
+
+    fn next(&mut self) -> Option<Result<(Arc<ChannelInfo>, Item), IoError>> {
+        match self {
+            Source::Direct(d) => d.next(),
+            Source::Thread(f) => f.next(),
+        }
+    }
+
+    fn parts(&self) -> (&Path, &[Metadata], &[Arc<ChannelInfo>]) {
+        match self {
+            Source::Direct(d) => (&d.raw.path, &d.metadata, &d.raw.seen),
+            Source::Thread(f) => (&f.path, &f.metadata, &f.seen),
+        }
+    }
+
+    fn not_found(&self, strut: Option<&str>) -> IoError {
+        let (p, m, s) = self.parts();
+        not_found_in(p, m, s, strut)
+    }
+
+    fn strut_metadata(&self, strut: &str) -> Vec<(String, String)> {
+        strut_metadata_of(self.parts().1, strut)
     }
 }
 
@@ -1180,7 +1344,7 @@ fn stream_of(kind: TopicKind) -> Option<usize> {
 ///
 /// Errors end the iteration after every event read intact before them has been yielded.
 pub struct StrutEvents {
-    dec: Decoder,
+    dec: Source,
     strut: String,
     queues: [VecDeque<Event>; STREAMS],
     last_t: [Option<u64>; STREAMS],
@@ -1257,7 +1421,7 @@ pub fn events(
         remaining = Some(rem);
     }
     Ok(StrutEvents {
-        dec,
+        dec: Source::new(dec, opts.background)?,
         strut: strut.to_owned(),
         queues: Default::default(),
         last_t: [None; STREAMS],
@@ -1375,8 +1539,8 @@ impl Iterator for StrutEvents {
                     self.ended = true;
                     let has_channel = self
                         .dec
-                        .raw
-                        .seen
+                        .parts()
+                        .2
                         .iter()
                         .any(|c| c.role.as_ref().is_some_and(|(s, _)| *s == self.strut));
                     if !self.seen_strut && !has_channel {
