@@ -175,6 +175,8 @@ struct Chan {
     last_ns: Option<u64>,
     /// Presence of the optional columns, fixed by the first sample.
     columns: Option<[bool; 4]>,
+    /// Messages written (for [`WriteStats::per_topic`]).
+    messages: u64,
 }
 
 struct Pending {
@@ -565,6 +567,7 @@ impl RunWriter {
             seq: 0,
             last_ns: None,
             columns: None,
+            messages: 0,
         });
         Ok(())
     }
@@ -580,10 +583,11 @@ impl RunWriter {
         self.start()?;
         self.channel(si, kind)?;
         let ki = kind_index(kind);
-        let path = self.path.clone();
+        // Fields borrowed one by one: no per-message clone of the path or topic.
+        let path = &self.path;
         let Some(chan) = self.struts[si].chans[ki].as_mut() else {
             return Err(IoError::InvalidInput {
-                path,
+                path: path.clone(),
                 detail: "internal: channel missing".into(),
             });
         };
@@ -591,7 +595,7 @@ impl RunWriter {
             && stamp.log_ns < last
         {
             return Err(IoError::InvalidInput {
-                path,
+                path: path.clone(),
                 detail: format!(
                     "topic {}: time went backwards from {last} ns to {} ns",
                     chan.topic, stamp.log_ns
@@ -602,7 +606,7 @@ impl RunWriter {
             None => chan.columns = Some(columns),
             Some(c) if c != columns => {
                 return Err(IoError::InvalidInput {
-                    path,
+                    path: path.clone(),
                     detail: format!(
                         "topic {}: optional fields must be present in every message or in none (sample at {} ns differs from the first)",
                         chan.topic, stamp.log_ns
@@ -619,16 +623,16 @@ impl RunWriter {
         };
         chan.seq = chan.seq.wrapping_add(1);
         chan.last_ns = Some(stamp.log_ns);
-        *self.stats.per_topic.entry(chan.topic.clone()).or_insert(0) += 1;
+        chan.messages += 1;
         self.stats.messages += 1;
         let Some(m) = self.mcap.as_mut() else {
             return Err(IoError::InvalidInput {
-                path,
+                path: path.clone(),
                 detail: "write after finish()".into(),
             });
         };
         m.write_message(&header, &self.buf)
-            .map_err(|e| mcap_err(&path, e))
+            .map_err(|e| mcap_err(path, e))
     }
 
     fn encode<T: serde::Serialize>(&mut self, value: &T) -> Result<(), IoError> {
@@ -1274,7 +1278,13 @@ impl RunWriter {
             path: path.clone(),
             source,
         })?;
-        Ok(std::mem::take(&mut self.stats))
+        let mut stats = std::mem::take(&mut self.stats);
+        for c in self.struts.iter().flat_map(|s| s.chans.iter().flatten()) {
+            if c.messages > 0 {
+                stats.per_topic.insert(c.topic.clone(), c.messages);
+            }
+        }
+        Ok(stats)
     }
 }
 
