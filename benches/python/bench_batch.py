@@ -7,8 +7,13 @@ the paper's F, Q of eq. 7-8, H = [1 0 0], R = (3 µm)²):
 
 - ``strut_kf.batch_filter`` (1e6 samples) with fresh outputs, as filterpy allocates its own:
   the means ``(T, 3)`` and covariances ``(T, 3, 3)`` are new NumPy arrays every call, so the
-  figure includes allocating and first-touching their ~100 bytes a sample;
+  figure includes allocating and first-touching their ~100 bytes a sample (~100 MB: fresh
+  pages from the kernel, which zeroes them);
 - the same with ``out=`` arrays reused between calls (no allocation, pages already mapped);
+- ``strut_kf.batch_filter`` on filterpy's own input (the first ``--filterpy-samples``
+  measurements, fresh outputs): the same inputs and outputs for both libraries. Its outputs
+  (~2 MB) are small enough for the C allocator to recycle between calls, as it does
+  filterpy's, so no page faults on either side;
 - ``batch_filter_ll`` (also the log-likelihood, fresh outputs);
 - filterpy's ``KalmanFilter.batch_filter`` (fewer samples; per-sample figure). It returns
   and so materialises four arrays — posterior means and covariances *and* the priors —
@@ -107,6 +112,10 @@ def main() -> None:
             lambda: strut_kf.batch_filter(x0, p0, f, q, h, r, zs, out=out),
             n,
         ),
+        "batch_filter (filterpy's samples)": (
+            lambda: strut_kf.batch_filter(x0, p0, f, q, h, r, zs[: args.filterpy_samples]),
+            args.filterpy_samples,
+        ),
         "batch_filter_ll (fresh outputs)": (
             lambda: strut_kf.batch_filter_ll(x0, p0, f, q, h, r, zs),
             n,
@@ -122,6 +131,10 @@ def main() -> None:
         ),
         "streaming predict+update pair": (run_stream, n_stream),
     }
+    try:  # out= is new: leave it out when timing an older build
+        strut_kf.batch_filter(x0, p0, f, q, h, r, zs[:1], out=(out[0][:1], out[1][:1]))
+    except TypeError:
+        del cases["batch_filter (out= reused)"]
     load0 = os.getloadavg()
     times = timed({name: fn for name, (fn, _) in cases.items()}, args.repeat)
     load1 = os.getloadavg()
@@ -137,8 +150,11 @@ def main() -> None:
         unit = "filter-step" if "many" in name else ("pair" if "pair" in name else "sample")
         print(f"{name:<36} {count:>9}: {best:9.1f} ns/{unit} ({med:.1f})")
     fp = ns["filterpy batch_filter"]
-    print(f"speed-up over filterpy, fresh outputs:   {fp / ns['batch_filter (fresh outputs)']:6.0f} x")
-    print(f"speed-up over filterpy, out= reused:     {fp / ns['batch_filter (out= reused)']:6.0f} x")
+    for name in ("batch_filter (fresh outputs)", "batch_filter (out= reused)",
+                 "batch_filter (filterpy's samples)"):
+        if name in ns:
+            label = name[len("batch_filter (") : -1]
+            print(f"speed-up over filterpy, {label + ':':<20} {fp / ns[name]:6.0f} x")
 
 
 if __name__ == "__main__":

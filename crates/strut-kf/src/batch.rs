@@ -37,7 +37,7 @@ use core::fmt;
 use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::error::Error;
-use crate::kalman::{Innovation, KalmanFilter};
+use crate::kalman::{FixedModel, Innovation, KalmanFilter, ScalarInnovation};
 use crate::smoother;
 
 /// A batch driver's failure: the core error and, when it happened at a step of the series
@@ -181,9 +181,13 @@ fn rows<T>(zs: &[T], m: usize) -> Result<usize, StepError> {
 /// A trait with always-inlined `step`s rather than a closure: LLVM inlines a closure called
 /// from both loops of [`drive`] only at its discretion, and out of line the log-likelihood
 /// (a `ln`) is computed even where it is not stored; inlined it is dead code there.
-/// `Z` is what the series holds per row: a value (`M = 1`) or a row slice.
+/// `Z` is what the series holds per row: a value (`M = 1`) or a row slice; `Out` what a step
+/// returns, from which [`Row::log_likelihood`] is taken only when it is stored (for
+/// [`KalmanFilter::step_unit`] that is where its `ln` is computed).
 trait Row<T: RealField + Copy, const N: usize, const M: usize, Z> {
-    fn step(&self, kf: &mut KalmanFilter<T, N, M>, z: Z) -> crate::Result<T>;
+    type Out;
+    fn step(&self, kf: &mut KalmanFilter<T, N, M>, z: Z) -> crate::Result<Self::Out>;
+    fn log_likelihood(out: Self::Out) -> T;
 }
 
 /// The loop of every series driver: for each row `z` of the series, `row.step(kf, z)`, then
@@ -207,9 +211,9 @@ fn drive<T: RealField + Copy, const N: usize, const M: usize, Z, R: Row<T, N, M,
     // log-likelihood slots run out at once when there are none.
     let mut lls = out.log_likelihood.iter_mut();
     for (k, (z, (x_out, p_out))) in rows.enumerate() {
-        let ll = row.step(kf, z).map_err(StepError::at(k))?;
+        let step = row.step(kf, z).map_err(StepError::at(k))?;
         if let Some(slot) = lls.next() {
-            *slot = ll;
+            *slot = R::log_likelihood(step);
         }
         store(kf, x_out, p_out);
     }
@@ -254,6 +258,7 @@ struct VectorRow<'a, T, const N: usize, const M: usize> {
 impl<T: RealField + Copy, const N: usize, const M: usize> Row<T, N, M, &[T]>
     for VectorRow<'_, T, N, M>
 {
+    type Out = T;
     #[inline(always)]
     #[allow(clippy::inline_always)]
     fn step(&self, kf: &mut KalmanFilter<T, N, M>, z: &[T]) -> crate::Result<T> {
@@ -261,11 +266,16 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Row<T, N, M, &[T]>
         let z = SVector::<T, M>::from_column_slice(z);
         Ok(update_nan(kf, &z, self.h, self.r)?.map_or(T::zero(), |i| i.log_likelihood))
     }
+    fn log_likelihood(out: T) -> T {
+        out
+    }
 }
 
-/// A row of [`batch_filter_scalar`] with a unit row `H = e_indexᵀ`: the fused
-/// [`KalmanFilter::predict_update_unit`], or `predict` alone for a missing value.
-struct UnitRow<'a, T, const N: usize> {
+/// A row of [`batch_filter_scalar`] with a unit row `H = e_indexᵀ`: the core's fast path
+/// [`KalmanFilter::step_unit`] with the model validated once, or `predict` alone for a
+/// missing value.
+struct UnitRow<'a, T: RealField + Copy, const N: usize> {
+    model: FixedModel<T, N>,
     f: &'a SMatrix<T, N, N>,
     q: &'a SMatrix<T, N, N>,
     index: usize,
@@ -273,15 +283,20 @@ struct UnitRow<'a, T, const N: usize> {
 }
 
 impl<T: RealField + Copy, const N: usize> Row<T, N, 1, T> for UnitRow<'_, T, N> {
+    type Out = Option<ScalarInnovation<T>>;
     #[inline(always)]
     #[allow(clippy::inline_always)]
-    fn step(&self, kf: &mut KalmanFilter<T, N, 1>, z: T) -> crate::Result<T> {
+    fn step(&self, kf: &mut KalmanFilter<T, N, 1>, z: T) -> crate::Result<Self::Out> {
         if is_nan(z) {
-            kf.predict(self.f, self.q).map(|()| T::zero())
+            kf.predict(self.f, self.q).map(|()| None)
         } else {
-            kf.predict_update_unit(self.f, self.q, z, self.index, self.r)
-                .map(|i| i.log_likelihood)
+            kf.step_unit(&self.model, z, self.index, self.r).map(Some)
         }
+    }
+    #[inline(always)]
+    #[allow(clippy::inline_always)]
+    fn log_likelihood(out: Self::Out) -> T {
+        out.map_or(T::zero(), |i| i.log_likelihood())
     }
 }
 
@@ -295,6 +310,7 @@ struct ScalarRow<'a, T, const N: usize> {
 }
 
 impl<T: RealField + Copy, const N: usize> Row<T, N, 1, T> for ScalarRow<'_, T, N> {
+    type Out = T;
     #[inline(always)]
     #[allow(clippy::inline_always)]
     fn step(&self, kf: &mut KalmanFilter<T, N, 1>, z: T) -> crate::Result<T> {
@@ -305,6 +321,9 @@ impl<T: RealField + Copy, const N: usize> Row<T, N, 1, T> for ScalarRow<'_, T, N
             kf.update_scalar(z, self.h, self.r)
                 .map(|i| i.log_likelihood)
         }
+    }
+    fn log_likelihood(out: T) -> T {
+        out
     }
 }
 
@@ -323,11 +342,12 @@ fn unit_index<T: RealField + Copy, const N: usize>(h: &SMatrix<T, 1, N>) -> Opti
 
 /// [`batch_filter`] for scalar measurements (`M = 1`): `zs` holds `T` values (NaN =
 /// missing), `h` is the measurement row, `r` its noise variance. When `h` is a unit row
-/// `e_iᵀ` (the encoder fix of eq. 9, `H = [1 0 0]`), detected once before the loop, each step
-/// is [`KalmanFilter::predict_update_unit`] (exactly `predict` + `update_unit`, without the
-/// round trip of the prior through the filter); otherwise `predict` +
-/// [`KalmanFilter::update_scalar`]. Both give the numbers of [`KalmanFilter::update`] (the
-/// same Joseph update, in vector operations). A missing value is `predict` only.
+/// `e_iᵀ` (the encoder fix of eq. 9, `H = [1 0 0]`), detected once before the loop, `F` and
+/// `Q` are checked once into a [`FixedModel`] and each step is the core's fast path
+/// [`KalmanFilter::step_unit`] (the numbers of `predict` + `update_unit` to rounding, see
+/// there); otherwise `predict` + [`KalmanFilter::update_scalar`] (the numbers of
+/// [`KalmanFilter::update`]: the same Joseph update, in vector operations). A missing value
+/// is `predict` only.
 ///
 /// # Errors
 /// As [`batch_filter`].
@@ -342,10 +362,25 @@ pub fn batch_filter_scalar<T: RealField + Copy, const N: usize>(
     out: &mut BatchOutput<'_, T>,
 ) -> Result<(), StepError> {
     out.check::<N>(zs.len())?;
-    let zs = zs.iter().copied();
     match unit_index(h) {
-        Some(index) => drive(kf, zs, out, &UnitRow { f, q, index, r }),
-        None => drive(kf, zs, out, &ScalarRow { f, q, h, r }),
+        Some(index) => {
+            // F and Q checked once for the fast path; an error is the first step's, as from
+            // `predict` (and none for an empty series, which has no step).
+            let model = match FixedModel::new(*f, *q) {
+                Ok(model) => model,
+                Err(e) if !zs.is_empty() => return Err(StepError::at(0)(e)),
+                Err(_) => return Ok(()),
+            };
+            let row = UnitRow {
+                model,
+                f,
+                q,
+                index,
+                r,
+            };
+            drive(kf, zs.iter().copied(), out, &row)
+        }
+        None => drive(kf, zs.iter().copied(), out, &ScalarRow { f, q, h, r }),
     }
 }
 
@@ -505,8 +540,9 @@ mod tests {
     }
 
     #[test]
-    fn unit_path_is_predict_then_update_unit_exactly() {
-        // The fused step must give the bits of the two separate calls, log-likelihood too.
+    fn unit_path_is_step_unit_exactly() {
+        // The unit-row driver is the core's fast path, step by step: the bits of a hand loop
+        // of `step_unit` (predict alone on a missing value), log-likelihood included.
         const T: usize = 64;
         let (f, q, kf0) = paper();
         let mut z = zs(T);
@@ -520,13 +556,16 @@ mod tests {
             log_likelihood: &mut ll,
         };
         batch_filter_scalar(&mut kf, &f, &q, &h, 9e-12, &z, out).unwrap();
+        let model = FixedModel::new(f, q).unwrap();
         let mut hand = kf0;
         for k in 0..T {
-            hand.predict(&f, &q).unwrap();
             let l = if z[k].is_nan() {
+                hand.predict(&f, &q).unwrap();
                 0.0
             } else {
-                hand.update_unit(z[k], 0, 9e-12).unwrap().log_likelihood
+                hand.step_unit(&model, z[k], 0, 9e-12)
+                    .unwrap()
+                    .log_likelihood()
             };
             assert_eq!(&xs[k * 3..k * 3 + 3], hand.x().as_slice(), "{k}");
             assert_eq!(&ps[k * 9..k * 9 + 9], hand.p().as_slice(), "{k}");
@@ -534,6 +573,30 @@ mod tests {
         }
         assert_eq!(kf.x(), hand.x());
         assert_eq!(kf.p(), hand.p());
+    }
+
+    #[test]
+    fn unit_path_refuses_a_bad_model_at_step_0() {
+        let (f, _, mut kf) = paper();
+        let h = RowVector3::new(1.0, 0.0, 0.0);
+        let z = zs(4);
+        let (mut xs, mut ps) = ([0.0; 4 * 3], [0.0; 4 * 9]);
+        let bad_q = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
+        let out = &mut BatchOutput {
+            xs: &mut xs,
+            ps: &mut ps,
+            log_likelihood: &mut [],
+        };
+        let e = batch_filter_scalar(&mut kf, &f, &bad_q, &h, 9e-12, &z[..4], out).unwrap_err();
+        assert_eq!(e.step, Some(0));
+        assert!(matches!(e.error, Error::NotPositiveDefinite { what: "Q" }));
+        // An empty series has no step to fail.
+        let out = &mut BatchOutput {
+            xs: &mut [],
+            ps: &mut [],
+            log_likelihood: &mut [],
+        };
+        assert!(batch_filter_scalar(&mut kf, &f, &bad_q, &h, 9e-12, &[], out).is_ok());
     }
 
     #[test]
