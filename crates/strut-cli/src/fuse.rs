@@ -530,7 +530,13 @@ fn stream(
     if rep.truth > 0 {
         rep.velocity = p.vel.finish().ok();
     }
-    rep.comparator_overflow = p.pos.overflowed() + p.vel.overflowed();
+    // A comparator without a single reference sample compares nothing; its backlog is not a
+    // shortfall worth a note (the velocity one in every file without truth).
+    rep.comparator_overflow = if rep.reference > 0 {
+        p.pos.overflowed()
+    } else {
+        0
+    } + if rep.truth > 0 { p.vel.overflowed() } else { 0 };
     let stats = p.w.finish()?;
     rep.messages = stats.messages;
     Ok(rep)
