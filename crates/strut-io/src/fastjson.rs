@@ -11,13 +11,20 @@
 use crate::schema::{AccelBlockIn, AccelMsg, EncoderMsg, ReferenceMsg, Timestamp};
 
 struct Cur<'a> {
+    /// The message, checked as UTF-8 once (numbers are sliced out of it).
+    s: &'a str,
     b: &'a [u8],
     i: usize,
 }
 
 impl<'a> Cur<'a> {
-    fn new(b: &'a [u8]) -> Self {
-        Cur { b, i: 0 }
+    fn new(b: &'a [u8]) -> Option<Self> {
+        let s = std::str::from_utf8(b).ok()?;
+        Some(Cur {
+            s,
+            b: s.as_bytes(),
+            i: 0,
+        })
     }
 
     fn lit(&mut self, s: &[u8]) -> Option<()> {
@@ -95,8 +102,8 @@ impl<'a> Cur<'a> {
                 return None;
             }
         }
-        let text = std::str::from_utf8(&self.b[start..self.i]).ok()?;
-        let v: f64 = text.parse().ok()?;
+        // ASCII from `start` to `i`, so both are character boundaries.
+        let v: f64 = self.s.get(start..self.i)?.parse().ok()?;
         // serde_json refuses numbers beyond f64's range; let it say so.
         v.is_finite().then_some(v)
     }
@@ -146,7 +153,7 @@ impl<'a> Cur<'a> {
 }
 
 pub(crate) fn accel(data: &[u8]) -> Option<AccelMsg> {
-    let mut c = Cur::new(data);
+    let mut c = Cur::new(data)?;
     let timestamp = c.timestamp()?;
     c.lit(br#","accel_mps2":"#)?;
     let accel_mps2 = c.f64()?;
@@ -174,7 +181,7 @@ pub(crate) fn accel(data: &[u8]) -> Option<AccelMsg> {
 }
 
 pub(crate) fn accel_block(data: &[u8]) -> Option<AccelBlockIn> {
-    let mut c = Cur::new(data);
+    let mut c = Cur::new(data)?;
     let timestamp = c.timestamp()?;
     c.lit(br#","period_ns":"#)?;
     let period_ns = c.u64()?;
@@ -205,7 +212,7 @@ pub(crate) fn accel_block(data: &[u8]) -> Option<AccelBlockIn> {
 }
 
 pub(crate) fn encoder(data: &[u8]) -> Option<EncoderMsg> {
-    let mut c = Cur::new(data);
+    let mut c = Cur::new(data)?;
     let timestamp = c.timestamp()?;
     c.lit(br#","position_m":"#)?;
     let position_m = c.f64()?;
@@ -226,7 +233,7 @@ pub(crate) fn encoder(data: &[u8]) -> Option<EncoderMsg> {
 }
 
 pub(crate) fn reference(data: &[u8]) -> Option<ReferenceMsg> {
-    let mut c = Cur::new(data);
+    let mut c = Cur::new(data)?;
     let timestamp = c.timestamp()?;
     c.lit(br#","position_m":"#)?;
     let position_m = c.f64()?;
