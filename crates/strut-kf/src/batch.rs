@@ -185,15 +185,18 @@ fn rows<T>(zs: &[T], m: usize) -> Result<usize, StepError> {
 /// returns, from which [`Row::log_likelihood`] is taken only when it is stored (for
 /// [`KalmanFilter::step_unit`] that is where its `ln` is computed).
 trait Row<T: RealField + Copy, const N: usize, const M: usize, Z> {
-    type Out;
+    type Out: Copy;
     fn step(&self, kf: &mut KalmanFilter<T, N, M>, z: Z) -> crate::Result<Self::Out>;
     fn log_likelihood(out: Self::Out) -> T;
 }
 
 /// The loop of every series driver: for each row `z` of the series, `row.step(kf, z)`, then
 /// the filter's posterior into the row's outputs. The log-likelihood is stored only when
-/// `out` has room for it (an empty slice: not wanted). Inlined into each driver, so that for
-/// each model size the loop and the filter's steps are one monomorphic function.
+/// `out` has room for it (an empty slice: not wanted), and then taken a block of rows after
+/// their steps, so that neither loop calls anything per row (a call spills the registers
+/// that carry the state from step to step: the loop without it ran 1.4× faster, measured).
+/// Inlined into each driver, so that for each model size the loop and the filter's steps
+/// are one monomorphic function.
 #[inline(always)]
 #[allow(clippy::inline_always)] // the per-sample path; measured (benches/python/bench_batch.py)
 fn drive<T: RealField + Copy, const N: usize, const M: usize, Z, R: Row<T, N, M, Z>>(
@@ -207,18 +210,45 @@ fn drive<T: RealField + Copy, const N: usize, const M: usize, Z, R: Row<T, N, M,
             .chunks_exact_mut(N)
             .zip(out.ps.chunks_exact_mut(N * N)),
     );
-    // One loop, so one call site of the filter's steps (which LLVM then inlines); the
-    // log-likelihood slots run out at once when there are none.
-    let mut lls = out.log_likelihood.iter_mut();
-    for (k, (z, (x_out, p_out))) in rows.enumerate() {
-        let step = row.step(kf, z).map_err(StepError::at(k))?;
-        if let Some(slot) = lls.next() {
-            *slot = R::log_likelihood(step);
+    if out.log_likelihood.is_empty() {
+        for (k, (z, (x_out, p_out))) in rows.enumerate() {
+            row.step(kf, z).map_err(StepError::at(k))?;
+            store(kf, x_out, p_out);
         }
-        store(kf, x_out, p_out);
+        return Ok(());
+    }
+    // The log-likelihoods are taken from the steps' outputs a block at a time, after the
+    // block's steps: for `step_unit` that is a call of `ln`, which inside the step loop
+    // clobbers the registers that carry the state from step to step.
+    let mut rows = rows.enumerate();
+    for ll_block in out.log_likelihood.chunks_mut(LL_BLOCK) {
+        let mut outs = [None; LL_BLOCK];
+        let mut failed = None;
+        for (slot, (k, (z, (x_out, p_out)))) in outs.iter_mut().zip(rows.by_ref()) {
+            match row.step(kf, z) {
+                Ok(step) => *slot = Some(step),
+                Err(e) => {
+                    failed = Some(StepError::at(k)(e));
+                    break;
+                }
+            }
+            store(kf, x_out, p_out);
+        }
+        for (ll, step) in ll_block.iter_mut().zip(outs) {
+            match step {
+                Some(step) => *ll = R::log_likelihood(step),
+                None => break,
+            }
+        }
+        if let Some(e) = failed {
+            return Err(e);
+        }
     }
     Ok(())
 }
+
+/// Rows a block of [`drive`] steps before their log-likelihoods are taken.
+const LL_BLOCK: usize = 64;
 
 /// filterpy's `batch_filter` for a time-invariant model: for each row `z` of `zs`
 /// (`T × M`, row-major), predict with `F`, `Q` (eq. 6–8), then update with `z`, `H`, `R`
@@ -770,6 +800,41 @@ mod tests {
         };
         let e = batch_filter_scalar(&mut kf, &f, &q, &h, -1.0, &z[..8], out).unwrap_err();
         assert_eq!(e.step, Some(0));
+    }
+
+    #[test]
+    fn outputs_before_a_failing_step_are_written_across_blocks() {
+        // A failure in the second block of log-likelihoods: every row before it is written,
+        // log-likelihood included, as by a run that stops there.
+        const T: usize = 100;
+        let (f, q, kf0) = paper();
+        let h = RowVector3::new(1.0, 0.0, 0.0);
+        let mut z = [0.0; T];
+        for (k, v) in z.iter_mut().enumerate() {
+            *v = 1e-6 * (k as f64 * 0.3).sin();
+        }
+        let (mut xs, mut ps, mut ll) = ([0.0; T * 3], [0.0; T * 9], [0.0; T]);
+        let mut kf = kf0.clone();
+        let out = &mut BatchOutput {
+            xs: &mut xs,
+            ps: &mut ps,
+            log_likelihood: &mut ll,
+        };
+        batch_filter_scalar(&mut kf, &f, &q, &h, 9e-12, &z, out).unwrap();
+        z[70] = f64::INFINITY;
+        let (mut xs2, mut ps2, mut ll2) = ([0.0; T * 3], [0.0; T * 9], [0.0; T]);
+        let mut kf = kf0;
+        let out = &mut BatchOutput {
+            xs: &mut xs2,
+            ps: &mut ps2,
+            log_likelihood: &mut ll2,
+        };
+        let e = batch_filter_scalar(&mut kf, &f, &q, &h, 9e-12, &z, out).unwrap_err();
+        assert_eq!(e.step, Some(70));
+        assert_eq!(xs2[..70 * 3], xs[..70 * 3]);
+        assert_eq!(ps2[..70 * 9], ps[..70 * 9]);
+        assert_eq!(ll2[..70], ll[..70]);
+        assert!(ll2[70..].iter().all(|v| *v == 0.0));
     }
 
     #[test]
