@@ -4,8 +4,8 @@
 //! file (right schemas, channels, CRCs) whose message payloads are the fuzzer's bytes, and reads
 //! it with every reader entry point. Input: segments separated by `0xFF` (a byte that never
 //! occurs in UTF-8); a segment is `[selector][json…]`. The selector picks the topic kind
-//! (`% 6`, in `TopicKind::ALL` order), the strut (`0x80`: `leg1`), the decimated role on
-//! `/S/accel` (`0x40`), and whether `log_time` follows the message's own `"timestamp"`
+//! (`% TopicKind::ALL.len()`, in that order), the strut (`0x80`: `leg1`), the decimated role on
+//! `/S/accel` and `/S/estimate` (`0x40`), and whether `log_time` follows the message's own `"timestamp"`
 //! (default) or a counter (`0x20`, mostly a mismatch the reader must reject).
 #![no_main]
 
@@ -35,10 +35,11 @@ fn build(data: &[u8]) -> Option<Vec<u8>> {
         let Some((&sel, json)) = seg.split_first() else {
             continue;
         };
-        let ki = sel % 6;
+        let ki = sel % TopicKind::ALL.len() as u8;
         let kind = TopicKind::ALL[usize::from(ki)];
         let leg = sel & 0x80 != 0;
-        let decimated = sel & 0x40 != 0 && kind == TopicKind::Accel;
+        let decimated =
+            sel & 0x40 != 0 && matches!(kind, TopicKind::Accel | TopicKind::Estimate);
         let key = (ki, leg, decimated);
         let id = if let Some((id, _)) = channels.get(&key) {
             *id
