@@ -193,8 +193,11 @@ trait Row<T: RealField + Copy, const N: usize, const M: usize, Z> {
 /// The loop of every series driver: for each row `z` of the series, `row.step(kf, z)`, then
 /// the filter's posterior into the row's outputs. The log-likelihood is stored only when
 /// `out` has room for it (an empty slice: not wanted), and then taken a block of rows after
-/// their steps, so that neither loop calls anything per row (a call spills the registers
-/// that carry the state from step to step: the loop without it ran 1.4× faster, measured).
+/// their steps, so that no call of `ln` (step_unit's on-demand log-likelihood, libm) sits in
+/// a step loop, not even one never taken: with one loop for both cases `batch_filter`, which
+/// never takes it, ran the paper model at 34.5 instead of 24.2 ns a row (Python, `out=`
+/// reused; the code around a possible call keeps less in registers). The step itself
+/// (`step_unit`) stays a call; inlining it as well measured no faster.
 /// Inlined into each driver, so that for each model size the loop and the filter's steps
 /// are one monomorphic function.
 #[inline(always)]
@@ -218,8 +221,7 @@ fn drive<T: RealField + Copy, const N: usize, const M: usize, Z, R: Row<T, N, M,
         return Ok(());
     }
     // The log-likelihoods are taken from the steps' outputs a block at a time, after the
-    // block's steps: for `step_unit` that is a call of `ln`, which inside the step loop
-    // clobbers the registers that carry the state from step to step.
+    // block's steps: for `step_unit` that is a call of `ln`, kept out of the step loop.
     let mut rows = rows.enumerate();
     for ll_block in out.log_likelihood.chunks_mut(LL_BLOCK) {
         let mut outs = [None; LL_BLOCK];
