@@ -89,22 +89,8 @@ fn same_entries<T: RealField + Copy, const R: usize, const C: usize>(
 /// `N` (the sums of the filter sit on the step-to-step dependency chain through `P` and `x`).
 /// Fully unrolled for a fixed `N`.
 #[inline(always)]
-pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(t: [T; N], extra: T) -> T {
-    tree_sum_len(t, N, extra)
-}
-
-/// [`tree_sum`] of the first `len` entries of `t` (`len ≤ N`; the rest are ignored). Fully
-/// unrolled where `len` is a constant after inlining (the filter's loops over `i < N`).
-#[inline(always)]
-pub(crate) fn tree_sum_len<T: RealField + Copy, const N: usize>(
-    mut t: [T; N],
-    len: usize,
-    extra: T,
-) -> T {
-    let mut len = len.min(N);
-    if len == 0 {
-        return extra;
-    }
+pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra: T) -> T {
+    let mut len = N;
     let mut extra = Some(extra);
     while len > 1 {
         let half = len / 2;
@@ -122,9 +108,10 @@ pub(crate) fn tree_sum_len<T: RealField + Copy, const N: usize>(
             len = half;
         }
     }
-    match extra {
-        Some(e) => t[0] + e,
-        None => t[0],
+    match (N, extra) {
+        (0, Some(e)) => e,
+        (_, Some(e)) => t[0] + e,
+        (_, None) => t[0],
     }
 }
 
@@ -492,6 +479,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     ///
     /// `F` must be finite, `Q` finite, symmetric and positive semi-definite (checked in full
     /// only when `Q` differs from the last accepted one).
+    #[inline]
     pub fn predict(&mut self, f: &SMatrix<T, N, N>, q: &SMatrix<T, N, N>) -> Result<()> {
         let (x, p) = self.predicted(f, q)?;
         self.x = x;
@@ -700,6 +688,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
 impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
     /// Update with one scalar measurement `z = h x + v`, `v ~ N(0, r)`; the same Joseph update
     /// as [`update`](Self::update) in vector operations only.
+    #[inline]
     pub fn update_scalar(&mut self, z: T, h: &SMatrix<T, 1, N>, r: T) -> Result<Innovation<T, 1>> {
         if !(z.is_finite()) {
             return Err(Error::NonFinite { what: "z" });
@@ -722,6 +711,7 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
     /// position of eq. 9 with `index = 0`): the numbers of [`update`](Self::update) with that
     /// `H`, without any product with `H` (only column `index` of `P` is read for the gain).
     /// `index ≥ N` is [`Error::InvalidParameter`].
+    #[inline]
     pub fn update_unit(&mut self, z: T, index: usize, r: T) -> Result<Innovation<T, 1>> {
         let (x, p, k, innovation) = unit_step(&self.x, &self.p, self.gate, z, index, r)?;
         self.commit(x, p, k);
@@ -737,6 +727,7 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
     /// When the time update fails, nothing changes. When the measurement update fails
     /// (invalid `index`, `z` or `r`, `S` not positive, gated, overflow), the filter keeps the
     /// *predicted* state, as after the two separate calls, and the error is returned.
+    #[inline]
     pub fn predict_update_unit(
         &mut self,
         f: &SMatrix<T, N, N>,

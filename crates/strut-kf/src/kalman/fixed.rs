@@ -39,9 +39,7 @@
 
 use nalgebra::{RealField, SMatrix, SVector};
 
-use super::{
-    KalmanFilter, LN_2PI, all_finite, check_q, read_state, tree_sum, tree_sum_len, unit_step,
-};
+use super::{KalmanFilter, LN_2PI, all_finite, check_q, read_state, tree_sum, unit_step};
 use crate::error::{Error, Result};
 
 /// A time-invariant model `(F, Q)` for [`KalmanFilter::step_unit`], validated once.
@@ -127,61 +125,66 @@ impl<T: RealField + Copy> ScalarInnovation<T> {
     }
 }
 
-/// The products `F_ik v(k)` of row `i` of `F` with the entries `k ≥ lo` of a vector (`lo = i + 1`
-/// for a unit upper-triangular `F`, else 0), packed to the front, and how many there are.
-#[inline(always)]
-fn row_products<T: RealField + Copy, const N: usize, const UPPER: bool>(
-    f: &SMatrix<T, N, N>,
-    i: usize,
-    v: &dyn Fn(usize) -> T,
-) -> ([T; N], usize) {
-    let lo = if UPPER { i + 1 } else { 0 };
-    let t = core::array::from_fn(|t| {
-        if lo + t < N {
-            f[(i, lo + t)] * v(lo + t)
-        } else {
-            T::zero()
-        }
-    });
-    (t, N - lo)
-}
-
 /// `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` (upper triangle, mirrored). `UPPER`: `F` is unit upper
-/// triangular, its structural zeros and ones are skipped. Every sum is a balanced tree
-/// ([`tree_sum_len`]): the sums sit on the step-to-step dependency chain through `P`.
+/// triangular, its structural zeros and ones are skipped; each sum then starts from the term
+/// that needs no product (`x_i`, `P_ij`, `(F P)_ij + Q_ij`), so for `N = 3` it is as short a
+/// chain as a balanced tree. Dense `F`: balanced sums ([`tree_sum`]). Plain loops with
+/// constant trip counts: fully unrolled for small `N`, still straight loops for large `N`.
 #[inline(always)]
+#[allow(clippy::needless_range_loop)]
 fn predict_kernel<T: RealField + Copy, const N: usize, const UPPER: bool>(
     m: &FixedModel<T, N>,
     x: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
 ) -> (SVector<T, N>, SMatrix<T, N, N>) {
     let f = &m.f;
-    let zero = T::zero();
-    let row = |i: usize, v: &dyn Fn(usize) -> T| row_products::<T, N, UPPER>(f, i, v);
     let mut xn = SVector::<T, N>::zeros();
     let mut fp = SMatrix::<T, N, N>::zeros();
     for i in 0..N {
-        let (t, len) = row(i, &|k| x[k]);
-        xn[i] = tree_sum_len(t, len, if UPPER { x[i] } else { zero }); // eq. (7)
-        // Row i of F P; with UPPER only the columns j ≥ i are read below.
-        let j0 = if UPPER { i } else { 0 };
-        for j in j0..N {
-            let (t, len) = row(i, &|k| p[(k, j)]);
-            fp[(i, j)] = tree_sum_len(t, len, if UPPER { p[(i, j)] } else { zero });
+        if UPPER {
+            let mut acc = x[i];
+            for k in i + 1..N {
+                acc += f[(i, k)] * x[k];
+            }
+            xn[i] = acc; // eq. (7)
+            // Row i of F P; only the columns j ≥ i are read below.
+            for j in i..N {
+                let mut acc = p[(i, j)];
+                for k in i + 1..N {
+                    acc += f[(i, k)] * p[(k, j)];
+                }
+                fp[(i, j)] = acc;
+            }
+        } else {
+            xn[i] = tree_sum(
+                core::array::from_fn::<T, N, _>(|k| f[(i, k)] * x[k]),
+                T::zero(),
+            );
+            for j in 0..N {
+                fp[(i, j)] = tree_sum(
+                    core::array::from_fn::<T, N, _>(|k| f[(i, k)] * p[(k, j)]),
+                    T::zero(),
+                );
+            }
         }
     }
     let mut pn = SMatrix::<T, N, N>::zeros();
     for i in 0..N {
         for j in i..N {
-            // (F P Fᵀ)_ij + Q_ij = Σ_k (F P)_ik F_jk + Q_ij; with UPPER, F_jk = 0 for k < j
-            // and F_jj = 1, so (F P)_ij joins Q_ij as the term off the products. Eq. (8).
-            let (t, len) = row(j, &|k| fp[(i, k)]);
-            let extra = if UPPER {
-                fp[(i, j)] + m.q[(i, j)]
+            // (F P Fᵀ)_ij + Q_ij = Σ_k (F P)_ik F_jk + Q_ij, eq. (8); with UPPER, F_jk = 0 for
+            // k < j and F_jj = 1.
+            let v = if UPPER {
+                let mut acc = fp[(i, j)] + m.q[(i, j)];
+                for k in j + 1..N {
+                    acc += fp[(i, k)] * f[(j, k)];
+                }
+                acc
             } else {
-                m.q[(i, j)]
+                tree_sum(
+                    core::array::from_fn::<T, N, _>(|k| fp[(i, k)] * f[(j, k)]),
+                    m.q[(i, j)],
+                )
             };
-            let v = tree_sum_len(t, len, extra);
             pn[(i, j)] = v;
             pn[(j, i)] = v;
         }
@@ -248,9 +251,11 @@ fn posterior_ok<T: RealField + Copy, const N: usize>(
 ) -> bool {
     let zero = T::zero();
     let rows: [T; N] = core::array::from_fn(|i| {
-        let lo = i;
-        let t = core::array::from_fn::<T, N, _>(|t| if lo + t < N { p[(i, lo + t)] } else { zero });
-        tree_sum_len(t, N - lo, x[i])
+        let mut acc = x[i];
+        for j in i..N {
+            acc += p[(i, j)];
+        }
+        acc
     });
     let total = tree_sum(rows, zero);
     #[allow(clippy::eq_op)]
