@@ -116,8 +116,8 @@ pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra
 }
 
 /// The state `(x, P)` read entry by entry (`P` from its upper triangle), for the fast path
-/// [`KalmanFilter::step_unit`]. The previous step stored it entry by entry; a wide load that spans two of those
-/// stores cannot be served from the store buffer and waits until the stores *retire*, which
+/// [`KalmanFilter::step_unit`]. The previous step stored it entry by entry; a wide load that
+/// spans two of those stores cannot be served from the store buffer and waits until they *retire*, which
 /// puts the previous step's checks on the step-to-step chain (measured: 28 → 18 ns a fast step
 /// on a loaded machine, BENCHMARKS.md). `black_box` keeps LLVM from merging the scalar loads;
 /// it changes no value.

@@ -193,6 +193,18 @@ pub fn solve_dare<T: RealField + Copy, const N: usize, const M: usize>(
     })
 }
 
+/// `m x + c`, each entry a balanced sum with `c_i` inside it: only the products `m_ij x_j` and
+/// ⌈log₂(N + 1)⌉ dependent additions sit on the recursion's step-to-step chain, not N.
+#[allow(clippy::inline_always)] // the per-sample recursion: must fold into its callers
+#[inline(always)]
+fn affine<T: RealField + Copy, const N: usize>(
+    m: &SMatrix<T, N, N>,
+    x: &SVector<T, N>,
+    c: &SVector<T, N>,
+) -> SVector<T, N> {
+    SVector::from_fn(|i, _| tree_sum(core::array::from_fn::<T, N, _>(|j| m[(i, j)] * x[j]), c[i]))
+}
+
 /// A Kalman filter with the constant steady-state gain `K∞`: each [`step`](Self::step) is
 /// `x⁻ = F x`, `y = z − H x⁻`, `x = x⁻ + K∞ y` — the time-varying filter once it has
 /// converged, at a fraction of the cost. (Computed as `x ← (I − K∞H)F x + K∞ z` with the
@@ -292,24 +304,17 @@ impl<T: RealField + Copy, const N: usize, const M: usize> SteadyStateFilter<T, N
         if !all_finite(z) {
             return Err(Error::NonFinite { what: "z" });
         }
-        // x⁺ = F x + K (z − H F x) = (I − K H) F x + K z. Only `A x` is on the step-to-step
-        // dependency chain: `K z` is added inside a balanced sum (⌈log₂(N + 1)⌉ dependent
-        // additions after the products, not N).
+        // x⁺ = F x + K (z − H F x) = (I − K H) F x + K z; `K z` is off the chain ([`affine`]).
         let x = self.x;
-        let kz = mat_vec(&self.k, z);
         let y = z - mat_vec(&self.hf, &x);
-        self.x = SVector::from_fn(|i, _| {
-            tree_sum(
-                core::array::from_fn::<T, N, _>(|j| self.a[(i, j)] * x[j]),
-                kz[i],
-            )
-        });
+        self.x = affine(&self.a, &x, &mat_vec(&self.k, z));
         Ok(y)
     }
 
     /// Runs the filter over a recording: `xs[i]` = the estimate after measurement `zs[i]`, the
-    /// numbers of calling [`step`](Self::step) for each `z` in turn to rounding (tested to
-    /// 1e-12 relative).
+    /// numbers of calling [`step`](Self::step) for each `z` in turn to rounding (tested on the
+    /// paper's model: position to 1e-12 of the move, the whole state to 1e-9 relative — its
+    /// acceleration entry amplifies rounding by the large gain).
     ///
     /// Faster than a loop of `step`: the state stays in registers, and samples go in pairs
     /// with the recursion unrolled once, `x₂ = A² x₀ + A K z₁ + K z₂` (`A²`, `A K`
@@ -331,31 +336,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> SteadyStateFilter<T, N
         if !zs.iter().fold(true, |ok, z| ok & all_finite(z)) {
             return Err(Error::NonFinite { what: "z" });
         }
-        let (a, a2) = (&self.a, &self.a2);
-        let one = |x: &SVector<T, N>, kz: &SVector<T, N>| {
-            SVector::<T, N>::from_fn(|i, _| {
-                tree_sum(core::array::from_fn::<T, N, _>(|j| a[(i, j)] * x[j]), kz[i])
-            })
-        };
         let mut x = self.x;
         let mut z_pairs = zs.chunks_exact(2);
         let mut x_pairs = xs.chunks_exact_mut(2);
         for (z, out) in (&mut z_pairs).zip(&mut x_pairs) {
-            let kz1 = mat_vec(&self.k, &z[0]);
             let kz2 = mat_vec(&self.k, &z[1]);
             let akz1 = mat_vec(&self.ak, &z[0]);
-            let x1 = one(&x, &kz1);
-            x = SVector::from_fn(|i, _| {
-                tree_sum(
-                    core::array::from_fn::<T, N, _>(|j| a2[(i, j)] * x[j]),
-                    akz1[i] + kz2[i],
-                )
-            });
-            out[0] = x1;
+            out[0] = affine(&self.a, &x, &mat_vec(&self.k, &z[0]));
+            x = affine(&self.a2, &x, &(akz1 + kz2));
             out[1] = x;
         }
         for (z, out) in z_pairs.remainder().iter().zip(x_pairs.into_remainder()) {
-            x = one(&x, &mat_vec(&self.k, z));
+            x = affine(&self.a, &x, &mat_vec(&self.k, z));
             *out = x;
         }
         self.x = x;
