@@ -1,30 +1,27 @@
 //! `strut fuse`: a run through the fusion filter, streaming (bounded memory) or, with
 //! `--smooth`, whole in memory with RTS smoothing.
 
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
 use strut_io::config::{ConfigFile, config_to_json, read_config_file};
-use strut_io::{Event, ReadOptions, RunWriter};
-use strut_kf::driver::{Output, RunDriver};
-use strut_kf::fusion::{FusionConfig, FusionCounters, ProcessNoise, flags};
-use strut_kf::metrics::{ErrorStats, ReferenceComparator, compare_to_reference};
+use strut_io::pipeline::{
+    COMPARATOR_PENDING, EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions,
+    PipelineReport, default_strut, estimate_layout, write_fuse_metadata, writer_options,
+};
+use strut_io::{ReadOptions, RunWriter};
+use strut_kf::fusion::{FusionConfig, ProcessNoise};
+use strut_kf::metrics::{ErrorStats, compare_to_reference};
 use strut_kf::offline::{FuseOptions, fuse_run};
 use strut_kf::run::Run;
 use strut_kf::tune::{Objective, TuneOptions, tune};
 
 use crate::WriteArgs;
-use crate::common::{
-    CliError, CmdResult, EstimateEncoder, core, estimate_layout, num, progress, stats_json,
-    truncation, writer_options,
-};
+use crate::common::{CliError, CmdResult, core, num, progress, stats_json, truncation};
 
 /// Largest reference gap interpolated across (as the paper's evaluation, strut-eval).
 const MAX_GAP_NS: u64 = strut_eval::REFERENCE_MAX_GAP_NS;
-/// Estimates the streaming comparators hold while waiting for the next reference sample.
-const PENDING: usize = 8192;
 
 /// Arguments of `strut fuse`.
 #[derive(Debug, Args)]
@@ -71,26 +68,6 @@ pub struct FuseArgs {
     pub estimate_block: Option<usize>,
     #[command(flatten)]
     pub write: WriteArgs,
-}
-
-/// What a fusion pass reports.
-#[derive(Debug, Default)]
-struct Report {
-    strut: String,
-    accel: u64,
-    encoder: u64,
-    reference: u64,
-    truth: u64,
-    duplicates: u64,
-    counters: FusionCounters,
-    mean_nis: f64,
-    log_likelihood: f64,
-    position: Option<ErrorStats>,
-    velocity: Option<ErrorStats>,
-    comparator_overflow: usize,
-    messages: u64,
-    truncated: Option<String>,
-    error: Option<String>,
 }
 
 fn describe(c: &FusionConfig<f64>) -> String {
@@ -258,19 +235,19 @@ pub fn run(a: &FuseArgs) -> CmdResult {
         }
     };
     let t0 = Instant::now();
-    let report = if a.smooth {
+    let (report, error) = if a.smooth {
         let (run, trunc) = match whole {
             Some(w) => w,
             None => read_whole(a, &strut)?,
         };
-        smooth(a, run, trunc, &cfg, offset, &label)?
+        (smooth(a, run, trunc, &cfg, offset, &label)?, None)
     } else {
         drop(whole);
-        stream(a, &strut, &cfg, offset, &label)?
+        stream(a, strut, cfg, offset, label.clone())?
     };
     let elapsed = t0.elapsed().as_secs_f64();
-    print_report(a, &report, &cfg, &label, offset, elapsed);
-    if let Some(e) = &report.error {
+    print_report(a, &report, error.as_deref(), &cfg, &label, offset, elapsed);
+    if let Some(e) = &error {
         return Err(CliError::data(format!(
             "{e}\n(the {} samples before it were fused and written to {})",
             report.accel,
@@ -287,259 +264,53 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// `strut` when the file has it, else the file's only strut.
-fn default_strut(path: &Path) -> Result<String, CliError> {
-    let default = strut_io::schema::DEFAULT_STRUT;
-    // The strut list comes from the first records; a one-event peek is enough.
-    match strut_io::events(path, default, &ReadOptions::allow_truncated()) {
-        Ok(mut ev) => match ev.next() {
-            Some(Err(strut_io::IoError::StrutNotFound { available, .. }))
-                if available.len() == 1 =>
-            {
-                Ok(available[0].clone())
-            }
-            Some(Err(e)) => Err(e.into()),
-            _ => Ok(default.to_owned()),
-        },
-        Err(strut_io::IoError::StrutNotFound { available, .. }) if available.len() == 1 => {
-            Ok(available[0].clone())
-        }
-        Err(e) => Err(e.into()),
-    }
-}
-
-fn fuse_metadata(
-    w: &mut RunWriter,
-    meta: &[(String, String)],
+/// The `fuse.*` metadata of this command's output.
+fn fuse_metadata<'a>(
     a: &FuseArgs,
-    cfg: &FusionConfig<f64>,
-    label: &str,
+    input: &'a str,
+    cfg: &'a FusionConfig<f64>,
+    label: &'a str,
     offset: f64,
-) -> Result<(), CliError> {
-    let mut seen = std::collections::HashSet::new();
-    for (k, v) in meta {
-        if k.starts_with("fuse.") || !seen.insert(k.as_str()) {
-            continue;
-        }
-        w.set_metadata(k, v)?;
-    }
-    w.set_metadata("fuse.input", &a.input.display().to_string())?;
-    w.set_metadata("fuse.config", label)?;
-    w.set_metadata("fuse.config_json", &config_to_json(cfg))?;
-    w.set_metadata("fuse.smooth", if a.smooth { "true" } else { "false" })?;
-    w.set_metadata("fuse.accel_offset_mps2", &format!("{offset:?}"))?;
-    w.set_metadata("fuse.encoder_latency_s", &format!("{:?}", a.latency_s))?;
-    w.set_metadata("fuse.flags", &crate::common::FLAG_NAMES.join(","))?;
-    w.set_metadata("fuse.estimate_every", &a.estimate_every.to_string())?;
-    Ok(())
-}
-
-/// The streaming state of one pass.
-struct Pass<'a> {
-    strut: &'a str,
-    w: RunWriter,
-    driver: RunDriver<f64>,
-    enc: EstimateEncoder,
-    pos: Box<ReferenceComparator<PENDING>>,
-    vel: Box<ReferenceComparator<PENDING>>,
-    ref_q: VecDeque<(u64, f64, bool)>,
-    truth_q: VecDeque<(u64, f64)>,
-    every: u64,
-    k: u64,
-}
-
-impl Pass<'_> {
-    fn output(&mut self, o: Option<Output<f64>>) -> Result<(), CliError> {
-        let Some(o) = o else { return Ok(()) };
-        let t = o.estimate.t_ns;
-        // Reference samples up to the estimate's time first (the comparator's order).
-        while let Some(&(tr, v, ok)) = self.ref_q.front() {
-            if tr > t {
-                break;
-            }
-            self.pos.push_reference(tr, v, ok);
-            self.ref_q.pop_front();
-        }
-        while let Some(&(tr, v)) = self.truth_q.front() {
-            if tr > t {
-                break;
-            }
-            self.vel.push_reference(tr, v, true);
-            self.truth_q.pop_front();
-        }
-        self.pos.push_estimate(t, o.estimate.position_m);
-        self.vel.push_estimate(t, o.estimate.velocity_mps);
-        let k = self.k;
-        self.k += 1;
-        let events = flags::GATED
-            | flags::DROPOUT
-            | flags::ACCEL_INVALID
-            | flags::ENCODER_INVALID
-            | flags::OUT_OF_ORDER;
-        if k.is_multiple_of(self.every) || o.estimate.flags & events != 0 {
-            let s = self.enc.sample(&o.estimate, o.fix.as_ref());
-            self.w.write_estimate(self.strut, t, s)?;
-        }
-        Ok(())
-    }
-
-    fn flush_refs(&mut self) {
-        for (t, v, ok) in self.ref_q.drain(..) {
-            self.pos.push_reference(t, v, ok);
-        }
-        for (t, v) in self.truth_q.drain(..) {
-            self.vel.push_reference(t, v, true);
-        }
+) -> FuseMetadata<'a> {
+    FuseMetadata {
+        input,
+        config_label: label,
+        config: cfg,
+        smooth: a.smooth,
+        accel_offset_mps2: offset,
+        encoder_latency_s: a.latency_s,
+        estimate_every: a.estimate_every,
     }
 }
 
-/// Streams the file: events → driver → writer, never holding the run.
-#[allow(clippy::too_many_lines)] // one event loop
+/// The streaming pass ([`strut_io::pipeline::fuse_file`]): its report, and the error that
+/// ended it early (the output then holds everything before it).
 fn stream(
     a: &FuseArgs,
-    strut: &str,
-    cfg: &FusionConfig<f64>,
+    strut: String,
+    cfg: FusionConfig<f64>,
     offset: f64,
-    label: &str,
-) -> Result<Report, CliError> {
-    // Decompression and decoding on a second thread (compression on a third).
-    let mut ev = strut_io::events(
-        &a.input,
-        strut,
-        &ReadOptions::allow_truncated().background(true),
-    )?;
-    // Look ahead to the second accelerometer sample for the rate (the output's layout).
-    let mut head: Vec<Event> = Vec::new();
-    let mut accel_seen = Vec::new();
-    let mut first_err = None;
-    while accel_seen.len() < 2 && head.len() < 100_000 {
-        match ev.next() {
-            Some(Ok(e)) => {
-                if let Event::Accel { t_ns, .. } = &e {
-                    accel_seen.push(*t_ns);
-                }
-                head.push(e);
-            }
-            Some(Err(e)) => {
-                first_err = Some(e);
-                break;
-            }
-            None => break,
-        }
-    }
-    if head.is_empty()
-        && let Some(e) = first_err
-    {
-        return Err(e.into());
-    }
-    let rate = match accel_seen.as_slice() {
-        [a0, a1, ..] if a1 > a0 => Some(1e9 / (a1 - a0) as f64),
-        _ => None,
-    };
-    let opts = writer_options(a.write.compression.into(), a.write.block, rate)
-        .estimate_layout(estimate_layout(a.estimate_block, rate, a.estimate_every));
-    let mut w = RunWriter::create(&a.output, &opts)?;
-    w.add_strut(strut)?;
-    fuse_metadata(&mut w, &ev.metadata(), a, cfg, label, offset)?;
-    let latency_ns = (a.latency_s * 1e9).round() as u64;
-    let driver = RunDriver::new(*cfg)
-        .map_err(core("fusion configuration"))?
-        .with_latency_ns(latency_ns);
-    let mut p = Pass {
-        strut,
-        w,
-        driver,
-        enc: EstimateEncoder::default(),
-        pos: Box::new(ReferenceComparator::new(MAX_GAP_NS)),
-        vel: Box::new(ReferenceComparator::new(MAX_GAP_NS)),
-        ref_q: VecDeque::new(),
-        truth_q: VecDeque::new(),
-        every: a.estimate_every,
-        k: 0,
-    };
-    let mut rep = Report {
-        strut: strut.to_owned(),
-        ..Report::default()
-    };
+    label: String,
+) -> Result<(PipelineReport, Option<String>), CliError> {
+    let mut opts = PipelineOptions::new(strut, cfg, MAX_GAP_NS);
+    opts.accel_offset_mps2 = offset;
+    opts.encoder_latency_s = a.latency_s;
+    opts.estimate_every = a.estimate_every;
+    opts.estimate_block = a.estimate_block;
+    opts.accel_block = a.write.block;
+    opts.compression = a.write.compression.into();
+    opts.input_label = Some(a.input.display().to_string());
+    opts.config_label = label;
     let pb = progress(&format!("fusing {}", a.input.display()));
-    let mut last_accel: Option<u64> = None;
-    let mut error = first_err.map(|e| e.to_string());
-    let mut items = head.into_iter().map(Ok).chain(std::iter::from_fn(|| {
-        if error.is_some() { None } else { ev.next() }
-    }));
-    let mut stream_err = None;
-    loop {
-        let e = match items.next() {
-            Some(Ok(e)) => e,
-            Some(Err(e)) => {
-                stream_err = Some(e.to_string());
-                break;
-            }
-            None => break,
-        };
-        match e {
-            Event::Accel { t_ns, sample } => {
-                rep.accel += 1;
-                if rep.accel.is_multiple_of(1 << 16) {
-                    pb.set_position(rep.accel);
-                }
-                if last_accel == Some(t_ns) {
-                    rep.duplicates += 1;
-                }
-                last_accel = Some(t_ns);
-                p.w.write_accel(strut, t_ns, &sample)?;
-                let o = p
-                    .driver
-                    .accel(t_ns, sample.accel_mps2 - offset, sample.valid, &mut ());
-                p.output(o)?;
-            }
-            Event::Encoder { t_ns, sample } => {
-                rep.encoder += 1;
-                p.w.write_encoder(strut, t_ns, &sample)?;
-                let o = p
-                    .driver
-                    .encoder(t_ns, sample.position_m, sample.valid, &mut ());
-                p.output(o)?;
-            }
-            Event::Reference { t_ns, sample } => {
-                rep.reference += 1;
-                p.w.write_reference(strut, t_ns, &sample)?;
-                p.ref_q.push_back((t_ns, sample.position_m, sample.valid));
-            }
-            Event::Truth { t_ns, sample } => {
-                rep.truth += 1;
-                p.w.write_truth(strut, t_ns, &sample)?;
-                p.truth_q.push_back((t_ns, sample.velocity_mps));
-            }
-            _ => {}
-        }
-    }
-    drop(items);
-    let last = p.driver.finish();
-    p.output(last)?;
-    p.flush_refs();
+    let r = strut_io::pipeline::fuse_file_with_progress(&a.input, &a.output, &opts, &mut |n| {
+        pb.set_position(n);
+    });
     pb.finish_and_clear();
-    rep.error = error.take().or(stream_err);
-    rep.truncated = ev.truncated().map(ToString::to_string);
-    rep.counters = *p.driver.filter().counters();
-    rep.mean_nis = p.driver.mean_nis();
-    rep.log_likelihood = p.driver.log_likelihood();
-    if rep.reference > 0 {
-        rep.position = p.pos.finish().ok();
+    match r {
+        Ok(rep) => Ok((rep, None)),
+        Err(PipelineError::Input { error, report }) => Ok((*report, Some(error.to_string()))),
+        Err(e) => Err(e.into()),
     }
-    if rep.truth > 0 {
-        rep.velocity = p.vel.finish().ok();
-    }
-    // A comparator without a single reference sample compares nothing; its backlog is not a
-    // shortfall worth a note (the velocity one in every file without truth).
-    rep.comparator_overflow = if rep.reference > 0 {
-        p.pos.overflowed()
-    } else {
-        0
-    } + if rep.truth > 0 { p.vel.overflowed() } else { 0 };
-    let stats = p.w.finish()?;
-    rep.messages = stats.messages;
-    Ok(rep)
 }
 
 /// The whole run in memory, forward filter + RTS smoother.
@@ -550,7 +321,7 @@ fn smooth(
     cfg: &FusionConfig<f64>,
     offset: f64,
     label: &str,
-) -> Result<Report, CliError> {
+) -> Result<PipelineReport, CliError> {
     let mut pre = run.clone();
     for x in &mut pre.accel.accel_mps2 {
         *x -= offset;
@@ -573,19 +344,17 @@ fn smooth(
         .map(|(e, f)| (e.t_ns, enc.sample(e, f.as_ref()).clone()))
         .collect();
     let t: Vec<u64> = es.iter().map(|e| e.t_ns).collect();
-    let mut rep = Report {
-        strut: run.strut.clone(),
-        accel: run.accel.len() as u64,
-        encoder: run.encoder.len() as u64,
-        reference: run.reference.as_ref().map_or(0, |r| r.len() as u64),
-        truth: run.truth.as_ref().map_or(0, |r| r.t_ns.len() as u64),
-        duplicates: run.accel.t_ns.windows(2).filter(|w| w[0] == w[1]).count() as u64,
-        counters: fused.counters,
-        mean_nis: fused.mean_nis,
-        log_likelihood: fused.log_likelihood,
-        truncated,
-        ..Report::default()
-    };
+    let mut rep = PipelineReport::default();
+    rep.strut.clone_from(&run.strut);
+    rep.accel = run.accel.len() as u64;
+    rep.encoder = run.encoder.len() as u64;
+    rep.reference = run.reference.as_ref().map_or(0, |r| r.len() as u64);
+    rep.truth = run.truth.as_ref().map_or(0, |r| r.t_ns.len() as u64);
+    rep.duplicate_accel_times = run.accel.t_ns.windows(2).filter(|w| w[0] == w[1]).count() as u64;
+    rep.counters = fused.counters;
+    rep.mean_nis = fused.mean_nis;
+    rep.log_likelihood = fused.log_likelihood;
+    rep.truncated = truncated;
     if let Some(r) = run.reference.as_ref().filter(|r| !r.is_empty()) {
         let p: Vec<f64> = es.iter().map(|e| e.position_m).collect();
         rep.position =
@@ -602,7 +371,8 @@ fn smooth(
     let mut w = RunWriter::create(&a.output, &opts)?;
     w.add_strut(&run.strut)?;
     let meta = std::mem::take(&mut run.metadata);
-    fuse_metadata(&mut w, &meta, a, cfg, label, offset)?;
+    let input = a.input.display().to_string();
+    write_fuse_metadata(&mut w, &meta, &fuse_metadata(a, &input, cfg, label, offset))?;
     w.write_run_with_estimates(&run, &estimates)?;
     rep.messages = w.finish()?.messages;
     Ok(rep)
@@ -611,7 +381,8 @@ fn smooth(
 #[allow(clippy::too_many_lines)] // the JSON object and the text report
 fn print_report(
     a: &FuseArgs,
-    r: &Report,
+    r: &PipelineReport,
+    error: Option<&str>,
     cfg: &FusionConfig<f64>,
     label: &str,
     offset: f64,
@@ -633,7 +404,7 @@ fn print_report(
                 "encoder": r.encoder,
                 "reference": r.reference,
                 "truth": r.truth,
-                "duplicate_accel_times": r.duplicates,
+                "duplicate_accel_times": r.duplicate_accel_times,
             },
             "counters": {
                 "accel_samples": c.accel_samples,
@@ -651,7 +422,7 @@ fn print_report(
             },
             "messages_written": r.messages,
             "truncated": r.truncated,
-            "error": r.error,
+            "error": error,
             "elapsed_s": elapsed_s,
             "accel_samples_per_s": rate,
         });
@@ -677,10 +448,10 @@ fn print_report(
         "samples: {} accelerometer, {} encoder, {} reference, {} truth",
         r.accel, r.encoder, r.reference, r.truth
     );
-    if r.duplicates > 0 {
+    if r.duplicate_accel_times > 0 {
         println!(
             "note: {} accelerometer samples share a timestamp with the one before (kept, in file order)",
-            r.duplicates
+            r.duplicate_accel_times
         );
     }
     if r.position.is_some() || r.velocity.is_some() {
@@ -709,7 +480,7 @@ fn print_report(
     }
     if r.comparator_overflow > 0 {
         println!(
-            "note: {} estimates were not compared (more than {PENDING} between two reference samples)",
+            "note: {} estimates were not compared (more than {COMPARATOR_PENDING} between two reference samples)",
             r.comparator_overflow
         );
     }

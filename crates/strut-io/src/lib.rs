@@ -6,7 +6,9 @@
 //! contract is `docs/mcap-schema.md`; Foxglove, the Python `mcap` package and `@mcap/core` open
 //! these files with nothing else installed.
 //!
-//! The in-memory form is the core's run model ([`strut_kf::run::Run`]).
+//! The in-memory form is the core's run model ([`strut_kf::run::Run`]). [`pipeline`] is the
+//! streaming read → fuse → write pass of `strut fuse`; [`synthetic`] writes the long synthetic
+//! runs its throughput is measured on.
 //!
 //! ```
 //! use strut_io::{read_run, write_run, WriterOptions};
@@ -35,9 +37,11 @@ pub mod config;
 mod error;
 mod fastjson;
 mod inspect;
+pub mod pipeline;
 mod read;
 pub mod schema;
 mod sink;
+pub mod synthetic;
 mod write;
 
 pub use error::{IoError, Location};
