@@ -102,17 +102,6 @@ pub struct BenchGenArgs {
 /// accelerometer noise and bias, quantised encoder, laser) — written sample by sample, never
 /// held in memory.
 pub fn bench_gen(a: &BenchGenArgs) -> CmdResult {
-    let ok = |v: f64| v.is_finite() && v > 0.0;
-    if !ok(a.duration_s)
-        || !ok(a.rate_hz)
-        || !ok(a.encoder_hz)
-        || !a.reference_hz.is_finite()
-        || a.reference_hz < 0.0
-    {
-        return Err(CliError::usage(
-            "--duration-s, --rate-hz and --encoder-hz must be > 0, --reference-hz >= 0",
-        ));
-    }
     let run = SyntheticRun {
         duration_s: a.duration_s,
         rate_hz: a.rate_hz,
@@ -123,6 +112,11 @@ pub fn bench_gen(a: &BenchGenArgs) -> CmdResult {
         compression: a.write.compression.into(),
         block: a.write.block,
     };
+    if !run.is_valid() {
+        return Err(CliError::usage(
+            "--duration-s, --rate-hz and --encoder-hz must be > 0, --reference-hz >= 0",
+        ));
+    }
     let pb = progress("generating");
     let t0 = Instant::now();
     let stats = write_synthetic(&a.output, &run, &mut |n| pb.set_position(n))?;

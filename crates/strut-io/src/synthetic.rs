@@ -51,6 +51,19 @@ impl Default for SyntheticRun {
     }
 }
 
+impl SyntheticRun {
+    /// Whether the duration and the accelerometer and encoder rates are finite and > 0, and
+    /// the reference rate finite and >= 0 ([`write_synthetic`] refuses anything else).
+    pub fn is_valid(&self) -> bool {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        ok(self.duration_s)
+            && ok(self.rate_hz)
+            && ok(self.encoder_hz)
+            && self.reference_hz.is_finite()
+            && self.reference_hz >= 0.0
+    }
+}
+
 /// Samples and messages [`write_synthetic`] wrote.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SyntheticStats {
@@ -95,13 +108,7 @@ pub fn write_synthetic(
     a: &SyntheticRun,
     progress: &mut dyn FnMut(u64),
 ) -> Result<SyntheticStats, IoError> {
-    let ok = |v: f64| v.is_finite() && v > 0.0;
-    if !ok(a.duration_s)
-        || !ok(a.rate_hz)
-        || !ok(a.encoder_hz)
-        || !a.reference_hz.is_finite()
-        || a.reference_hz < 0.0
-    {
+    if !a.is_valid() {
         return Err(IoError::InvalidInput {
             path: path.to_owned(),
             detail:

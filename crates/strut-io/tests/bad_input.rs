@@ -6,9 +6,6 @@
 
 mod common;
 
-use std::collections::BTreeMap;
-use std::io::BufWriter;
-
 use common::{assert_runs_bit_identical, make_run};
 use strut_io::{
     AccelLayout, AccelSample, Compression, DuplicatePolicy, IoError, ReadOptions, RunWriter,
@@ -25,27 +22,7 @@ fn tmp(name: &str) -> std::path::PathBuf {
 /// Writes raw messages `(topic, schema name, log_time, json)` with the mcap crate itself.
 fn raw_file(name: &str, msgs: &[(&str, &str, u64, &str)]) -> std::path::PathBuf {
     let path = tmp(name);
-    let f = std::fs::File::create(&path).unwrap();
-    let mut w = mcap::WriteOptions::new().create(BufWriter::new(f)).unwrap();
-    let mut chans: BTreeMap<String, (u16, u32)> = BTreeMap::new();
-    for (topic, schema, t, json) in msgs {
-        let entry = chans.entry((*topic).to_owned()).or_insert_with(|| {
-            let sid = w.add_schema(schema, "jsonschema", b"{}").unwrap();
-            (
-                w.add_channel(sid, topic, "json", &BTreeMap::new()).unwrap(),
-                0,
-            )
-        });
-        let header = mcap::records::MessageHeader {
-            channel_id: entry.0,
-            sequence: entry.1,
-            log_time: *t,
-            publish_time: *t,
-        };
-        entry.1 += 1;
-        w.write_to_known_channel(&header, json.as_bytes()).unwrap();
-    }
-    w.finish().unwrap();
+    common::raw_mcap(&path, msgs);
     path
 }
 

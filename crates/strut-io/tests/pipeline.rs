@@ -5,8 +5,8 @@
 // Exact float comparisons are the point of these tests.
 #![allow(clippy::float_cmp)]
 
-use std::collections::BTreeMap;
-use std::io::BufWriter;
+mod common;
+
 use std::path::PathBuf;
 
 use strut_io::pipeline::{FLAG_NAMES, PipelineError, PipelineOptions, fuse_file};
@@ -169,33 +169,6 @@ fn truncated_input_is_used_up_to_the_cut_and_reported() {
     );
 }
 
-/// Writes raw messages `(topic, schema name, log_time, json)` with the mcap crate itself.
-fn raw_file(name: &str, msgs: &[(&str, &str, u64, String)]) -> PathBuf {
-    let path = tmp(name);
-    let f = std::fs::File::create(&path).unwrap();
-    let mut w = mcap::WriteOptions::new().create(BufWriter::new(f)).unwrap();
-    let mut chans: BTreeMap<String, (u16, u32)> = BTreeMap::new();
-    for (topic, schema, t, json) in msgs {
-        let entry = chans.entry((*topic).to_owned()).or_insert_with(|| {
-            let sid = w.add_schema(schema, "jsonschema", b"{}").unwrap();
-            (
-                w.add_channel(sid, topic, "json", &BTreeMap::new()).unwrap(),
-                0,
-            )
-        });
-        let header = mcap::records::MessageHeader {
-            channel_id: entry.0,
-            sequence: entry.1,
-            log_time: *t,
-            publish_time: *t,
-        };
-        entry.1 += 1;
-        w.write_to_known_channel(&header, json.as_bytes()).unwrap();
-    }
-    w.finish().unwrap();
-    path
-}
-
 fn accel_json(t: u64) -> String {
     format!(
         r#"{{"timestamp":{{"sec":{},"nsec":{}}},"accel_mps2":0.0,"valid":true}}"#,
@@ -206,10 +179,8 @@ fn accel_json(t: u64) -> String {
 
 #[test]
 fn foreign_mcap_is_an_io_error_and_writes_nothing() {
-    let path = raw_file(
-        "foreign.mcap",
-        &[("/camera/image", "sensor_msgs/Image", 1, "{}".to_owned())],
-    );
+    let path = tmp("foreign.mcap");
+    common::raw_mcap(&path, &[("/camera/image", "sensor_msgs/Image", 1, "{}")]);
     let out = tmp("foreign-out.mcap");
     let err = fuse_file(&path, &out, &opts()).unwrap_err();
     assert!(
@@ -227,7 +198,12 @@ fn time_going_backwards_ends_the_pass_with_what_came_before_written() {
         .map(|k| ("/strut/accel", accel, k * MS, accel_json(k * MS)))
         .collect();
     msgs.push(("/strut/accel", accel, 10 * MS, accel_json(10 * MS)));
-    let path = raw_file("backwards.mcap", &msgs);
+    let msgs: Vec<(&str, &str, u64, &str)> = msgs
+        .iter()
+        .map(|(a, b, t, j)| (*a, *b, *t, j.as_str()))
+        .collect();
+    let path = tmp("backwards.mcap");
+    common::raw_mcap(&path, &msgs);
     let out = tmp("backwards-out.mcap");
     let err = fuse_file(&path, &out, &opts()).unwrap_err();
     let PipelineError::Input { error, report } = err else {

@@ -224,3 +224,32 @@ pub fn assert_runs_bit_identical(a: &Run, b: &Run) {
     mb.sort();
     assert_eq!(ma, mb, "metadata");
 }
+
+/// Writes raw messages `(topic, schema name, log_time, json)` to `path` with the mcap crate
+/// itself (schemas `{}`): files the strut-io writer would refuse to write.
+pub fn raw_mcap(path: &std::path::Path, msgs: &[(&str, &str, u64, &str)]) {
+    use std::collections::BTreeMap;
+    let f = std::fs::File::create(path).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(f))
+        .unwrap();
+    let mut chans: BTreeMap<String, (u16, u32)> = BTreeMap::new();
+    for (topic, schema, t, json) in msgs {
+        let entry = chans.entry((*topic).to_owned()).or_insert_with(|| {
+            let sid = w.add_schema(schema, "jsonschema", b"{}").unwrap();
+            (
+                w.add_channel(sid, topic, "json", &BTreeMap::new()).unwrap(),
+                0,
+            )
+        });
+        let header = mcap::records::MessageHeader {
+            channel_id: entry.0,
+            sequence: entry.1,
+            log_time: *t,
+            publish_time: *t,
+        };
+        entry.1 += 1;
+        w.write_to_known_channel(&header, json.as_bytes()).unwrap();
+    }
+    w.finish().unwrap();
+}
