@@ -75,6 +75,7 @@ __all__ = [
     "fit_tumble",
     "fuse",
     "inertial_only",
+    "output_pool_info",
     "paper_f",
     "paper_q",
     "paper_q_printed",
@@ -84,7 +85,9 @@ __all__ = [
     "q_sweep",
     "random_walk_sigma",
     "read_run",
+    "release_output_pool",
     "rts_smooth",
+    "set_output_pool",
     "simulate",
     "static_mean",
     "steady_state_gain",
@@ -298,7 +301,11 @@ def batch_filter(
 
     Returns:
         ``(xs, Ps)``: posterior means ``(T, N)`` and covariances ``(T, N, N)`` (the arrays
-        of ``out`` when given).
+        of ``out`` when given). Without ``out``, outputs of at least 1 MiB are views of
+        buffers of the extension's output pool (``xs.base``; ``owndata`` is False, the
+        arrays are writeable, aligned, C-contiguous float64): once every view of a result
+        is gone, its buffers serve the next call, so a loop that drops each result runs on
+        pages already mapped, as with ``out=``. See :func:`output_pool_info`.
 
     Raises:
         ShapeError: wrong shapes (``out`` included). InvalidParameterError: sizes out of
@@ -360,11 +367,52 @@ def batch_filter_many(
 
     Returns:
         ``(xs, Ps)``: the means ``(T, K, N)`` after every step and the final covariances
-        ``(K, N, N)``.
+        ``(K, N, N)``. ``xs``, when at least 1 MiB, is a view of an output-pool buffer, as
+        for :func:`batch_filter`.
 
     Raises:
         ShapeError: wrong shapes. InvalidParameterError: H not a unit row, threads < 1, N
         outside 1..9. NonFiniteError, NotPositiveDefiniteError, NotSymmetricError: bad inputs.
+    """
+
+def output_pool_info() -> dict[str, Union[bool, int]]:
+    """The state of the output pool of :func:`batch_filter`, :func:`batch_filter_ll` and
+    :func:`batch_filter_many`.
+
+    Fresh outputs of at least ``min_bytes`` (1 MiB) are views of buffers the pool keeps:
+    when every view of a result (slices, ``.base``, memoryviews included) is gone, the
+    buffer is idle and the next output of ``len`` to ``2 len`` entries is written into it
+    instead of into new memory. Pages of new large arrays are zeroed by the kernel on first
+    touch (≈ 10 ns a sample of ``batch_filter``'s ~100 bytes of outputs); reused ones are
+    not. A buffer still used by a live array is never handed out, from any thread. The pool
+    keeps at most ``max_buffers`` (8) buffers and ``max_bytes`` in all (512 MiB by default,
+    buffers in use included; idle ones are evicted, least recently used first, to make room,
+    and outputs that do not fit are not pooled). Set the bound with :func:`set_output_pool`
+    or, at import, the environment variable ``STRUT_KF_OUTPUT_POOL_MB`` (MiB; 0 = off).
+
+    Returns:
+        ``enabled``, ``max_bytes``, ``max_buffers``, ``min_bytes``, ``buffers`` and
+        ``bytes`` (kept, in use or idle), ``idle_buffers``, ``idle_bytes``, and since import
+        or the last :func:`set_output_pool`: ``reuses`` (outputs written into an idle
+        buffer) and ``allocations`` (buffers allocated and kept).
+    """
+
+def release_output_pool() -> int:
+    """Forgets every buffer of the output pool.
+
+    Idle buffers are freed now; buffers still used by results are freed with their last
+    view, as any NumPy array. The pool stays on and fills again with later calls.
+
+    Returns:
+        The bytes of the idle buffers freed.
+    """
+
+def set_output_pool(max_bytes: int) -> None:
+    """Sets the bound of the output pool in bytes (0 turns it off), releases its buffers
+    (:func:`release_output_pool`) and zeroes its counters.
+
+    Raises:
+        OverflowError: ``max_bytes`` negative.
     """
 
 def rts_smooth(xs: ArrayLike, Ps: ArrayLike, Fs: ArrayLike, Qs: ArrayLike) -> tuple[_F64, _F64]:

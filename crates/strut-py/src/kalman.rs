@@ -18,6 +18,7 @@ use strut_kf::{Error, steady_state};
 use crate::convert::{Arr, MAX_M, array, check_m, check_n, opt_array, rows_of, smat, svec};
 use crate::dispatch::{with_n, with_nm};
 use crate::error::{PyStrutErr, param_err, shape_err};
+use crate::pool;
 
 /// Largest control-input dimension of `predict(..., B, u)`.
 const MAX_U: usize = 9;
@@ -434,18 +435,17 @@ type BatchArrays<'py> = (
     Option<Bound<'py, PyArray1<f64>>>,
 );
 
-/// Fresh output arrays for `t` steps of an `n`-state filter, **uninitialised** (`numpy.empty`,
-/// not `zeros`: zeroing would write every page once more before the filter writes it — for
-/// these sizes NumPy's `calloc` memsets reused heap memory). Nothing reads them before the
-/// core has written every entry: on an error they are dropped unseen. Made by NumPy itself
-/// (a few µs) rather than by the unsafe `PyArray::new`, so that a failed allocation is
-/// Python's `MemoryError`, not a panic.
+/// Fresh output arrays for `t` steps of an `n`-state filter, **uninitialised**: large ones
+/// are views of the extension's output pool ([`crate::pool`], warm pages of dropped results
+/// reused), the others `numpy.empty` (not `zeros`: zeroing would write every page once more
+/// before the filter writes it). Nothing reads them before the core has written every entry:
+/// on an error they are dropped unseen. Made by NumPy (a few µs) rather than by the unsafe
+/// `PyArray::new`, so that a failed allocation is Python's `MemoryError`, not a panic.
 fn fresh_outputs(py: Python<'_>, t: usize, n: usize, want_ll: bool) -> PyResult<BatchArrays<'_>> {
-    let empty = py.import("numpy")?.getattr("empty")?;
-    let xs = empty.call1(((t, n),))?.cast_into::<PyArray2<f64>>()?;
-    let ps = empty.call1(((t, n, n),))?.cast_into::<PyArray3<f64>>()?;
+    let xs = pool::empty(py, &[t, n])?;
+    let ps = pool::empty(py, &[t, n, n])?;
     let ll = if want_ll {
-        Some(empty.call1(((t,),))?.cast_into::<PyArray1<f64>>()?)
+        Some(pool::empty(py, &[t])?)
     } else {
         None
     };
@@ -831,7 +831,10 @@ pub fn batch_filter_many<'py>(
     t.checked_mul(k)
         .and_then(|v| v.checked_mul(n))
         .ok_or_else(|| param_err("zs is too long".to_owned()))?;
-    let xs = PyArray3::<f64>::zeros(py, [t, k, n], false);
+    // Every entry of `xs` is written by the bank (each step's row of every filter), so it may
+    // come from the output pool uninitialised; `ps` is small and zeroed (a filter the bank
+    // could not report keeps zeros).
+    let xs = pool::empty::<numpy::Ix3>(py, &[t, k, n])?;
     let ps = PyArray3::<f64>::zeros(py, [k, n, n], false);
     {
         let (mut xw, mut pw) = (xs.readwrite(), ps.readwrite());

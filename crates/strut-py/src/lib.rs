@@ -14,6 +14,7 @@ mod eval;
 mod fusion;
 mod kalman;
 mod models;
+mod pool;
 mod run;
 mod sensors;
 
@@ -39,6 +40,8 @@ mod _native {
         constant_velocity, constant_velocity_discrete, paper_f, paper_q, paper_q_printed,
     };
     #[pymodule_export]
+    use crate::pool::{output_pool_info, release_output_pool, set_output_pool};
+    #[pymodule_export]
     use crate::run::{Run, presets, read_run, simulate, write_run};
     #[pymodule_export]
     use crate::sensors::{
@@ -48,6 +51,7 @@ mod _native {
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        crate::pool::init_from_env(m.py())?;
         super::add_constants(m)
     }
 }
