@@ -6,9 +6,14 @@ Prints, in one process and on the same measurements (encoder positions of a rand
 the paper's F, Q of eq. 7-8, H = [1 0 0], R = (3 µm)²):
 
 - ``strut_kf.batch_filter`` (1e6 samples) with fresh outputs, as filterpy allocates its own:
-  the means ``(T, 3)`` and covariances ``(T, 3, 3)`` are new NumPy arrays every call, so the
-  figure includes allocating and first-touching their ~100 bytes a sample (~100 MB: fresh
-  pages from the kernel, which zeroes them);
+  the means ``(T, 3)`` and covariances ``(T, 3, 3)`` are new NumPy arrays every call (~100
+  bytes a sample, ~100 MB). Each call's result is dropped before the next, as in a tuning or
+  Monte-Carlo loop, so from the second call on the extension's output pool
+  (``strut_kf.output_pool_info``) hands out the buffers of the dropped result, pages already
+  mapped; the first call of the process, or one after ``release_output_pool``, gets fresh
+  pages that the kernel zeroes;
+- the same with the pool released before every call (timed together): every call pays for
+  fresh pages, as every call did before the pool (and as with ``STRUT_KF_OUTPUT_POOL_MB=0``);
 - the same with ``out=`` arrays reused between calls (no allocation, pages already mapped);
 - ``strut_kf.batch_filter`` on filterpy's own input (the first ``--filterpy-samples``
   measurements, fresh outputs): the same inputs and outputs for both libraries. Its outputs
@@ -108,6 +113,11 @@ def main() -> None:
             lambda: strut_kf.batch_filter(x0, p0, f, q, h, r, zs),
             n,
         ),
+        "batch_filter (fresh, pool released)": (
+            lambda: (strut_kf.release_output_pool(),
+                     strut_kf.batch_filter(x0, p0, f, q, h, r, zs)),
+            n,
+        ),
         "batch_filter (out= reused)": (
             lambda: strut_kf.batch_filter(x0, p0, f, q, h, r, zs, out=out),
             n,
@@ -131,6 +141,8 @@ def main() -> None:
         ),
         "streaming predict+update pair": (run_stream, n_stream),
     }
+    if not hasattr(strut_kf, "release_output_pool"):  # an older build, without the pool
+        del cases["batch_filter (fresh, pool released)"]
     try:  # out= is new: leave it out when timing an older build
         strut_kf.batch_filter(x0, p0, f, q, h, r, zs[:1], out=(out[0][:1], out[1][:1]))
     except TypeError:
@@ -148,13 +160,13 @@ def main() -> None:
         med = statistics.median(times[name]) / count * 1e9
         ns[name] = best
         unit = "filter-step" if "many" in name else ("pair" if "pair" in name else "sample")
-        print(f"{name:<36} {count:>9}: {best:9.1f} ns/{unit} ({med:.1f})")
+        print(f"{name:<38} {count:>9}: {best:9.1f} ns/{unit} ({med:.1f})")
     fp = ns["filterpy batch_filter"]
-    for name in ("batch_filter (fresh outputs)", "batch_filter (out= reused)",
-                 "batch_filter (filterpy's samples)"):
+    for name in ("batch_filter (fresh outputs)", "batch_filter (fresh, pool released)",
+                 "batch_filter (out= reused)", "batch_filter (filterpy's samples)"):
         if name in ns:
             label = name[len("batch_filter (") : -1]
-            print(f"speed-up over filterpy, {label + ':':<20} {fp / ns[name]:6.0f} x")
+            print(f"speed-up over filterpy, {label + ':':<22} {fp / ns[name]:6.0f} x")
 
 
 if __name__ == "__main__":
