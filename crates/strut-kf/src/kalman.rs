@@ -127,9 +127,13 @@ pub(crate) fn read_state<T: RealField + Copy, const N: usize>(
     p: &SMatrix<T, N, N>,
 ) -> (SVector<T, N>, SMatrix<T, N, N>) {
     let bb = core::hint::black_box::<T>;
+    // One read per entry of the upper triangle (a `black_box` is never merged away).
+    let up: [[T; N]; N] = core::array::from_fn(|j| {
+        core::array::from_fn(|i| if i <= j { bb(p[(i, j)]) } else { T::zero() })
+    });
     (
         SVector::from_fn(|i, _| bb(x[i])),
-        SMatrix::from_fn(|i, j| bb(p[(i.min(j), i.max(j))])),
+        SMatrix::from_fn(|i, j| up[i.max(j)][i.min(j)]),
     )
 }
 

@@ -77,6 +77,77 @@ fn fast_path_matches_the_reference_with_a_dense_f_and_other_indices() {
     }
 }
 
+/// A unit upper-triangular Taylor model of `N` states (`F_ij = dtʲ⁻ⁱ / (j − i)!`) with a
+/// symmetric positive definite `Q`: the kernel that forms `P⁻` from `P` with precomputed
+/// weights for `N ≤ 4`, the two-level one above.
+fn taylor<const N: usize>(dt: f64) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+    let f = SMatrix::<f64, N, N>::from_fn(|i, j| {
+        if j < i {
+            0.0
+        } else {
+            let n = (j - i) as i32;
+            dt.powi(n) / (1..=n).map(f64::from).product::<f64>()
+        }
+    });
+    let g = SVector::<f64, N>::from_fn(|i, _| dt.powi((N - i) as i32));
+    let q = g * g.transpose() * 0.09 + SMatrix::<f64, N, N>::identity() * 1e-18;
+    (f, q)
+}
+
+/// [`compare_paths`] for any `N` (every measured index), from `P0 = diag(1e-6 · 10ⁱ)`.
+fn compare_paths_n<const N: usize>(index: usize, steps: u32) -> f64 {
+    let (f, q) = taylor::<N>(1e-3);
+    let model = FixedModel::new(f, q).unwrap();
+    assert!(model.is_unit_upper_triangular());
+    let p0 = SMatrix::<f64, N, N>::from_fn(|i, j| {
+        if i == j {
+            1e-6 * 10f64.powi(i as i32)
+        } else {
+            0.0
+        }
+    });
+    let mut fast = KalmanFilter::<f64, N, 1>::new(SVector::zeros(), p0).unwrap();
+    let mut slow = fast.clone();
+    let mut worst = 0.0_f64;
+    for k in 0..steps {
+        let zk = z(k) * 10f64.powi(index as i32);
+        let a = fast.step_unit(&model, zk, index, 9e-12).unwrap();
+        slow.predict(&f, &q).unwrap();
+        let b = slow.update_unit(zk, index, 9e-12).unwrap();
+        let rel_n = |a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, N>| (a - b).amax() / b.amax();
+        worst = worst
+            .max(rel_n(fast.p(), slow.p()))
+            .max((fast.x() - slow.x()).amax() / slow.x().amax().max(1e-300) * 1e-2)
+            .max((a.s - b.s[(0, 0)]).abs() / b.s[(0, 0)])
+            .max((a.nis - b.nis).abs() * 1e-6);
+        assert_eq!(fast.p(), &fast.p().transpose(), "P stays exactly symmetric");
+    }
+    worst
+}
+
+#[test]
+fn fast_path_matches_the_reference_for_every_size_and_index() {
+    // N ≤ 4: the prediction straight from P (precomputed weights); N = 5: the two-level
+    // unit upper-triangular kernel. Every measured state.
+    fn all<const N: usize>() {
+        for index in 0..N {
+            let worst = compare_paths_n::<N>(index, 5_000);
+            // Measured: ≤ 1.1e-12 for N ≤ 4, 2.4e-11 for N = 5 (a fifth-order Taylor model
+            // at dt = 1 ms spans 15 decades of P; the two-level kernel).
+            let tol = if N <= 4 { 1e-11 } else { 1e-10 };
+            assert!(
+                worst < tol,
+                "N {N}, index {index}: scaled difference {worst:e}"
+            );
+        }
+    }
+    all::<1>();
+    all::<2>();
+    all::<3>();
+    all::<4>();
+    all::<5>();
+}
+
 #[test]
 fn fast_path_in_f32_is_as_accurate_as_the_joseph_path() {
     // 10 kHz, r = (1 µm)²: both f32 paths against the f64 filter, position error in m.

@@ -69,6 +69,10 @@ pub struct FixedModel<T: RealField + Copy, const N: usize> {
     f: SMatrix<T, N, N>,
     q: SMatrix<T, N, N>,
     upper: bool,
+    /// For a unit upper-triangular `F` with `N ≤ KRON_MAX_N`: the prediction `F P Fᵀ` as
+    /// weights on the upper triangle of `P` (row: the entry `(i, j)` of the prediction, column:
+    /// `P_kl`, both in [`tri_index`] order), used by [`predict_kron`]. Zero otherwise.
+    kron: [[T; KRON_LEN]; KRON_LEN],
 }
 
 impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
@@ -86,7 +90,26 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             }
         }
         // Q is symmetric to √ε; the kernel reads its upper triangle.
-        Ok(Self { f, q, upper })
+        let mut kron = [[T::zero(); KRON_LEN]; KRON_LEN];
+        if upper && N <= KRON_MAX_N {
+            // (F P Fᵀ)_ij = Σ_kl F_ik F_jl P_kl; over the upper triangle of a symmetric P the
+            // weight of P_kl (k < l) collects the ordered pairs (k, l) and (l, k).
+            for i in 0..N {
+                for j in i..N {
+                    let row = &mut kron[tri_index::<N>(i, j)];
+                    for k in 0..N {
+                        for l in k..N {
+                            row[tri_index::<N>(k, l)] = if k == l {
+                                f[(i, k)] * f[(j, k)]
+                            } else {
+                                f[(i, k)] * f[(j, l)] + f[(i, l)] * f[(j, k)]
+                            };
+                        }
+                    }
+                }
+            }
+        }
+        Ok(Self { f, q, upper, kron })
     }
 
     /// The transition `F`.
@@ -192,6 +215,80 @@ fn predict_kernel<T: RealField + Copy, const N: usize, const UPPER: bool>(
     (xn, pn)
 }
 
+/// Largest `N` for which [`predict_kron`] forms the prediction straight from `P` (its
+/// weights take `KRON_LEN²` entries of every [`FixedModel`], and for larger `N` its flops grow
+/// past the two-level kernel's).
+const KRON_MAX_N: usize = 4;
+/// Entries of the upper triangle of a `KRON_MAX_N × KRON_MAX_N` matrix.
+const KRON_LEN: usize = KRON_MAX_N * (KRON_MAX_N + 1) / 2;
+
+/// Position of `(k, l)`, `k ≤ l < N`, in the row-by-row upper triangle.
+#[inline(always)]
+const fn tri_index<const N: usize>(k: usize, l: usize) -> usize {
+    k * N - k * (k.saturating_sub(1)) / 2 - k + l
+}
+
+/// `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` for a unit upper-triangular `F` and `N ≤ KRON_MAX_N`, every
+/// entry of `P⁻` straight from `P`: `P⁻_ij = P_ij + Q_ij + Σ w_kl P_kl` over the `P_kl` with
+/// `k ≥ i`, `l ≥ max(j, k)` (the others have structurally zero weight; the weight of `P_ij`
+/// itself is exactly 1), the weights precomputed in [`FixedModel::new`]. Each entry is one
+/// multiplication and a balanced sum deep (three additions for `N = 3`) instead of the
+/// two multiply–add levels of [`predict_kernel`], for about as many flops (34 against 30 for
+/// `N = 3`): the prediction sits on the step-to-step chain `P → P⁻ → s → 1/s → P⁺`, and
+/// this shortens it by about a fifth (BENCHMARKS.md). Equal to [`predict_kernel`] to rounding.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn predict_kron<T: RealField + Copy, const N: usize>(
+    m: &FixedModel<T, N>,
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> (SVector<T, N>, SMatrix<T, N, N>) {
+    let f = &m.f;
+    let xn = SVector::<T, N>::from_fn(|i, _| {
+        // eq. (7): x_i + Σ_{k>i} F_ik x_k; −0 is the neutral start (x + −0 = x exactly).
+        let mut acc = -T::zero();
+        for k in i + 1..N {
+            acc += f[(i, k)] * x[k];
+        }
+        x[i] + acc
+    });
+    let mut pn = SMatrix::<T, N, N>::zeros();
+    for i in 0..N {
+        for j in i..N {
+            let v = kron_entry(m, p, i, j, p[(i, j)] + m.q[(i, j)]); // eq. (8)
+            pn[(i, j)] = v;
+            pn[(j, i)] = v;
+        }
+    }
+    (xn, pn)
+}
+
+/// `base + Σ w_kl P_kl` for the entry `(i, j)`, `i ≤ j`, of [`predict_kron`] (`base` holds the
+/// product-free term `P_ij`).
+#[inline(always)]
+fn kron_entry<T: RealField + Copy, const N: usize>(
+    m: &FixedModel<T, N>,
+    p: &SMatrix<T, N, N>,
+    i: usize,
+    j: usize,
+    base: T,
+) -> T {
+    let w = &m.kron[tri_index::<N>(i, j)];
+    // Row k of the sum; −0 is the neutral start (x + −0 = x exactly, so it folds away).
+    let rows: [T; N] = core::array::from_fn(|k| {
+        let mut acc = -T::zero();
+        if k >= i {
+            for l in j.max(k)..N {
+                if k != i || l != j {
+                    acc += w[tri_index::<N>(k, l)] * p[(k, l)];
+                }
+            }
+        }
+        acc
+    });
+    tree_sum(rows, base)
+}
+
 /// The posterior of a direct measurement of state `mi` (cancellation-free form, module doc).
 /// Returns `(x⁺, P⁺, k, y, s, nis)`.
 ///
@@ -205,9 +302,9 @@ fn unit_kernel<T: RealField + Copy, const N: usize>(
     mi: usize,
     z: T,
     r: T,
+    s: T,
 ) -> (SVector<T, N>, SMatrix<T, N, N>, SVector<T, N>, T, T, T) {
-    let y = z - x[mi]; // eq. (9)
-    let s = p[(mi, mi)] + r;
+    let y = z - x[mi]; // eq. (9); s = P⁻_mm + r, formed by the caller
     let inv = T::one() / s;
     let nis = y * y * inv;
     let mut k = SVector::<T, N>::zeros();
@@ -326,12 +423,26 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
             return self.step_unit_failed(model, z, index, r);
         }
         let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
-        let (xp, pp) = if model.upper {
-            predict_kernel::<T, N, true>(model, &x0, &p0)
+        let ((xp, pp), s) = if model.upper && N <= KRON_MAX_N {
+            // s = P⁻_mm + r with r inside the balanced sum: one addition less on the chain.
+            let s = kron_entry(
+                model,
+                &p0,
+                index,
+                index,
+                p0[(index, index)] + (model.q[(index, index)] + r),
+            );
+            (predict_kron(model, &x0, &p0), s)
         } else {
-            predict_kernel::<T, N, false>(model, &x0, &p0)
+            let pred = if model.upper {
+                predict_kernel::<T, N, true>(model, &x0, &p0)
+            } else {
+                predict_kernel::<T, N, false>(model, &x0, &p0)
+            };
+            let s = pred.1[(index, index)] + r;
+            (pred, s)
         };
-        let (x, p, k, y, s, nis) = unit_kernel(&xp, &pp, index, z, r);
+        let (x, p, k, y, s, nis) = unit_kernel(&xp, &pp, index, z, r, s);
         let zero = T::zero();
         let gate_ok = match self.gate {
             Some(t) => nis <= t,
