@@ -117,22 +117,27 @@ pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra
 
 /// The state `(x, P)` read entry by entry (`P` from its upper triangle), for the fast path
 /// [`KalmanFilter::step_unit`]. The previous step stored it entry by entry; a wide load that
-/// spans two of those stores cannot be served from the store buffer and waits until they *retire*, which
-/// puts the previous step's checks on the step-to-step chain (measured: 28 → 18 ns a fast step
-/// on a loaded machine, BENCHMARKS.md). `black_box` keeps LLVM from merging the scalar loads;
-/// it changes no value.
+/// spans two of those stores cannot be served from the store buffer and waits until they
+/// *retire*, which puts the previous step's checks on the step-to-step chain (measured: 28 →
+/// 18 ns a fast step on a loaded machine, BENCHMARKS.md). A compiler fence between the reads
+/// keeps LLVM from merging them into wide loads; it emits no instruction (an earlier version
+/// passed each value through `black_box`, a store and a reload on the stack: ≈ 0.7 ns more a
+/// step on the paper model) and changes no value.
 #[inline(always)]
 pub(crate) fn read_state<T: RealField + Copy, const N: usize>(
     x: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
 ) -> (SVector<T, N>, SMatrix<T, N, N>) {
-    let bb = core::hint::black_box::<T>;
-    // One read per entry of the upper triangle (a `black_box` is never merged away).
+    let read = |v: T| {
+        core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
+        v
+    };
+    // One read per entry of the upper triangle.
     let up: [[T; N]; N] = core::array::from_fn(|j| {
-        core::array::from_fn(|i| if i <= j { bb(p[(i, j)]) } else { T::zero() })
+        core::array::from_fn(|i| if i <= j { read(p[(i, j)]) } else { T::zero() })
     });
     (
-        SVector::from_fn(|i, _| bb(x[i])),
+        SVector::from_fn(|i, _| read(x[i])),
         SMatrix::from_fn(|i, j| up[i.max(j)][i.min(j)]),
     )
 }
