@@ -9,7 +9,12 @@
 //!
 //! - **Predict** (eq. 6–8): `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` (upper triangle, mirrored); for a unit
 //!   upper-triangular `F` the products with its structural zeros and ones are skipped (the
-//!   filter bank's kernel, [`crate::bank`]): 38 instead of 96 flops for `N = 3`.
+//!   filter bank's kernel, [`crate::bank`]): 38 instead of 96 flops for `N = 3`. For `N ≤ 4`
+//!   every entry of `P⁻` is formed straight from `P` with weights precomputed by
+//!   [`FixedModel::new`] (`predict_kron`): one multiplication and a balanced sum deep instead of
+//!   two multiply–add levels, and `s = P⁻_mm + r` with `r` inside that sum. The prediction is on
+//!   the step-to-step chain `P → P⁻ → s → 1/s → P⁺`; this took the paper-model step from 19.9
+//!   to 17.3 ns (BENCHMARKS.md).
 //! - **Update** with `H = e_mᵀ` (eq. 9): `s = P⁻_mm + r`, `k = P⁻ e_m / s`. For a unit `H` the
 //!   Joseph form `(I − k h) P⁻ (I − k h)ᵀ + r k kᵀ` equals `P⁻ − k kᵀ s` exactly; it is evaluated
 //!   in the form that cancels nothing where cancellation hurts: row `m` as `P⁻_mj · r/s` (so
@@ -24,9 +29,10 @@
 //!   does a cold path run the exact checks of
 //!   [`predict_update_unit`](KalmanFilter::predict_update_unit), so the error and the state
 //!   afterwards are those of the two separate calls.
-//! - **Memory**: the state is read entry by entry (`read_state`), so that every load is served
-//!   from the previous step's stores in the store buffer instead of waiting for them to retire
-//!   (which would put the checks' latency on the step-to-step chain).
+//! - **Memory**: the state is read entry by entry (`read_state`, compiler fences between the
+//!   reads), so that every load is served from the previous step's stores in the store buffer
+//!   instead of waiting for them to retire (which would put the checks' latency on the
+//!   step-to-step chain).
 //! - **Innovation**: [`ScalarInnovation`] holds `y`, `s` and the NIS; the log-likelihood (one
 //!   `ln`) is computed on demand.
 //!
