@@ -70,7 +70,7 @@ use crate::error::{Error, Result};
 /// }
 /// # Ok::<(), strut_kf::Error>(())
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq)]
 pub struct FixedModel<T: RealField + Copy, const N: usize> {
     f: SMatrix<T, N, N>,
     q: SMatrix<T, N, N>,
@@ -79,6 +79,17 @@ pub struct FixedModel<T: RealField + Copy, const N: usize> {
     /// weights on the upper triangle of `P` (row: the entry `(i, j)` of the prediction, column:
     /// `P_kl`, both in [`tri_index`] order), used by [`predict_kron`]. Zero otherwise.
     kron: [[T; KRON_LEN]; KRON_LEN],
+}
+
+/// `F`, `Q` and the structure flag; the precomputed weights are derived from `F` and left out.
+impl<T: RealField + Copy, const N: usize> core::fmt::Debug for FixedModel<T, N> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("FixedModel")
+            .field("f", &self.f)
+            .field("q", &self.q)
+            .field("unit_upper_triangular", &self.upper)
+            .finish_non_exhaustive()
+    }
 }
 
 impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
