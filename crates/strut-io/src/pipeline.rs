@@ -192,8 +192,9 @@ pub struct FuseMetadata<'a> {
     pub estimate_every: u64,
 }
 
-/// Writes the input's user metadata `input_meta` (without its own `fuse.*` keys, the first of
-/// each key) and then the `fuse.*` keys of `m`.
+/// Writes the input's user metadata `input_meta` (without its own `fuse.*` keys and the
+/// format's reserved `strut_kf.*` ones, which a writer refuses; the first of each key) and then
+/// the `fuse.*` keys of `m`.
 pub fn write_fuse_metadata(
     w: &mut RunWriter,
     input_meta: &[(String, String)],
@@ -201,7 +202,10 @@ pub fn write_fuse_metadata(
 ) -> Result<(), IoError> {
     let mut seen = HashSet::new();
     for (k, v) in input_meta {
-        if k.starts_with("fuse.") || !seen.insert(k.as_str()) {
+        if k.starts_with("fuse.")
+            || k.starts_with(crate::schema::RESERVED_KEY_PREFIX)
+            || !seen.insert(k.as_str())
+        {
             continue;
         }
         w.set_metadata(k, v)?;
@@ -255,7 +259,7 @@ pub struct PipelineOptions {
     pub strut: String,
     /// The filter configuration.
     pub config: FusionConfig<f64>,
-    /// Subtracted from every accelerometer sample before fusion, m/s² (the written
+    /// Subtracted from every accelerometer sample before fusion, m/s² (finite; the written
     /// accelerometer stream is the input's, unchanged). Default 0.
     pub accel_offset_mps2: f64,
     /// Encoder latency removed from the encoder's timestamps, s (finite, ≥ 0). Default 0.
@@ -507,6 +511,12 @@ pub fn fuse_file_with_progress(
             "the encoder latency must be a finite number >= 0 s, got {latency}"
         )));
     }
+    let offset = opts.accel_offset_mps2;
+    if !offset.is_finite() {
+        return Err(PipelineError::InvalidOptions(format!(
+            "the accelerometer offset must be a finite number of m/s², got {offset}"
+        )));
+    }
     if opts.estimate_every == 0 {
         return Err(PipelineError::InvalidOptions(
             "estimate_every must be at least 1".to_owned(),
@@ -588,7 +598,6 @@ pub fn fuse_file_with_progress(
         strut: strut.to_owned(),
         ..PipelineReport::default()
     };
-    let offset = opts.accel_offset_mps2;
     let mut last_accel: Option<u64> = None;
     let mut error = first_err;
     let mut head = head.into_iter();

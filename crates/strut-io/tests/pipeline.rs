@@ -133,6 +133,14 @@ fn options_out_of_range_are_refused_before_anything_is_written() {
         fuse_file(&input, &out, &o),
         Err(PipelineError::InvalidOptions(_))
     ));
+    for offset in [f64::NAN, f64::INFINITY] {
+        let mut o = opts();
+        o.accel_offset_mps2 = offset;
+        assert!(matches!(
+            fuse_file(&input, &out, &o),
+            Err(PipelineError::InvalidOptions(_))
+        ));
+    }
     let mut o = opts();
     o.estimate_every = 0;
     assert!(matches!(
@@ -268,4 +276,79 @@ fn nan_samples_are_fused_as_invalid_and_flagged() {
     assert_eq!(flagged("invalid_input"), n_nan);
     assert_eq!(flagged("encoder_invalid"), 1);
     assert!(est.iter().all(|(_, e)| e.position_m.is_finite()));
+}
+
+/// Writes `msgs` `(channel, log_time, json)` on `channels` `(topic, schema name)` (two
+/// channels may share a topic) and the metadata records `meta` `(name, key, value)`.
+fn raw_mcap_channels(
+    path: &std::path::Path,
+    channels: &[(&str, &str)],
+    meta: &[(&str, &str, &str)],
+    msgs: &[(usize, u64, String)],
+) {
+    use std::collections::BTreeMap;
+    let f = std::fs::File::create(path).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .create(std::io::BufWriter::new(f))
+        .unwrap();
+    for (name, k, v) in meta {
+        let metadata = BTreeMap::from([((*k).to_owned(), (*v).to_owned())]);
+        w.write_metadata(&mcap::records::Metadata {
+            name: (*name).to_owned(),
+            metadata,
+        })
+        .unwrap();
+    }
+    let ids: Vec<u16> = channels
+        .iter()
+        .map(|(topic, schema)| {
+            let sid = w.add_schema(schema, "jsonschema", b"{}").unwrap();
+            w.add_channel(sid, topic, "json", &BTreeMap::new()).unwrap()
+        })
+        .collect();
+    let mut seq = vec![0u32; channels.len()];
+    for (c, t, json) in msgs {
+        let header = mcap::records::MessageHeader {
+            channel_id: ids[*c],
+            sequence: seq[*c],
+            log_time: *t,
+            publish_time: *t,
+        };
+        seq[*c] += 1;
+        w.write_to_known_channel(&header, json.as_bytes()).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn reserved_keys_of_the_input_strut_record_are_not_copied() {
+    let accel = TopicKind::Accel.schema_name();
+    let msgs: Vec<(usize, u64, String)> =
+        (0..20).map(|k| (0, k * MS, accel_json(k * MS))).collect();
+    let path = tmp("reserved-key.mcap");
+    raw_mcap_channels(
+        &path,
+        &[("/strut/accel", accel)],
+        &[
+            ("strut_kf.strut.strut", "strut_kf.layout", "x"),
+            ("strut_kf.strut.strut", "site", "lab 2"),
+        ],
+        &msgs,
+    );
+    let out = tmp("reserved-key-out.mcap");
+    let rep = fuse_file(&path, &out, &opts()).unwrap();
+    assert_eq!(rep.accel, 20);
+    let back = read_run(&out, "strut").unwrap();
+    assert_eq!(back.accel.len(), 20);
+    assert!(
+        back.metadata
+            .iter()
+            .any(|(k, v)| k == "site" && v == "lab 2")
+    );
+    assert!(
+        !back
+            .metadata
+            .iter()
+            .any(|(k, _)| k.starts_with("strut_kf."))
+    );
 }
