@@ -12,6 +12,10 @@ use crate::{
     AccelSample, Compression, EncoderSample, IoError, ReferenceSample, RunWriter, TruthSample,
 };
 
+/// Highest rate of any stream, Hz: one sample a nanosecond (a faster stream's period would
+/// round to 0 ns and never advance the run clock).
+pub const MAX_RATE_HZ: f64 = 1e9;
+
 /// What [`write_synthetic`] writes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SyntheticRun {
@@ -52,14 +56,18 @@ impl Default for SyntheticRun {
 }
 
 impl SyntheticRun {
-    /// Whether the duration and the accelerometer and encoder rates are finite and > 0, and
-    /// the reference rate finite and >= 0 ([`write_synthetic`] refuses anything else).
+    /// Whether the duration is finite and > 0, the accelerometer and encoder rates > 0 and
+    /// the reference rate >= 0, each at most [`MAX_RATE_HZ`] (a period of at least 1 ns on the
+    /// integer-nanosecond clock) ([`write_synthetic`] refuses anything else).
     pub fn is_valid(&self) -> bool {
-        let ok = |v: f64| v.is_finite() && v > 0.0;
-        ok(self.duration_s)
-            && ok(self.rate_hz)
-            && ok(self.encoder_hz)
-            && self.reference_hz.is_finite()
+        let rate = |v: f64| v.is_finite() && v <= MAX_RATE_HZ;
+        self.duration_s.is_finite()
+            && self.duration_s > 0.0
+            && rate(self.rate_hz)
+            && self.rate_hz > 0.0
+            && rate(self.encoder_hz)
+            && self.encoder_hz > 0.0
+            && rate(self.reference_hz)
             && self.reference_hz >= 0.0
     }
 }
@@ -112,7 +120,8 @@ pub fn write_synthetic(
         return Err(IoError::InvalidInput {
             path: path.to_owned(),
             detail:
-                "the duration, accelerometer and encoder rates must be > 0, the reference rate >= 0"
+                "the duration, accelerometer and encoder rates must be > 0, the reference rate >= 0, \
+                 every rate at most 1e9 Hz"
                     .to_owned(),
         });
     }

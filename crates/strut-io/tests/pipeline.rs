@@ -352,3 +352,31 @@ fn reserved_keys_of_the_input_strut_record_are_not_copied() {
             .any(|(k, _)| k.starts_with("strut_kf."))
     );
 }
+
+#[test]
+fn synthetic_rates_above_one_sample_a_nanosecond_are_refused() {
+    // A period that rounds to 0 ns never advances the clock: the generator would loop.
+    let run = SyntheticRun {
+        duration_s: 1e-3,
+        encoder_hz: 1e10,
+        ..SyntheticRun::default()
+    };
+    assert!(!run.is_valid());
+    let path = tmp("synthetic-fast.mcap");
+    let err = write_synthetic(&path, &run, &mut |_| {}).unwrap_err();
+    assert!(matches!(err, IoError::InvalidInput { .. }), "{err:?}");
+    assert!(!path.exists());
+    for hz in [f64::INFINITY, 3e9] {
+        let r = SyntheticRun {
+            rate_hz: hz,
+            ..SyntheticRun::default()
+        };
+        assert!(!r.is_valid(), "{hz}");
+        let r = SyntheticRun {
+            reference_hz: hz,
+            ..SyntheticRun::default()
+        };
+        assert!(!r.is_valid(), "{hz}");
+    }
+    assert!(SyntheticRun::default().is_valid());
+}
