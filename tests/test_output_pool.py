@@ -9,6 +9,7 @@ import pickle
 import subprocess
 import sys
 import threading
+import weakref
 
 import numpy as np
 import pytest
@@ -113,6 +114,22 @@ def test_views_and_base_keep_a_buffer_busy():
     del r
     r2 = _run(_zs(6))  # r[0]'s buffer is held by the memoryview, r[1]'s is free
     assert not np.shares_memory(np.asarray(mv), r2[0])
+
+
+def test_a_weak_reference_to_a_buffer_keeps_it_out_of_reuse():
+    zs = _zs(23)
+    xs, ps = _run(zs)
+    w = weakref.ref(xs.base)  # not counted in the reference count
+    want = xs.copy()
+    del xs, ps
+    r = _run(_zs(24))
+    base = w()
+    if base is not None:  # still reachable: it must not be the new result's memory
+        assert not any(np.shares_memory(base, a) for a in r)
+        np.testing.assert_array_equal(base[: want.size].reshape(want.shape), want)
+        del base
+    sk.release_output_pool()
+    assert w() is None  # freed with the pool's reference, as a plain array would be
 
 
 def test_reused_buffer_is_fully_overwritten():

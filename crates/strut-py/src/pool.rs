@@ -13,7 +13,8 @@
 //! handed to the caller is a *view* of a buffer (`result.base` is the buffer), so the buffer
 //! lives as long as any view, slice, memoryview or `result.base` reference does. A buffer is
 //! *idle*, and may be handed out again, only when the pool's reference is its only one
-//! (reference count 1) — checked, and the buffer claimed, with the GIL held and under the
+//! (reference count 1, and no weak reference to it) — checked, and the buffer claimed, with
+//! the GIL held and under the
 //! pool's lock, so two live results never share memory, across threads too. (The extension is
 //! built for the stable ABI, `abi3`, which free-threaded CPython does not load: reference
 //! counts are exact here.) The batch functions write every entry of their outputs before
@@ -101,11 +102,25 @@ impl Pool {
         self.buffers.iter().map(|b| buf_bytes(py, b)).sum()
     }
 
-    /// Claims the smallest idle buffer of `len..=2 len` entries (moved to the back).
-    fn claim(&mut self, py: Python<'_>, len: usize) -> Option<Py<PyAny>> {
+    /// Claims the smallest idle buffer of `len..=2 len` entries (moved to the back) that no
+    /// weak reference can reach (`weakrefs` is `weakref.getweakrefcount`): a weak reference
+    /// does not count in the reference count, yet would hand out the buffer, and with it the
+    /// next result's memory. Such a buffer waits to be evicted (its weak references then die,
+    /// as those of a freed array).
+    fn claim(
+        &mut self,
+        py: Python<'_>,
+        len: usize,
+        weakrefs: &Bound<'_, PyAny>,
+    ) -> Option<Py<PyAny>> {
         let mut best: Option<(usize, usize)> = None;
         for (i, b) in self.buffers.iter().enumerate() {
-            if !is_idle(py, b) {
+            if !is_idle(py, b)
+                || !weakrefs
+                    .call1((b.bind(py),))
+                    .and_then(|n| n.extract::<usize>())
+                    .is_ok_and(|n| n == 0)
+            {
                 continue;
             }
             if let Some(l) = usable_len(py, b)
@@ -167,7 +182,8 @@ pub fn empty<'py, D: numpy::ndarray::Dimension>(
             .call1((shape_tuple,))?
             .cast_into::<PyArray<f64, D>>()?);
     }
-    let claimed = lock(py).claim(py, len);
+    let weakrefs = py.import("weakref")?.getattr("getweakrefcount")?;
+    let claimed = lock(py).claim(py, len, &weakrefs);
     let buf = if let Some(b) = claimed {
         b.into_bound(py)
     } else {
