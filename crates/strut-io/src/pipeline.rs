@@ -350,8 +350,10 @@ pub enum PipelineError {
     InvalidOptions(String),
     /// The filter configuration was refused (nothing was written).
     Config(strut_kf::Error),
-    /// Opening the input, or creating or writing the output, failed. When the input could not
-    /// be opened nothing was written; when writing failed the output is closed best effort.
+    /// Opening or starting to read the input (not an MCAP file, no strut, unreadable before its
+    /// first sample), or creating or writing the output, failed. When the input could not be
+    /// opened or started nothing was written; when writing failed the output is closed best
+    /// effort.
     Io(IoError),
     /// The input broke in the middle. Everything before the break was fused and written; the
     /// output is finished and valid, and `report` is the report of that part.
