@@ -8,9 +8,6 @@
 
 mod common;
 
-use std::collections::BTreeMap;
-use std::io::BufWriter;
-
 use common::{assert_runs_bit_identical, make_estimates, make_run};
 use strut_io::{
     AccelLayout, Compression, EstimateLayout, EstimateSample, IoError, ReadOptions, RunWriter,
@@ -150,31 +147,11 @@ fn time_going_back_is_refused_by_the_writer() {
     );
 }
 
-/// Writes raw messages `(topic, schema name, channel metadata, log_time, json)`.
+/// Writes raw messages `(topic, schema name, decimated, log_time, json)` to a new temporary
+/// file (`common::raw_mcap_marked`).
 fn raw_file(name: &str, msgs: &[(&str, &str, bool, u64, &str)]) -> std::path::PathBuf {
     let path = tmp(name);
-    let f = std::fs::File::create(&path).unwrap();
-    let mut w = mcap::WriteOptions::new().create(BufWriter::new(f)).unwrap();
-    let mut chans: BTreeMap<String, (u16, u32)> = BTreeMap::new();
-    for (topic, schema, decimated, t, json) in msgs {
-        let entry = chans.entry((*topic).to_owned()).or_insert_with(|| {
-            let sid = w.add_schema(schema, "jsonschema", b"{}").unwrap();
-            let mut meta = BTreeMap::new();
-            if *decimated {
-                meta.insert("strut_kf.role".to_owned(), "decimated".to_owned());
-            }
-            (w.add_channel(sid, topic, "json", &meta).unwrap(), 0)
-        });
-        let header = mcap::records::MessageHeader {
-            channel_id: entry.0,
-            sequence: entry.1,
-            log_time: *t,
-            publish_time: *t,
-        };
-        entry.1 += 1;
-        w.write_to_known_channel(&header, json.as_bytes()).unwrap();
-    }
-    w.finish().unwrap();
+    common::raw_mcap_marked(&path, msgs);
     path
 }
 

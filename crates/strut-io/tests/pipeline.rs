@@ -278,57 +278,15 @@ fn nan_samples_are_fused_as_invalid_and_flagged() {
     assert!(est.iter().all(|(_, e)| e.position_m.is_finite()));
 }
 
-/// Writes `msgs` `(channel, log_time, json)` on `channels` `(topic, schema name)` (two
-/// channels may share a topic) and the metadata records `meta` `(name, key, value)`.
-fn raw_mcap_channels(
-    path: &std::path::Path,
-    channels: &[(&str, &str)],
-    meta: &[(&str, &str, &str)],
-    msgs: &[(usize, u64, String)],
-) {
-    use std::collections::BTreeMap;
-    let f = std::fs::File::create(path).unwrap();
-    let mut w = mcap::WriteOptions::new()
-        .create(std::io::BufWriter::new(f))
-        .unwrap();
-    for (name, k, v) in meta {
-        let metadata = BTreeMap::from([((*k).to_owned(), (*v).to_owned())]);
-        w.write_metadata(&mcap::records::Metadata {
-            name: (*name).to_owned(),
-            metadata,
-        })
-        .unwrap();
-    }
-    let ids: Vec<u16> = channels
-        .iter()
-        .map(|(topic, schema)| {
-            let sid = w.add_schema(schema, "jsonschema", b"{}").unwrap();
-            w.add_channel(sid, topic, "json", &BTreeMap::new()).unwrap()
-        })
-        .collect();
-    let mut seq = vec![0u32; channels.len()];
-    for (c, t, json) in msgs {
-        let header = mcap::records::MessageHeader {
-            channel_id: ids[*c],
-            sequence: seq[*c],
-            log_time: *t,
-            publish_time: *t,
-        };
-        seq[*c] += 1;
-        w.write_to_known_channel(&header, json.as_bytes()).unwrap();
-    }
-    w.finish().unwrap();
-}
-
 #[test]
 fn reserved_keys_of_the_input_strut_record_are_not_copied() {
     let accel = TopicKind::Accel.schema_name();
     let msgs: Vec<(usize, u64, String)> =
         (0..20).map(|k| (0, k * MS, accel_json(k * MS))).collect();
     let path = tmp("reserved-key.mcap");
-    raw_mcap_channels(
+    common::raw_mcap_channels(
         &path,
-        &[("/strut/accel", accel)],
+        &[("/strut/accel", accel, false)],
         &[
             ("strut_kf.strut.strut", "strut_kf.layout", "x"),
             ("strut_kf.strut.strut", "site", "lab 2"),

@@ -226,29 +226,75 @@ pub fn assert_runs_bit_identical(a: &Run, b: &Run) {
 }
 
 /// Writes raw messages `(topic, schema name, log_time, json)` to `path` with the mcap crate
-/// itself (schemas `{}`): files the strut-io writer would refuse to write.
+/// itself (schemas `{}`): files the strut-io writer would refuse to write. One channel a topic.
 pub fn raw_mcap(path: &std::path::Path, msgs: &[(&str, &str, u64, &str)]) {
+    let marked: Vec<_> = msgs
+        .iter()
+        .map(|&(t, s, lt, j)| (t, s, false, lt, j))
+        .collect();
+    raw_mcap_marked(path, &marked);
+}
+
+/// [`raw_mcap`] with a flag a message: its channel carries `strut_kf.role = decimated` (the
+/// flag of a topic's first message counts).
+pub fn raw_mcap_marked(path: &std::path::Path, msgs: &[(&str, &str, bool, u64, &str)]) {
+    let mut channels: Vec<(&str, &str, bool)> = Vec::new();
+    let mut indexed = Vec::with_capacity(msgs.len());
+    for &(topic, schema, decimated, t, json) in msgs {
+        let c = channels
+            .iter()
+            .position(|(tp, _, _)| *tp == topic)
+            .unwrap_or_else(|| {
+                channels.push((topic, schema, decimated));
+                channels.len() - 1
+            });
+        indexed.push((c, t, json.to_owned()));
+    }
+    raw_mcap_channels(path, &channels, &[], &indexed);
+}
+
+/// Writes `msgs` `(channel, log_time, json)` on `channels` `(topic, schema name, decimated)`
+/// (two channels may share a topic; `decimated` marks `strut_kf.role = decimated`) and the
+/// metadata records `meta` `(name, key, value)`, with the mcap crate itself (schemas `{}`).
+pub fn raw_mcap_channels(
+    path: &std::path::Path,
+    channels: &[(&str, &str, bool)],
+    meta: &[(&str, &str, &str)],
+    msgs: &[(usize, u64, String)],
+) {
     use std::collections::BTreeMap;
     let f = std::fs::File::create(path).unwrap();
     let mut w = mcap::WriteOptions::new()
         .create(std::io::BufWriter::new(f))
         .unwrap();
-    let mut chans: BTreeMap<String, (u16, u32)> = BTreeMap::new();
-    for (topic, schema, t, json) in msgs {
-        let entry = chans.entry((*topic).to_owned()).or_insert_with(|| {
+    for (name, k, v) in meta {
+        let metadata = BTreeMap::from([((*k).to_owned(), (*v).to_owned())]);
+        w.write_metadata(&mcap::records::Metadata {
+            name: (*name).to_owned(),
+            metadata,
+        })
+        .unwrap();
+    }
+    let ids: Vec<u16> = channels
+        .iter()
+        .map(|(topic, schema, decimated)| {
             let sid = w.add_schema(schema, "jsonschema", b"{}").unwrap();
-            (
-                w.add_channel(sid, topic, "json", &BTreeMap::new()).unwrap(),
-                0,
-            )
-        });
+            let mut cmeta = BTreeMap::new();
+            if *decimated {
+                cmeta.insert("strut_kf.role".to_owned(), "decimated".to_owned());
+            }
+            w.add_channel(sid, topic, "json", &cmeta).unwrap()
+        })
+        .collect();
+    let mut seq = vec![0u32; channels.len()];
+    for (c, t, json) in msgs {
         let header = mcap::records::MessageHeader {
-            channel_id: entry.0,
-            sequence: entry.1,
+            channel_id: ids[*c],
+            sequence: seq[*c],
             log_time: *t,
             publish_time: *t,
         };
-        entry.1 += 1;
+        seq[*c] += 1;
         w.write_to_known_channel(&header, json.as_bytes()).unwrap();
     }
     w.finish().unwrap();
