@@ -515,38 +515,31 @@ impl RunWriter {
         };
         let name = self.struts[si].name.clone();
         let topic = kind.topic(&name);
+        // A one-sample channel beside its block topic is marked as the decimated plotting copy.
+        let decimated = match (kind, self.struts[si].layout, self.estimate_layout) {
+            (
+                TopicKind::Accel,
+                AccelLayout::Blocks {
+                    plot_decimation, ..
+                },
+                _,
+            ) => Some((TopicKind::AccelBlock, plot_decimation)),
+            (
+                TopicKind::Estimate,
+                _,
+                EstimateLayout::Blocks {
+                    plot_decimation, ..
+                },
+            ) => Some((TopicKind::EstimateBlock, plot_decimation)),
+            _ => None,
+        };
         let mut meta = BTreeMap::new();
-        if kind == TopicKind::Accel
-            && let AccelLayout::Blocks {
-                plot_decimation, ..
-            } = self.struts[si].layout
-        {
+        if let Some((source, plot_decimation)) = decimated {
             meta.insert(
                 schema::CHANNEL_ROLE_KEY.to_owned(),
                 schema::ROLE_DECIMATED.to_owned(),
             );
-            meta.insert(
-                schema::CHANNEL_SOURCE_KEY.to_owned(),
-                TopicKind::AccelBlock.topic(&name),
-            );
-            meta.insert(
-                schema::CHANNEL_DECIMATION_KEY.to_owned(),
-                plot_decimation.to_string(),
-            );
-        }
-        if kind == TopicKind::Estimate
-            && let EstimateLayout::Blocks {
-                plot_decimation, ..
-            } = self.estimate_layout
-        {
-            meta.insert(
-                schema::CHANNEL_ROLE_KEY.to_owned(),
-                schema::ROLE_DECIMATED.to_owned(),
-            );
-            meta.insert(
-                schema::CHANNEL_SOURCE_KEY.to_owned(),
-                TopicKind::EstimateBlock.topic(&name),
-            );
+            meta.insert(schema::CHANNEL_SOURCE_KEY.to_owned(), source.topic(&name));
             meta.insert(
                 schema::CHANNEL_DECIMATION_KEY.to_owned(),
                 plot_decimation.to_string(),
