@@ -4,7 +4,7 @@ use strut_kf::accel::AccelErrorModel;
 
 use crate::SimError;
 use crate::motion::{Plan, ProfileKind, Segment, Trajectory};
-use crate::sensors::{AccelSensor, EncoderSensor, LaserSensor};
+use crate::sensors::{AccelSensor, EncoderSensor, LaserSensor, Outage};
 use crate::structure::{Environment, Structure, nonneg, pos};
 
 /// Most samples one stream may hold (a guard against a typo such as a 1e9 Hz rate).
@@ -33,6 +33,8 @@ pub struct SimConfig {
     pub accel: AccelSensor,
     /// Motor-side encoder.
     pub encoder: EncoderSensor,
+    /// Contiguous outages of the encoder (on top of its independent per-sample dropouts).
+    pub encoder_outages: Vec<Outage>,
     /// Laser-interferometer reference.
     pub laser: LaserSensor,
 }
@@ -63,6 +65,9 @@ impl SimConfig {
         self.environment.validate()?;
         self.accel.validate()?;
         self.encoder.validate()?;
+        for o in &self.encoder_outages {
+            o.validate()?;
+        }
         self.laser.validate()?;
         let duration = self.duration_s(&plan);
         if !(duration.is_finite() && duration > 0.0) {
@@ -179,6 +184,13 @@ impl SimConfig {
         m.f("encoder.latency_s", e.latency_s);
         if let Ok(q) = e.quantiser() {
             m.f("encoder.step_m", q.step_m());
+        }
+        m.u("encoder_outages", self.encoder_outages.len() as u64);
+        for (i, o) in self.encoder_outages.iter().enumerate() {
+            m.s(
+                &format!("encoder_outage.{i}"),
+                &format!("start_s={:?} duration_s={:?}", o.start_s, o.duration_s),
+            );
         }
         let l = &self.laser;
         m.b("laser.enabled", l.enabled);

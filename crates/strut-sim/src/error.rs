@@ -35,6 +35,14 @@ pub enum SimError {
     UnknownPreset(String),
     /// The core reported an error (e.g. an invalid accelerometer error model).
     Core(strut_kf::Error),
+    /// A run seed outside its role's range, or a seed used in both roles
+    /// ([`crate::family::RunSeed`]).
+    SeedRole {
+        /// The seed.
+        seed: u64,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
 }
 
 impl fmt::Display for SimError {
@@ -63,6 +71,7 @@ impl fmt::Display for SimError {
                 crate::presets::NAMES.join(", ")
             ),
             SimError::Core(e) => write!(f, "core: {e}"),
+            SimError::SeedRole { seed, reason } => write!(f, "run seed {seed:#x}: {reason}"),
         }
     }
 }

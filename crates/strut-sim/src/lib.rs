@@ -40,6 +40,7 @@ use strut_kf::run::{AccelStream, PositionStream, Run, Truth};
 
 pub mod config;
 mod error;
+pub mod family;
 pub mod motion;
 pub mod presets;
 pub mod sensors;
@@ -236,7 +237,9 @@ fn encoder_stream(
     for &t in &t_ns {
         let motor_m = plan.state_at(s_of(t) - config.encoder.latency_s).position_m;
         let c = quantiser.count(motor_m)?;
-        let drop = dropped(&mut rng, config.encoder.timing.dropout_probability);
+        // Always draw, so the dropout sequence does not depend on the outages.
+        let drop = dropped(&mut rng, config.encoder.timing.dropout_probability)
+            || config.encoder_outages.iter().any(|o| o.contains(s_of(t)));
         position_m.push(if drop {
             f64::NAN
         } else {

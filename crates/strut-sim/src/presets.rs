@@ -126,6 +126,7 @@ fn gao2007() -> SimConfig {
             record_temperature: false,
         },
         encoder: EncoderSensor::paper(rate),
+        encoder_outages: Vec::new(),
         laser: LaserSensor {
             enabled: true,
             timing: Timing::regular(500.0),
@@ -236,6 +237,7 @@ fn inclined_compliant() -> SimConfig {
             latency_s: 1e-3,
             ..EncoderSensor::paper(500.0)
         },
+        encoder_outages: Vec::new(),
         laser: LaserSensor {
             enabled: true,
             timing: Timing {

@@ -154,6 +154,35 @@ pub struct EncoderSensor {
     pub latency_s: f64,
 }
 
+/// A contiguous outage of a stream (a cable fault, a counter reset, a bus stall): every sample
+/// stamped in `[start_s, start_s + duration_s)` is dropped (`valid = false`, NaN).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outage {
+    /// Start on the run clock, s (≥ 0).
+    pub start_s: f64,
+    /// Length, s (> 0).
+    pub duration_s: f64,
+}
+
+impl Outage {
+    /// End on the run clock, s.
+    pub fn end_s(&self) -> f64 {
+        self.start_s + self.duration_s
+    }
+
+    /// Whether a sample stamped `t_s` falls inside the outage.
+    pub fn contains(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && t_s < self.end_s()
+    }
+
+    /// Checks start (finite, ≥ 0) and duration (finite, > 0).
+    pub fn validate(&self) -> Result<(), SimError> {
+        nonneg(self.start_s, "encoder_outages.start_s")?;
+        pos(self.duration_s, "encoder_outages.duration_s")?;
+        Ok(())
+    }
+}
+
 /// The laser-interferometer reference of the true strut length.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LaserSensor {
