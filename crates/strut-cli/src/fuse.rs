@@ -123,18 +123,7 @@ pub fn encoder_step_m(run: &Run) -> Option<f64> {
 
 /// Median accelerometer interval, s.
 pub fn accel_dt_s(run: &Run) -> Option<f64> {
-    let t = &run.accel.t_ns;
-    let mut d: Vec<u64> = t
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|&d| d > 0)
-        .collect();
-    if d.is_empty() {
-        return None;
-    }
-    let mid = d.len() / 2;
-    let (_, m, _) = d.select_nth_unstable(mid);
-    Some(*m as f64 * 1e-9)
+    strut_eval::accel_dt_s(run)
 }
 
 fn read_whole(a: &FuseArgs, strut: &str) -> Result<(Run, Option<String>), CliError> {

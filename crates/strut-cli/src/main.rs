@@ -7,6 +7,7 @@
 mod allan_cmd;
 mod common;
 mod demo;
+mod eval_family;
 mod fuse;
 mod info;
 mod plot;
@@ -106,6 +107,9 @@ enum Command {
     /// the data and plots of its Fig. 6 and Fig. 7.
     #[command(after_long_help = EXIT_CODES)]
     Demo(demo::DemoArgs),
+    /// Accuracy on runs never seen: calibrate and score over a randomised family of machines.
+    #[command(long_about = eval_family::ABOUT, after_long_help = EXIT_CODES)]
+    EvalFamily(eval_family::EvalFamilyArgs),
     /// Write a long synthetic run fast, streaming (for throughput measurements of `fuse`; not
     /// the twin's physics).
     #[command(hide = true)]
@@ -143,6 +147,7 @@ fn main() -> ExitCode {
         Command::Allan(a) => allan_cmd::allan(&a),
         Command::Info(a) => info::run(&a),
         Command::Demo(a) => demo::run(&a),
+        Command::EvalFamily(a) => eval_family::run(&a),
         Command::BenchGen(a) => simulate::bench_gen(&a),
     };
     match result {

@@ -37,6 +37,8 @@ use strut_kf::tune::{Objective, TuneOptions, TuneParams, tune};
 use strut_sim::SimConfig;
 use strut_sim::motion::{Segment as MotionSegment, Trajectory};
 
+pub mod family;
+
 /// Errors of the evaluation.
 #[derive(Debug)]
 #[non_exhaustive]
@@ -52,6 +54,13 @@ pub enum EvalError {
     },
     /// The run lacks something the evaluation needs.
     Missing(&'static str),
+    /// A scored workflow ([`family::workflows`]) failed; `during` says which.
+    Workflow {
+        /// The workflow or step.
+        during: &'static str,
+        /// Its error.
+        error: String,
+    },
 }
 
 impl fmt::Display for EvalError {
@@ -60,6 +69,7 @@ impl fmt::Display for EvalError {
             EvalError::Sim(e) => write!(f, "simulator: {e}"),
             EvalError::Core { during, error } => write!(f, "{during}: {error}"),
             EvalError::Missing(what) => write!(f, "the run has no {what}"),
+            EvalError::Workflow { during, error } => write!(f, "{during}: {error}"),
         }
     }
 }
@@ -418,6 +428,22 @@ pub const PAPER_STD_MM: [Option<f64>; 7] = [
     None,
     None,
 ];
+
+/// Median accelerometer interval of `run`, s (`None` with fewer than two distinct stamps).
+pub fn accel_dt_s(run: &Run) -> Option<f64> {
+    let t = &run.accel.t_ns;
+    let mut d: Vec<u64> = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&d| d > 0)
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable(mid);
+    Some(*m as f64 * 1e-9)
+}
 
 /// Fusion options for `run`: the encoder latency from the run's metadata key
 /// `encoder.latency_s` (written by the simulator and carried by the MCAP `strut_kf.run`
