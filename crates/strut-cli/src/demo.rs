@@ -27,10 +27,19 @@ pub struct DemoArgs {
     /// Seed of the calibration run the best filters are tuned on (not evaluated).
     #[arg(long, default_value_t = 1000)]
     pub calibration_seed: u64,
-    /// Where to write table.md, table.json, fig6.csv/svg, fig7.csv/svg.
+    /// Where to write table.md, table.json, fig6.csv/svg, fig7.csv/svg, family.md.
     #[arg(long, default_value = "out/demo", value_name = "DIR")]
     pub out: PathBuf,
+    /// Machines of the small randomised-family table (runs shortened to 10 s, a smaller
+    /// oracle budget; `strut eval-family` is the full evaluation); 0 leaves it out.
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=8))]
+    pub family: u64,
 }
+
+/// Run length of the demo's family table, s.
+const DEMO_FAMILY_RUN_S: f64 = 10.0;
+/// Nelder–Mead budget of the demo's family oracle.
+const DEMO_FAMILY_ORACLE_EVALUATIONS: usize = 100;
 
 /// The paper's published figures (Sec. IV), for the printout.
 const PAPER: &str = "\
@@ -281,8 +290,24 @@ pub fn run(a: &DemoArgs) -> CmdResult {
     let run0 = strut_sim::simulate(&sim, 0)?;
     fig6(&run0, &table, &a.out)?;
     fig7(&run0, &a.out)?;
+    if a.family > 0 {
+        let opts = strut_eval::family::FamilyOptions {
+            machines: a.family as usize,
+            run_s: DEMO_FAMILY_RUN_S,
+            oracle_evaluations: DEMO_FAMILY_ORACLE_EVALUATIONS,
+            ..strut_eval::family::FamilyOptions::default()
+        };
+        eprintln!(
+            "strut demo: randomised family, {} machines, {DEMO_FAMILY_RUN_S} s runs (the full \
+             evaluation is `strut eval-family`) …",
+            opts.machines
+        );
+        let family = crate::eval_family::evaluate(&opts)?;
+        println!("{family}");
+        write(&a.out.join("family.md"), &family.to_string())?;
+    }
     println!(
-        "wrote {dir}/table.md, {dir}/table.json, {dir}/fig6.csv, {dir}/fig6.svg, {dir}/fig7.csv, {dir}/fig7.svg ({:.1} s)",
+        "wrote {dir}/table.md, {dir}/table.json, {dir}/fig6.csv, {dir}/fig6.svg, {dir}/fig7.csv, {dir}/fig7.svg, {dir}/family.md ({:.1} s)",
         t0.elapsed().as_secs_f64(),
         dir = a.out.display()
     );

@@ -98,6 +98,7 @@ pub fn report_json(r: &FamilyReport) -> serde_json::Value {
             "coast_error_um_median": num(row.coast_error_um),
             "coast_sigma_um_median": num(row.coast_sigma_um),
             "coast_within_2sigma": num(row.coast_within_2sigma),
+            "failed_runs": row.failed_runs,
         })).collect::<Vec<_>>(),
         "smoothed_over_forward_std": pair(r.smooth_ratio),
         "smoothed_over_forward_std_mean_thermal_le_10um": num(r.smooth_ratio_cool.0),

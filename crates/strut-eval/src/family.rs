@@ -237,6 +237,25 @@ pub struct Score {
     pub fixes: u64,
     /// One entry per encoder outage.
     pub coasts: Vec<Coast>,
+    /// Why the workflow produced no estimate on this run (the figures above are then NaN/0).
+    pub failure: Option<String>,
+}
+
+impl Score {
+    /// The score of a workflow that failed on the run: counted, never averaged.
+    pub fn failed(error: String) -> Self {
+        Self {
+            std_m: f64::NAN,
+            rms_m: f64::NAN,
+            mean_m: f64::NAN,
+            covered: 0,
+            compared: 0,
+            nis_mean: f64::NAN,
+            fixes: 0,
+            coasts: Vec::new(),
+            failure: Some(error),
+        }
+    }
 }
 
 /// Scores the forward (or, with `smoothed`, the smoothed) estimates of `fused` against the
@@ -296,6 +315,7 @@ pub fn score(run: &Run, outages: &[Outage], fused: &FusedRun, smoothed: bool) ->
         nis_mean: fused.mean_nis,
         fixes: fused.counters.fixes,
         coasts,
+        failure: None,
     })
 }
 
@@ -365,21 +385,22 @@ fn score_run(ev: FamilyRun, calibrated: &Calibrated, oracle_evals: usize) -> Res
         reference: None,
         ..ev.run
     };
-    let default = workflows::default_config(&blind).map_err(workflow_err("default"))?;
     let paper_o = paper_oracle(&truth_run)?;
     let family_o = family_oracle(&truth_run, oracle_evals)?;
-    let f = |run: &Run, c: &Calibrated, smooth: bool, during| {
-        workflows::fuse(run, c, smooth).map_err(workflow_err(during))
+    // A workflow that fails on a run is scored as failed (and counted), not fatal.
+    let s = |run: &Run, c: std::result::Result<Calibrated, String>, smooth: bool| match c
+        .and_then(|c| workflows::fuse(run, &c, smooth))
+    {
+        Ok(fused) => score(&blind, &outages, &fused, smooth),
+        Err(e) => Ok(Score::failed(e)),
     };
-    let cal = f(&blind, calibrated, true, "calibrated")?;
-    let s = |fused: &FusedRun, smoothed| score(&blind, &outages, fused, smoothed);
     Ok(vec![
-        s(&f(&truth_run, &paper_o, false, "paper oracle")?, false)?,
-        s(&f(&truth_run, &family_o, false, "family oracle")?, false)?,
-        s(&f(&blind, &workflows::paper(), false, "paper")?, false)?,
-        s(&f(&blind, &default, false, "default")?, false)?,
-        s(&cal, false)?,
-        s(&cal, true)?,
+        s(&truth_run, Ok(paper_o), false)?,
+        s(&truth_run, Ok(family_o), false)?,
+        s(&blind, Ok(workflows::paper()), false)?,
+        s(&blind, workflows::default_config(&blind), false)?,
+        s(&blind, Ok(*calibrated), false)?,
+        s(&blind, Ok(*calibrated), true)?,
     ])
 }
 
@@ -459,6 +480,8 @@ pub struct Row {
     pub coast_sigma_um: f64,
     /// Fraction of outage ends with |error| ≤ 2σ.
     pub coast_within_2sigma: f64,
+    /// Evaluation runs on which the workflow failed ([`Score::failure`]; left out above).
+    pub failed_runs: usize,
 }
 
 /// The whole evaluation.
@@ -522,6 +545,7 @@ fn row(machines: &[MachineResult], w: Workflow) -> Row {
             * 1e6,
         coast_sigma_um: median_p90(&coasts.iter().map(|c| c.sigma_m).collect::<Vec<_>>()).0 * 1e6,
         coast_within_2sigma: within as f64 / coasts.len().max(1) as f64,
+        failed_runs: all().filter(|s| s.failure.is_some()).count(),
     }
 }
 
@@ -652,13 +676,13 @@ impl fmt::Display for FamilyReport {
         writeln!(f)?;
         writeln!(
             f,
-            "| workflow | STD µm | RMS µm | ÷ family oracle | ÷ paper oracle | worse than paper | 2σ coverage | NIS mean | coast |e| µm | coast σ µm | coast ≤ 2σ |"
+            "| workflow | STD µm | RMS µm | ÷ family oracle | ÷ paper oracle | worse than paper | 2σ coverage | NIS mean | coast |e| µm | coast σ µm | coast ≤ 2σ | failed runs |"
         )?;
-        writeln!(f, "|---|---|---|---|---|---|---|---|---|---|---|")?;
+        writeln!(f, "|---|---|---|---|---|---|---|---|---|---|---|---|")?;
         for r in &self.rows {
             writeln!(
                 f,
-                "| {} | {} | {} | {} | {} | {}/{} | {:.1} % | {:.2} | {:.1} | {:.1} | {:.0} % |",
+                "| {} | {} | {} | {} | {} | {}/{} | {:.1} % | {:.2} | {:.1} | {:.1} | {:.0} % | {} |",
                 r.workflow.name(),
                 pair(r.std_um, 1),
                 pair(r.rms_um, 1),
@@ -670,7 +694,8 @@ impl fmt::Display for FamilyReport {
                 r.nis_mean,
                 r.coast_error_um,
                 r.coast_sigma_um,
-                100.0 * r.coast_within_2sigma
+                100.0 * r.coast_within_2sigma,
+                r.failed_runs
             )?;
         }
         writeln!(f)?;
@@ -762,6 +787,20 @@ impl FamilyReport {
                 stds.join(" / "),
                 m.elapsed_s
             )?;
+        }
+        for m in &self.machines {
+            for (k, run) in m.scores.iter().enumerate() {
+                for (w, sc) in WORKFLOWS.iter().zip(run) {
+                    if let Some(e) = &sc.failure {
+                        writeln!(
+                            f,
+                            "- machine {} evaluation run {k}, {}: failed: {e}",
+                            m.index,
+                            w.name()
+                        )?;
+                    }
+                }
+            }
         }
         Ok(())
     }
