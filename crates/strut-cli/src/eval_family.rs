@@ -18,8 +18,8 @@ the scale. Prints a markdown table (or --json).
 
 BUDGET: 30 machines with the default options take BUDGET_MEASURED on 2 cores (release build, \
 --jobs 2); the time grows linearly with --machines. Per machine: 1 calibration run and 2 \
-evaluation runs of 20 s, the default workflow's and the family oracle's Nelder–Mead \
-(≤ --oracle-evaluations passes) and the paper oracle's 36-point grid on each evaluation run.";
+evaluation runs of 20 s, the default workflow's Nelder–Mead, the family oracle's two \
+(≤ --oracle-evaluations passes each, from the generic start and from the calibrated configuration) and the paper oracle's 36-point grid on each evaluation run.";
 
 /// Arguments of `strut eval-family`.
 #[derive(Debug, Args)]

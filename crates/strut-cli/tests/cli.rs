@@ -141,16 +141,31 @@ fn help_works_for_every_command() {
         "allan",
         "info",
         "demo",
+        "eval-family",
         "EXIT CODES",
         "3  the input file was truncated",
     ] {
         assert!(out.contains(c), "--help lacks {c}:\n{out}");
     }
-    for c in ["simulate", "fuse", "calibrate", "allan", "info", "demo"] {
+    for c in [
+        "simulate",
+        "fuse",
+        "calibrate",
+        "allan",
+        "info",
+        "demo",
+        "eval-family",
+    ] {
         let o = strut(&[c, "--help"]);
         assert_eq!(code(&o), 0, "{c} --help: {:?}", text(&o));
         assert!(text(&o).0.contains("Usage: strut"), "{c}");
     }
+    // The family evaluation states its measured budget.
+    assert!(
+        text(&strut(&["eval-family", "--help"]))
+            .0
+            .contains("BUDGET: 30 machines")
+    );
     fails(&strut(&["frobnicate"]), 2, &["frobnicate"]);
 }
 
@@ -269,6 +284,7 @@ fn demo_writes_its_files() {
         "fig6.svg",
         "fig7.csv",
         "fig7.svg",
+        "family.md",
     ] {
         let p = d.join(f);
         assert!(std::fs::metadata(&p).is_ok_and(|m| m.len() > 100), "{f}");

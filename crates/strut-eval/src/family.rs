@@ -9,7 +9,8 @@
 //!   model) on a 6 × 6 log grid of `Q(0)` and `R` (each axis includes the paper's value), with the
 //!   encoder latency from the run's metadata;
 //! * the **family oracle**: the project's model family ([`model_family_base`]: physical `Q` and
-//!   drive compliance) tuned by Nelder–Mead against the truth.
+//!   drive compliance) tuned by Nelder–Mead against the truth, from the generic start and from
+//!   the calibrated configuration (the better of the two).
 //!
 //! The workflows scored are in [`workflows`]. Metrics per evaluation run: position error STD
 //! and RMS; the 2σ coverage of the error less its run mean by the reported `sigma_position_m`;
@@ -127,31 +128,38 @@ pub fn paper_oracle(truth_run: &Run) -> Result<Calibrated> {
     })
 }
 
-/// The family oracle: [`model_family_base`] tuned by Nelder–Mead (at most `max_evaluations`
-/// passes) against the truth of a run from [`truth_as_reference`].
+/// The family oracle: the project's model family tuned by Nelder–Mead (at most
+/// `max_evaluations` passes a start) against the truth of a run from [`truth_as_reference`],
+/// started from [`model_family_base`] and from each configuration of `also_from` (the
+/// calibrated one: Nelder–Mead is a local search, and the oracle must not lose to a workflow
+/// of its own family on the truth it is tuned on); the best start wins.
 ///
 /// # Errors
 /// The tuner's.
-pub fn family_oracle(truth_run: &Run, max_evaluations: usize) -> Result<Calibrated> {
+pub fn family_oracle(
+    truth_run: &Run,
+    max_evaluations: usize,
+    also_from: &[FusionConfig<f64>],
+) -> Result<Calibrated> {
     let base = model_family_base(truth_run).map_err(workflow_err("family oracle base"))?;
     let options = fuse_options(truth_run, false);
-    let r = tune(
-        truth_run,
-        &base,
-        &TuneOptions {
-            objective: Objective::MinReferenceError {
-                max_gap_s: MAX_GAP_S,
-            },
-            fuse: options,
-            max_evaluations,
-            ..TuneOptions::default()
+    let opts = TuneOptions {
+        objective: Objective::MinReferenceError {
+            max_gap_s: MAX_GAP_S,
         },
-    )
-    .map_err(crate::core("family oracle tuning"))?;
-    Ok(Calibrated {
-        config: r.config,
-        options,
-    })
+        fuse: options,
+        max_evaluations,
+        ..TuneOptions::default()
+    };
+    let mut best: Option<strut_kf::tune::TuneResult> = None;
+    for start in std::iter::once(&base).chain(also_from) {
+        let r = tune(truth_run, start, &opts).map_err(crate::core("family oracle tuning"))?;
+        if best.as_ref().is_none_or(|b| r.objective < b.objective) {
+            best = Some(r);
+        }
+    }
+    let config = best.map_or(base, |b| b.config);
+    Ok(Calibrated { config, options })
 }
 
 /// What is scored, in table order.
@@ -386,7 +394,7 @@ fn score_run(ev: FamilyRun, calibrated: &Calibrated, oracle_evals: usize) -> Res
         ..ev.run
     };
     let paper_o = paper_oracle(&truth_run)?;
-    let family_o = family_oracle(&truth_run, oracle_evals)?;
+    let family_o = family_oracle(&truth_run, oracle_evals, &[calibrated.config])?;
     // A workflow that fails on a run is scored as failed (and counted), not fatal.
     let s = |run: &Run, c: std::result::Result<Calibrated, String>, smooth: bool| match c
         .and_then(|c| workflows::fuse(run, &c, smooth))
