@@ -105,6 +105,9 @@ fn to_f32(c: &FusionConfig<f64>) -> FusionConfig<f32> {
         compliance_tau_s: f(c.compliance_tau_s),
         max_gap_s: f(c.max_gap_s),
         reacquire_after: c.reacquire_after,
+        model_error_m: f(c.model_error_m),
+        accel_full_scale_mps2: f(c.accel_full_scale_mps2),
+        jerk_psd_m2ps5: f(c.jerk_psd_m2ps5),
     }
 }
 

@@ -42,7 +42,8 @@
 //!
 //! # Bad input
 //!
-//! A non-finite accelerometer sample is skipped (the last valid acceleration is held) and
+//! A non-finite accelerometer sample, or one beyond the sensor's full scale
+//! ([`FusionConfig::accel_full_scale_mps2`]), is skipped (the last valid acceleration is held) and
 //! flagged [`flags::ACCEL_INVALID`]; a non-finite or gated encoder fix leaves the state
 //! untouched and returns an [`Error`]; time going backwards is [`Error::NonMonotonicTime`] and
 //! changes nothing. Every function is O(1) and allocation-free.
@@ -179,6 +180,17 @@ pub struct FusionConfig<T> {
     /// the noise that `compliance_s2·a_M` brings into each fix by `√((2τ + dt)/dt)` at a lag of
     /// about τ. Ignored when `compliance_s2` is 0.
     pub compliance_tau_s: T,
+    /// PSD of the white jerk that drives the strut end's true acceleration, m²/s⁵; `0` (the
+    /// paper's form) feeds the measured acceleration into the integration as a control input.
+    ///
+    /// With `jerk_psd_m2ps5 > 0` the true acceleration `a` is a state of its own (white-jerk
+    /// random walk) and each accelerometer sample is a *measurement* `a_M = a − c + n` with
+    /// variance `accel_white_psd/T` (`T` the sample interval): the filter then smooths the
+    /// accelerometer's white noise before it drives the deflection, instead of carrying every
+    /// sample's noise into `d` (which makes a noisy accelerometer useless for the compliance
+    /// term). Needs [`ProcessNoise::Physical`]. The project's improvement (6), the
+    /// measurement-form model of `docs/fusion.md`.
+    pub jerk_psd_m2ps5: T,
     /// A gap longer than this (s) between two steps of the filter re-initialises it: the
     /// inertial prediction across it is meaningless, and a covariance grown over hours or
     /// years loses its precision (a later fix could make it indefinite). The next fix sets the
@@ -192,7 +204,22 @@ pub struct FusionConfig<T> {
     /// counts or a stuck encoder, which re-acquisition would take for the truth; the estimate
     /// is flagged `gated` and `dropout` instead).
     pub reacquire_after: u32,
+    /// Standard uncertainty of what neither sensor sees (m): thermal growth of the strut,
+    /// backlash and structure the model leaves out. It is added in quadrature to the filter's
+    /// own position variance in [`Estimate::sigma_position_m`], so that σ is the *total*
+    /// standard uncertainty of the reported position; it does not enter the filter (the NIS
+    /// still tests the filter's own innovation covariance). 0 = the filter's P alone (the
+    /// paper's σ). `calibration::calibrate` fits it against a reference.
+    pub model_error_m: T,
+    /// Full scale of the accelerometer, m/s² (> 0): a sample whose magnitude exceeds it is
+    /// physically impossible for the part, so it is flagged [`flags::ACCEL_INVALID`] and
+    /// skipped like a non-finite one (one spike of 1e6 m/s² must not wreck the run). The
+    /// default is ±16 g = 156.9 m/s², the largest range of common MEMS parts.
+    pub accel_full_scale_mps2: T,
 }
+
+/// The default accelerometer full scale, m/s²: ±16 g.
+pub const DEFAULT_ACCEL_FULL_SCALE_MPS2: f64 = 16.0 * 9.806_65;
 
 impl<T: RealField + Copy> FusionConfig<T> {
     /// The paper's configuration (Sec. IV), converted to SI:
@@ -219,6 +246,9 @@ impl<T: RealField + Copy> FusionConfig<T> {
             compliance_tau_s: T::zero(),
             max_gap_s: c(60.0),
             reacquire_after: 0,
+            model_error_m: T::zero(),
+            accel_full_scale_mps2: c(DEFAULT_ACCEL_FULL_SCALE_MPS2),
+            jerk_psd_m2ps5: T::zero(),
         }
     }
 
@@ -286,6 +316,28 @@ impl<T: RealField + Copy> FusionConfig<T> {
                 what: "max_latency_s must be finite and >= 0",
             });
         }
+        if !ok(self.jerk_psd_m2ps5) {
+            return Err(Error::InvalidParameter {
+                what: "jerk_psd_m2ps5 must be finite and >= 0",
+            });
+        }
+        if self.jerk_psd_m2ps5 > T::zero()
+            && matches!(self.process_noise, ProcessNoise::Paper { .. })
+        {
+            return Err(Error::InvalidParameter {
+                what: "jerk_psd_m2ps5 > 0 needs the physical process-noise model",
+            });
+        }
+        if !ok(self.model_error_m) {
+            return Err(Error::InvalidParameter {
+                what: "model_error_m must be finite and >= 0",
+            });
+        }
+        if !(self.accel_full_scale_mps2.is_finite() && self.accel_full_scale_mps2 > T::zero()) {
+            return Err(Error::InvalidParameter {
+                what: "accel_full_scale_mps2 must be finite and > 0",
+            });
+        }
         Ok(())
     }
 }
@@ -313,12 +365,14 @@ pub struct Estimate<T> {
 
 impl<T: RealField + Copy> Estimate<T> {
     /// The estimate of the full state `x = [p, v, c]` with covariance `p` (`accel_bias = −c`;
-    /// σ of a variance rounded below zero is 0).
+    /// σ of a variance rounded below zero is 0); `model_error_m` is added in quadrature to the
+    /// position's σ ([`FusionConfig::model_error_m`]).
     pub(crate) fn from_state(
         t_ns: u64,
-        x: &SVector<T, 3>,
-        p: &SMatrix<T, 3, 3>,
+        x: &SVector<T, STATES>,
+        p: &SMatrix<T, STATES, STATES>,
         flags: u16,
+        model_error_m: T,
     ) -> Self {
         let sigma = |i: usize| p[(i, i)].max(T::zero()).sqrt();
         Self {
@@ -326,7 +380,7 @@ impl<T: RealField + Copy> Estimate<T> {
             position_m: x[0],
             velocity_mps: x[1],
             accel_bias_mps2: -x[2],
-            sigma_position_m: sigma(0),
+            sigma_position_m: (p[(0, 0)].max(T::zero()) + model_error_m * model_error_m).sqrt(),
             sigma_velocity_mps: sigma(1),
             sigma_accel_bias_mps2: sigma(2),
             flags,
@@ -382,32 +436,180 @@ fn c<T: RealField + Copy>(v: f64) -> T {
     nalgebra::convert(v)
 }
 
-/// Transition, control and process noise of one interval of `dt_s` seconds.
+/// Transition `F`, control input `B` and process noise `Q` of one interval.
+pub(crate) type Model<T> = (
+    SMatrix<T, STATES, STATES>,
+    SMatrix<T, STATES, 1>,
+    SMatrix<T, STATES, STATES>,
+);
+
+/// Number of states of the fusion filter: `[p, v, c, d, a]` (`a` is used only in the
+/// measurement form, [`FusionConfig::jerk_psd_m2ps5`] > 0, and stays 0 otherwise).
+pub const STATES: usize = 5;
+
+/// Transition, control and process noise of one interval of `dt_s` seconds for the state
+/// `s = [p, v, c, d]` (position m, velocity m/s, acceleration correction m/s², drive
+/// deflection m) with the measured acceleration `u` as control input.
+///
+/// Rows `p, v, c` are the paper's eq. (4)–(8): `F` of eq. (7), `B = [T²/2, T, 0]` (the double
+/// integration), `Q` from the process-noise model. The deflection `d = x_motor − x_end`
+/// obeys the end's equation of motion `a_end = ω_n² d + 2ζω_n ḋ`, i.e. the first-order
+/// response `ḋ = (k·(u + c − w_a) − d)/τ` with `k = compliance_s2 = 1/ω_n²` and
+/// `τ = compliance_tau_s = 2ζ/ω_n`; over an interval with the input held,
+/// `d ← φ d + k(1 − φ)(u + c)` with `φ = e^{−T/τ}` (`τ = 0`: the quasi-static `d = k(u + c)`).
+/// The accelerometer's white noise `w_a` (PSD `accel_white_psd`) drives the velocity *and*
+/// the deflection, so `Q` carries their cross-covariance exactly; the bias random walk drives
+/// `c` and, through it, `v`, `p` and `d`. So the noises the filter assumes independent are:
+/// the encoder's, the accelerometer's and the bias's — as they are. `τ` below half a sample
+/// interval is taken as half an interval (the sampled noise has no power above Nyquist).
 #[allow(non_snake_case)]
-pub(crate) fn model<T: RealField + Copy>(
-    noise: &ProcessNoise<T>,
-    dt_s: T,
-) -> Result<(SMatrix<T, 3, 3>, SMatrix<T, 3, 1>, SMatrix<T, 3, 3>)> {
-    let F = models::paper_f(dt_s)?; // eq. (7)
-    let B = SMatrix::<T, 3, 1>::new(dt_s * dt_s * c(0.5), dt_s, T::zero()); // eq. (4)–(5)
-    let Q = match *noise {
-        ProcessNoise::Paper { q0_m2ps4 } => models::paper_q(dt_s, q0_m2ps4)?, // eq. (8)
+pub(crate) fn model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Result<Model<T>> {
+    if cfg.jerk_psd_m2ps5 > T::zero() {
+        return measurement_model(cfg, dt_s);
+    }
+    let f3 = models::paper_f(dt_s)?; // eq. (7)
+    let t = dt_s;
+    let half: T = c(0.5);
+    let k = cfg.compliance_s2;
+    let tau = cfg.compliance_tau_s.max(t * half);
+    let phi = (-t / tau).exp();
+    let g = T::one() - phi;
+    let mut F = SMatrix::<T, STATES, STATES>::zeros();
+    F.fixed_view_mut::<3, 3>(0, 0).copy_from(&f3);
+    F[(3, 2)] = k * g;
+    F[(3, 3)] = phi;
+    F[(4, 4)] = T::one();
+    let B = SMatrix::<T, STATES, 1>::new(t * t * half, t, T::zero(), k * g, T::zero()); // eq. (4)–(5)
+    let mut Q = SMatrix::<T, STATES, STATES>::zeros();
+    match cfg.process_noise {
+        ProcessNoise::Paper { q0_m2ps4 } => {
+            // eq. (8): all noise in the acceleration error; it reaches d through F.
+            Q.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&models::paper_q(dt_s, q0_m2ps4)?);
+        }
         ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
+            accel_white_psd: qa,
+            bias_rw_psd: qb,
         } => {
-            let (_, qb) = models::constant_acceleration(dt_s, bias_rw_psd)?;
-            let (_, qa) = models::constant_velocity(dt_s, accel_white_psd)?;
-            let mut q = qb;
+            if !(qa.is_finite() && qa >= T::zero() && qb.is_finite() && qb >= T::zero()) {
+                return Err(Error::InvalidParameter {
+                    what: "accel_white_psd and bias_rw_psd must be finite and >= 0",
+                });
+            }
+            let (_, q_b) = models::constant_acceleration(dt_s, qb)?;
+            let (_, q_a) = models::constant_velocity(dt_s, qa)?;
+            Q.fixed_view_mut::<3, 3>(0, 0).copy_from(&q_b);
             for i in 0..2 {
                 for j in 0..2 {
-                    q[(i, j)] += qa[(i, j)];
+                    Q[(i, j)] += q_a[(i, j)];
                 }
             }
-            q
+            // ∫₀ᵀ of the impulse responses (r = time from impulse to the interval's end):
+            // white acceleration noise  h_a(r) = [−r, −1, 0, −(k/τ)e^{−r/τ}],
+            // bias random walk          h_b(r) = [r²/2, r, 1, k(1 − e^{−r/τ})].
+            let w = DeflectionIntegrals::new(t, tau);
+            let b = w.integrated_input(qb, k);
+            let pd = qa * (k / tau) * w.i1 + b[0];
+            let vd = qa * (k / tau) * w.e1 + b[1];
+            let dd = qa * (k * k / (tau * tau)) * w.e2 + b[3];
+            for (i, v) in [(0, pd), (1, vd), (2, b[2]), (3, dd)] {
+                Q[(i, 3)] = v;
+                Q[(3, i)] = v;
+            }
         }
-    };
+    }
     Ok((F, B, Q))
+}
+
+/// The integrals of the deflection's impulse responses over one interval `t` with time
+/// constant `tau` (see [`model`]).
+struct DeflectionIntegrals<T> {
+    t: T,
+    /// `∫₀ᵀ e^{−r/τ} dr`.
+    e1: T,
+    /// `∫₀ᵀ e^{−2r/τ} dr`.
+    e2: T,
+    /// `∫₀ᵀ r e^{−r/τ} dr`.
+    i1: T,
+    /// `∫₀ᵀ r² e^{−r/τ} dr`.
+    i2: T,
+}
+
+impl<T: RealField + Copy> DeflectionIntegrals<T> {
+    fn new(t: T, tau: T) -> Self {
+        let phi = (-t / tau).exp();
+        let two: T = c(2.0);
+        Self {
+            t,
+            e1: tau * (T::one() - phi),
+            e2: tau * c::<T>(0.5) * (T::one() - phi * phi),
+            i1: tau * tau * (T::one() - phi * (T::one() + t / tau)),
+            i2: tau * tau * tau * (two - phi * (t * t / (tau * tau) + two * t / tau + two)),
+        }
+    }
+
+    /// The covariances with `d` of white noise of PSD `q` entering a state `x` that drives
+    /// `v` (and `d` through `k`): impulse response `[r²/2, r, 1, k(1 − e^{−r/τ})]` on
+    /// `[p, v, x, d]`; returns `[pd, vd, xd, dd]`.
+    fn integrated_input(&self, q: T, k: T) -> [T; 4] {
+        let (t, half, two) = (self.t, c::<T>(0.5), c::<T>(2.0));
+        [
+            q * k * (t * t * t / c(6.0) - half * self.i2),
+            q * k * (t * t * half - self.i1),
+            q * k * (t - self.e1),
+            q * k * k * (t - two * self.e1 + self.e2),
+        ]
+    }
+}
+
+/// The measurement form ([`FusionConfig::jerk_psd_m2ps5`] > 0) on `[p, v, c, d, a]`: the
+/// constant-acceleration model on `(p, v, a)` driven by white jerk (eq. (7)–(8) with the true
+/// acceleration in place of the error), the bias `c` a random walk of its own, and the
+/// deflection driven by `a`: `ḋ = (k a − d)/τ`. No control input.
+#[allow(non_snake_case)]
+fn measurement_model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Result<Model<T>> {
+    /// The indices of `p, v, a`: the constant-acceleration block.
+    const PVA: [usize; 3] = [0, 1, 4];
+    let ProcessNoise::Physical {
+        bias_rw_psd: qb, ..
+    } = cfg.process_noise
+    else {
+        return Err(Error::InvalidParameter {
+            what: "jerk_psd_m2ps5 > 0 needs the physical process-noise model",
+        });
+    };
+    let t = dt_s;
+    let half: T = c(0.5);
+    let k = cfg.compliance_s2;
+    let tau = cfg.compliance_tau_s.max(t * half);
+    let phi = (-t / tau).exp();
+    let (f_ca, q_ca) = models::constant_acceleration(dt_s, cfg.jerk_psd_m2ps5)?;
+    if !(qb.is_finite() && qb >= T::zero()) {
+        return Err(Error::InvalidParameter {
+            what: "bias_rw_psd must be finite and >= 0",
+        });
+    }
+    let mut F = SMatrix::<T, STATES, STATES>::zeros();
+    let mut Q = SMatrix::<T, STATES, STATES>::zeros();
+    for (i, &si) in PVA.iter().enumerate() {
+        for (j, &sj) in PVA.iter().enumerate() {
+            F[(si, sj)] = f_ca[(i, j)];
+            Q[(si, sj)] = q_ca[(i, j)];
+        }
+    }
+    F[(2, 2)] = T::one();
+    Q[(2, 2)] = qb * t;
+    // Deflection: d ← φ d + k(1 − φ)·a for a held over the interval (its change within the
+    // interval is the jerk noise's, in Q).
+    F[(3, 3)] = phi;
+    F[(3, 4)] = k * (T::one() - phi);
+    let w = DeflectionIntegrals::new(t, tau);
+    let j = w.integrated_input(cfg.jerk_psd_m2ps5, k);
+    for (i, v) in [(0, j[0]), (1, j[1]), (4, j[2]), (3, j[3])] {
+        Q[(i, 3)] = v;
+        Q[(3, i)] = v;
+    }
+    Ok((F, SMatrix::zeros(), Q))
 }
 
 /// The streaming inertial/encoder fusion filter of the paper (Sec. IV), closed loop.
@@ -437,24 +639,22 @@ pub(crate) fn model<T: RealField + Copy>(
 #[derive(Debug, Clone)]
 pub struct StrutFusion<T: RealField + Copy> {
     cfg: FusionConfig<T>,
-    kf: KalmanFilter<T, 3, 1>,
+    kf: KalmanFilter<T, STATES, 1>,
     /// Filter time, ns (None before the first sample of either stream).
     t_ns: Option<u64>,
     /// Last valid measured acceleration, m/s² (None before the first).
     a_held: Option<T>,
-    /// Low-passed measured acceleration for the compliance term, m/s², and the variance
-    /// factor of that low-pass (1 = no smoothing).
-    a_lp: T,
-    a_lp_var_factor: T,
-    a_lp_t_ns: Option<u64>,
+    /// Time of the last accepted fix, ns.
     last_fix_ns: Option<u64>,
     initialised: bool,
     gated_in_row: u32,
     counters: FusionCounters,
     /// Flags of the current estimate (reset by every accelerometer sample).
     flags: u16,
+    /// The prior before the last accelerometer measurement (measurement form; for RTS).
+    accel_prior: Option<(u64, SVector<T, STATES>, SMatrix<T, STATES, STATES>)>,
     cache_dt_ns: u64,
-    cache: (SMatrix<T, 3, 3>, SMatrix<T, 3, 1>, SMatrix<T, 3, 3>),
+    cache: Model<T>,
 }
 
 impl<T: RealField + Copy> StrutFusion<T> {
@@ -468,21 +668,32 @@ impl<T: RealField + Copy> StrutFusion<T> {
             kf,
             t_ns: None,
             a_held: None,
-            a_lp: T::zero(),
-            a_lp_var_factor: T::one(),
-            a_lp_t_ns: None,
             last_fix_ns: None,
             initialised: false,
             gated_in_row: 0,
             counters: FusionCounters::default(),
             flags: flags::UNINITIALISED,
+            accel_prior: None,
             cache_dt_ns: 0,
             cache: (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros()),
         })
     }
 
-    fn p0(cfg: &FusionConfig<T>) -> SMatrix<T, 3, 3> {
-        SMatrix::<T, 3, 3>::from_diagonal(&SVector::<T, 3>::from(cfg.p0_diag))
+    /// P0: the configured diagonal for `p, v, c`; the deflection starts at 0 (the strut at
+    /// rest, or the drive rigid) with the position's variance when the drive is compliant.
+    fn p0(cfg: &FusionConfig<T>) -> SMatrix<T, STATES, STATES> {
+        let [pp, pv, pc] = cfg.p0_diag;
+        let pd = if cfg.compliance_s2 > T::zero() {
+            pp
+        } else {
+            T::zero()
+        };
+        let pa = if cfg.jerk_psd_m2ps5 > T::zero() {
+            pc
+        } else {
+            T::zero()
+        };
+        SMatrix::<T, STATES, STATES>::from_diagonal(&SVector::<T, STATES>::new(pp, pv, pc, pd, pa))
     }
 
     /// The configuration.
@@ -506,12 +717,12 @@ impl<T: RealField + Copy> StrutFusion<T> {
     }
 
     /// The full-state covariance `P` of `[p, v, c]` (m², m²/s², m²/s⁴).
-    pub fn covariance(&self) -> &SMatrix<T, 3, 3> {
+    pub fn covariance(&self) -> &SMatrix<T, STATES, STATES> {
         self.kf.p()
     }
 
     /// The full state `[p m, v m/s, c m/s²]` (`c = −accel_bias`).
-    pub fn state(&self) -> &SVector<T, 3> {
+    pub fn state(&self) -> &SVector<T, STATES> {
         self.kf.x()
     }
 
@@ -520,9 +731,6 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.kf.set_state(SVector::zeros(), Self::p0(&self.cfg))?;
         self.t_ns = None;
         self.a_held = None;
-        self.a_lp = T::zero();
-        self.a_lp_var_factor = T::one();
-        self.a_lp_t_ns = None;
         self.last_fix_ns = None;
         self.initialised = false;
         self.flags = flags::UNINITIALISED;
@@ -542,45 +750,10 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 fl |= flags::DROPOUT;
             }
         }
-        Estimate::from_state(self.t_ns.unwrap_or(0), x, p, fl)
+        Estimate::from_state(self.t_ns.unwrap_or(0), x, p, fl, self.cfg.model_error_m)
     }
 
     /// Advances the compliance term's low-pass with a new valid sample.
-    fn smooth_accel(&mut self, t_ns: u64, a: T) {
-        let tau = self.cfg.compliance_tau_s;
-        match self.a_lp_t_ns {
-            Some(t0) if tau > T::zero() && t_ns > t0 => {
-                let dt: T = c((t_ns - t0) as f64 * 1e-9);
-                let alpha = dt / (tau + dt);
-                self.a_lp += alpha * (a - self.a_lp);
-                // Steady-state variance of an EMA of white samples: α/(2 − α).
-                self.a_lp_var_factor = alpha / (c::<T>(2.0) - alpha);
-            }
-            _ => {
-                self.a_lp = a;
-                self.a_lp_var_factor = T::one();
-            }
-        }
-        self.a_lp_t_ns = Some(t_ns);
-    }
-
-    /// Variance of one accelerometer sample implied by the process-noise model, m²/s⁴.
-    fn accel_sample_var(&self) -> T {
-        match self.cfg.process_noise {
-            ProcessNoise::Paper { q0_m2ps4 } => q0_m2ps4,
-            ProcessNoise::Physical {
-                accel_white_psd, ..
-            } => {
-                if self.cache_dt_ns == 0 {
-                    T::zero()
-                } else {
-                    accel_white_psd / c(self.cache_dt_ns as f64 * 1e-9)
-                }
-            }
-        }
-    }
-
-    /// Propagates the filter from its time to `t_ns` with acceleration input `u` (m/s²).
     fn propagate(&mut self, t_ns: u64, u: T) -> Result<()> {
         let Some(t0) = self.t_ns else {
             self.t_ns = Some(t_ns);
@@ -600,7 +773,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         if dt_ns != self.cache_dt_ns {
             let dt_s: T = c(dt_ns as f64 * 1e-9);
-            self.cache = model(&self.cfg.process_noise, dt_s)?;
+            self.cache = model(&self.cfg, dt_s)?;
             self.cache_dt_ns = dt_ns;
         }
         let (f, b, q) = &self.cache;
@@ -627,7 +800,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
     fn reacquire(&mut self, t_ns: u64, position_m: T, nis: f64) -> Result<FixOutcome<T>> {
         let x = self.kf.x();
         let innovation_m = position_m - x[0];
-        let x_new = SVector::<T, 3>::new(position_m, x[1], x[2]);
+        let x_new = SVector::<T, STATES>::new(position_m - x[3], x[1], x[2], x[3], x[4]);
         let p_new = self.kf.p() + Self::p0(&self.cfg);
         self.kf.set_state(x_new, p_new)?;
         self.gated_in_row = 0;
@@ -641,6 +814,46 @@ impl<T: RealField + Copy> StrutFusion<T> {
             nis: c(nis),
             log_likelihood: T::zero(),
         })
+    }
+
+    /// Whether the accelerometer is a measurement ([`FusionConfig::jerk_psd_m2ps5`] > 0).
+    #[inline]
+    fn measurement_form(&self) -> bool {
+        self.cfg.jerk_psd_m2ps5 > T::zero()
+    }
+
+    /// The prior `(t_ns, x, P)` before the last accelerometer update of the measurement
+    /// form (for RTS smoothing); `None` in the control form or when the last sample was not a
+    /// measurement.
+    pub fn accel_prior(&self) -> Option<&(u64, SVector<T, STATES>, SMatrix<T, STATES, STATES>)> {
+        self.accel_prior.as_ref()
+    }
+
+    /// The accelerometer sample as a measurement `a_M = a − c + n`, `n` of variance
+    /// `accel_white_psd/T` over the sample interval `T` (the measurement form). A sample the
+    /// gate rejects (a spike within the full scale) is skipped and flagged like an invalid one.
+    #[allow(non_snake_case)]
+    fn measure_accel(&mut self, before: Option<u64>, t_ns: u64, accel_mps2: T) {
+        let ProcessNoise::Physical {
+            accel_white_psd, ..
+        } = self.cfg.process_noise
+        else {
+            return;
+        };
+        let Some(dt_ns) = before.map(|b| t_ns.saturating_sub(b)).filter(|&d| d > 0) else {
+            return;
+        };
+        let r = accel_white_psd / c::<T>(dt_ns as f64 * 1e-9);
+        if !(r > T::zero() && r.is_finite()) {
+            return;
+        }
+        self.accel_prior = Some((t_ns, *self.kf.x(), *self.kf.p()));
+        let H = SMatrix::<T, 1, STATES>::new(T::zero(), T::zero(), -T::one(), T::zero(), T::one());
+        if self.kf.update_scalar(accel_mps2, &H, r).is_err() {
+            self.accel_prior = None;
+            self.counters.accel_invalid += 1;
+            self.flags |= flags::ACCEL_INVALID;
+        }
     }
 
     /// Advances the filter's clock to `t_ns` (ns) without a new sample, integrating with the
@@ -678,7 +891,8 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         self.counters.accel_samples += 1;
         self.flags = 0;
-        let valid = accel_mps2.is_finite();
+        self.accel_prior = None;
+        let valid = accel_mps2.is_finite() && accel_mps2.abs() <= self.cfg.accel_full_scale_mps2;
         if !valid {
             self.counters.accel_invalid += 1;
             self.flags |= flags::ACCEL_INVALID;
@@ -690,15 +904,16 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 (None, Some(a)) | (Some(a), None) => a,
                 (None, None) => T::zero(),
             };
+            let before = self.t_ns;
             if let Err(e) = self.propagate(t_ns, u) {
                 self.flags |= flags::ACCEL_INVALID;
                 return Err(e);
             }
+            if valid && self.initialised && self.measurement_form() {
+                self.measure_accel(before, t_ns, accel_mps2);
+            }
         } else {
             self.t_ns = Some(t_ns);
-        }
-        if valid {
-            self.smooth_accel(t_ns, accel_mps2);
         }
         self.a_held = a_new;
         Ok(self.estimate())
@@ -723,7 +938,14 @@ impl<T: RealField + Copy> StrutFusion<T> {
         if !self.initialised {
             // First fix (or the first after a long gap): position from the encoder, velocity
             // zero, the bias kept (zero on a new filter), P0.
-            let x0 = SVector::<T, 3>::new(position_m, T::zero(), self.kf.x()[2]);
+            // In the measurement form the strut is taken at rest (a = 0), so the correction
+            // starts as minus the measured acceleration (gravity on an incline, the bias).
+            let c0 = if self.measurement_form() && self.counters.fixes == 0 {
+                -self.a_held.unwrap_or_else(T::zero)
+            } else {
+                self.kf.x()[2]
+            };
+            let x0 = SVector::<T, STATES>::new(position_m, T::zero(), c0, T::zero(), T::zero());
             if self.counters.fixes > 0 {
                 self.flags |= flags::REINITIALISED;
             }
@@ -741,24 +963,21 @@ impl<T: RealField + Copy> StrutFusion<T> {
             });
         }
         let now = self.t_ns.unwrap_or(t_ns);
-        let k = self.cfg.compliance_s2;
-        let r = if k > T::zero() {
-            self.cfg.r_encoder_m2 + k * k * self.accel_sample_var() * self.a_lp_var_factor
-        } else {
-            self.cfg.r_encoder_m2
-        };
+        let r = self.cfg.r_encoder_m2;
         let a = self.a_held.unwrap_or_else(T::zero);
-        let a_k = if self.cfg.compliance_tau_s > T::zero() {
-            self.a_lp
-        } else {
-            a
-        };
+        let compliant = self.cfg.compliance_s2 > T::zero();
         let result = if t_ns >= now {
             self.propagate(t_ns, a)?;
-            if k > T::zero() {
-                // Compliant drive: z = p + k (a_M + c), improvement (5).
-                let H = SMatrix::<T, 1, 3>::new(T::one(), T::zero(), k);
-                self.kf.update_scalar(position_m - k * a_k, &H, r)
+            if compliant {
+                // Compliant drive: the encoder sees the motor, z = p + d (improvement (5)).
+                let H = SMatrix::<T, 1, STATES>::new(
+                    T::one(),
+                    T::zero(),
+                    T::zero(),
+                    T::one(),
+                    T::zero(),
+                );
+                self.kf.update_scalar(position_m, &H, r)
             } else {
                 self.kf.update_unit(position_m, 0, r) // eq. (9)
             }
@@ -769,11 +988,19 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 self.flags |= flags::ENCODER_INVALID;
                 return Err(Error::NonMonotonicTime { index: 0 });
             }
-            // Delayed fix: p(t − L) = p − L v + ½ L² (c + a_M) for the held input a_M.
+            // Delayed fix: p(t − L) = p − L v + ½ L² (c + a_M) for the held input a_M; the
+            // deflection is taken as it is now (it changes at the pace of the motion). The
+            // offline driver and `strut fuse` order fixes by their corrected time instead, so
+            // this approximation only serves a controller that cannot wait.
             let half_l2 = lag_s * lag_s * c(0.5);
-            let H = SMatrix::<T, 1, 3>::new(T::one(), -lag_s, half_l2 + k);
-            self.kf
-                .update_scalar(position_m - half_l2 * a - k * a_k, &H, r)
+            let d = if compliant { T::one() } else { T::zero() };
+            if self.measurement_form() {
+                let H = SMatrix::<T, 1, STATES>::new(T::one(), -lag_s, T::zero(), d, half_l2);
+                self.kf.update_scalar(position_m, &H, r)
+            } else {
+                let H = SMatrix::<T, 1, STATES>::new(T::one(), -lag_s, half_l2, d, T::zero());
+                self.kf.update_scalar(position_m - half_l2 * a, &H, r)
+            }
         };
         match result {
             Ok(innov) => {

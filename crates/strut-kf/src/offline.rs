@@ -19,7 +19,7 @@ use nalgebra::{ComplexField, SMatrix, SVector};
 use crate::driver::{Observer, Output, RunDriver};
 use crate::error::{Error, Result};
 use crate::fusion::{
-    Estimate, FixOutcome, FusionConfig, FusionCounters, StrutFusion, flags, model,
+    Estimate, FixOutcome, FusionConfig, FusionCounters, STATES, StrutFusion, flags, model,
 };
 use crate::run::Run;
 use crate::smoother::rts_smooth;
@@ -61,10 +61,10 @@ pub struct FusedRun {
 
 struct Node {
     t_ns: u64,
-    x_prior: SVector<f64, 3>,
-    p_prior: SMatrix<f64, 3, 3>,
-    x_post: SVector<f64, 3>,
-    p_post: SMatrix<f64, 3, 3>,
+    x_prior: SVector<f64, STATES>,
+    p_prior: SMatrix<f64, STATES, STATES>,
+    x_post: SVector<f64, STATES>,
+    p_post: SMatrix<f64, STATES, STATES>,
 }
 
 /// Records one node per filter stop (prior) and its posterior after fixes, for RTS; records
@@ -77,10 +77,16 @@ impl Observer<f64> for NodeRecorder {
             return;
         }
         let (x, p) = (*f.state(), *f.covariance());
+        let t_ns = f.time_ns().unwrap_or(0);
+        // The measurement form updated on the accelerometer sample: its prior is the node's.
+        let (x_prior, p_prior) = match f.accel_prior() {
+            Some((t, xp, pp)) if *t == t_ns => (*xp, *pp),
+            _ => (x, p),
+        };
         self.0.push(Node {
-            t_ns: f.time_ns().unwrap_or(0),
-            x_prior: x,
-            p_prior: p,
+            t_ns,
+            x_prior,
+            p_prior,
             x_post: x,
             p_post: p,
         });
@@ -196,18 +202,42 @@ fn smooth(
     node_of: &[usize],
     forward: &[Estimate<f64>],
 ) -> Result<Vec<Estimate<f64>>> {
+    // The states the form uses: the control form leaves `a` (and, on a rigid drive, `d`)
+    // identically 0 with no variance, which RTS cannot invert, so it smooths the others.
+    if cfg.jerk_psd_m2ps5 > 0.0 {
+        smooth_block::<5>(cfg, nodes, node_of, forward, [0, 1, 2, 3, 4])
+    } else if cfg.compliance_s2 > 0.0 {
+        smooth_block::<4>(cfg, nodes, node_of, forward, [0, 1, 2, 3])
+    } else {
+        smooth_block::<3>(cfg, nodes, node_of, forward, [0, 1, 2])
+    }
+}
+
+/// RTS over the states `idx` of the filter's (the others are constant and left as the
+/// forward pass had them).
+fn smooth_block<const M: usize>(
+    cfg: &FusionConfig<f64>,
+    nodes: &[Node],
+    node_of: &[usize],
+    forward: &[Estimate<f64>],
+    idx: [usize; M],
+) -> Result<Vec<Estimate<f64>>> {
     let m = nodes.len();
+    let vec_of = |x: &SVector<f64, STATES>| SVector::<f64, M>::from_fn(|i, _| x[idx[i]]);
+    let mat_of = |p: &SMatrix<f64, STATES, STATES>| {
+        SMatrix::<f64, M, M>::from_fn(|i, j| p[(idx[i], idx[j])])
+    };
     let mut fs = Vec::with_capacity(m);
     for w in nodes.windows(2) {
         let dt_s = (w[1].t_ns - w[0].t_ns) as f64 * 1e-9;
-        fs.push(model(&cfg.process_noise, dt_s)?.0);
+        fs.push(mat_of(&model(cfg, dt_s)?.0));
     }
-    let xp: Vec<_> = nodes.iter().map(|n| n.x_prior).collect();
-    let pp: Vec<_> = nodes.iter().map(|n| n.p_prior).collect();
-    let xu: Vec<_> = nodes.iter().map(|n| n.x_post).collect();
-    let pu: Vec<_> = nodes.iter().map(|n| n.p_post).collect();
-    let mut xs = alloc::vec![SVector::<f64, 3>::zeros(); m];
-    let mut ps = alloc::vec![SMatrix::<f64, 3, 3>::zeros(); m];
+    let xp: Vec<_> = nodes.iter().map(|n| vec_of(&n.x_prior)).collect();
+    let pp: Vec<_> = nodes.iter().map(|n| mat_of(&n.p_prior)).collect();
+    let xu: Vec<_> = nodes.iter().map(|n| vec_of(&n.x_post)).collect();
+    let pu: Vec<_> = nodes.iter().map(|n| mat_of(&n.p_post)).collect();
+    let mut xs = alloc::vec![SVector::<f64, M>::zeros(); m];
+    let mut ps = alloc::vec![SMatrix::<f64, M, M>::zeros(); m];
     rts_smooth(&fs, &xp, &pp, &xu, &pu, &mut xs, &mut ps)?;
     Ok(forward
         .iter()
@@ -216,7 +246,15 @@ fn smooth(
             if e.flags & flags::UNINITIALISED != 0 {
                 return *e;
             }
-            Estimate::from_state(e.t_ns, &xs[k], &ps[k], e.flags)
+            let mut x = nodes[k].x_post;
+            let mut p = nodes[k].p_post;
+            for (i, &si) in idx.iter().enumerate() {
+                x[si] = xs[k][i];
+                for (j, &sj) in idx.iter().enumerate() {
+                    p[(si, sj)] = ps[k][(i, j)];
+                }
+            }
+            Estimate::from_state(e.t_ns, &x, &p, e.flags, cfg.model_error_m)
         })
         .collect())
 }

@@ -163,7 +163,11 @@ struct Figures {
     final_sigma_m: f64,
 }
 
-fn p_f64<T: RealField + Copy>(p: &Matrix3<T>) -> Matrix3<f64> {
+fn p_f64<T: RealField + Copy>(
+    p: &nalgebra::SMatrix<T, { strut_kf::fusion::STATES }, { strut_kf::fusion::STATES }>,
+) -> Matrix3<f64> {
+    // The position, velocity and bias block (the deflection and acceleration states are
+    // checked through the estimate).
     Matrix3::from_fn(|i, j| nalgebra::try_convert::<T, f64>(p[(i, j)]).unwrap_or(f64::NAN))
 }
 
