@@ -127,20 +127,53 @@ pub fn compare_to_reference(
             return Err(Error::NonMonotonicTime { index: i + 1 });
         }
     }
-    let usable = |j: usize| ref_valid.is_none_or(|v| v[j]) && ref_v[j].is_finite();
     let mut acc = ErrorAccumulator::new();
+    for_each_reference_error(
+        est_t_ns,
+        est,
+        ref_t_ns,
+        ref_v,
+        ref_valid,
+        max_gap_ns,
+        |_, e| match e {
+            Some(e) => acc.push(e),
+            None => acc.skip(),
+        },
+    );
+    acc.finish()
+}
+
+/// The one reference interpolator: calls `f(i, Some(est[i] − reference(t_i)))` for every
+/// estimate with the reference linearly interpolated to its time (bridging valid, finite
+/// samples at most `max_gap_ns` apart; a sample at the estimate's time is used as it is), and
+/// `f(i, None)` for an estimate the reference cannot be resampled at. The inputs must be
+/// checked as [`compare_to_reference`] checks them (equal lengths, non-decreasing times);
+/// this function only reads within bounds.
+pub fn for_each_reference_error(
+    est_t_ns: &[u64],
+    est: &[f64],
+    ref_t_ns: &[u64],
+    ref_v: &[f64],
+    ref_valid: Option<&[bool]>,
+    max_gap_ns: u64,
+    mut f: impl FnMut(usize, Option<f64>),
+) {
+    let nr = ref_t_ns.len().min(ref_v.len());
+    let usable = |j: usize| {
+        ref_valid.is_none_or(|v| v.get(j).copied().unwrap_or(false)) && ref_v[j].is_finite()
+    };
     // `lo` is the last usable reference sample at or before the estimate's time.
     let mut lo: Option<usize> = None;
     let mut j = 0usize; // next reference sample to consider
-    for (&t, &e) in est_t_ns.iter().zip(est) {
-        while j < ref_t_ns.len() && ref_t_ns[j] <= t {
+    for (i, (&t, &e)) in est_t_ns.iter().zip(est).enumerate() {
+        while j < nr && ref_t_ns[j] <= t {
             if usable(j) {
                 lo = Some(j);
             }
             j += 1;
         }
         let Some(a) = lo else {
-            acc.skip();
+            f(i, None);
             continue;
         };
         let r = if ref_t_ns[a] == t {
@@ -148,19 +181,18 @@ pub fn compare_to_reference(
         } else {
             // next usable sample after t
             let mut b = j;
-            while b < ref_t_ns.len() && !usable(b) {
+            while b < nr && !usable(b) {
                 b += 1;
             }
-            if b >= ref_t_ns.len() || ref_t_ns[b] - ref_t_ns[a] > max_gap_ns {
-                acc.skip();
+            if b >= nr || ref_t_ns[b].saturating_sub(ref_t_ns[a]) > max_gap_ns {
+                f(i, None);
                 continue;
             }
             let w = (t - ref_t_ns[a]) as f64 / (ref_t_ns[b] - ref_t_ns[a]) as f64;
             ref_v[a] + w * (ref_v[b] - ref_v[a])
         };
-        acc.push(e - r);
+        f(i, Some(e - r));
     }
-    acc.finish()
 }
 
 /// Streaming, allocation-free form of [`compare_to_reference`], for estimates and reference

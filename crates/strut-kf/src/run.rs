@@ -178,6 +178,117 @@ impl Run {
             .find(|(k, _)| k == key)
             .map(|(_, v)| v.as_str())
     }
+
+    /// A metadata value that parses as a finite number.
+    fn meta_f64(&self, key: &str) -> Option<f64> {
+        self.meta(key)
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .filter(|v| v.is_finite())
+    }
+
+    /// Median accelerometer sample interval, s (`None` with fewer than two distinct stamps).
+    pub fn accel_period_s(&self) -> Option<f64> {
+        median_interval_s(&self.accel.t_ns)
+    }
+
+    /// Median encoder interval, s (`None` with fewer than two distinct stamps).
+    pub fn encoder_period_s(&self) -> Option<f64> {
+        median_interval_s(&self.encoder.t_ns)
+    }
+
+    /// The encoder's latency, s, from the metadata `encoder.latency_s` when it is there and a
+    /// finite number ≥ 0 (the one default of every front end; a flag overrides it).
+    pub fn encoder_latency_meta_s(&self) -> Option<f64> {
+        self.meta_f64("encoder.latency_s").filter(|v| *v >= 0.0)
+    }
+
+    /// The accelerometer's full scale, m/s², from the metadata `accel.full_scale_mps2` when
+    /// it is there and a finite number > 0.
+    pub fn accel_full_scale_meta_mps2(&self) -> Option<f64> {
+        self.meta_f64("accel.full_scale_mps2").filter(|v| *v > 0.0)
+    }
+
+    /// The step of the encoder, m: the metadata `encoder.step_m`, else the smallest nonzero
+    /// difference (above 1 nm, which is float noise of a quantised position) of consecutive
+    /// valid positions.
+    pub fn encoder_step_m(&self) -> Option<f64> {
+        if let Some(s) = self.meta_f64("encoder.step_m").filter(|s| *s > 0.0) {
+            return Some(s);
+        }
+        let e = &self.encoder;
+        let mut prev: Option<f64> = None;
+        let mut best = f64::INFINITY;
+        for (p, v) in e.position_m.iter().zip(&e.valid) {
+            if !*v || !p.is_finite() {
+                continue;
+            }
+            if let Some(q) = prev {
+                let d = (p - q).abs();
+                if d > 1e-9 && d < best {
+                    best = d;
+                }
+            }
+            prev = Some(*p);
+        }
+        best.is_finite().then_some(best)
+    }
+
+    /// The run's samples stamped before `end_ns` (every stream cut at the same time; the
+    /// metadata is kept): a window to tune on.
+    #[must_use]
+    pub fn window(&self, end_ns: u64) -> Run {
+        let cut = |t: &[u64]| t.partition_point(|&x| x < end_ns);
+        let opt = |c: &Option<Vec<f64>>, n: usize| c.as_ref().map(|v| v[..n.min(v.len())].to_vec());
+        let pos = |s: &PositionStream| {
+            let n = cut(&s.t_ns);
+            PositionStream {
+                t_ns: s.t_ns[..n].to_vec(),
+                position_m: s.position_m[..n].to_vec(),
+                count: s.count.as_ref().map(|c| c[..n.min(c.len())].to_vec()),
+                valid: s.valid[..n].to_vec(),
+            }
+        };
+        let n = cut(&self.accel.t_ns);
+        let a = &self.accel;
+        Run {
+            strut: self.strut.clone(),
+            accel: AccelStream {
+                t_ns: a.t_ns[..n].to_vec(),
+                accel_mps2: a.accel_mps2[..n].to_vec(),
+                cross_y_mps2: opt(&a.cross_y_mps2, n),
+                cross_z_mps2: opt(&a.cross_z_mps2, n),
+                temperature_c: opt(&a.temperature_c, n),
+                valid: a.valid[..n].to_vec(),
+            },
+            encoder: pos(&self.encoder),
+            reference: self.reference.as_ref().map(pos),
+            truth: self.truth.as_ref().map(|t| {
+                let n = cut(&t.t_ns);
+                Truth {
+                    t_ns: t.t_ns[..n].to_vec(),
+                    position_m: t.position_m[..n].to_vec(),
+                    velocity_mps: t.velocity_mps[..n].to_vec(),
+                    accel_mps2: t.accel_mps2[..n].to_vec(),
+                }
+            }),
+            metadata: self.metadata.clone(),
+        }
+    }
+}
+
+/// Median positive interval of a non-decreasing time series, s.
+fn median_interval_s(t: &[u64]) -> Option<f64> {
+    let mut d: Vec<u64> = t
+        .windows(2)
+        .map(|w| w[1].saturating_sub(w[0]))
+        .filter(|&d| d > 0)
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable(mid);
+    Some(*m as f64 * 1e-9)
 }
 
 #[cfg(test)]
