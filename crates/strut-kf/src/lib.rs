@@ -32,6 +32,8 @@ pub mod allan;
 pub mod bank;
 pub mod batch;
 pub mod calibrate;
+#[cfg(feature = "alloc")]
+pub mod calibration;
 pub mod driver;
 pub mod error;
 pub mod fusion;

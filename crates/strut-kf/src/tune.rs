@@ -253,110 +253,30 @@ pub fn tune(run: &Run, base: &FusionConfig<f64>, opts: &TuneOptions) -> Result<T
     // Check the run once, with a clear error, before searching.
     fuse_run(run, base, &opts.fuse)?;
     let x0 = params(base, opts.params)?;
-    let d = x0.len();
-    let f = |x: &[f64]| evaluate(run, &with_params(base, opts.params, x), opts);
-
-    // Nelder–Mead, standard coefficients (reflection 1, expansion 2, contraction ½, shrink ½).
-    let mut simplex: Vec<Vec<f64>> = Vec::with_capacity(d + 1);
-    simplex.push(x0.clone());
-    for i in 0..d {
-        let mut v = x0.clone();
-        v[i] += opts.initial_step_ln;
-        simplex.push(v);
+    // The first error of an evaluation ends the search with it (the point scores ∞ meanwhile).
+    let first_error = core::cell::RefCell::new(None);
+    let f = |x: &[f64]| match evaluate(run, &with_params(base, opts.params, x), opts) {
+        Ok(v) => v,
+        Err(e) => {
+            first_error.borrow_mut().get_or_insert(e);
+            f64::INFINITY
+        }
+    };
+    let steps = alloc::vec![opts.initial_step_ln; x0.len()];
+    let tol = crate::calibration::Tolerance {
+        x: opts.tol_ln,
+        f_abs: -1.0, // the simplex's span alone decides
+        f_rel: 0.0,
+    };
+    let m = crate::calibration::nelder_mead(&f, &x0, &steps, tol, opts.max_evaluations);
+    if let Some(e) = first_error.into_inner() {
+        return Err(e);
     }
-    let mut values = Vec::with_capacity(d + 1);
-    for v in &simplex {
-        values.push(f(v)?);
-    }
-    let mut evals = d + 1;
-    let mut converged = false;
-    while evals < opts.max_evaluations {
-        // order
-        let mut idx: Vec<usize> = (0..=d).collect();
-        idx.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
-        simplex = idx.iter().map(|&i| simplex[i].clone()).collect();
-        values = idx.iter().map(|&i| values[i]).collect();
-        let spread = (0..d)
-            .map(|k| {
-                simplex
-                    .iter()
-                    .map(|v| v[k])
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                        (lo.min(x), hi.max(x))
-                    })
-            })
-            .map(|(lo, hi)| hi - lo)
-            .fold(0.0_f64, f64::max);
-        if spread < opts.tol_ln {
-            converged = true;
-            break;
-        }
-        let centroid: Vec<f64> = (0..d)
-            .map(|k| simplex[..d].iter().map(|v| v[k]).sum::<f64>() / d as f64)
-            .collect();
-        let along = |t: f64| -> Vec<f64> {
-            centroid
-                .iter()
-                .zip(&simplex[d])
-                .map(|(c, w)| c + t * (w - c))
-                .collect()
-        };
-        let xr = along(-1.0);
-        let fr = f(&xr)?;
-        evals += 1;
-        if fr < values[0] {
-            let xe = along(-2.0);
-            let fe = f(&xe)?;
-            evals += 1;
-            if fe < fr {
-                simplex[d] = xe;
-                values[d] = fe;
-            } else {
-                simplex[d] = xr;
-                values[d] = fr;
-            }
-            continue;
-        }
-        if fr < values[d - 1] {
-            simplex[d] = xr;
-            values[d] = fr;
-            continue;
-        }
-        let (xc, fc) = if fr < values[d] {
-            let xc = along(-0.5);
-            let fc = f(&xc)?;
-            (xc, fc)
-        } else {
-            let xc = along(0.5);
-            let fc = f(&xc)?;
-            (xc, fc)
-        };
-        evals += 1;
-        if fc < values[d].min(fr) {
-            simplex[d] = xc;
-            values[d] = fc;
-            continue;
-        }
-        // shrink towards the best vertex
-        for i in 1..=d {
-            let v: Vec<f64> = simplex[0]
-                .iter()
-                .zip(&simplex[i])
-                .map(|(b, x)| b + 0.5 * (x - b))
-                .collect();
-            values[i] = f(&v)?;
-            simplex[i] = v;
-            evals += 1;
-        }
-    }
-    let best = (0..=d)
-        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
-        .unwrap_or(0);
     Ok(TuneResult {
-        config: with_params(base, opts.params, &simplex[best]),
-        objective: values[best],
-        evaluations: evals,
-        converged,
+        config: with_params(base, opts.params, &m.x),
+        objective: m.value,
+        evaluations: m.evaluations,
+        converged: m.converged,
     })
 }
 

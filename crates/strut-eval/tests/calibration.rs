@@ -1,0 +1,192 @@
+//! Calibrate once, fuse every run after (`strut_kf::calibration`), on the twin: a calibration
+//! run of a machine tunes the configuration, a held-out run of the same machine is scored
+//! against its truth. Not timed (the test profile is optimised); the search budget is cut to
+//! keep it short.
+
+use strut_kf::calibration::{
+    AutoOptions, CalibrateOptions, Method, auto, calibrate, coverage, scale_noise,
+};
+use strut_kf::fusion::{FusionConfig, flags};
+use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::run::Run;
+use strut_sim::SimConfig;
+
+/// Position error STD (m) and 2σ coverage of the error less its mean, against the truth.
+fn score(run: &Run, f: &FusedRun) -> (f64, f64) {
+    let t = run.truth.as_ref().expect("truth");
+    let mut errs = Vec::new();
+    let mut j = 0;
+    for e in &f.estimates {
+        if e.flags & flags::UNINITIALISED != 0 {
+            continue;
+        }
+        while j + 1 < t.t_ns.len() && t.t_ns[j] < e.t_ns {
+            j += 1;
+        }
+        if t.t_ns[j] == e.t_ns {
+            errs.push((e.position_m - t.position_m[j], e.sigma_position_m));
+        }
+    }
+    let n = errs.len() as f64;
+    let mean = errs.iter().map(|x| x.0).sum::<f64>() / n;
+    let centred: Vec<(f64, f64)> = errs.iter().map(|(e, s)| (e - mean, s * s)).collect();
+    let std = (centred.iter().map(|(e, _)| e * e).sum::<f64>() / n).sqrt();
+    (std, coverage(&centred, 0.0))
+}
+
+fn machine() -> SimConfig {
+    SimConfig::preset("inclined_compliant").unwrap()
+}
+
+fn quick() -> CalibrateOptions {
+    CalibrateOptions {
+        max_evaluations: 120,
+        ..CalibrateOptions::default()
+    }
+}
+
+#[test]
+fn a_calibration_carries_over_to_a_held_out_run_with_an_honest_sigma() {
+    let cfg = machine();
+    let cal_run = strut_sim::simulate(&cfg, 1000).unwrap();
+    let cal = calibrate(&cal_run, &quick()).unwrap();
+    assert_eq!(cal.method, Method::Reference);
+    assert!(cal.config.model_error_m >= 0.0);
+    let c = cal.coverage_2sigma.unwrap();
+    assert!((0.95..=0.96).contains(&c), "calibration coverage {c}");
+    for seed in [1, 7] {
+        let mut run = strut_sim::simulate(&cfg, seed).unwrap();
+        run.reference = None; // the workflow: no laser after calibration
+        let fused = fuse_run(&run, &cal.config, &cal.fuse_options(false)).unwrap();
+        let paper = fuse_run(&run, &FusionConfig::paper(), &FuseOptions::default()).unwrap();
+        let (std_cal, cov_cal) = score(&run, &fused);
+        let (std_paper, _) = score(&run, &paper);
+        assert!(
+            std_cal < 0.2 * std_paper,
+            "seed {seed}: calibrated {std_cal:e} m vs paper {std_paper:e} m"
+        );
+        assert!(
+            (0.90..=0.99).contains(&cov_cal),
+            "seed {seed}: held-out 2σ coverage {cov_cal}"
+        );
+        // Seed 7 has an encoder dropout during a move: the coast's error (the scale-factor
+        // error the model lacks) gives a few huge innovations after it, NIS mean ≈ 8.
+        if seed == 1 {
+            assert!(
+                (0.7..=1.5).contains(&fused.mean_nis),
+                "seed {seed}: held-out NIS mean {}",
+                fused.mean_nis
+            );
+        }
+    }
+}
+
+#[test]
+fn scaling_q_r_and_p0_together_changes_the_nis_and_not_the_estimates() {
+    let run = strut_sim::simulate(&machine(), 11).unwrap();
+    let cal = calibrate(
+        &run,
+        &CalibrateOptions {
+            max_evaluations: 40,
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap();
+    let mut cfg = cal.config;
+    cfg.gate_chi2 = None;
+    let mut scaled = cfg;
+    scale_noise(&mut scaled, 4.0);
+    let o = cal.fuse_options(false);
+    let a = fuse_run(&run, &cfg, &o).unwrap();
+    let b = fuse_run(&run, &scaled, &o).unwrap();
+    let mut worst: f64 = 0.0;
+    for (x, y) in a.estimates.iter().zip(&b.estimates) {
+        worst = worst.max((x.position_m - y.position_m).abs());
+    }
+    assert!(worst < 1e-9, "estimates moved by {worst:e} m");
+    let ratio = a.mean_nis / b.mean_nis;
+    assert!((ratio - 4.0).abs() < 1e-6, "NIS ratio {ratio}");
+}
+
+#[test]
+fn a_spike_beyond_full_scale_is_flagged_and_the_run_is_not_wrecked() {
+    let cfg = machine();
+    let run = strut_sim::simulate(&cfg, 5).unwrap();
+    let cal = calibrate(
+        &strut_sim::simulate(&cfg, 1001).unwrap(),
+        &CalibrateOptions {
+            max_evaluations: 40,
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap();
+    let clean = fuse_run(&run, &cal.config, &cal.fuse_options(false)).unwrap();
+    let (std_clean, _) = score(&run, &clean);
+    for spike in [1e6, 1e300] {
+        let mut bad = run.clone();
+        let i = bad.accel.len() / 3;
+        bad.accel.accel_mps2[i] = spike;
+        let f = fuse_run(&bad, &cal.config, &cal.fuse_options(false)).unwrap();
+        assert!(f.estimates[i].flags & flags::ACCEL_INVALID != 0);
+        assert_eq!(f.counters.accel_invalid, clean.counters.accel_invalid + 1);
+        let (std_bad, _) = score(&bad, &f);
+        assert!(
+            std_bad < 1.1 * std_clean,
+            "spike {spike:e}: {std_bad:e} m vs {std_clean:e} m clean"
+        );
+    }
+}
+
+#[test]
+fn without_a_reference_tuning_says_so_and_auto_ignores_a_reference() {
+    let cfg = machine();
+    let mut run = strut_sim::simulate(&cfg, 9).unwrap();
+    let opts = AutoOptions {
+        max_evaluations: 30,
+        budget_samples: 3e6,
+        ..AutoOptions::default()
+    };
+    let with_ref = auto(&run, &opts).unwrap();
+    let reference = run.reference.take();
+    assert!(reference.is_some());
+    let without = auto(&run, &opts).unwrap();
+    assert_eq!(with_ref.config, without.config);
+    assert_eq!(without.method, Method::Likelihood);
+    // The uncalibrated σ errs on the safe side: it carries at least the prior.
+    assert!(without.config.model_error_m >= strut_kf::calibration::UNCALIBRATED_MODEL_ERROR_M);
+    let c = calibrate(
+        &run,
+        &CalibrateOptions {
+            max_evaluations: 30,
+            budget_samples: 3e6,
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(c.method, Method::Likelihood);
+    assert!(c.coverage_2sigma.is_none() && c.position_std_m.is_none());
+}
+
+#[test]
+fn bad_options_are_refused() {
+    let run = strut_sim::simulate(&machine(), 2).unwrap();
+    for o in [
+        CalibrateOptions {
+            max_gap_s: f64::NAN,
+            ..CalibrateOptions::default()
+        },
+        CalibrateOptions {
+            target_coverage: 1.0,
+            ..CalibrateOptions::default()
+        },
+        CalibrateOptions {
+            max_evaluations: 3,
+            ..CalibrateOptions::default()
+        },
+    ] {
+        assert!(calibrate(&run, &o).is_err());
+    }
+    let empty = Run::default();
+    assert!(calibrate(&empty, &CalibrateOptions::default()).is_err());
+    assert!(auto(&empty, &AutoOptions::default()).is_err());
+}

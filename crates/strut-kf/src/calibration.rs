@@ -1,0 +1,900 @@
+//! Calibrate a machine once, fuse every run after: the tuning workflows behind `strut tune`,
+//! the default (`auto`) configuration of `strut fuse`, and their Python twins.
+//!
+//! Both workflows fit the project's model family — the physical process noise
+//! ([`ProcessNoise::Physical`]), the drive compliance `1/ω_n²` with its low-pass, the encoder
+//! latency — and then the uncertainty model, in this order (the issue's "error and consistency
+//! together"):
+//!
+//! 1. **Error.** A coarse scan of the drive's natural frequency and the latency, then
+//!    Nelder–Mead in log space over every parameter, minimising
+//!    - [`calibrate`], with a reference: the STD of the *forward* position error against the
+//!      reference (never the smoothed error: `--smooth` uses the same configuration);
+//!    - [`auto`], or [`calibrate`] without a reference: the negative innovation
+//!      log-likelihood, on a window at the start of the run (≤ 60 s, within a budget of
+//!      filter steps).
+//! 2. **Noise scale.** Q, R and P0 are scaled together by the mean NIS. Scaling all three by
+//!    one factor leaves every gain, so every estimate, unchanged (to rounding) and divides the
+//!    NIS by it: the NIS mean becomes 1 and the filter's own P its honest share of σ.
+//! 3. **Model error.** [`FusionConfig::model_error_m`], added in quadrature to σ, covers what
+//!    neither sensor sees (thermal growth, backlash, structure the model leaves out). With a
+//!    reference it is the smallest value whose 2σ band covers [`CalibrateOptions::target_coverage`]
+//!    of the errors (less their run mean) on the calibration run. Without one it cannot be
+//!    measured, so [`auto`] takes the documented prior [`UNCALIBRATED_MODEL_ERROR_M`] plus a
+//!    share of the deflection the model itself corrects ([`UNCALIBRATED_DEFLECTION_SHARE`]):
+//!    an uncalibrated σ errs on the safe side.
+//! 4. **No gate.** A tuned configuration has no χ² gate: impossible accelerometer samples are
+//!    refused by the full scale ([`FusionConfig::accel_full_scale_mps2`]), and an ungated filter
+//!    re-converges on the encoder after any spike or dropout (a gate set from the calibration
+//!    run's NIS locked a held-out run's encoder out after a dropout; see `finish`).
+
+use alloc::vec::Vec;
+
+use nalgebra::ComplexField;
+
+use crate::error::{Error, Result};
+use crate::fusion::{FusionConfig, ProcessNoise, flags};
+use crate::metrics::for_each_reference_error;
+use crate::offline::{FuseOptions, FusedRun, fuse_run};
+use crate::run::Run;
+
+/// Prior standard uncertainty of what an uncalibrated machine's sensors cannot see, m: 20 µm,
+/// the thermal growth of a 0.6 m steel strut over 3 K (11.5·10⁻⁶/K) or a worn screw's play.
+/// Only [`auto`] uses it; [`calibrate`] measures the term instead.
+pub const UNCALIBRATED_MODEL_ERROR_M: f64 = 20e-6;
+
+/// Share of the RMS drive deflection the compliance term corrects that [`auto`] adds to σ:
+/// without a reference the deflection model (quasi-static, its damping neglected) is trusted
+/// to a quarter of what it corrects.
+pub const UNCALIBRATED_DEFLECTION_SHARE: f64 = 0.25;
+
+/// Largest encoder variance of a likelihood tuning, in quantisation variances `step²/12`.
+pub const LIKELIHOOD_R_MAX_STEPS: f64 = 25.0;
+
+/// Drive natural frequencies of the coarse scan, Hz (the largest stands for a rigid drive).
+const SCAN_FREQ_HZ: [f64; 8] = [4.0, 6.5, 10.0, 16.0, 25.0, 40.0, 65.0, 150.0];
+/// Damping ratio the scan assumes (τ = 2ζ/ω_n).
+const SCAN_DAMPING: f64 = 0.05;
+/// The coordinates of a reference tuning: every one.
+const ALL_FREE: [bool; N_LOG] = [true; N_LOG];
+/// The coordinates of a likelihood tuning: the drive (k, τ), the jerk PSD and R. The white
+/// noise stays at what the accelerometer's own sample-to-sample spread shows and the bias
+/// random walk at a MEMS part's: without a reference the likelihood trades them against the
+/// structure (a fast bias explains the deflection as well as the drive does).
+const LIKELIHOOD_FREE: [bool; N_LOG] = [false, false, true, true, true, true];
+/// Encoder latencies of the coarse scan, s.
+const SCAN_LATENCY_S: [f64; 4] = [0.0, 0.5e-3, 1.0e-3, 2.0e-3];
+/// Largest latency the search considers, s.
+const MAX_TUNED_LATENCY_S: f64 = 5e-3;
+
+/// How the configuration was obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Minimum forward position error against the run's reference.
+    Reference,
+    /// Maximum innovation likelihood (no reference needed).
+    Likelihood,
+}
+
+impl Method {
+    /// The method's name in files and reports: `reference` or `likelihood`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Reference => "reference",
+            Method::Likelihood => "likelihood",
+        }
+    }
+}
+
+/// Options of [`calibrate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrateOptions {
+    /// Largest reference gap interpolated across, s (20 ms, as everywhere).
+    pub max_gap_s: f64,
+    /// The encoder latency, s, when it is known (then it is not tuned); `None`: the run's
+    /// `encoder.latency_s` metadata if present, else estimated.
+    pub encoder_latency_s: Option<f64>,
+    /// Most filter passes of the search.
+    pub max_evaluations: usize,
+    /// Share of the calibration run's errors (less their mean) the 2σ band must cover.
+    pub target_coverage: f64,
+    /// Budget of the search in accelerometer samples stepped, over all passes (5·10⁷, under a
+    /// minute of one core): a long run is tuned on its start.
+    pub budget_samples: f64,
+}
+
+impl Default for CalibrateOptions {
+    fn default() -> Self {
+        Self {
+            max_gap_s: 0.02,
+            encoder_latency_s: None,
+            max_evaluations: 300,
+            target_coverage: 0.955,
+            budget_samples: 5e7,
+        }
+    }
+}
+
+/// Options of [`auto`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutoOptions {
+    /// Longest window at the start of the run that is tuned on, s.
+    pub window_s: f64,
+    /// Budget of the search in accelerometer samples stepped, over all passes (4·10⁶, about
+    /// 4 s of one core at the filter's ≈ 1 µs a sample); the window shrinks to fit it.
+    pub budget_samples: f64,
+    /// Most filter passes of the search.
+    pub max_evaluations: usize,
+    /// The encoder latency, s, when known (else the metadata's, else estimated).
+    pub encoder_latency_s: Option<f64>,
+}
+
+impl Default for AutoOptions {
+    fn default() -> Self {
+        Self {
+            window_s: 60.0,
+            budget_samples: 4e6,
+            max_evaluations: 100,
+            encoder_latency_s: None,
+        }
+    }
+}
+
+/// A tuned configuration and what it achieved on the run it was tuned on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// The filter's configuration (noise scale, model error and gate included).
+    pub config: FusionConfig<f64>,
+    /// Encoder latency to remove from the encoder's timestamps, s.
+    pub encoder_latency_s: f64,
+    /// Whether the latency was tuned (else it was given or read from the metadata).
+    pub latency_tuned: bool,
+    /// How it was tuned.
+    pub method: Method,
+    /// Length of the stretch tuned on, s.
+    pub window_s: f64,
+    /// Filter passes used.
+    pub evaluations: usize,
+    /// Whether the search converged (else its budget ran out first).
+    pub converged: bool,
+    /// The factor Q, R and P0 were scaled by (the mean NIS before scaling).
+    pub noise_scale: f64,
+    /// Forward position error STD against the reference on that stretch, m (method
+    /// [`Method::Reference`]).
+    pub position_std_m: Option<f64>,
+    /// Share of estimates whose error (less its mean) lies within 2σ, on that stretch
+    /// (method [`Method::Reference`]).
+    pub coverage_2sigma: Option<f64>,
+    /// Mean NIS of the encoder fixes with the final configuration.
+    pub mean_nis: f64,
+    /// Median accelerometer rate of the run, Hz.
+    pub accel_rate_hz: f64,
+    /// Median encoder rate of the run, Hz.
+    pub encoder_rate_hz: f64,
+}
+
+impl Calibration {
+    /// The options of [`fuse_run`] for this calibration.
+    pub fn fuse_options(&self, smooth: bool) -> FuseOptions {
+        FuseOptions {
+            smooth,
+            encoder_latency_s: self.encoder_latency_s,
+        }
+    }
+}
+
+/// Tunes the whole model against the run's reference (a calibration run with a laser), see
+/// the module docs. Without a usable reference it tunes by innovation likelihood over the
+/// whole run instead and says so in [`Calibration::method`].
+///
+/// # Errors
+/// [`Error::TooShort`] or [`Error::NotFound`] for a run that cannot be fused (no
+/// accelerometer samples, no valid fix); [`Error::InvalidParameter`] for bad options.
+pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
+    let gap_ok = opts.max_gap_s.is_finite() && opts.max_gap_s > 0.0;
+    let coverage_ok = opts.target_coverage > 0.5 && opts.target_coverage < 1.0;
+    if !gap_ok || !coverage_ok || opts.max_evaluations < 10 {
+        return Err(Error::InvalidParameter {
+            what: "max_gap_s > 0, target_coverage in (0.5, 1) and max_evaluations >= 10 required",
+        });
+    }
+    let has_reference = run.reference.as_ref().is_some_and(|r| {
+        r.valid
+            .iter()
+            .zip(&r.position_m)
+            .any(|(v, p)| *v && p.is_finite())
+    });
+    if !has_reference {
+        let auto_opts = AutoOptions {
+            window_s: f64::INFINITY,
+            budget_samples: opts.budget_samples,
+            max_evaluations: opts.max_evaluations,
+            encoder_latency_s: opts.encoder_latency_s,
+        };
+        return auto(run, &auto_opts);
+    }
+    let max_gap_ns = (opts.max_gap_s * 1e9) as u64;
+    let objective_w = |w: &Run, gap: u64| {
+        let w = w.clone();
+        move |fused: &FusedRun| reference_std(&w, fused, gap).unwrap_or(f64::INFINITY)
+    };
+    let latency = opts
+        .encoder_latency_s
+        .or_else(|| run.encoder_latency_meta_s());
+    // Tune on the start of the run that the budget allows; the model error is then fitted on
+    // the whole run.
+    let w = budget_window(run, opts.budget_samples, opts.max_evaluations)?;
+    let search = search(
+        &w,
+        latency,
+        opts.max_evaluations,
+        &objective_w(&w, max_gap_ns),
+        f64::INFINITY,
+        1e-9,
+        ALL_FREE,
+    )?;
+    let span_s = span_s(&w);
+    let mut cal = finish(run, search, Method::Reference, span_s)?;
+    // Model error: the smallest term whose 2σ band covers the target share of the errors.
+    let fused = fuse_run(run, &cal.config, &cal.fuse_options(false))?;
+    let errs = centred_errors(run, &fused, max_gap_ns, 0.0);
+    let m = model_error_for_coverage(&errs, opts.target_coverage);
+    cal.config.model_error_m = m;
+    cal.position_std_m = reference_std(run, &fused, max_gap_ns);
+    cal.coverage_2sigma = Some(coverage(&errs, m));
+    Ok(cal)
+}
+
+/// The default configuration of `strut fuse` (`auto`): tuned by innovation likelihood on a
+/// window at the start of the run (see the module docs), with the uncalibrated model-error
+/// prior. Needs no reference; a reference in the run is not used.
+///
+/// # Errors
+/// As [`calibrate`].
+pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
+    let positive = |v: f64| v > 0.0; // false for NaN
+    if !positive(opts.window_s) || !positive(opts.budget_samples) || opts.max_evaluations < 10 {
+        return Err(Error::InvalidParameter {
+            what: "window_s > 0, budget_samples > 0 and max_evaluations >= 10 required",
+        });
+    }
+    let mut w = window(
+        run,
+        opts.window_s,
+        opts.budget_samples,
+        opts.max_evaluations,
+    )?;
+    w.reference = None;
+    let objective = |fused: &FusedRun| -fused.log_likelihood;
+    let latency = opts
+        .encoder_latency_s
+        .or_else(|| run.encoder_latency_meta_s());
+    let step = run.encoder_step_m().unwrap_or(1e-6);
+    let r_max = LIKELIHOOD_R_MAX_STEPS * step * step / 12.0;
+    let search = search(
+        &w,
+        latency,
+        opts.max_evaluations,
+        &objective,
+        r_max,
+        1e-2,
+        LIKELIHOOD_FREE,
+    )?;
+    let span = span_s(&w);
+    let mut cal = finish(&w, search, Method::Likelihood, span)?;
+    let defl = UNCALIBRATED_DEFLECTION_SHARE * rms_deflection(&w, &cal.config);
+    let spread = structure_spread(&w, &cal)?;
+    cal.evaluations += ALTERNATIVE_FREQ_HZ.len();
+    cal.config.model_error_m = ComplexField::sqrt(
+        UNCALIBRATED_MODEL_ERROR_M * UNCALIBRATED_MODEL_ERROR_M + defl * defl + spread * spread,
+    );
+    cal.accel_rate_hz = rate_hz(run.accel_period_s());
+    cal.encoder_rate_hz = rate_hz(run.encoder_period_s());
+    Ok(cal)
+}
+
+/// The start of `run` that `budget_samples` allow for `max_evaluations` passes (plus the
+/// scan), at most `window_s` long (the whole run when it fits).
+fn window(run: &Run, window_s: f64, budget_samples: f64, max_evaluations: usize) -> Result<Run> {
+    let passes = (max_evaluations + SCAN_FREQ_HZ.len() * SCAN_LATENCY_S.len()) as f64;
+    let dt = run.accel_period_s().ok_or(Error::TooShort {
+        needed: 2,
+        got: run.accel.len(),
+    })?;
+    let budget_s = budget_samples / passes * dt;
+    let window_s = window_s.min(budget_s);
+    let t0 = run.accel.t_ns.first().copied().unwrap_or(0);
+    let end = t0.saturating_add(if window_s.is_finite() {
+        (window_s * 1e9) as u64
+    } else {
+        u64::MAX - t0
+    });
+    Ok(if end >= run.accel.t_ns.last().copied().unwrap_or(0) {
+        run.clone()
+    } else {
+        run.window(end)
+    })
+}
+
+fn budget_window(run: &Run, budget_samples: f64, max_evaluations: usize) -> Result<Run> {
+    window(run, f64::INFINITY, budget_samples, max_evaluations)
+}
+
+/// Drive modes [`auto`] compares its choice with, Hz (damping ratio 0.1).
+const ALTERNATIVE_FREQ_HZ: [f64; 4] = [6.5, 10.0, 16.0, 25.0];
+
+/// How far the estimate would move under other plausible drives (m): the largest RMS
+/// difference between the chosen configuration's positions and those with the drive mode
+/// replaced by each of [`ALTERNATIVE_FREQ_HZ`]. Without a reference the likelihood cannot
+/// always tell a soft drive from a rigid one (both predict the encoder), so this spread is
+/// part of an uncalibrated σ: it is the error the choice may carry.
+fn structure_spread(run: &Run, cal: &Calibration) -> Result<f64> {
+    let opts = cal.fuse_options(false);
+    let base = fuse_run(run, &cal.config, &opts)?;
+    let mut worst = 0.0_f64;
+    for &f in &ALTERNATIVE_FREQ_HZ {
+        let mut alt = cal.config;
+        alt.compliance_s2 = k_of_hz(f);
+        alt.compliance_tau_s = 0.2 / (2.0 * core::f64::consts::PI * f);
+        let Ok(o) = fuse_run(run, &alt, &opts) else {
+            continue;
+        };
+        let (mut s, mut n) = (0.0, 0usize);
+        for (a, b) in base.estimates.iter().zip(&o.estimates) {
+            if (a.flags | b.flags) & flags::UNINITIALISED == 0 {
+                let d = a.position_m - b.position_m;
+                if d.is_finite() {
+                    s += d * d;
+                    n += 1;
+                }
+            }
+        }
+        if n > 0 {
+            worst = worst.max(ComplexField::sqrt(s / n as f64));
+        }
+    }
+    Ok(worst)
+}
+
+/// The parameters of the search, in log space except the latency (ms, clamped).
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    cfg: FusionConfig<f64>,
+    latency_s: f64,
+    /// Largest encoder variance the search may set, m² (likelihood tuning only: without a
+    /// reference the likelihood would otherwise explain the deflection the encoder misses as
+    /// encoder noise, and pick a rigid drive).
+    r_max: f64,
+}
+
+struct Searched {
+    point: Point,
+    latency_tuned: bool,
+    evaluations: usize,
+    converged: bool,
+}
+
+fn rate_hz(period: Option<f64>) -> f64 {
+    period.map_or(f64::NAN, |p| 1.0 / p)
+}
+
+fn span_s(run: &Run) -> f64 {
+    match (run.accel.t_ns.first(), run.accel.t_ns.last()) {
+        (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
+        _ => 0.0,
+    }
+}
+
+/// The start of the search from the run itself: the accelerometer's white noise from the
+/// spread of its first differences (robust: median absolute deviation), R from the encoder
+/// step (a uniform quantiser's `step²/12`, at least (0.1 µm)²).
+fn start_config(run: &Run) -> Result<FusionConfig<f64>> {
+    let dt = run.accel_period_s().ok_or(Error::TooShort {
+        needed: 2,
+        got: run.accel.len(),
+    })?;
+    let a = &run.accel;
+    let mut d: Vec<f64> = a
+        .accel_mps2
+        .windows(2)
+        .zip(a.valid.windows(2))
+        .filter(|(x, v)| v[0] && v[1] && x[0].is_finite() && x[1].is_finite())
+        .map(|(x, _)| (x[1] - x[0]).abs())
+        .collect();
+    let sigma_a = if d.is_empty() {
+        0.3
+    } else {
+        let mid = d.len() / 2;
+        let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+        // MAD of a difference of two white samples: 0.6745·√2·σ.
+        (*m / (0.6745 * core::f64::consts::SQRT_2)).clamp(1e-5, 10.0)
+    };
+    let step = run.encoder_step_m().unwrap_or(1e-6);
+    let mut c = FusionConfig::<f64>::paper();
+    c.process_noise = ProcessNoise::Physical {
+        accel_white_psd: sigma_a * sigma_a * dt,
+        bias_rw_psd: 1e-6,
+    };
+    c.r_encoder_m2 = (step * step / 12.0).max(1e-14);
+    c.compliance_s2 = 1e-4;
+    c.compliance_tau_s = 1e-3;
+    // The measurement form, its acceleration tracking ~100 Hz: bandwidth √(q_j/q_a) rad/s.
+    c.jerk_psd_m2ps5 = (4e5 * sigma_a * sigma_a * dt).clamp(MIN_JERK_PSD, MAX_JERK_PSD);
+    c.gate_chi2 = None;
+    c.reacquire_after = 0;
+    c.model_error_m = 0.0;
+    Ok(c)
+}
+
+fn k_of_hz(f: f64) -> f64 {
+    let w = 2.0 * core::f64::consts::PI * f;
+    1.0 / (w * w)
+}
+
+/// Evaluates one point: the objective of the forward pass, ∞ where it fails.
+fn eval(run: &Run, p: &Point, objective: &dyn Fn(&FusedRun) -> f64) -> f64 {
+    if p.cfg.validate().is_err() {
+        return f64::INFINITY;
+    }
+    let opts = FuseOptions {
+        smooth: false,
+        encoder_latency_s: p.latency_s,
+    };
+    match fuse_run(run, &p.cfg, &opts) {
+        Ok(f) => {
+            let v = objective(&f);
+            if v.is_finite() { v } else { f64::INFINITY }
+        }
+        Err(_) => f64::INFINITY,
+    }
+}
+
+const N_LOG: usize = 6;
+
+fn to_vec(p: &Point, with_latency: bool) -> Vec<f64> {
+    let (w, b) = match p.cfg.process_noise {
+        ProcessNoise::Physical {
+            accel_white_psd,
+            bias_rw_psd,
+        } => (accel_white_psd, bias_rw_psd),
+        ProcessNoise::Paper { q0_m2ps4 } => (q0_m2ps4, 1e-6),
+    };
+    let mut v = alloc::vec![
+        ComplexField::ln(w),
+        ComplexField::ln(b),
+        ComplexField::ln(p.cfg.r_encoder_m2),
+        ComplexField::ln(p.cfg.compliance_s2),
+        ComplexField::ln(p.cfg.compliance_tau_s),
+        ComplexField::ln(p.cfg.jerk_psd_m2ps5),
+    ];
+    if with_latency {
+        v.push(p.latency_s * 1e3);
+    }
+    v
+}
+
+/// Bounds of the search that keep the model physical (the reason is in the module docs).
+/// The accelerometer's white noise stays within a decade of what the data show.
+const WHITE_PSD_DECADES: f64 = 1.0;
+/// Largest bias random-walk PSD, m²/s⁵: K = 10⁻² m/s²/√s, ten times the worst MEMS part.
+const MAX_BIAS_RW_PSD: f64 = 1e-4;
+/// Smallest bias random-walk PSD, m²/s⁵.
+const MIN_BIAS_RW_PSD: f64 = 1e-12;
+/// Range of the white-jerk PSD of the end's acceleration, m²/s⁵.
+const MIN_JERK_PSD: f64 = 1e-6;
+const MAX_JERK_PSD: f64 = 1e12;
+/// Smallest encoder variance, m² ((10 nm)²).
+const MIN_R_M2: f64 = 1e-16;
+
+fn from_vec(base: &Point, v: &[f64], with_latency: bool) -> Point {
+    let e = |x: f64| ComplexField::exp(x.clamp(-300.0, 300.0));
+    let mut cfg = base.cfg;
+    let w0 = match base.cfg.process_noise {
+        ProcessNoise::Physical {
+            accel_white_psd, ..
+        } => accel_white_psd,
+        ProcessNoise::Paper { q0_m2ps4 } => q0_m2ps4,
+    };
+    let span = WHITE_PSD_DECADES * core::f64::consts::LN_10;
+    let lw0 = ComplexField::ln(w0);
+    cfg.process_noise = ProcessNoise::Physical {
+        accel_white_psd: e(v[0].clamp(lw0 - span, lw0 + span)),
+        bias_rw_psd: e(v[1]).clamp(MIN_BIAS_RW_PSD, MAX_BIAS_RW_PSD),
+    };
+    cfg.r_encoder_m2 = e(v[2]).clamp(MIN_R_M2, base.r_max.max(MIN_R_M2));
+    cfg.compliance_s2 = e(v[3]);
+    cfg.compliance_tau_s = e(v[4]).min(0.1);
+    cfg.jerk_psd_m2ps5 = e(v[5]).clamp(MIN_JERK_PSD, MAX_JERK_PSD);
+    let latency_s = if with_latency {
+        (v[N_LOG] * 1e-3).clamp(0.0, MAX_TUNED_LATENCY_S)
+    } else {
+        base.latency_s
+    };
+    Point {
+        cfg,
+        latency_s,
+        r_max: base.r_max,
+    }
+}
+
+/// Stage 1 of the module docs: coarse scan, then Nelder–Mead.
+fn search(
+    run: &Run,
+    latency: Option<f64>,
+    max_evaluations: usize,
+    objective: &dyn Fn(&FusedRun) -> f64,
+    r_max: f64,
+    f_abs_tol: f64,
+    free: [bool; N_LOG],
+) -> Result<Searched> {
+    let start = start_config(run)?;
+    // The run must fuse at all with the start point (a clear error instead of ∞ everywhere).
+    fuse_run(
+        run,
+        &start,
+        &FuseOptions {
+            smooth: false,
+            encoder_latency_s: latency.unwrap_or(0.0),
+        },
+    )?;
+    let lat_scan: &[f64] = match latency {
+        Some(_) => &[0.0],
+        None => &SCAN_LATENCY_S,
+    };
+    let mut best = (
+        f64::INFINITY,
+        Point {
+            cfg: start,
+            latency_s: latency.unwrap_or(0.0),
+            r_max,
+        },
+    );
+    let mut evals = 0;
+    for &f in &SCAN_FREQ_HZ {
+        for &l in lat_scan {
+            let mut cfg = start;
+            cfg.compliance_s2 = k_of_hz(f);
+            cfg.compliance_tau_s = 2.0 * SCAN_DAMPING / (2.0 * core::f64::consts::PI * f);
+            let p = Point {
+                cfg,
+                latency_s: latency.unwrap_or(l),
+                r_max,
+            };
+            let v = eval(run, &p, objective);
+            evals += 1;
+            if v < best.0 {
+                best = (v, p);
+            }
+        }
+    }
+    let with_latency = latency.is_none();
+    let base = best.1;
+    let full = to_vec(&base, with_latency);
+    // The coordinates searched (the others stay at the start's values).
+    let idx: Vec<usize> = (0..full.len()).filter(|&i| i >= N_LOG || free[i]).collect();
+    let x0: Vec<f64> = idx.iter().map(|&i| full[i]).collect();
+    let steps: Vec<f64> = idx
+        .iter()
+        .map(|&i| if i == N_LOG { 0.5 } else { 1.0 }) // latency in ms
+        .collect();
+    let expand = |x: &[f64]| {
+        let mut v = full.clone();
+        for (&i, &xi) in idx.iter().zip(x) {
+            v[i] = xi;
+        }
+        v
+    };
+    let f = |x: &[f64]| eval(run, &from_vec(&base, &expand(x), with_latency), objective);
+    let budget = max_evaluations.saturating_sub(evals).max(x0.len() + 2);
+    let tol = Tolerance {
+        x: 2e-3,
+        f_abs: f_abs_tol,
+        f_rel: 1e-4,
+    };
+    let nm = nelder_mead(&f, &x0, &steps, tol, budget);
+    evals += nm.evaluations;
+    let point = if nm.value <= best.0 {
+        from_vec(&base, &expand(&nm.x), with_latency)
+    } else {
+        base
+    };
+    Ok(Searched {
+        point,
+        latency_tuned: with_latency,
+        evaluations: evals,
+        converged: nm.converged,
+    })
+}
+
+/// Stages 2 and 4: the noise scale from the mean NIS, then no gate.
+#[allow(clippy::needless_pass_by_value)] // consumes the search's outcome
+fn finish(run: &Run, s: Searched, method: Method, window_s: f64) -> Result<Calibration> {
+    let mut cfg = s.point.cfg;
+    let opts = FuseOptions {
+        smooth: false,
+        encoder_latency_s: s.point.latency_s,
+    };
+    let fused = fuse_run(run, &cfg, &opts)?;
+    let scale = if fused.mean_nis.is_finite() && fused.mean_nis > 0.0 {
+        fused.mean_nis
+    } else {
+        1.0
+    };
+    scale_noise(&mut cfg, scale);
+    // No gate: one χ² gate serves the encoder and the accelerometer updates alike, and on a
+    // held-out run a gate tuned on the calibration run's largest NIS rejected the first fix
+    // after a dropout, then the ones after it (820 of 4594 fixes gated, 164 re-acquisitions,
+    // 3.4 mm of error on `inclined_compliant` seed 7). Impossible samples are caught by the
+    // full scale instead, and an ungated filter always re-converges on the encoder.
+    cfg.gate_chi2 = None;
+    cfg.reacquire_after = 0;
+    let fused = fuse_run(run, &cfg, &opts)?;
+    Ok(Calibration {
+        config: cfg,
+        encoder_latency_s: s.point.latency_s,
+        latency_tuned: s.latency_tuned,
+        method,
+        window_s,
+        evaluations: s.evaluations + 3,
+        converged: s.converged,
+        noise_scale: scale,
+        position_std_m: None,
+        coverage_2sigma: None,
+        mean_nis: fused.mean_nis,
+        accel_rate_hz: rate_hz(run.accel_period_s()),
+        encoder_rate_hz: rate_hz(run.encoder_period_s()),
+    })
+}
+
+/// Scales Q, R and P0 by `s` (every gain, hence every estimate, stays; the NIS is divided by
+/// `s`).
+pub fn scale_noise(cfg: &mut FusionConfig<f64>, s: f64) {
+    cfg.process_noise = match cfg.process_noise {
+        ProcessNoise::Paper { q0_m2ps4 } => ProcessNoise::Paper {
+            q0_m2ps4: q0_m2ps4 * s,
+        },
+        ProcessNoise::Physical {
+            accel_white_psd,
+            bias_rw_psd,
+        } => ProcessNoise::Physical {
+            accel_white_psd: accel_white_psd * s,
+            bias_rw_psd: bias_rw_psd * s,
+        },
+    };
+    cfg.r_encoder_m2 *= s;
+    cfg.jerk_psd_m2ps5 *= s;
+    for p in &mut cfg.p0_diag {
+        *p *= s;
+    }
+}
+
+/// Forward position error STD against the run's reference.
+fn reference_std(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> Option<f64> {
+    let e = centred_errors(run, fused, max_gap_ns, 0.0);
+    if e.len() < 2 {
+        return None;
+    }
+    let v = e.iter().map(|(x, _)| x * x).sum::<f64>() / e.len() as f64;
+    Some(ComplexField::sqrt(v))
+}
+
+/// The errors against the reference, less their mean, each with the filter's own position
+/// variance (the σ² less the model-error term `model_error_m` the run was fused with).
+/// Estimates before the filter is initialised are left out.
+fn centred_errors(
+    run: &Run,
+    fused: &FusedRun,
+    max_gap_ns: u64,
+    model_error_m: f64,
+) -> Vec<(f64, f64)> {
+    let Some(r) = run.reference.as_ref() else {
+        return Vec::new();
+    };
+    let es = &fused.estimates;
+    let t: Vec<u64> = es.iter().map(|e| e.t_ns).collect();
+    let p: Vec<f64> = es.iter().map(|e| e.position_m).collect();
+    let m2 = model_error_m * model_error_m;
+    let mut out = Vec::with_capacity(es.len());
+    for_each_reference_error(
+        &t,
+        &p,
+        &r.t_ns,
+        &r.position_m,
+        Some(&r.valid),
+        max_gap_ns,
+        |i, e| {
+            if let Some(e) = e
+                && es[i].flags & flags::UNINITIALISED == 0
+                && e.is_finite()
+            {
+                let s = es[i].sigma_position_m;
+                out.push((e, (s * s - m2).max(0.0)));
+            }
+        },
+    );
+    if out.is_empty() {
+        return out;
+    }
+    let mean = out.iter().map(|(e, _)| e).sum::<f64>() / out.len() as f64;
+    for (e, _) in &mut out {
+        *e -= mean;
+    }
+    out
+}
+
+/// Share of `(error, filter variance)` pairs with `|error| ≤ 2·√(variance + m²)`.
+pub fn coverage(errs: &[(f64, f64)], model_error_m: f64) -> f64 {
+    if errs.is_empty() {
+        return f64::NAN;
+    }
+    let m2 = model_error_m * model_error_m;
+    let inside = errs.iter().filter(|(e, v)| e * e <= 4.0 * (v + m2)).count();
+    inside as f64 / errs.len() as f64
+}
+
+/// The smallest model error (m) whose 2σ band covers `target` of the errors: each error
+/// needs `m² ≥ e²/4 − v`, so it is the `target` quantile of that need.
+fn model_error_for_coverage(errs: &[(f64, f64)], target: f64) -> f64 {
+    if errs.is_empty() {
+        return 0.0;
+    }
+    let mut need: Vec<f64> = errs
+        .iter()
+        .map(|(e, v)| (e * e / 4.0 - v).max(0.0))
+        .collect();
+    let k = ((target * need.len() as f64).ceil() as usize).clamp(1, need.len()) - 1;
+    let (_, m2, _) = need.select_nth_unstable_by(k, f64::total_cmp);
+    ComplexField::sqrt(*m2)
+}
+
+/// RMS of the deflection the compliance term corrects, `compliance_s2 · a`, over the run's
+/// valid accelerometer samples (m).
+fn rms_deflection(run: &Run, cfg: &FusionConfig<f64>) -> f64 {
+    let a = &run.accel;
+    let (mut s, mut n) = (0.0, 0usize);
+    for (x, v) in a.accel_mps2.iter().zip(&a.valid) {
+        if *v && x.is_finite() && x.abs() <= cfg.accel_full_scale_mps2 {
+            s += x * x;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    // The accelerometer's mean (gravity on an incline, bias) deflects nothing that changes.
+    let mean = a
+        .accel_mps2
+        .iter()
+        .zip(&a.valid)
+        .filter(|(x, v)| **v && x.is_finite() && x.abs() <= cfg.accel_full_scale_mps2)
+        .map(|(x, _)| x)
+        .sum::<f64>()
+        / n as f64;
+    let var = (s / n as f64 - mean * mean).max(0.0);
+    cfg.compliance_s2 * ComplexField::sqrt(var)
+}
+
+/// When [`nelder_mead`] has converged: the simplex spans less than `x` in every coordinate,
+/// or its values less than `f_abs + f_rel·|best|`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tolerance {
+    /// Span of the simplex in every coordinate.
+    pub x: f64,
+    /// Absolute spread of the values.
+    pub f_abs: f64,
+    /// Spread of the values relative to the best.
+    pub f_rel: f64,
+}
+
+/// The outcome of [`nelder_mead`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Minimum {
+    /// The best point.
+    pub x: Vec<f64>,
+    /// Its value.
+    pub value: f64,
+    /// Function evaluations.
+    pub evaluations: usize,
+    /// Whether the simplex shrank below the tolerance (else the budget ran out).
+    pub converged: bool,
+}
+
+/// Nelder–Mead minimisation of `f` from `x0` with initial steps `steps` (one per
+/// coordinate), until the simplex spans less than `tol` in every coordinate or
+/// `max_evaluations` have been spent. Standard coefficients (reflection 1, expansion 2,
+/// contraction ½, shrink ½).
+pub fn nelder_mead(
+    f: &dyn Fn(&[f64]) -> f64,
+    x0: &[f64],
+    steps: &[f64],
+    tol: Tolerance,
+    max_evaluations: usize,
+) -> Minimum {
+    let d = x0.len();
+    let mut simplex: Vec<Vec<f64>> = Vec::with_capacity(d + 1);
+    simplex.push(x0.to_vec());
+    for i in 0..d {
+        let mut v = x0.to_vec();
+        v[i] += steps.get(i).copied().unwrap_or(1.0);
+        simplex.push(v);
+    }
+    let mut values: Vec<f64> = simplex.iter().map(|v| f(v)).collect();
+    let mut evals = d + 1;
+    let mut converged = false;
+    while evals < max_evaluations {
+        let mut idx: Vec<usize> = (0..=d).collect();
+        idx.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+        simplex = idx.iter().map(|&i| simplex[i].clone()).collect();
+        values = idx.iter().map(|&i| values[i]).collect();
+        let spread = (0..d)
+            .map(|k| {
+                let (lo, hi) = simplex
+                    .iter()
+                    .map(|v| v[k])
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                        (lo.min(x), hi.max(x))
+                    });
+                hi - lo
+            })
+            .fold(0.0_f64, f64::max);
+        let f_spread = values[d] - values[0];
+        if spread < tol.x
+            || (f_spread.is_finite() && f_spread <= tol.f_abs + tol.f_rel * values[0].abs())
+        {
+            converged = true;
+            break;
+        }
+        let centroid: Vec<f64> = (0..d)
+            .map(|k| simplex[..d].iter().map(|v| v[k]).sum::<f64>() / d as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            centroid
+                .iter()
+                .zip(&simplex[d])
+                .map(|(c, w)| c + t * (w - c))
+                .collect()
+        };
+        let xr = along(-1.0);
+        let fr = f(&xr);
+        evals += 1;
+        if fr < values[0] {
+            let xe = along(-2.0);
+            let fe = f(&xe);
+            evals += 1;
+            (simplex[d], values[d]) = if fe < fr { (xe, fe) } else { (xr, fr) };
+            continue;
+        }
+        if fr < values[d - 1] {
+            simplex[d] = xr;
+            values[d] = fr;
+            continue;
+        }
+        let xc = along(if fr < values[d] { -0.5 } else { 0.5 });
+        let fc = f(&xc);
+        evals += 1;
+        if fc < values[d].min(fr) {
+            simplex[d] = xc;
+            values[d] = fc;
+            continue;
+        }
+        for i in 1..=d {
+            let v: Vec<f64> = simplex[0]
+                .iter()
+                .zip(&simplex[i])
+                .map(|(b, x)| b + 0.5 * (x - b))
+                .collect();
+            values[i] = f(&v);
+            simplex[i] = v;
+            evals += 1;
+        }
+    }
+    let best = (0..=d)
+        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
+        .unwrap_or(0);
+    Minimum {
+        x: simplex[best].clone(),
+        value: values[best],
+        evaluations: evals,
+        converged,
+    }
+}
