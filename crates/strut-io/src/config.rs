@@ -54,7 +54,7 @@ use crate::error::IoError;
 /// The value of the `format` key.
 pub const CONFIG_FORMAT: &str = "strut_kf.fusion_config";
 /// The format version this module writes and reads.
-pub const CONFIG_VERSION: u32 = 1;
+pub const CONFIG_VERSION: u32 = 2;
 
 /// A configuration file: the filter's configuration and what else a calibration found.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,6 +65,43 @@ pub struct ConfigFile {
     pub accel_offset_mps2: Option<f64>,
     /// Free-text notes (provenance of the values).
     pub notes: Vec<String>,
+    /// Encoder latency (s) that `strut tune` found or was given: the fuse removes it from the
+    /// encoder's timestamps. `None`: the run's `encoder.latency_s` metadata, else 0.
+    pub encoder_latency_s: Option<f64>,
+    /// How the configuration was obtained and what it achieved on that run (written by
+    /// `strut tune`; informational, except that a run whose rates differ is warned about).
+    pub calibration: Option<CalibrationRecord>,
+}
+
+/// What a tuning found on the run it was tuned on (the `calibration` key).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationRecord {
+    /// `"reference"` (minimum error against the run's reference) or `"likelihood"` (maximum
+    /// innovation likelihood, no reference).
+    pub method: String,
+    /// The run it was tuned on (a path, for provenance).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    /// Median accelerometer rate of that run, Hz.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub accel_rate_hz: Option<f64>,
+    /// Median encoder rate of that run, Hz.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoder_rate_hz: Option<f64>,
+    /// Position error STD against the reference on that run, m (method `reference`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_std_m: Option<f64>,
+    /// Share of estimates whose error (less its mean) is within 2σ, on that run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coverage_2sigma: Option<f64>,
+    /// Mean NIS of the encoder fixes on that run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_nis: Option<f64>,
+    /// Filter passes the tuning took.
+    pub evaluations: usize,
+    /// Whether the search converged (else its budget ran out).
+    pub converged: bool,
 }
 
 impl From<FusionConfig<f64>> for ConfigFile {
@@ -73,6 +110,8 @@ impl From<FusionConfig<f64>> for ConfigFile {
             fusion,
             accel_offset_mps2: None,
             notes: Vec::new(),
+            encoder_latency_s: None,
+            calibration: None,
         }
     }
 }
@@ -192,10 +231,25 @@ struct ConfigJson {
     max_gap_s: f64,
     #[serde(default = "default_reacquire_after")]
     reacquire_after: u32,
+    #[serde(default)]
+    jerk_psd_m2ps5: f64,
+    #[serde(default)]
+    model_error_m: f64,
+    #[serde(default = "default_full_scale")]
+    accel_full_scale_mps2: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     accel_offset_mps2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    encoder_latency_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    calibration: Option<CalibrationRecord>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     notes: Vec<String>,
+}
+
+/// The default of the optional `accel_full_scale_mps2` key (±16 g).
+fn default_full_scale() -> f64 {
+    strut_kf::fusion::DEFAULT_ACCEL_FULL_SCALE_MPS2
 }
 
 /// The default of the optional `max_gap_s` key: that of [`FusionConfig::paper`].
@@ -232,7 +286,12 @@ fn to_json(cfg: &ConfigFile) -> ConfigJson {
         compliance_tau_s: c.compliance_tau_s,
         max_gap_s: c.max_gap_s,
         reacquire_after: c.reacquire_after,
+        jerk_psd_m2ps5: c.jerk_psd_m2ps5,
+        model_error_m: c.model_error_m,
+        accel_full_scale_mps2: c.accel_full_scale_mps2,
         accel_offset_mps2: cfg.accel_offset_mps2,
+        encoder_latency_s: cfg.encoder_latency_s,
+        calibration: cfg.calibration.clone(),
         notes: cfg.notes.clone(),
     }
 }
@@ -250,10 +309,10 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
         )));
     }
     if let Some(v) = j.version
-        && v != CONFIG_VERSION
+        && !(1..=CONFIG_VERSION).contains(&v)
     {
         return Err(invalid(format!(
-            "version {v} is not supported (this build reads version {CONFIG_VERSION})"
+            "version {v} is not supported (this build reads versions 1 to {CONFIG_VERSION})"
         )));
     }
     let fusion = FusionConfig {
@@ -276,6 +335,9 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
         compliance_tau_s: j.compliance_tau_s,
         max_gap_s: j.max_gap_s,
         reacquire_after: j.reacquire_after,
+        model_error_m: j.model_error_m,
+        accel_full_scale_mps2: j.accel_full_scale_mps2,
+        jerk_psd_m2ps5: j.jerk_psd_m2ps5,
     };
     fusion.validate().map_err(|e| invalid(e.to_string()))?;
     if let Some(o) = j.accel_offset_mps2
@@ -283,10 +345,19 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
     {
         return Err(invalid("accel_offset_mps2 must be finite".to_owned()));
     }
+    if let Some(l) = j.encoder_latency_s
+        && !(l.is_finite() && l >= 0.0)
+    {
+        return Err(invalid(
+            "encoder_latency_s must be finite and >= 0".to_owned(),
+        ));
+    }
     Ok(ConfigFile {
         fusion,
         accel_offset_mps2: j.accel_offset_mps2,
         notes: j.notes,
+        encoder_latency_s: j.encoder_latency_s,
+        calibration: j.calibration,
     })
 }
 
@@ -389,6 +460,18 @@ mod tests {
             fusion: cfg,
             accel_offset_mps2: Some(0.014_9),
             notes: vec!["test".into()],
+            encoder_latency_s: Some(1e-3),
+            calibration: Some(CalibrationRecord {
+                method: "reference".into(),
+                source: Some("cal.mcap".into()),
+                accel_rate_hz: Some(1e4),
+                encoder_rate_hz: None,
+                position_std_m: Some(1.25e-5),
+                coverage_2sigma: Some(0.951),
+                mean_nis: Some(1.02),
+                evaluations: 200,
+                converged: true,
+            }),
         };
         let text = config_file_to_json(&file);
         assert_eq!(config_file_from_json(&text).unwrap(), file);
@@ -413,10 +496,18 @@ mod tests {
             matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("dropout"),
             "{e}"
         );
-        let v2 = good.replace("\"version\": 1", "\"version\": 2");
+        let v3 = good.replace("\"version\": 2", "\"version\": 3");
         assert!(matches!(
-            config_from_json(&v2),
+            config_from_json(&v3),
             Err(ConfigError::Invalid { .. })
         ));
+        // A version-1 file (no model error, full scale, latency) still reads, with defaults.
+        let v1 = good.replace("\"version\": 2", "\"version\": 1");
+        let v1 = v1.replace("  \"model_error_m\": 0.0,\n", "");
+        let v1 = v1.replace("  \"jerk_psd_m2ps5\": 0.0,\n", "");
+        assert_eq!(config_from_json(&v1).unwrap(), FusionConfig::paper());
+        let unknown = good.replace("\"max_gap_s\"", "\"max_gapp_s\"");
+        let e = config_from_json(&unknown).unwrap_err();
+        assert!(e.to_string().contains("max_gapp_s"), "{e}");
     }
 }

@@ -48,6 +48,7 @@ use std::path::Path;
 use strut_kf::driver::{Output, RunDriver};
 use strut_kf::fusion::{Estimate, FixOutcome, FusionConfig, FusionCounters, flags};
 use strut_kf::metrics::{ErrorStats, ReferenceComparator};
+use strut_kf::run::{PositionStream, Run};
 
 use crate::config::config_to_json;
 use crate::{
@@ -405,6 +406,12 @@ struct Pass<'a> {
     truth_q: VecDeque<(u64, f64)>,
     every: u64,
     k: u64,
+    /// Accelerometer samples held back by the encoder latency `L`: a sample at `t` is fused
+    /// once no encoder message stamped before `t + L` can still come, so fixes are applied at
+    /// their corrected time in order, exactly as the offline driver does (bounded: `L` times
+    /// the rate).
+    held: VecDeque<(u64, f64, bool)>,
+    latency_ns: u64,
 }
 
 /// Flags that make an estimate written whatever `estimate_every` says.
@@ -444,6 +451,28 @@ impl Pass<'_> {
         Ok(())
     }
 
+    /// Fuses the held accelerometer samples stamped at or before `t_ns`.
+    fn release(&mut self, t_ns: u64) -> Result<(), IoError> {
+        while let Some(&(t, a, ok)) = self.held.front() {
+            if t > t_ns {
+                break;
+            }
+            self.held.pop_front();
+            let o = self.driver.accel(t, a, ok, &mut ());
+            self.output(o)?;
+        }
+        Ok(())
+    }
+
+    /// A message at `now_ns` has arrived: every encoder message stamped before it has been
+    /// seen, so held samples whose time plus the latency lies before it are safe to fuse.
+    fn release_before(&mut self, now_ns: u64) -> Result<(), IoError> {
+        match now_ns.checked_sub(self.latency_ns) {
+            Some(t) if t > 0 => self.release(t - 1),
+            _ => Ok(()),
+        }
+    }
+
     fn flush_refs(&mut self) {
         for (t, v, ok) in self.ref_q.drain(..) {
             self.pos.push_reference(t, v, ok);
@@ -459,14 +488,18 @@ impl Pass<'_> {
         match *e {
             Event::Accel { t_ns, sample } => {
                 self.w.write_accel(strut, t_ns, &sample)?;
-                let o = self
-                    .driver
-                    .accel(t_ns, sample.accel_mps2 - offset, sample.valid, &mut ());
-                self.output(o)?;
+                self.release_before(t_ns)?;
+                self.held
+                    .push_back((t_ns, sample.accel_mps2 - offset, sample.valid));
+                if self.latency_ns == 0 {
+                    self.release(u64::MAX)?;
+                }
             }
             Event::Encoder { t_ns, sample } => {
                 rep.encoder += 1;
                 self.w.write_encoder(strut, t_ns, &sample)?;
+                // Samples at or before the fix's corrected time go first (the offline order).
+                self.release(t_ns.saturating_sub(self.latency_ns))?;
                 let o = self
                     .driver
                     .encoder(t_ns, sample.position_m, sample.valid, &mut ());
@@ -595,6 +628,8 @@ pub fn fuse_file_with_progress(
         truth_q: VecDeque::new(),
         every: opts.estimate_every,
         k: 0,
+        held: VecDeque::new(),
+        latency_ns: (latency * 1e9).round() as u64,
     };
     let mut rep = PipelineReport {
         strut: strut.to_owned(),
@@ -628,6 +663,7 @@ pub fn fuse_file_with_progress(
         }
         p.event(&e, &mut rep, offset)?;
     }
+    p.release(u64::MAX)?;
     let last = p.driver.finish();
     p.output(last)?;
     p.flush_refs();
@@ -656,4 +692,68 @@ pub fn fuse_file_with_progress(
         }),
         None => Ok(rep),
     }
+}
+
+/// Reads the first `window_s` seconds (accelerometer time) of one strut of `input` as a
+/// [`Run`], streaming: memory grows with the window, not with the file. What `strut fuse`'s
+/// `auto` configuration tunes on before it streams the whole file. The window ends early,
+/// without an error, at a truncated end; a read error inside the window ends it too and is
+/// returned beside what came before it (the streaming pass reports it in its turn).
+pub fn read_window(
+    input: &Path,
+    strut: &str,
+    window_s: f64,
+) -> Result<(Run, Option<IoError>), IoError> {
+    let mut ev = crate::events(input, strut, &ReadOptions::allow_truncated())?;
+    let mut run = Run {
+        strut: strut.to_owned(),
+        metadata: ev.metadata(),
+        ..Run::default()
+    };
+    let window_ns = if window_s.is_finite() && window_s >= 0.0 {
+        (window_s * 1e9) as u64
+    } else {
+        u64::MAX
+    };
+    let mut end: Option<u64> = None;
+    let mut error = None;
+    for e in ev.by_ref() {
+        let e = match e {
+            Ok(e) => e,
+            Err(e) => {
+                error = Some(e);
+                break;
+            }
+        };
+        let t = e.t_ns();
+        if end.is_some_and(|end| t >= end) {
+            break;
+        }
+        match e {
+            Event::Accel { t_ns, sample } => {
+                end.get_or_insert(t_ns.saturating_add(window_ns));
+                let a = &mut run.accel;
+                a.t_ns.push(t_ns);
+                a.accel_mps2.push(sample.accel_mps2);
+                a.valid.push(sample.valid);
+            }
+            Event::Encoder { t_ns, sample } => {
+                let e = &mut run.encoder;
+                e.t_ns.push(t_ns);
+                e.position_m.push(sample.position_m);
+                e.valid.push(sample.valid);
+            }
+            Event::Reference { t_ns, sample } => {
+                let r = run.reference.get_or_insert_with(PositionStream::default);
+                r.t_ns.push(t_ns);
+                r.position_m.push(sample.position_m);
+                r.valid.push(sample.valid);
+            }
+            Event::Truth { .. } => {}
+        }
+    }
+    if run.metadata.is_empty() {
+        run.metadata = ev.metadata();
+    }
+    Ok((run, error))
 }
