@@ -12,7 +12,6 @@ use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::run::Run;
 
 use crate::common::{CliError, CmdResult, core, num, truncation};
-use crate::fuse::{accel_dt_s, encoder_step_m};
 
 /// Arguments of `strut allan`.
 #[derive(Debug, Args)]
@@ -83,7 +82,7 @@ struct AllanResult {
 }
 
 fn allan_of(run: &Run, path: &Path, seg: Option<Segment>) -> Result<AllanResult, CliError> {
-    let dt = accel_dt_s(run).ok_or_else(|| {
+    let dt = run.accel_period_s().ok_or_else(|| {
         CliError::data(format!(
             "{}: strut {}: fewer than two accelerometer samples",
             path.display(),
@@ -217,7 +216,7 @@ pub fn calibrate(a: &CalibrateArgs) -> CmdResult {
         }
         Err(e) => return Err(core("process noise from the Allan terms")(e)),
     };
-    let step = encoder_step_m(&run);
+    let step = run.encoder_step_m();
     let from_meta = run.meta("encoder.step_m").is_some();
     let mut cfg = FusionConfig::<f64>::paper();
     cfg.process_noise = noise;
@@ -248,6 +247,8 @@ pub fn calibrate(a: &CalibrateArgs) -> CmdResult {
             format!("process noise: {noise_note}"),
             format!("r_encoder_m2: {r_note}"),
         ],
+        encoder_latency_s: run.encoder_latency_meta_s(),
+        calibration: None,
     };
     if let Some(out) = &a.output {
         write_config_file(out, &file)?;

@@ -5,17 +5,17 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use strut_io::config::{ConfigFile, config_to_json, read_config_file};
+use strut_io::config::{CalibrationRecord, ConfigFile, config_to_json, read_config_file};
 use strut_io::pipeline::{
     COMPARATOR_PENDING, EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions,
     PipelineReport, default_strut, estimate_layout, write_fuse_metadata, writer_options,
 };
 use strut_io::{ReadOptions, RunWriter};
+use strut_kf::calibration::{AutoOptions, Calibration, Method, auto};
 use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::metrics::{ErrorStats, compare_to_reference};
 use strut_kf::offline::{FuseOptions, fuse_run};
 use strut_kf::run::Run;
-use strut_kf::tune::{Objective, TuneOptions, tune};
 
 use crate::WriteArgs;
 use crate::common::{CliError, CmdResult, core, num, progress, stats_json, truncation};
@@ -35,12 +35,11 @@ pub struct FuseArgs {
     /// Strut to fuse (default: `strut`, or the file's only strut).
     #[arg(long, value_name = "S")]
     pub strut: Option<String>,
-    /// Filter configuration: `paper` (the paper's Q, R, P0), `best` (tuned on this run: a
-    /// physical Q model with drive compliance, Q/R/compliance tuned by Nelder–Mead against the
-    /// run's reference if it has one, else by maximum innovation likelihood — this reads the
-    /// whole run into memory and runs the filter a few hundred times), or a JSON file of
-    /// `strut calibrate -o` (schema in docs/cli.md).
-    #[arg(long, default_value = "paper", value_name = "paper|best|FILE.json")]
+    /// Filter configuration: `auto` (default: the project's model tuned by innovation
+    /// likelihood on the first ≤ 60 s of this run, within a budget of a few seconds, then the
+    /// whole file streamed; no reference needed or used), `paper` (the paper's Q, R, P0), or a
+    /// JSON file of `strut tune -o` / `strut calibrate -o` (schema in docs/cli.md).
+    #[arg(long, default_value = "auto", value_name = "auto|paper|FILE.json")]
     pub config: String,
     /// RTS-smooth the estimates (offline). Reads the whole run into memory (about 200 bytes
     /// per accelerometer sample on top of the samples); without it `fuse` streams with
@@ -50,9 +49,11 @@ pub struct FuseArgs {
     /// Print the report as one JSON object on stdout (for scripts).
     #[arg(long)]
     pub json: bool,
-    /// Encoder latency to remove from the encoder's timestamps, s.
-    #[arg(long, default_value_t = 0.0, value_name = "L")]
-    pub latency_s: f64,
+    /// Encoder latency to remove from the encoder's timestamps, s. Default: the configuration
+    /// file's `encoder_latency_s`, else the run's `encoder.latency_s` metadata, else (for
+    /// `auto`) estimated, else 0.
+    #[arg(long, value_name = "L")]
+    pub latency_s: Option<f64>,
     /// Accept a truncated input (use its intact part) with exit code 0 instead of 3.
     #[arg(long)]
     pub allow_truncated: bool,
@@ -81,60 +82,16 @@ fn describe(c: &FusionConfig<f64>) -> String {
         ),
     };
     format!(
-        "{q}, R = {:.4e} m² (σ {:.3} µm), compliance {:.4e} s², τ {:.1} ms, gate {}",
+        "{q}, jerk PSD {:.3e} m²/s⁵, R = {:.4e} m² (σ {:.3} µm), compliance {:.4e} s², τ {:.2} ms, model error {:.1} µm, gate {}",
+        c.jerk_psd_m2ps5,
         c.r_encoder_m2,
         c.r_encoder_m2.sqrt() * 1e6,
         c.compliance_s2,
         c.compliance_tau_s * 1e3,
+        c.model_error_m * 1e6,
         c.gate_chi2
             .map_or_else(|| "none".to_owned(), |g| format!("χ² {g}"))
     )
-}
-
-/// The step of the encoder, m: from the metadata `encoder.step_m`, else the smallest nonzero
-/// difference of its valid positions.
-pub fn encoder_step_m(run: &Run) -> Option<f64> {
-    if let Some(s) = run
-        .meta("encoder.step_m")
-        .and_then(|v| v.parse::<f64>().ok())
-        && s.is_finite()
-        && s > 0.0
-    {
-        return Some(s);
-    }
-    let e = &run.encoder;
-    let mut prev: Option<f64> = None;
-    let mut best = f64::INFINITY;
-    for (p, v) in e.position_m.iter().zip(&e.valid) {
-        if !*v || !p.is_finite() {
-            continue;
-        }
-        if let Some(q) = prev {
-            let d = (p - q).abs();
-            // Below a nanometre is float noise of a quantised position, not a step.
-            if d > 1e-9 && d < best {
-                best = d;
-            }
-        }
-        prev = Some(*p);
-    }
-    best.is_finite().then_some(best)
-}
-
-/// Median accelerometer interval, s.
-pub fn accel_dt_s(run: &Run) -> Option<f64> {
-    let t = &run.accel.t_ns;
-    let mut d: Vec<u64> = t
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|&d| d > 0)
-        .collect();
-    if d.is_empty() {
-        return None;
-    }
-    let mid = d.len() / 2;
-    let (_, m, _) = d.select_nth_unstable(mid);
-    Some(*m as f64 * 1e-9)
 }
 
 fn read_whole(a: &FuseArgs, strut: &str) -> Result<(Run, Option<String>), CliError> {
@@ -142,68 +99,155 @@ fn read_whole(a: &FuseArgs, strut: &str) -> Result<(Run, Option<String>), CliErr
     Ok((run, trunc.map(|e| e.to_string())))
 }
 
-/// `--config best`: physical model + compliance, tuned on the run.
-fn best_config(run: &Run, a: &FuseArgs) -> Result<FusionConfig<f64>, CliError> {
-    let dt = accel_dt_s(run).ok_or_else(|| {
-        CliError::data(format!(
-            "{}: strut {}: too few accelerometer samples to tune on",
-            a.input.display(),
-            run.strut
-        ))
-    })?;
-    let mut base = FusionConfig::<f64>::paper();
-    // The paper's σ_a = 0.3 m/s² as white noise of PSD σ²·dt; a slow bias random walk.
-    base.process_noise = ProcessNoise::Physical {
-        accel_white_psd: 0.09 * dt,
-        bias_rw_psd: 1e-6,
+/// The configuration a fuse runs with, and where it came from.
+pub struct Resolved {
+    /// The filter's configuration.
+    pub config: FusionConfig<f64>,
+    /// Pre-correction offset, m/s².
+    pub offset: f64,
+    /// `auto`, `paper` or the file's path.
+    pub label: String,
+    /// Encoder latency removed from the encoder's timestamps, s.
+    pub latency_s: f64,
+    /// The tuning of `auto`.
+    pub tuning: Option<Calibration>,
+    /// CPU-wall seconds the tuning took.
+    pub tuning_s: f64,
+}
+
+/// The latency precedence of every front end: the flag, else the configuration file's, else
+/// the run's `encoder.latency_s` metadata, else 0.
+fn latency_of(flag: Option<f64>, file: Option<f64>, run_meta: Option<f64>) -> f64 {
+    flag.or(file).or(run_meta).unwrap_or(0.0)
+}
+
+/// `--config auto|paper|FILE`: the configuration, with `auto` tuned on the run's start.
+fn resolve_config(
+    a: &FuseArgs,
+    strut: &str,
+    whole: &mut Option<(Run, Option<String>)>,
+) -> Result<Resolved, CliError> {
+    let meta_latency = || -> Result<Option<f64>, CliError> {
+        // The metadata only: a window of no time reads the first message's record.
+        Ok(strut_io::pipeline::read_window(&a.input, strut, 0.0)
+            .map_or(None, |(r, _)| r.encoder_latency_meta_s()))
     };
-    if let Some(step) = encoder_step_m(run) {
-        base.r_encoder_m2 = step * step / 12.0;
-    }
-    base.compliance_s2 = 1e-4;
-    base.compliance_tau_s = 0.005;
-    let has_ref = run
-        .reference
-        .as_ref()
-        .is_some_and(|r| r.valid.iter().any(|v| *v));
-    let objective = if has_ref {
-        Objective::MinReferenceError {
-            max_gap_s: MAX_GAP_NS as f64 * 1e-9,
-        }
-    } else {
-        Objective::MaxLikelihood
-    };
-    let opts = TuneOptions {
-        objective,
-        fuse: FuseOptions {
-            smooth: a.smooth,
-            encoder_latency_s: a.latency_s,
-        },
-        ..TuneOptions::default()
-    };
-    let r = tune(run, &base, &opts).map_err(core("tuning (--config best)"))?;
-    if !a.json {
-        eprintln!(
-            "tuned by {} in {} passes{}: {}",
-            if has_ref {
-                "minimum RMS error against the reference"
+    match a.config.as_str() {
+        "paper" => Ok(Resolved {
+            config: FusionConfig::paper(),
+            offset: 0.0,
+            label: "paper".to_owned(),
+            latency_s: latency_of(a.latency_s, None, meta_latency()?),
+            tuning: None,
+            tuning_s: 0.0,
+        }),
+        "best" => Err(CliError::usage(
+            "--config best was renamed: use --config auto (tuned on this run by innovation likelihood), \
+             or `strut tune CAL.mcap -o machine.json` then --config machine.json (see CHANGELOG.md)",
+        )),
+        "auto" => {
+            let t0 = Instant::now();
+            let (run, read_error) = if a.smooth {
+                let w = read_whole(a, strut)?;
+                let r = w.0.clone();
+                *whole = Some(w);
+                (r, None)
             } else {
-                "maximum innovation likelihood (no reference in the run)"
-            },
-            r.evaluations,
-            if r.converged { "" } else { " (budget spent)" },
-            describe(&r.config)
-        );
+                strut_io::pipeline::read_window(&a.input, strut, AutoOptions::default().window_s)?
+            };
+            let opts = AutoOptions {
+                encoder_latency_s: a.latency_s,
+                ..AutoOptions::default()
+            };
+            let cal = match auto(&run, &opts) {
+                Ok(c) => c,
+                // Too little to tune on (a short run, or a broken message early on): the
+                // paper's filter needs no tuning, so the run is still fused and nothing intact
+                // is lost; the stream then reports any read error itself.
+                Err(e) => {
+                    let why = read_error.map_or_else(|| e.to_string(), |r| r.to_string());
+                    eprintln!(
+                        "strut: warning: --config auto could not tune on {}: {why}; fusing with the paper's configuration",
+                        a.input.display()
+                    );
+                    return Ok(Resolved {
+                        config: FusionConfig::paper(),
+                        offset: 0.0,
+                        label: "paper (auto could not tune)".to_owned(),
+                        latency_s: latency_of(a.latency_s, None, run.encoder_latency_meta_s()),
+                        tuning: None,
+                        tuning_s: t0.elapsed().as_secs_f64(),
+                    });
+                }
+            };
+            Ok(Resolved {
+                config: cal.config,
+                offset: 0.0,
+                label: "auto".to_owned(),
+                latency_s: cal.encoder_latency_s,
+                tuning_s: t0.elapsed().as_secs_f64(),
+                tuning: Some(cal),
+            })
+        }
+        file => {
+            let ConfigFile {
+                fusion,
+                accel_offset_mps2,
+                encoder_latency_s,
+                calibration,
+                ..
+            } = read_config_file(file)?;
+            let (run, _) = strut_io::pipeline::read_window(&a.input, strut, 1.0)?;
+            if let Some(c) = &calibration {
+                warn_rates(c, &run, &a.input);
+            }
+            let latency_s =
+                latency_of(a.latency_s, encoder_latency_s, run.encoder_latency_meta_s());
+            Ok(Resolved {
+                config: fusion,
+                offset: accel_offset_mps2.unwrap_or(0.0),
+                label: file.to_owned(),
+                latency_s,
+                tuning: None,
+                tuning_s: 0.0,
+            })
+        }
     }
-    Ok(r.config)
+}
+
+/// A warning when the run's rates differ by more than 20 % from the calibration run's.
+fn warn_rates(c: &CalibrationRecord, run: &Run, input: &Path) {
+    let check = |what: &str, cal: Option<f64>, now: Option<f64>| {
+        if let (Some(x), Some(y)) = (cal, now)
+            && x.is_finite()
+            && y.is_finite()
+            && (y / x - 1.0).abs() > 0.2
+        {
+            eprintln!(
+                "strut: warning: {}: the {what} runs at {y:.1} Hz, the calibration run at {x:.1} Hz; the tuned noise model may not carry over",
+                input.display()
+            );
+        }
+    };
+    check(
+        "accelerometer",
+        c.accel_rate_hz,
+        run.accel_period_s().map(|p| 1.0 / p),
+    );
+    check(
+        "encoder",
+        c.encoder_rate_hz,
+        run.encoder_period_s().map(|p| 1.0 / p),
+    );
 }
 
 /// Runs `fuse`.
 pub fn run(a: &FuseArgs) -> CmdResult {
-    if !(a.latency_s.is_finite() && a.latency_s >= 0.0) {
+    if let Some(l) = a.latency_s
+        && !(l.is_finite() && l >= 0.0)
+    {
         return Err(CliError::usage(format!(
-            "--latency-s must be a finite number >= 0, got {}",
-            a.latency_s
+            "--latency-s must be a finite number >= 0, got {l}"
         )));
     }
     if same_file(&a.input, &a.output) {
@@ -217,36 +261,24 @@ pub fn run(a: &FuseArgs) -> CmdResult {
         None => default_strut(&a.input)?,
     };
     let mut whole: Option<(Run, Option<String>)> = None;
-    let (cfg, offset, label) = match a.config.as_str() {
-        "paper" => (FusionConfig::paper(), 0.0, "paper".to_owned()),
-        "best" => {
-            let (run, t) = read_whole(a, &strut)?;
-            let cfg = best_config(&run, a)?;
-            whole = Some((run, t));
-            (cfg, 0.0, "best (tuned on this run)".to_owned())
-        }
-        file => {
-            let ConfigFile {
-                fusion,
-                accel_offset_mps2,
-                ..
-            } = read_config_file(file)?;
-            (fusion, accel_offset_mps2.unwrap_or(0.0), file.to_owned())
-        }
-    };
+    let resolved = resolve_config(a, &strut, &mut whole)?;
+    let (cfg, offset, label) = (resolved.config, resolved.offset, resolved.label.clone());
     let t0 = Instant::now();
     let (report, error) = if a.smooth {
         let (run, trunc) = match whole {
             Some(w) => w,
             None => read_whole(a, &strut)?,
         };
-        (smooth(a, run, trunc, &cfg, offset, &label)?, None)
+        (
+            smooth(a, run, trunc, &cfg, offset, &label, resolved.latency_s)?,
+            None,
+        )
     } else {
         drop(whole);
-        stream(a, strut, cfg, offset, label.clone())?
+        stream(a, strut, cfg, offset, label.clone(), resolved.latency_s)?
     };
     let elapsed = t0.elapsed().as_secs_f64();
-    print_report(a, &report, error.as_deref(), &cfg, &label, offset, elapsed);
+    print_report(a, &report, error.as_deref(), &resolved, elapsed);
     if let Some(e) = &error {
         return Err(CliError::data(format!(
             "{e}\n(the {} samples before it were fused and written to {})",
@@ -271,6 +303,7 @@ fn fuse_metadata<'a>(
     cfg: &'a FusionConfig<f64>,
     label: &'a str,
     offset: f64,
+    latency_s: f64,
 ) -> FuseMetadata<'a> {
     FuseMetadata {
         input,
@@ -278,8 +311,8 @@ fn fuse_metadata<'a>(
         config: cfg,
         smooth: a.smooth,
         accel_offset_mps2: offset,
-        encoder_latency_s: a.latency_s,
-        estimate_every: a.estimate_every,
+        encoder_latency_s: latency_s,
+        estimate_every: if a.smooth { 1 } else { a.estimate_every },
     }
 }
 
@@ -291,10 +324,11 @@ fn stream(
     cfg: FusionConfig<f64>,
     offset: f64,
     label: String,
+    latency_s: f64,
 ) -> Result<(PipelineReport, Option<String>), CliError> {
     let mut opts = PipelineOptions::new(strut, cfg, MAX_GAP_NS);
     opts.accel_offset_mps2 = offset;
-    opts.encoder_latency_s = a.latency_s;
+    opts.encoder_latency_s = latency_s;
     opts.estimate_every = a.estimate_every;
     opts.estimate_block = a.estimate_block;
     opts.accel_block = a.write.block;
@@ -321,6 +355,7 @@ fn smooth(
     cfg: &FusionConfig<f64>,
     offset: f64,
     label: &str,
+    latency_s: f64,
 ) -> Result<PipelineReport, CliError> {
     let mut pre = run.clone();
     for x in &mut pre.accel.accel_mps2 {
@@ -331,7 +366,7 @@ fn smooth(
         cfg,
         &FuseOptions {
             smooth: true,
-            encoder_latency_s: a.latency_s,
+            encoder_latency_s: latency_s,
         },
     )
     .map_err(core("fusion with smoothing"))?;
@@ -365,14 +400,18 @@ fn smooth(
         rep.velocity =
             compare_to_reference(&t, &v, &tr.t_ns, &tr.velocity_mps, None, MAX_GAP_NS).ok();
     }
-    let rate = accel_dt_s(&run).map(|d| 1.0 / d);
+    let rate = run.accel_period_s().map(|d| 1.0 / d);
     let opts = writer_options(a.write.compression.into(), a.write.block, rate)
         .estimate_layout(estimate_layout(a.estimate_block, rate, 1));
     let mut w = RunWriter::create(&a.output, &opts)?;
     w.add_strut(&run.strut)?;
     let meta = std::mem::take(&mut run.metadata);
     let input = a.input.display().to_string();
-    write_fuse_metadata(&mut w, &meta, &fuse_metadata(a, &input, cfg, label, offset))?;
+    write_fuse_metadata(
+        &mut w,
+        &meta,
+        &fuse_metadata(a, &input, cfg, label, offset, latency_s),
+    )?;
     w.write_run_with_estimates(&run, &estimates)?;
     rep.messages = w.finish()?.messages;
     Ok(rep)
@@ -383,11 +422,10 @@ fn print_report(
     a: &FuseArgs,
     r: &PipelineReport,
     error: Option<&str>,
-    cfg: &FusionConfig<f64>,
-    label: &str,
-    offset: f64,
+    resolved: &Resolved,
     elapsed_s: f64,
 ) {
+    let (cfg, label, offset) = (&resolved.config, resolved.label.as_str(), resolved.offset);
     let rate = r.accel as f64 / elapsed_s.max(1e-9);
     let c = &r.counters;
     if a.json {
@@ -396,6 +434,15 @@ fn print_report(
             "output": a.output.display().to_string(),
             "strut": r.strut,
             "config": label,
+            "tuning": resolved.tuning.as_ref().map(|t| serde_json::json!({
+                "method": t.method.name(),
+                "window_s": t.window_s,
+                "evaluations": t.evaluations,
+                "converged": t.converged,
+                "latency_tuned": t.latency_tuned,
+                "elapsed_s": resolved.tuning_s,
+            })),
+            "encoder_latency_s": resolved.latency_s,
             "config_values": serde_json::from_str::<serde_json::Value>(&config_to_json(cfg)).unwrap_or_default(),
             "accel_offset_mps2": offset,
             "smooth": a.smooth,
@@ -413,6 +460,7 @@ fn print_report(
                 "gated": c.gated,
                 "encoder_invalid": c.encoder_invalid,
                 "out_of_order": c.out_of_order,
+                "reinitialised": c.reinitialised,
             },
             "nis_mean": num(r.mean_nis),
             "log_likelihood": num(r.log_likelihood),
@@ -441,6 +489,23 @@ fn print_report(
         }
     );
     println!("config: {label}: {}", describe(cfg));
+    if let Some(t) = &resolved.tuning {
+        println!(
+            "tuned by {} on the first {:.1} s in {} passes ({:.1} s){}; latency {:.3} ms{}",
+            match t.method {
+                Method::Reference => "minimum error against the reference",
+                Method::Likelihood => "maximum innovation likelihood",
+            },
+            t.window_s,
+            t.evaluations,
+            resolved.tuning_s,
+            if t.converged { "" } else { ", budget spent" },
+            resolved.latency_s * 1e3,
+            if t.latency_tuned { " (estimated)" } else { "" }
+        );
+    } else {
+        println!("encoder latency: {:.3} ms", resolved.latency_s * 1e3);
+    }
     if offset != 0.0 {
         println!("pre-correction: {offset:.6} m/s² subtracted from the accelerometer");
     }
@@ -494,8 +559,8 @@ fn print_report(
         r.log_likelihood
     );
     println!(
-        "counters: {} fixes, {} gated, {} encoder invalid, {} accelerometer invalid, {} out of order",
-        c.fixes, c.gated, c.encoder_invalid, c.accel_invalid, c.out_of_order
+        "counters: {} fixes, {} gated, {} encoder invalid, {} accelerometer invalid, {} out of order, {} re-initialised",
+        c.fixes, c.gated, c.encoder_invalid, c.accel_invalid, c.out_of_order, c.reinitialised
     );
     println!(
         "wrote {} messages in {elapsed_s:.2} s ({:.0} accelerometer samples/s)",

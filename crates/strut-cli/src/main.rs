@@ -11,6 +11,7 @@ mod fuse;
 mod info;
 mod plot;
 mod simulate;
+mod tune_cmd;
 
 use std::process::ExitCode;
 
@@ -92,6 +93,11 @@ enum Command {
     /// `/S/estimate`, prints the accuracy against the reference when the file has one.
     #[command(after_long_help = EXIT_CODES)]
     Fuse(fuse::FuseArgs),
+    /// Calibrate a machine once: tune the whole model (noise, drive compliance, latency, the
+    /// uncertainty model) against a calibration run's laser reference and write the
+    /// configuration file for `fuse --config FILE`.
+    #[command(after_long_help = EXIT_CODES)]
+    Tune(tune_cmd::TuneArgs),
     /// Calibrate from a recording at rest: δa_p (bias), Allan noise terms → physical Q, R from
     /// the encoder step; writes a configuration file for `fuse --config FILE`.
     #[command(after_long_help = EXIT_CODES)]
@@ -139,6 +145,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(a) => simulate::run(&a),
         Command::Fuse(a) => fuse::run(&a),
+        Command::Tune(a) => tune_cmd::run(&a),
         Command::Calibrate(a) => allan_cmd::calibrate(&a),
         Command::Allan(a) => allan_cmd::allan(&a),
         Command::Info(a) => info::run(&a),
