@@ -66,6 +66,26 @@ pub enum Error {
         /// What was looked for.
         what: &'static str,
     },
+    /// A kinematic Jacobian was singular: its condition number (largest over smallest
+    /// singular value) is above the documented limit (`hexapod::COND_LIMIT_F64` or
+    /// `COND_LIMIT_F32`), or infinite.
+    SingularJacobian {
+        /// Condition number of the Jacobian (`inf` when a singular value is zero).
+        condition: f64,
+    },
+    /// A hexapod design is architecturally singular: its Jacobian is singular at every probe
+    /// pose (e.g. similar base and platform hexagons), so no pose of it can be controlled.
+    ArchitecturallySingular {
+        /// Smallest condition number found over the probe poses.
+        condition: f64,
+    },
+    /// Forward kinematics did not reach its tolerance.
+    KinematicsNotConverged {
+        /// Iterations spent.
+        iterations: usize,
+        /// Largest leg-length residual `max |l_i(pose) − l_i|` at the last pose, in m.
+        residual_m: f64,
+    },
 }
 
 impl fmt::Display for Error {
@@ -100,6 +120,23 @@ impl fmt::Display for Error {
                 )
             }
             Error::NotFound { what } => write!(f, "not found: {what}"),
+            Error::SingularJacobian { condition } => write!(
+                f,
+                "kinematic Jacobian is singular (condition number {condition:.3e} above the limit)"
+            ),
+            Error::ArchitecturallySingular { condition } => write!(
+                f,
+                "hexapod design is architecturally singular (Jacobian condition number at least \
+                 {condition:.3e} at every probe pose)"
+            ),
+            Error::KinematicsNotConverged {
+                iterations,
+                residual_m,
+            } => write!(
+                f,
+                "forward kinematics did not converge: {iterations} iterations, leg residual \
+                 {residual_m:.3e} m"
+            ),
         }
     }
 }

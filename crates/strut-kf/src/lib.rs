@@ -35,6 +35,7 @@ pub mod calibrate;
 pub mod driver;
 pub mod error;
 pub mod fusion;
+pub mod hexapod;
 pub mod integrate;
 pub mod kalman;
 pub mod metrics;
