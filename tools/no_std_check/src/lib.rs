@@ -23,6 +23,7 @@ use strut_kf::accel::{AccelErrorModel, AccelNoise, AxisConditions, BiasDrift};
 use strut_kf::allan::{self, AdevPoint, NoiseType};
 use strut_kf::calibrate::{self, Segment, StaticDetector};
 use strut_kf::fusion::{FusionConfig, StrutFusion};
+use strut_kf::hexapod::{self, FkOptions, FkSolution, Hexapod, Legs, Pose};
 use strut_kf::integrate::{self, Grid, Rule, StreamingIntegrator};
 use strut_kf::kalman::{FixedModel, KalmanFilter};
 use strut_kf::metrics;
@@ -237,10 +238,58 @@ fn exercise_analysis(z: f64) -> Result<f64> {
     Ok(acc)
 }
 
+/// Hexapod kinematics: presets, inverse and forward kinematics, Jacobian, pose covariance.
+fn exercise_hexapod<T: RealField + Copy>(z: T) -> Result<T> {
+    let preset =
+        black_box(hexapod::preset("gough_stewart_6_6")).ok_or(strut_kf::Error::NotFound {
+            what: "hexapod preset",
+        })?;
+    let hex = Hexapod::<T>::from_preset(preset)?;
+    let _ = hexapod::PRESETS.len();
+    let home = preset.home_pose::<T>()?;
+    let pose = Pose::new(
+        [z * c(0.01), T::zero(), c(0.7)],
+        [T::zero(), T::zero(), T::zero(), T::one()],
+    )?;
+    let legs: Legs<T> = hex.inverse(&pose)?;
+    let rates = hex.length_rates(
+        &pose,
+        &[z, T::zero(), T::zero()],
+        &[T::zero(), z, T::zero()],
+    )?;
+    let sol: FkSolution<T> = hex.forward(&legs.lengths_m, &home, &FkOptions::default())?;
+    let j = hex.jacobian(&sol.pose)?;
+    let cond = hexapod::condition_number(&j) + hex.condition_number(&pose)?;
+    let cov = hex.pose_covariance(&sol.pose, &(j * j.transpose()))?;
+    let cov_d = hex.pose_covariance_diagonal(&sol.pose, &[c(1e-12); 6])?;
+    let range = preset.leg_range_m::<T>()?;
+    let back = Hexapod::new(&hex.base_joints_m(), &hex.platform_joints_m())?;
+    let e = sol.pose.retract(&[z; 6]).error_from(&sol.pose);
+    let p = Pose::from_parts(nalgebra::Vector3::new(z, z, z), sol.pose.orientation())?;
+    Ok(legs.directions[0][0]
+        + rates[1]
+        + sol.residual_m
+        + sol.condition
+        + cond
+        + cov[(0, 0)]
+        + cov_d[(5, 5)]
+        + range[0][1]
+        + back.leg_lengths(&home)?[2]
+        + e[3]
+        + p.position_m()[0]
+        + p.quat_xyzw()[3]
+        + hexapod::cond_limit::<T>())
+}
+
 /// Runs every generic path for `T`.
 fn exercise<T: RealField + Copy>(z: T) -> T {
     let z = black_box(z);
-    black_box(val(exercise_filters(z)) + val(exercise_fusion(z)) + val(exercise_sensors(z)))
+    black_box(
+        val(exercise_filters(z))
+            + val(exercise_fusion(z))
+            + val(exercise_sensors(z))
+            + val(exercise_hexapod(z)),
+    )
 }
 
 /// Entry point: every generic path of strut-kf instantiated for `f32`.
