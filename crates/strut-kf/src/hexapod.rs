@@ -576,6 +576,33 @@ impl<T: RealField + Copy> Hexapod<T> {
         })
     }
 
+    /// Forward kinematics along a track of samples (a recorded trajectory): row `k` starts
+    /// from the solution of the last row that succeeded (row 0 from `guess`), so one failed
+    /// row does not derail the rows after it. `out[k]` receives row `k`'s result; the call
+    /// itself fails only when `out` is shorter than `lengths_m` ([`Error::LengthMismatch`]).
+    pub fn forward_track(
+        &self,
+        lengths_m: &[[T; 6]],
+        guess: &Pose<T>,
+        options: &FkOptions<T>,
+        out: &mut [Result<FkSolution<T>>],
+    ) -> Result<()> {
+        if out.len() < lengths_m.len() {
+            return Err(Error::LengthMismatch {
+                expected: lengths_m.len(),
+                got: out.len(),
+            });
+        }
+        let mut last_good = *guess;
+        for (row, slot) in lengths_m.iter().zip(out.iter_mut()) {
+            *slot = self.forward(row, &last_good, options);
+            if let Ok(sol) = slot {
+                last_good = sol.pose;
+            }
+        }
+        Ok(())
+    }
+
     /// One iteration: the Newton step if it lowers `|r|²`, else damped steps with growing
     /// `λ`; `None` when no step lowers it.
     fn step(

@@ -486,3 +486,32 @@ fn pose_covariance_refuses_bad_inputs() {
     let back = hex.pose_covariance(&home, &(j * j.transpose())).unwrap();
     assert!((back - Matrix6::identity()).amax() < 1e-12);
 }
+
+#[test]
+fn forward_track_restarts_from_the_last_good_row() {
+    let (hex, home) = generic();
+    let poses: Vec<Pose<f64>> = (0..5)
+        .map(|k| trajectory(home.position_m(), 1.0, f64::from(k) * 1e-3))
+        .collect();
+    let mut rows: Vec<[f64; 6]> = poses.iter().map(|p| hex.leg_lengths(p).unwrap()).collect();
+    rows[2][1] = f64::NAN;
+    let mut out = vec![Err(Error::InvalidTimeStep); rows.len()];
+    hex.forward_track(&rows, &home, &FkOptions::default(), &mut out)
+        .unwrap();
+    assert!(matches!(out[2], Err(Error::NonFinite { .. })));
+    for k in [0, 1, 3, 4] {
+        let sol = out[k].as_ref().unwrap();
+        let e = sol.pose.error_from(&poses[k]);
+        assert!(e.iter().all(|v| v.abs() < POSE_F64), "row {k}: {e:?}");
+    }
+    // Row 3 started from row 1's pose (2 ms away), not from the failed row or from home.
+    assert!(out[3].as_ref().unwrap().iterations <= FK_ITERATIONS_10KHZ);
+    let mut short = vec![Err(Error::InvalidTimeStep); 2];
+    assert!(matches!(
+        hex.forward_track(&rows, &home, &FkOptions::default(), &mut short),
+        Err(Error::LengthMismatch {
+            expected: 5,
+            got: 2
+        })
+    ));
+}
