@@ -25,6 +25,7 @@ from typing_extensions import final
 __all__ = [
     "AccelErrorModel",
     "Adc",
+    "ArchitecturallySingularError",
     "Encoder",
     "Estimate",
     "FLAG_ACCEL_INVALID",
@@ -37,6 +38,7 @@ __all__ = [
     "FLAG_UNINITIALISED",
     "FixOutcome",
     "GatedError",
+    "Hexapod",
     "Innovation",
     "InvalidParameterError",
     "InvalidTimeStepError",
@@ -54,6 +56,7 @@ __all__ = [
     "Run",
     "RunFileError",
     "ShapeError",
+    "SingularJacobianError",
     "StrutError",
     "StrutFusion",
     "TooShortError",
@@ -136,7 +139,11 @@ class GatedError(StrutError):
     """
 
 class NoConvergenceError(StrutError):
-    """An iteration did not converge."""
+    """An iteration did not converge.
+
+    Raised by :meth:`Hexapod.forward` (``strict=True``), the instance carries the iterations
+    spent as ``iterations`` and the largest leg residual (m) as ``residual_m``.
+    """
 
 class LengthMismatchError(StrutError):
     """Inputs had inconsistent lengths."""
@@ -153,6 +160,145 @@ class RunFileError(StrutError):
 
 class ShapeError(StrutError):
     """An array had the wrong shape (the message names the expected one)."""
+
+class SingularJacobianError(StrutError):
+    """A kinematic Jacobian was singular: its condition number (largest over smallest
+    singular value) is above 1e10, or infinite. The instance carries it as ``condition``."""
+
+class ArchitecturallySingularError(StrutError):
+    """A hexapod design is singular at every pose (e.g. similar base and platform hexagons,
+    corresponding corners joined). The instance carries the smallest condition number found
+    over the probe poses as ``condition``."""
+
+@final
+class Hexapod:
+    """A six-strut (Gough–Stewart) hexapod: kinematics and pose uncertainty
+    (``strut_kf::hexapod``).
+
+    Frames and units: base joints ``b_i`` in the base frame, platform joints ``a_i`` in the
+    platform frame, both in m; leg ``i`` joins ``b_i`` to ``a_i``. A pose is the platform
+    origin's position (m, base frame) and a unit quaternion ``[x, y, z, w]`` (ROS / Foxglove
+    order) that rotates platform vectors into the base frame; its norm must be within 1e-5
+    of one. Leg length ``l_i = |t + R a_i - b_i|``.
+
+    Arguments:
+        base_joints_m: ``(6, 3)`` base joints, m.
+        platform_joints_m: ``(6, 3)`` platform joints, m.
+
+    Raises:
+        ShapeError: an argument is not ``(6, 3)``.
+        NonFiniteError: a joint holds NaN or infinity.
+        InvalidParameterError: two joints of one side coincide, or three base joints are
+            collinear (coplanar joints are fine).
+        ArchitecturallySingularError: the design is singular at every probe pose.
+    """
+
+    def __new__(cls, base_joints_m: ArrayLike, platform_joints_m: ArrayLike) -> "Hexapod": ...
+    @staticmethod
+    def preset(name: str) -> Hexapod:
+        """A published or reference design by name (see :meth:`preset_names`):
+        ``"gough_stewart_6_6"`` (project-defined 6-6 machine-tool layout), ``"rubin_camera"``
+        and ``"rubin_m2"`` (Rubin Observatory hexapods, lsst-ts/ts_mthexapod constants).
+
+        Raises:
+            InvalidParameterError: unknown name (the message lists the known ones).
+        """
+    @staticmethod
+    def preset_names() -> list[str]:
+        """Names accepted by :meth:`preset`."""
+    @property
+    def base_joints_m(self) -> _F64:
+        """Base joints, ``(6, 3)``, m, base frame."""
+    @property
+    def platform_joints_m(self) -> _F64:
+        """Platform joints, ``(6, 3)``, m, platform frame."""
+    @property
+    def name(self) -> Optional[str]:
+        """Preset name, or ``None`` for a hexapod built from joints."""
+    @property
+    def source(self) -> Optional[str]:
+        """Where the preset's numbers come from, or ``None``."""
+    @property
+    def home(self) -> Optional[tuple[_F64, _F64]]:
+        """The preset's home pose ``(position (3,), quat (4,))``, or ``None``."""
+    @property
+    def leg_range_m(self) -> Optional[_F64]:
+        """The preset's allowed length of each leg, ``(6, 2)`` as ``[min, max]`` in m (home
+        length plus the strut stroke), or ``None``."""
+    def leg_lengths(self, positions: ArrayLike, quats: ArrayLike) -> _F64:
+        """Inverse kinematics of ``n`` poses.
+
+        Arguments:
+            positions: ``(n, 3)`` platform-origin positions, m, base frame.
+            quats: ``(n, 4)`` orientations ``[x, y, z, w]``.
+
+        Returns:
+            ``(n, 6)`` leg lengths, m.
+
+        Raises:
+            ShapeError: wrong shapes. NonFiniteError / InvalidParameterError: a row holds NaN,
+            a non-unit quaternion or puts a platform joint on its base joint (the message
+            starts with ``row k:``).
+        """
+    def length_rates(
+        self, position: ArrayLike, quat: ArrayLike, velocity: ArrayLike, angular_velocity: ArrayLike
+    ) -> _F64:
+        """Leg length rates ``(6,)``, m/s, at one pose under a twist: ``velocity`` (3,) of the
+        platform origin, m/s, and ``angular_velocity`` (3,), rad/s, both in the base frame
+        (``l̇_i = u_i · (v + ω × R a_i)``)."""
+    def forward(
+        self,
+        lengths: ArrayLike,
+        guess_position: ArrayLike,
+        guess_quat: ArrayLike,
+        *,
+        strict: bool = False,
+        tolerance_m: Optional[float] = None,
+        max_iterations: Optional[int] = None,
+    ) -> tuple[_F64, _F64, NDArray[np.int64]]:
+        """Forward kinematics of ``n`` rows of leg lengths: damped Newton with the rotation
+        updated on SO(3). Row 0 starts from the guess, every later row from the solution of
+        the last row that succeeded.
+
+        Arguments:
+            lengths: ``(n, 6)`` leg lengths, m.
+            guess_position: ``(3,)`` starting position, m.
+            guess_quat: ``(4,)`` starting orientation ``[x, y, z, w]``.
+            strict: raise at the first failed row instead of filling it with NaN.
+            tolerance_m: largest leg residual accepted, m (default 1e-12).
+            max_iterations: iteration limit per row (default 50).
+
+        Returns:
+            ``(positions (n, 3), quats (n, 4), iterations (n,))``; a failed row holds NaN and
+            iteration count -1.
+
+        Raises:
+            ShapeError: wrong shapes. With ``strict=True``: ``NoConvergenceError``,
+            ``SingularJacobianError``, ``NonFiniteError``, ``InvalidParameterError`` whose
+            message starts with ``row k:``.
+        """
+    def jacobian(self, position: ArrayLike, quat: ArrayLike) -> _F64:
+        """The ``(6, 6)`` Jacobian of the leg lengths w.r.t. ``[position (m), small rotation
+        (rad)]``, both in the base frame; row ``i`` is ``[u_i, (R a_i) × u_i]``."""
+    def condition_number(self, position: ArrayLike, quat: ArrayLike) -> float:
+        """Condition number of the Jacobian at a pose (largest over smallest singular value;
+        ``inf`` when singular)."""
+    def pose_covariance(self, position: ArrayLike, quat: ArrayLike, leg_cov: ArrayLike) -> _F64:
+        """Pose covariance ``J⁻¹ Σ_L J⁻ᵀ`` ``(6, 6)`` at a pose.
+
+        Arguments:
+            position: ``(3,)`` m. quat: ``(4,)`` ``[x, y, z, w]``.
+            leg_cov: legs' covariance, m²: ``(6,)`` variances of independent legs or a full
+                symmetric ``(6, 6)`` matrix.
+
+        Returns:
+            ``(6, 6)`` ordered ``[x, y, z, θx, θy, θz]``: position in m, rotation vector in
+            rad, both in the base frame.
+
+        Raises:
+            ShapeError, NonFiniteError, NotSymmetricError, NotPositiveDefiniteError (a negative
+            variance), SingularJacobianError.
+        """
 
 @final
 class Innovation:

@@ -88,6 +88,18 @@ create_exception!(
     StrutError,
     "An array had the wrong shape (the message names the expected one)."
 );
+create_exception!(
+    strut_kf._native,
+    SingularJacobianError,
+    StrutError,
+    "A kinematic Jacobian was singular (its condition number is in `.condition`)."
+);
+create_exception!(
+    strut_kf._native,
+    ArchitecturallySingularError,
+    StrutError,
+    "A hexapod design is singular at every pose (e.g. similar base and platform hexagons)."
+);
 
 create_exception!(
     strut_kf._native,
@@ -122,6 +134,25 @@ fn exception(err: &Error, message: String) -> PyErr {
         Error::LengthMismatch { .. } => LengthMismatchError::new_err(message),
         Error::TooShort { .. } => TooShortError::new_err(message),
         Error::NotFound { .. } => NotFoundError::new_err(message),
+        Error::SingularJacobian { condition } => Python::attach(|py| {
+            let e = SingularJacobianError::new_err(message);
+            let _ = e.value(py).setattr("condition", condition);
+            e
+        }),
+        Error::ArchitecturallySingular { condition } => Python::attach(|py| {
+            let e = ArchitecturallySingularError::new_err(message);
+            let _ = e.value(py).setattr("condition", condition);
+            e
+        }),
+        Error::KinematicsNotConverged {
+            iterations,
+            residual_m,
+        } => Python::attach(|py| {
+            let e = NoConvergenceError::new_err(message);
+            let _ = e.value(py).setattr("iterations", iterations);
+            let _ = e.value(py).setattr("residual_m", residual_m);
+            e
+        }),
         // `strut_kf::Error` is `#[non_exhaustive]`: a variant added later still raises the base
         // class until it gets its own.
         _ => StrutError::new_err(message),
@@ -166,6 +197,12 @@ impl From<PyStrutErr<StepError>> for PyErr {
     fn from(e: PyStrutErr<StepError>) -> Self {
         exception(&e.0.error, e.0.to_string())
     }
+}
+
+/// The exception for a core error at row `row` of an array argument: the message starts
+/// with `row {row}:`.
+pub fn at_row(row: usize, err: &Error) -> PyErr {
+    exception(err, format!("row {row}: {err}"))
 }
 
 /// `ShapeError` naming the expected shape.

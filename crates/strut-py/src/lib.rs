@@ -12,6 +12,7 @@ mod dispatch;
 pub mod error;
 mod eval;
 mod fusion;
+mod hexapod;
 mod kalman;
 mod models;
 mod pool;
@@ -29,6 +30,8 @@ mod _native {
     use crate::eval::{PaperTable, inertial_only, paper_table, precorrect, q_sweep};
     #[pymodule_export]
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse};
+    #[pymodule_export]
+    use crate::hexapod::Hexapod;
     #[pymodule_export]
     use crate::kalman::{
         Innovation, KalmanFilter, batch_filter, batch_filter_ll, batch_filter_many, rts_smooth,
@@ -58,10 +61,10 @@ mod _native {
 
 fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use error::{
-        GatedError, InvalidParameterError, InvalidTimeStepError, LengthMismatchError,
-        NoConvergenceError, NonFiniteError, NonMonotonicTimeError, NotFoundError,
-        NotPositiveDefiniteError, NotSymmetricError, RunFileError, ShapeError, StrutError,
-        TooShortError,
+        ArchitecturallySingularError, GatedError, InvalidParameterError, InvalidTimeStepError,
+        LengthMismatchError, NoConvergenceError, NonFiniteError, NonMonotonicTimeError,
+        NotFoundError, NotPositiveDefiniteError, NotSymmetricError, RunFileError, ShapeError,
+        SingularJacobianError, StrutError, TooShortError,
     };
     use strut_kf::fusion::flags;
     let py = m.py();
@@ -91,6 +94,14 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NotFoundError", py.get_type::<NotFoundError>())?;
     m.add("ShapeError", py.get_type::<ShapeError>())?;
     m.add("RunFileError", py.get_type::<RunFileError>())?;
+    m.add(
+        "SingularJacobianError",
+        py.get_type::<SingularJacobianError>(),
+    )?;
+    m.add(
+        "ArchitecturallySingularError",
+        py.get_type::<ArchitecturallySingularError>(),
+    )?;
     m.add("FLAG_FIX", flags::FIX)?;
     m.add("FLAG_GATED", flags::GATED)?;
     m.add("FLAG_DROPOUT", flags::DROPOUT)?;
