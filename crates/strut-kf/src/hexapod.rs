@@ -130,8 +130,10 @@ fn finite<T: RealField + Copy>(values: &[T]) -> bool {
 }
 
 /// A pose of the platform frame in the base frame (see the module docs): position in m and
-/// a unit quaternion. Built only through [`Pose::new`] (or [`Pose::from_parts`]), so every
-/// `Pose` is finite and its quaternion has unit norm.
+/// a unit quaternion. [`Pose::new`] and [`Pose::from_parts`] check their inputs, so a pose
+/// built from data is finite with a unit quaternion; only [`Pose::retract`] by a non-finite
+/// step can make a non-finite one, which every kinematic function then refuses
+/// ([`Error::NonFinite`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose<T: RealField + Copy> {
     position_m: Vector3<T>,
@@ -234,6 +236,23 @@ pub struct FkOptions<T: RealField + Copy> {
     pub tolerance_m: T,
     /// Condition number above which the solution's Jacobian counts as singular (> 1).
     pub condition_limit: T,
+}
+
+impl<T: RealField + Copy> FkOptions<T> {
+    /// Checks the settings: `max_iterations ≥ 1`, `tolerance_m` finite and > 0,
+    /// `condition_limit > 1` ([`Error::InvalidParameter`] otherwise).
+    pub fn validate(&self) -> Result<()> {
+        if self.max_iterations == 0
+            || !(self.tolerance_m > T::zero())
+            || !self.tolerance_m.is_finite()
+            || !(self.condition_limit > T::one())
+        {
+            return Err(Error::InvalidParameter {
+                what: "FK options: max_iterations >= 1, tolerance_m > 0 finite, condition_limit > 1",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl<T: RealField + Copy> Default for FkOptions<T> {
@@ -532,15 +551,7 @@ impl<T: RealField + Copy> Hexapod<T> {
                 what: "leg lengths must be > 0 m",
             });
         }
-        if options.max_iterations == 0
-            || !(options.tolerance_m > T::zero())
-            || !options.tolerance_m.is_finite()
-            || !(options.condition_limit > T::one())
-        {
-            return Err(Error::InvalidParameter {
-                what: "FK options: max_iterations >= 1, tolerance_m > 0 finite, condition_limit > 1",
-            });
-        }
+        options.validate()?;
         let mut pose = *guess;
         let mut g = self.geometry(&pose)?;
         let (mut r, mut worst) = g.residual(lengths_m);
@@ -579,7 +590,8 @@ impl<T: RealField + Copy> Hexapod<T> {
     /// Forward kinematics along a track of samples (a recorded trajectory): row `k` starts
     /// from the solution of the last row that succeeded (row 0 from `guess`), so one failed
     /// row does not derail the rows after it. `out[k]` receives row `k`'s result; the call
-    /// itself fails only when `out` is shorter than `lengths_m` ([`Error::LengthMismatch`]).
+    /// itself fails, before any row, when `out` is shorter than `lengths_m`
+    /// ([`Error::LengthMismatch`]) or the options are invalid ([`FkOptions::validate`]).
     pub fn forward_track(
         &self,
         lengths_m: &[[T; 6]],
@@ -593,6 +605,7 @@ impl<T: RealField + Copy> Hexapod<T> {
                 got: out.len(),
             });
         }
+        options.validate()?;
         let mut last_good = *guess;
         for (row, slot) in lengths_m.iter().zip(out.iter_mut()) {
             *slot = self.forward(row, &last_good, options);

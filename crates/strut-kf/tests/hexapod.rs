@@ -506,6 +506,14 @@ fn forward_track_restarts_from_the_last_good_row() {
     }
     // Row 3 started from row 1's pose (2 ms away), not from the failed row or from home.
     assert!(out[3].as_ref().unwrap().iterations <= FK_ITERATIONS_10KHZ);
+    let bad = FkOptions {
+        max_iterations: 0,
+        ..FkOptions::default()
+    };
+    assert!(matches!(
+        hex.forward_track(&rows, &home, &bad, &mut out),
+        Err(Error::InvalidParameter { .. })
+    ));
     let mut short = vec![Err(Error::InvalidTimeStep); 2];
     assert!(matches!(
         hex.forward_track(&rows, &home, &FkOptions::default(), &mut short),

@@ -258,6 +258,11 @@ fn exercise_hexapod<T: RealField + Copy>(z: T) -> Result<T> {
         &[T::zero(), z, T::zero()],
     )?;
     let sol: FkSolution<T> = hex.forward(&legs.lengths_m, &home, &FkOptions::default())?;
+    let mut track = [Err(strut_kf::Error::InvalidTimeStep); 2];
+    let opts = FkOptions::<T>::default();
+    opts.validate()?;
+    hex.forward_track(&[legs.lengths_m; 2], &home, &opts, &mut track)?;
+    let tracked = track[1].map_or(c(f64::NAN), |s| s.residual_m);
     let j = hex.jacobian(&sol.pose)?;
     let cond = hexapod::condition_number(&j) + hex.condition_number(&pose)?;
     let cov = hex.pose_covariance(&sol.pose, &(j * j.transpose()))?;
@@ -278,7 +283,8 @@ fn exercise_hexapod<T: RealField + Copy>(z: T) -> Result<T> {
         + e[3]
         + p.position_m()[0]
         + p.quat_xyzw()[3]
-        + hexapod::cond_limit::<T>())
+        + hexapod::cond_limit::<T>()
+        + tracked)
 }
 
 /// Runs every generic path for `T`.
