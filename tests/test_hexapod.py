@@ -135,6 +135,8 @@ def test_forward_options_and_singular_pose(hexapod):
     assert iters[0] == -1
     _, _, iters = hexapod.forward(far, home_pos, home_quat, tolerance_m=1e-9)
     assert iters[0] >= 1
+    with pytest.raises(strut_kf.InvalidParameterError, match="FK options"):
+        hexapod.forward(far, home_pos, home_quat, tolerance_m=-1.0)
     # Platform in the base plane: every leg horizontal.
     flat = np.zeros(3)
     flat_lengths = hexapod.leg_lengths(flat[None, :], home_quat[None, :])
