@@ -50,6 +50,25 @@
 //! covariance `Σ_L`, m²). `Σ_pose` is ordered `[x, y, z, θx, θy, θz]`: position in m, rotation
 //! vector in rad, **both in the base frame** (the perturbation `R = exp([δθ]×) R_true`).
 //!
+//! ## Example
+//!
+//! ```
+//! use strut_kf::hexapod::{FkOptions, Hexapod, Pose, preset};
+//!
+//! let p = preset("gough_stewart_6_6").unwrap();
+//! let hex = Hexapod::<f64>::from_preset(p)?;
+//! let home = p.home_pose::<f64>()?;
+//! // 2 mm along x and a small yaw: the six lengths, then back to the pose.
+//! let truth = home.retract(&[0.002, 0.0, 0.0, 0.0, 0.0, 0.01]);
+//! let lengths = hex.leg_lengths(&truth)?;
+//! let sol = hex.forward(&lengths, &home, &FkOptions::default())?;
+//! assert!(sol.residual_m < 1e-12 && sol.iterations <= 4);
+//! // 1 µm (σ) on every leg → pose covariance, [x, y, z, θx, θy, θz] in the base frame.
+//! let cov = hex.pose_covariance_diagonal(&sol.pose, &[1e-12; 6])?;
+//! assert!(cov[(0, 0)] > 0.0 && cov[(5, 5)] > 0.0);
+//! # Ok::<(), strut_kf::Error>(())
+//! ```
+//!
 //! ## Validation of a design
 //!
 //! [`Hexapod::new`] refuses non-finite joints, two joints of one side closer than `1e-6` of
