@@ -523,3 +523,39 @@ fn forward_track_restarts_from_the_last_good_row() {
         })
     ));
 }
+
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+
+        /// Anywhere in a ±60 mm, ±0.25 rad box about home, on every preset scaled to its
+        /// stroke: FK from home returns the pose, and the pose covariance is symmetric and
+        /// positive definite.
+        #[test]
+        fn fk_round_trip_and_covariance_is_spd(
+            d in prop::array::uniform6(-1.0..1.0_f64),
+            which in 0..3usize,
+            sigma_um in 0.1..20.0_f64,
+        ) {
+            let p = &PRESETS[which];
+            let hex = Hexapod::<f64>::from_preset(p).unwrap();
+            let home = p.home_pose::<f64>().unwrap();
+            let scale = if p.name == "gough_stewart_6_6" { 1.0 } else { 0.15 };
+            let delta: [f64; 6] = core::array::from_fn(|i| {
+                scale * d[i] * if i < 3 { 0.06 } else { 0.25 }
+            });
+            let truth = home.retract(&delta);
+            let lengths = hex.leg_lengths(&truth).unwrap();
+            let sol = hex.forward(&lengths, &home, &FkOptions::default()).unwrap();
+            let e = sol.pose.error_from(&truth);
+            prop_assert!(e.iter().all(|v| v.abs() < POSE_F64), "{:?}", e);
+            let var = (sigma_um * 1e-6).powi(2);
+            let cov = hex.pose_covariance_diagonal(&truth, &[var; 6]).unwrap();
+            prop_assert_eq!(cov, cov.transpose());
+            prop_assert!(cov.cholesky().is_some());
+        }
+    }
+}
