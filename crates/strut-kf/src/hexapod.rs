@@ -74,7 +74,7 @@
 //! [`Hexapod::new`] refuses non-finite joints, two joints of one side closer than `1e-6` of
 //! the design's size, three collinear base joints, and an *architecturally singular* design:
 //! one whose Jacobian is singular at every one of six probe poses (platform centroid
-//! 0.5–1.5 base radii above the base centroid, shifted and tilted by up to 0.3 rad). A
+//! 0.5–1.5 base radii above the base centroid, shifted and rotated by up to 0.33 rad). A
 //! design singular at all of them is singular everywhere in practice (similar base and
 //! platform hexagons, legs joining corresponding corners, are the textbook case); a healthy
 //! design is singular only on thin sets of poses, which six generic probes do not hit.
