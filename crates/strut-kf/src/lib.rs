@@ -37,6 +37,7 @@ pub mod calibration;
 pub mod driver;
 pub mod error;
 pub mod fusion;
+pub mod hexapod;
 pub mod integrate;
 pub mod kalman;
 pub mod metrics;
