@@ -8,9 +8,9 @@
 //! * the **paper oracle**: the paper's 3-state filter ([`FusionConfig::paper`], its `Q(0)`
 //!   model) on a 6 × 6 log grid of `Q(0)` and `R` (each axis includes the paper's value), with the
 //!   encoder latency from the run's metadata;
-//! * the **family oracle**: the project's model family ([`model_family_base`]: physical `Q` and
-//!   drive compliance) tuned by Nelder–Mead against the truth, from the generic start and from
-//!   the calibrated configuration (the better of the two).
+//! * the **family oracle**: the project's model family (the measurement form with the drive's
+//!   deflection state) tuned against the truth by [`strut_kf::calibration::calibrate`], or the
+//!   calibrated configuration when it scores better on that truth.
 //!
 //! The workflows scored are in [`workflows`]. Metrics per evaluation run: position error STD
 //! and RMS; the 2σ coverage of the error less its run mean by the reported `sigma_position_m`;
@@ -26,7 +26,7 @@ use strut_kf::fusion::{Estimate, FusionConfig, ProcessNoise, flags};
 use strut_kf::metrics::ErrorAccumulator;
 use strut_kf::offline::FusedRun;
 use strut_kf::run::{PositionStream, Run};
-use strut_kf::tune::{Objective, TuneOptions, TuneParams, grid_search, tune};
+use strut_kf::tune::{Objective, TuneOptions, TuneParams, grid_search};
 use strut_sim::family::{Family, FamilyRun, Machine, MachineParams, RunSeed, check_disjoint};
 use strut_sim::sensors::Outage;
 
@@ -41,28 +41,6 @@ pub const MAX_GAP_S: f64 = 0.02;
 
 /// Evaluation runs a machine is scored on.
 pub const EVALUATION_RUNS: u32 = 2;
-
-/// The project's model family as a starting point, as `strut fuse --config best` builds it:
-/// the paper's σ_a = 0.3 m/s² as white-noise PSD σ²·dt, a slow bias random walk, `R` the
-/// encoder's quantisation `step²/12` (step from the metadata `encoder.step_m`), drive
-/// compliance `1/ω² = 1e-4 s²` with a 5 ms low-pass.
-pub fn model_family_base(run: &Run) -> std::result::Result<FusionConfig<f64>, String> {
-    let dt_s = crate::accel_dt_s(run).ok_or("too few accelerometer samples")?;
-    let step_m = run
-        .meta("encoder.step_m")
-        .and_then(|v| v.parse::<f64>().ok())
-        .filter(|s| s.is_finite() && *s > 0.0)
-        .ok_or("the run's metadata has no encoder.step_m")?;
-    let mut base = FusionConfig::<f64>::paper();
-    base.process_noise = ProcessNoise::Physical {
-        accel_white_psd: 0.09 * dt_s,
-        bias_rw_psd: 1e-6,
-    };
-    base.r_encoder_m2 = step_m * step_m / 12.0;
-    base.compliance_s2 = 1e-4;
-    base.compliance_tau_s = 0.005;
-    Ok(base)
-}
 
 /// The run with its truth positions as the reference (for the oracles only).
 ///
@@ -128,38 +106,47 @@ pub fn paper_oracle(truth_run: &Run) -> Result<Calibrated> {
     })
 }
 
-/// The family oracle: the project's model family tuned by Nelder–Mead (at most
-/// `max_evaluations` passes a start) against the truth of a run from [`truth_as_reference`],
-/// started from [`model_family_base`] and from each configuration of `also_from` (the
-/// calibrated one: Nelder–Mead is a local search, and the oracle must not lose to a workflow
-/// of its own family on the truth it is tuned on); the best start wins.
+/// The family oracle: the project's model family tuned against the truth of a run from
+/// [`truth_as_reference`] — [`strut_kf::calibration::calibrate`] with the truth as its
+/// reference and at most `max_evaluations` passes — or, when it scores better on that truth,
+/// the configuration of one of `also_from` (the calibrated workflow: Nelder–Mead is a local
+/// search, and the oracle must not lose to a workflow of its own family on the truth it is
+/// tuned on).
 ///
 /// # Errors
 /// The tuner's.
 pub fn family_oracle(
     truth_run: &Run,
     max_evaluations: usize,
-    also_from: &[FusionConfig<f64>],
+    also_from: &[Calibrated],
 ) -> Result<Calibrated> {
-    let base = model_family_base(truth_run).map_err(workflow_err("family oracle base"))?;
-    let options = fuse_options(truth_run, false);
-    let opts = TuneOptions {
-        objective: Objective::MinReferenceError {
-            max_gap_s: MAX_GAP_S,
+    let cal = strut_kf::calibration::calibrate(
+        truth_run,
+        &strut_kf::calibration::CalibrateOptions {
+            max_evaluations: max_evaluations.max(10),
+            ..strut_kf::calibration::CalibrateOptions::default()
         },
-        fuse: options,
-        max_evaluations,
-        ..TuneOptions::default()
+    )
+    .map_err(crate::core("family oracle tuning"))?;
+    let mut best = Calibrated {
+        config: cal.config,
+        options: cal.fuse_options(false),
     };
-    let mut best: Option<strut_kf::tune::TuneResult> = None;
-    for start in std::iter::once(&base).chain(also_from) {
-        let r = tune(truth_run, start, &opts).map_err(crate::core("family oracle tuning"))?;
-        if best.as_ref().is_none_or(|b| r.objective < b.objective) {
-            best = Some(r);
+    let score = |c: &Calibrated| -> f64 {
+        workflows::fuse(truth_run, c, false)
+            .ok()
+            .and_then(|f| strut_kf::tune::reference_error(truth_run, &f, MAX_GAP_S).ok())
+            .map_or(f64::INFINITY, |e| e.std)
+    };
+    let mut best_score = score(&best);
+    for c in also_from {
+        let v = score(c);
+        if v < best_score {
+            best_score = v;
+            best = *c;
         }
     }
-    let config = best.map_or(base, |b| b.config);
-    Ok(Calibrated { config, options })
+    Ok(best)
 }
 
 /// What is scored, in table order.
@@ -394,7 +381,7 @@ fn score_run(ev: FamilyRun, calibrated: &Calibrated, oracle_evals: usize) -> Res
         ..ev.run
     };
     let paper_o = paper_oracle(&truth_run)?;
-    let family_o = family_oracle(&truth_run, oracle_evals, &[calibrated.config])?;
+    let family_o = family_oracle(&truth_run, oracle_evals, &[*calibrated])?;
     // A workflow that fails on a run is scored as failed (and counted), not fatal.
     let s = |run: &Run, c: std::result::Result<Calibrated, String>, smooth: bool| match c
         .and_then(|c| workflows::fuse(run, &c, smooth))

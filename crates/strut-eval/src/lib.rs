@@ -431,18 +431,7 @@ pub const PAPER_STD_MM: [Option<f64>; 7] = [
 
 /// Median accelerometer interval of `run`, s (`None` with fewer than two distinct stamps).
 pub fn accel_dt_s(run: &Run) -> Option<f64> {
-    let t = &run.accel.t_ns;
-    let mut d: Vec<u64> = t
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|&d| d > 0)
-        .collect();
-    if d.is_empty() {
-        return None;
-    }
-    let mid = d.len() / 2;
-    let (_, m, _) = d.select_nth_unstable(mid);
-    Some(*m as f64 * 1e-9)
+    run.accel_period_s()
 }
 
 /// Fusion options for `run`: the encoder latency from the run's metadata key

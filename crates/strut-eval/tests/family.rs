@@ -2,8 +2,7 @@
 //! oracle budget (not timed).
 
 use strut_eval::family::{
-    FamilyOptions, FamilyReport, WORKFLOWS, Workflow, evaluate_family, model_family_base,
-    truth_as_reference,
+    FamilyOptions, FamilyReport, WORKFLOWS, Workflow, evaluate_family, truth_as_reference,
 };
 use strut_sim::SimError;
 use strut_sim::family::{Family, RunRole, RunSeed, check_disjoint};
@@ -108,7 +107,6 @@ fn oracles_score_against_the_truth_not_the_laser() {
     let m = Family::new(1).with_run_s(RUN_S).machine(1);
     let ev = m.evaluation_run(0).unwrap();
     let t = truth_as_reference(&ev.run).unwrap();
-    assert!(model_family_base(&ev.run).unwrap().compliance_s2 > 0.0);
     let (r, truth) = (t.reference.unwrap(), ev.run.truth.unwrap());
     assert_eq!(r.position_m, truth.position_m);
     assert!(r.valid.iter().all(|v| *v));

@@ -32,9 +32,12 @@ pub mod allan;
 pub mod bank;
 pub mod batch;
 pub mod calibrate;
+#[cfg(feature = "alloc")]
+pub mod calibration;
 pub mod driver;
 pub mod error;
 pub mod fusion;
+pub mod hexapod;
 pub mod integrate;
 pub mod kalman;
 pub mod metrics;

@@ -1,17 +1,15 @@
 //! The workflows scored on the family, kept thin so that they can be re-pointed at new
 //! library calls: each is one call into `strut_kf` with the project's starting point.
 //!
-//! These are the **pre-change** workflows: calibration is [`tune`] against the laser of one
-//! calibration run, the default is [`tune`] by maximum likelihood on the run itself (what
-//! `strut fuse --config best` does without a reference), the paper's is the paper's filter.
+//! They are the library calls behind the command line: calibration is
+//! [`strut_kf::calibration::calibrate`] against the laser of one calibration run (`strut tune`),
+//! the default is [`strut_kf::calibration::auto`] on the run itself (plain `strut fuse`), the
+//! paper's is the paper's filter (`strut fuse --config paper`).
 
+use strut_kf::calibration::{AutoOptions, CalibrateOptions};
 use strut_kf::fusion::FusionConfig;
 use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
 use strut_kf::run::Run;
-use strut_kf::tune::{Objective, TuneOptions, tune};
-
-use super::model_family_base;
-use crate::fuse_options;
 
 /// A filter configuration and the options to run it with.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,35 +20,25 @@ pub struct Calibrated {
     pub options: FuseOptions,
 }
 
-fn tuned(run: &Run, objective: Objective) -> Result<Calibrated, String> {
-    let options = fuse_options(run, false);
-    let base = model_family_base(run)?;
-    let r = tune(
-        run,
-        &base,
-        &TuneOptions {
-            objective,
-            fuse: options,
-            ..TuneOptions::default()
-        },
-    )
-    .map_err(|e| format!("tuning: {e}"))?;
-    Ok(Calibrated {
-        config: r.config,
-        options,
-    })
+fn from(c: &strut_kf::calibration::Calibration) -> Calibrated {
+    Calibrated {
+        config: c.config,
+        options: c.fuse_options(false),
+    }
 }
 
-/// Calibrates on a run with a laser reference: the project's model family tuned for the least
-/// RMS error of the forward estimate against the reference.
+/// Calibrates on a run with a laser reference (`strut tune`).
 pub fn calibrate(cal_run: &Run) -> Result<Calibrated, String> {
-    tuned(cal_run, Objective::MinReferenceError { max_gap_s: 0.02 })
+    strut_kf::calibration::calibrate(cal_run, &CalibrateOptions::default())
+        .map(|c| from(&c))
+        .map_err(|e| format!("calibrate: {e}"))
 }
 
-/// The configuration without any reference: the project's model family tuned on the run itself
-/// by maximum innovation likelihood.
+/// The configuration without any reference (plain `strut fuse`, `--config auto`).
 pub fn default_config(run: &Run) -> Result<Calibrated, String> {
-    tuned(run, Objective::MaxLikelihood)
+    strut_kf::calibration::auto(run, &AutoOptions::default())
+        .map(|c| from(&c))
+        .map_err(|e| format!("auto: {e}"))
 }
 
 /// The paper's filter (Sec. IV), no latency compensation.
