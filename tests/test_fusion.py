@@ -122,7 +122,7 @@ def test_streaming_api(rng):
     o = f.fix_encoder(99 * MS, 0.1)
     assert o.innovation_var_m2 > 0
     assert f.estimate().position_m == pytest.approx(0.1, abs=1e-6)
-    assert f.state.shape == (3,) and f.covariance.shape == (3, 3)
+    assert f.state.shape == (5,) and f.covariance.shape == (5, 5)
     with pytest.raises(strut_kf.NonMonotonicTimeError):
         f.step_accel(50 * MS, 0.0)
     with pytest.raises(strut_kf.NonFiniteError):

@@ -796,10 +796,11 @@ class StrutFusion:
     def time_ns(self) -> Optional[int]: ...
     @property
     def state(self) -> _F64:
-        """Full state ``[p, v, c]`` (m, m/s, m/s²; ``c = −accel_bias``)."""
+        """Full state ``[p, v, c, d, a]`` (m, m/s, m/s², m, m/s²; ``c = −accel_bias``, ``d``
+        the drive's deflection, ``a`` the end's acceleration in the measurement form, else 0)."""
     @property
     def covariance(self) -> _F64:
-        """Full-state covariance ``(3, 3)``."""
+        """Full-state covariance ``(5, 5)``."""
     @property
     def counters(self) -> dict[str, int]:
         """Counts: ``accel_samples``, ``accel_invalid``, ``fixes``, ``gated``,

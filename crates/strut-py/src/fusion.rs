@@ -255,18 +255,20 @@ impl StrutFusion {
         self.inner.time_ns()
     }
 
-    /// Full state `[p, v, c]` (`c = −accel_bias`).
+    /// Full state `[p, v, c, d, a]` (`c = −accel_bias`, `d` the drive's deflection, `a` the
+    /// end's acceleration in the measurement form, else 0).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
         Array1::from(self.inner.state().as_slice().to_vec()).into_pyarray(py)
     }
 
-    /// Full-state covariance, `(3, 3)`.
+    /// Full-state covariance, `(5, 5)`.
     #[getter]
     fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
-        let mut v = vec![0.0; 9];
+        const N: usize = fusion::STATES;
+        let mut v = vec![0.0; N * N];
         crate::convert::rows_of(self.inner.covariance(), &mut v);
-        numpy::ndarray::Array2::from_shape_vec((3, 3), v)
+        numpy::ndarray::Array2::from_shape_vec((N, N), v)
             .map(|a| a.into_pyarray(py))
             .map_err(|e| param_err(e.to_string()))
     }
