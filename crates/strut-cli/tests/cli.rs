@@ -534,3 +534,50 @@ fn estimate_blocks_hold_the_same_estimates_as_one_estimate_messages() {
         );
     }
 }
+
+#[test]
+fn tune_writes_a_configuration_that_fuse_applies_and_best_is_refused() {
+    let d = dir("tune");
+    let run = simulated(&d);
+    let cfg = d.join("machine.json");
+    let o = strut(&["tune", s(&run), "-o", s(&cfg), "--json"]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["method"], "reference");
+    let cov = report["coverage_2sigma"].as_f64().unwrap();
+    assert!((0.95..=0.96).contains(&cov), "{cov}");
+    let text_cfg = std::fs::read_to_string(&cfg).unwrap();
+    assert!(text_cfg.contains("\"version\": 2") && text_cfg.contains("\"model_error_m\""));
+    let out = d.join("fused.mcap");
+    let o = strut(&[
+        "fuse",
+        s(&run),
+        "--config",
+        s(&cfg),
+        "-o",
+        s(&out),
+        "--json",
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rep["config"], s(&cfg));
+    // A tuning that did not converge writes nothing without --force.
+    let unconverged = d.join("unconverged.json");
+    let o = strut(&[
+        "tune",
+        s(&run),
+        "-o",
+        s(&unconverged),
+        "--max-evaluations",
+        "12",
+    ]);
+    if code(&o) != 0 {
+        fails(&o, 1, &["did not converge", "--force"]);
+        assert!(!unconverged.exists());
+    }
+    fails(
+        &strut(&["fuse", s(&run), "--config", "best", "-o", s(&out)]),
+        2,
+        &["auto", "strut tune"],
+    );
+}

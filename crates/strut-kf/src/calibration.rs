@@ -53,6 +53,11 @@ pub const LIKELIHOOD_R_MAX_STEPS: f64 = 25.0;
 
 /// Drive natural frequencies of the coarse scan, Hz (the largest stands for a rigid drive).
 const SCAN_FREQ_HZ: [f64; 8] = [4.0, 6.5, 10.0, 16.0, 25.0, 40.0, 65.0, 150.0];
+/// When a reference search has converged: its error STDs agree to 0.1 % (or 1 nm).
+const REFERENCE_TOL: (f64, f64) = (1e-9, 1e-3);
+/// When a likelihood search has converged: its log-likelihoods agree to 0.01 nats plus 10⁻⁴
+/// of their size.
+const LIKELIHOOD_TOL: (f64, f64) = (1e-2, 1e-4);
 /// Damping ratio the scan assumes (τ = 2ζ/ω_n).
 const SCAN_DAMPING: f64 = 0.05;
 /// The coordinates of a reference tuning: every one.
@@ -230,7 +235,7 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
         opts.max_evaluations,
         &objective_w(&w, max_gap_ns),
         f64::INFINITY,
-        1e-9,
+        REFERENCE_TOL,
         ALL_FREE,
     )?;
     let span_s = span_s(&w);
@@ -277,7 +282,7 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
         opts.max_evaluations,
         &objective,
         r_max,
-        1e-2,
+        LIKELIHOOD_TOL,
         LIKELIHOOD_FREE,
     )?;
     let span = span_s(&w);
@@ -524,7 +529,7 @@ fn search(
     max_evaluations: usize,
     objective: &dyn Fn(&FusedRun) -> f64,
     r_max: f64,
-    f_abs_tol: f64,
+    (f_abs_tol, f_rel_tol): (f64, f64),
     free: [bool; N_LOG],
 ) -> Result<Searched> {
     let start = start_config(run)?;
@@ -589,7 +594,7 @@ fn search(
     let tol = Tolerance {
         x: 2e-3,
         f_abs: f_abs_tol,
-        f_rel: 1e-4,
+        f_rel: f_rel_tol,
     };
     let nm = nelder_mead(&f, &x0, &steps, tol, budget);
     evals += nm.evaluations;
