@@ -115,29 +115,25 @@ pub struct Resolved {
     pub tuning_s: f64,
 }
 
-/// The latency precedence of every front end: the flag, else the configuration file's, else
-/// the run's `encoder.latency_s` metadata, else 0.
-fn latency_of(flag: Option<f64>, file: Option<f64>, run_meta: Option<f64>) -> f64 {
-    flag.or(file).or(run_meta).unwrap_or(0.0)
-}
-
 /// `--config auto|paper|FILE`: the configuration, with `auto` tuned on the run's start.
 fn resolve_config(
     a: &FuseArgs,
     strut: &str,
     whole: &mut Option<(Run, Option<String>)>,
 ) -> Result<Resolved, CliError> {
-    let meta_latency = || -> Result<Option<f64>, CliError> {
-        // The metadata only: a window of no time reads the first message's record.
-        Ok(strut_io::pipeline::read_window(&a.input, strut, 0.0)
-            .map_or(None, |(r, _)| r.encoder_latency_meta_s()))
+    // The metadata only: a window of no time reads the first message's record.
+    let meta_latency = || {
+        strut_io::pipeline::read_window(&a.input, strut, 0.0)
+            .map_or(a.latency_s.unwrap_or(0.0), |(r, _)| {
+                r.encoder_latency_s(a.latency_s, None)
+            })
     };
     match a.config.as_str() {
         "paper" => Ok(Resolved {
             config: FusionConfig::paper(),
             offset: 0.0,
             label: "paper".to_owned(),
-            latency_s: latency_of(a.latency_s, None, meta_latency()?),
+            latency_s: meta_latency(),
             tuning: None,
             tuning_s: 0.0,
         }),
@@ -174,7 +170,7 @@ fn resolve_config(
                         config: FusionConfig::paper(),
                         offset: 0.0,
                         label: "paper (auto could not tune)".to_owned(),
-                        latency_s: latency_of(a.latency_s, None, run.encoder_latency_meta_s()),
+                        latency_s: run.encoder_latency_s(a.latency_s, None),
                         tuning: None,
                         tuning_s: t0.elapsed().as_secs_f64(),
                     });
@@ -201,8 +197,7 @@ fn resolve_config(
             if let Some(c) = &calibration {
                 warn_rates(c, &run, &a.input);
             }
-            let latency_s =
-                latency_of(a.latency_s, encoder_latency_s, run.encoder_latency_meta_s());
+            let latency_s = run.encoder_latency_s(a.latency_s, encoder_latency_s);
             Ok(Resolved {
                 config: fusion,
                 offset: accel_offset_mps2.unwrap_or(0.0),
@@ -215,30 +210,17 @@ fn resolve_config(
     }
 }
 
-/// A warning when the run's rates differ by more than 20 % from the calibration run's.
+/// A warning for each stream whose rate differs from the calibration run's
+/// ([`CalibrationRecord::rate_mismatches`]).
 fn warn_rates(c: &CalibrationRecord, run: &Run, input: &Path) {
-    let check = |what: &str, cal: Option<f64>, now: Option<f64>| {
-        if let (Some(x), Some(y)) = (cal, now)
-            && x.is_finite()
-            && y.is_finite()
-            && (y / x - 1.0).abs() > 0.2
-        {
-            eprintln!(
-                "strut: warning: {}: the {what} runs at {y:.1} Hz, the calibration run at {x:.1} Hz; the tuned noise model may not carry over",
-                input.display()
-            );
-        }
-    };
-    check(
-        "accelerometer",
-        c.accel_rate_hz,
-        run.accel_period_s().map(|p| 1.0 / p),
-    );
-    check(
-        "encoder",
-        c.encoder_rate_hz,
-        run.encoder_period_s().map(|p| 1.0 / p),
-    );
+    let hz = |p: Option<f64>| p.map(|p| 1.0 / p);
+    for (what, now, cal) in c.rate_mismatches(hz(run.accel_period_s()), hz(run.encoder_period_s()))
+    {
+        eprintln!(
+            "strut: warning: {}: the {what} runs at {now:.1} Hz, the calibration run at {cal:.1} Hz; the tuned noise model may not carry over",
+            input.display()
+        );
+    }
 }
 
 /// Runs `fuse`.

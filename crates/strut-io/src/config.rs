@@ -104,6 +104,30 @@ pub struct CalibrationRecord {
     pub converged: bool,
 }
 
+impl CalibrationRecord {
+    /// The streams whose median rate (Hz) differs from the calibration run's by more than
+    /// 20 %: `(stream, now_hz, calibration_hz)` each, for a warning (the tuned noise model may
+    /// not carry over).
+    pub fn rate_mismatches(
+        &self,
+        accel_rate_hz: Option<f64>,
+        encoder_rate_hz: Option<f64>,
+    ) -> Vec<(&'static str, f64, f64)> {
+        [
+            ("accelerometer", accel_rate_hz, self.accel_rate_hz),
+            ("encoder", encoder_rate_hz, self.encoder_rate_hz),
+        ]
+        .into_iter()
+        .filter_map(|(what, now, cal)| match (now, cal) {
+            (Some(y), Some(x)) if x.is_finite() && y.is_finite() && (y / x - 1.0).abs() > 0.2 => {
+                Some((what, y, x))
+            }
+            _ => None,
+        })
+        .collect()
+    }
+}
+
 impl From<FusionConfig<f64>> for ConfigFile {
     fn from(fusion: FusionConfig<f64>) -> Self {
         ConfigFile {
@@ -509,5 +533,24 @@ mod tests {
         let unknown = good.replace("\"max_gap_s\"", "\"max_gapp_s\"");
         let e = config_from_json(&unknown).unwrap_err();
         assert!(e.to_string().contains("max_gapp_s"), "{e}");
+    }
+
+    #[test]
+    fn rates_beyond_twenty_percent_of_the_calibration_run_are_named() {
+        let rec = CalibrationRecord {
+            method: "reference".into(),
+            source: None,
+            accel_rate_hz: Some(1e4),
+            encoder_rate_hz: Some(1e3),
+            position_std_m: None,
+            coverage_2sigma: None,
+            mean_nis: None,
+            evaluations: 1,
+            converged: true,
+        };
+        assert!(rec.rate_mismatches(Some(1.1e4), Some(1e3)).is_empty());
+        let m = rec.rate_mismatches(Some(5e3), Some(1e3));
+        assert_eq!(m, vec![("accelerometer", 5e3, 1e4)]);
+        assert!(rec.rate_mismatches(None, None).is_empty());
     }
 }

@@ -202,6 +202,16 @@ impl Run {
         self.meta_f64("encoder.latency_s").filter(|v| *v >= 0.0)
     }
 
+    /// The encoder latency a fuse of this run removes, s — the one precedence of every front
+    /// end: `given` (a flag or argument), else `configured` (the configuration file's
+    /// `encoder_latency_s`), else the metadata's ([`Self::encoder_latency_meta_s`]), else 0.
+    pub fn encoder_latency_s(&self, given: Option<f64>, configured: Option<f64>) -> f64 {
+        given
+            .or(configured)
+            .or_else(|| self.encoder_latency_meta_s())
+            .unwrap_or(0.0)
+    }
+
     /// The accelerometer's full scale, m/s², from the metadata `accel.full_scale_mps2` when
     /// it is there and a finite number > 0.
     pub fn accel_full_scale_meta_mps2(&self) -> Option<f64> {
