@@ -6,7 +6,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 
-step() { printf '\n==> %s\n' "$*"; }
+# Each step prints the seconds since the start, so a slow CI run shows where its time went.
+step() { printf '\n==> [%4ds] %s\n' "$SECONDS" "$*"; }
 
 step "toolchain: bare-metal target for the no_std proof"
 rustup target add thumbv7em-none-eabihf
@@ -55,4 +56,5 @@ if [ "$rc" -eq 5 ]; then
   echo "pytest collected no tests (no Python tests yet)"
   rc=0
 fi
+step "done (exit $rc)"
 exit "$rc"
