@@ -56,6 +56,15 @@ impl From<strut_io::pipeline::PipelineError> for CliError {
     }
 }
 
+impl From<strut_io::app::AppError> for CliError {
+    fn from(e: strut_io::app::AppError) -> Self {
+        match e {
+            strut_io::app::AppError::Usage(m) => CliError::usage(m),
+            e => CliError::data(e),
+        }
+    }
+}
+
 impl From<strut_eval::EvalError> for CliError {
     fn from(e: strut_eval::EvalError) -> Self {
         CliError::data(e)
@@ -123,23 +132,5 @@ pub fn preset_parser() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(strut_sim::presets::NAMES)
 }
 
-/// Statistics in mm (or mm/s) as JSON.
-pub fn stats_json(s: &strut_kf::metrics::ErrorStats) -> serde_json::Value {
-    serde_json::json!({
-        "n": s.n,
-        "skipped": s.skipped,
-        "mean": s.mean * 1e3,
-        "std": s.std * 1e3,
-        "rms": s.rms * 1e3,
-        "max_abs": s.max_abs * 1e3,
-    })
-}
-
 /// A finite float, or JSON null.
-pub fn num(v: f64) -> serde_json::Value {
-    if v.is_finite() {
-        serde_json::json!(v)
-    } else {
-        serde_json::Value::Null
-    }
-}
+pub use strut_io::app::json_num as num;

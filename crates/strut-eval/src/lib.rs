@@ -89,8 +89,9 @@ fn core(during: &'static str) -> impl FnOnce(strut_kf::Error) -> EvalError {
 /// Result alias of the crate.
 pub type Result<T> = std::result::Result<T, EvalError>;
 
-/// Largest gap of the laser reference that is interpolated across, ns (20 ms).
-pub const REFERENCE_MAX_GAP_NS: u64 = 20_000_000;
+/// Largest gap of the laser reference that is interpolated across, ns (20 ms): the core's
+/// [`strut_kf::metrics::DEFAULT_MAX_REFERENCE_GAP_NS`].
+pub const REFERENCE_MAX_GAP_NS: u64 = strut_kf::metrics::DEFAULT_MAX_REFERENCE_GAP_NS;
 
 /// Position and velocity accuracy of one estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]

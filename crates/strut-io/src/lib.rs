@@ -33,6 +33,7 @@
 //! the same `f64`, and this crate turns on `serde_json`'s `float_roundtrip` feature so that
 //! parsing is exact too (without it, parsing may be off by one ulp).
 
+pub mod app;
 pub mod config;
 mod error;
 mod fastjson;

@@ -69,23 +69,9 @@ const LOOKAHEAD: usize = 100_000;
 const PROGRESS_EVERY: u64 = 1 << 16;
 
 /// The MCAP flag name of each bit of the core's [`flags`], in bit order (`docs/cli.md`,
-/// `docs/mcap-schema.md`): `invalid_input` is the format's name for an invalid accelerometer
-/// sample; the others are the core's names ([`flags::NAMES`]).
-pub const FLAG_NAMES: [&str; 8] = [
-    "fix",             // flags::FIX
-    "gated",           // flags::GATED (format name)
-    "dropout",         // flags::DROPOUT (format name)
-    "invalid_input",   // flags::ACCEL_INVALID (format name)
-    "encoder_invalid", // flags::ENCODER_INVALID
-    "out_of_order",    // flags::OUT_OF_ORDER
-    "uninitialised",   // flags::UNINITIALISED
-    "reinitialised",   // flags::REINITIALISED
-];
-
-const _: () = {
-    assert!(flags::FIX == 1 && flags::UNINITIALISED == 1 << 6 && flags::REINITIALISED == 1 << 7);
-    assert!(FLAG_NAMES.len() == flags::NAMES.len());
-};
+/// `docs/mcap-schema.md`): the core's own list, [`flags::NAMES`] (kept under this name for
+/// one release).
+pub const FLAG_NAMES: [&str; 8] = flags::NAMES;
 
 /// Converts estimates into MCAP estimate samples, reusing the flag strings of each bit mask.
 #[derive(Debug, Default)]

@@ -77,12 +77,14 @@ pub mod flags {
     /// [`FusionConfig::reacquire_after`](super::FusionConfig) fixes in a row were gated (this
     /// fix re-acquired the encoder with the covariance inflated by P0).
     pub const REINITIALISED: u16 = 1 << 7;
-    /// The names of the bits, in bit order (for files and reports).
+    /// The names of the bits, in bit order: the one mapping from bits to names that files
+    /// (`docs/mcap-schema.md`), reports and the Python bindings use. Bit 3 ([`ACCEL_INVALID`])
+    /// is `invalid_input` in files, the name the format has had since its first version.
     pub const NAMES: [&str; 8] = [
         "fix",
         "gated",
         "dropout",
-        "accel_invalid",
+        "invalid_input",
         "encoder_invalid",
         "out_of_order",
         "uninitialised",
@@ -429,6 +431,38 @@ pub struct FusionCounters {
     pub out_of_order: u64,
     /// Re-initialisations (long gaps, re-acquisitions after the gate).
     pub reinitialised: u64,
+}
+
+impl FusionCounters {
+    /// The names of the counters, in the order of [`FusionCounters::values`]: the one list
+    /// that reports, files and the Python bindings take them from.
+    pub const NAMES: [&'static str; 7] = [
+        "accel_samples",
+        "accel_invalid",
+        "fixes",
+        "gated",
+        "encoder_invalid",
+        "out_of_order",
+        "reinitialised",
+    ];
+
+    /// The counters' values, in the order of [`FusionCounters::NAMES`].
+    pub fn values(&self) -> [u64; 7] {
+        [
+            self.accel_samples,
+            self.accel_invalid,
+            self.fixes,
+            self.gated,
+            self.encoder_invalid,
+            self.out_of_order,
+            self.reinitialised,
+        ]
+    }
+
+    /// `(name, value)` of every counter, in the order of [`FusionCounters::NAMES`].
+    pub fn named(&self) -> impl Iterator<Item = (&'static str, u64)> {
+        Self::NAMES.into_iter().zip(self.values())
+    }
 }
 
 #[inline]

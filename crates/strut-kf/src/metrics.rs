@@ -83,6 +83,11 @@ impl ErrorAccumulator {
     }
 }
 
+/// The largest reference gap an accuracy interpolates across by default, ns (20 ms): the
+/// paper's evaluation, and every accuracy this project reports (`strut fuse`, `strut tune`,
+/// `strut_kf.evaluate`, the plots). Each of them takes another gap as an option.
+pub const DEFAULT_MAX_REFERENCE_GAP_NS: u64 = 20_000_000;
+
 /// Statistics of `estimate − reference` with the reference linearly interpolated to the
 /// estimate's times.
 ///

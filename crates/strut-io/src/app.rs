@@ -1,0 +1,691 @@
+//! The application layer: every decision `strut fuse` and `strut_kf.fuse` make above the core,
+//! made once, here. The CLI parses arguments and prints; the Python bindings convert; both call
+//! these functions, so the same run gives the same configuration, latency, estimates and report
+//! from either front end (`tests/test_parity.py` runs both).
+//!
+//! - **Which configuration** ([`ConfigChoice`], [`resolve_for_run`], [`resolve_for_file`]):
+//!   `auto` tunes the project's model on the run's first ≤ 60 s by innovation likelihood
+//!   ([`strut_kf::calibration::auto`]); when too little precedes the end (or a broken
+//!   message) to tune on, the paper's configuration runs instead, with a warning, so that
+//!   nothing intact is lost. `paper` is the paper's filter; a file is read with
+//!   [`crate::config::read_config_file`]. The name `best` is refused: it was renamed `auto`.
+//! - **Which latency**: an explicit value, else the configuration file's, else the run's
+//!   `encoder.latency_s` metadata, else (for `auto`) the tuned one, else 0
+//!   ([`Run::encoder_latency_s`]).
+//! - **Which reference gap**: 20 ms ([`DEFAULT_MAX_REFERENCE_GAP_NS`]) unless the caller says
+//!   otherwise.
+//! - **How a run is fused** ([`fuse_path`] for files, streaming or — with `smooth` — in
+//!   memory; [`fuse_resolved`] for a run in memory) and **what the report says**
+//!   ([`report_of_run`], [`report_json`]).
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use strut_kf::calibration::{AutoOptions, Calibration, Method, auto};
+use strut_kf::fusion::{FusionConfig, FusionCounters};
+use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats, compare_to_reference};
+use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::run::Run;
+
+use crate::config::{ConfigError, ConfigFile, config_to_json, read_config_file};
+use crate::error::IoError;
+use crate::pipeline::{
+    EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions, PipelineReport, default_strut,
+    estimate_layout, read_window, write_fuse_metadata, writer_options,
+};
+use crate::{Compression, ReadOptions, RunWriter};
+
+/// Seconds of the run read to learn its rates and metadata when nothing is tuned.
+const META_WINDOW_S: f64 = 1.0;
+
+/// The configuration a fuse is asked for (`--config`, `config=`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigChoice {
+    /// Tune the project's model on the run by innovation likelihood (the default).
+    Auto,
+    /// The paper's configuration ([`FusionConfig::paper`]).
+    Paper,
+    /// A configuration file of `strut tune -o` / `strut calibrate -o`.
+    File(PathBuf),
+    /// A configuration given in memory (Python's dicts), with the name reports show.
+    Given {
+        /// The configuration.
+        config: Box<ConfigFile>,
+        /// Its name in reports and in the output's `fuse.config` metadata.
+        label: String,
+    },
+}
+
+impl ConfigChoice {
+    /// `auto`, `paper`, or a file's path. `best` is refused with a message naming what
+    /// replaced it.
+    pub fn parse(s: &str) -> Result<Self, AppError> {
+        match s {
+            "auto" => Ok(ConfigChoice::Auto),
+            "paper" => Ok(ConfigChoice::Paper),
+            "best" => Err(AppError::Usage(
+                "the configuration \"best\" was renamed: use \"auto\" (tuned on this run by \
+                 innovation likelihood), or `strut tune CAL.mcap -o machine.json` and then that \
+                 file (see CHANGELOG.md)"
+                    .to_owned(),
+            )),
+            "" => Err(AppError::Usage(
+                "the configuration is empty: give auto, paper or a configuration file".to_owned(),
+            )),
+            file => Ok(ConfigChoice::File(PathBuf::from(file))),
+        }
+    }
+
+    /// How long a window of the run [`resolve_for_file`] reads before it decides.
+    fn window_s(&self) -> f64 {
+        match self {
+            ConfigChoice::Auto => AutoOptions::default().window_s,
+            _ => META_WINDOW_S,
+        }
+    }
+}
+
+/// The configuration a fuse runs with, and where it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resolved {
+    /// The filter's configuration.
+    pub config: FusionConfig<f64>,
+    /// Pre-correction offset subtracted from every accelerometer sample, m/s².
+    pub accel_offset_mps2: f64,
+    /// `auto`, `paper`, `paper (auto could not tune)`, or the file's path / the given label.
+    pub label: String,
+    /// Encoder latency removed from the encoder's timestamps, s.
+    pub encoder_latency_s: f64,
+    /// The tuning of `auto` (`None` for every other choice, and when `auto` fell back).
+    pub tuning: Option<Calibration>,
+    /// Wall seconds the decision took (the tuning, for `auto`).
+    pub tuning_s: f64,
+    /// What the user should hear about the decision: a fallback, a rate that differs from the
+    /// calibration run's.
+    pub warnings: Vec<String>,
+}
+
+/// Why a fuse could not run.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum AppError {
+    /// The request itself is wrong (an unknown configuration name, a negative latency, an
+    /// output that would overwrite the input). Nothing was read or written.
+    Usage(String),
+    /// A configuration file could not be read.
+    Config(ConfigError),
+    /// The input could not be opened or read before fusing began, or the output not written.
+    Io(IoError),
+    /// The streaming pass failed before it wrote anything useful.
+    Pipeline(PipelineError),
+    /// The core refused the run or the configuration.
+    Core {
+        /// What was being done.
+        during: &'static str,
+        /// The core's error.
+        error: strut_kf::Error,
+    },
+}
+
+impl fmt::Display for AppError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            AppError::Usage(m) => f.write_str(m),
+            AppError::Config(e) => e.fmt(f),
+            AppError::Io(e) => e.fmt(f),
+            AppError::Pipeline(e) => e.fmt(f),
+            AppError::Core { during, error } => write!(f, "{during}: {error}"),
+        }
+    }
+}
+
+impl std::error::Error for AppError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            AppError::Usage(_) => None,
+            AppError::Config(e) => Some(e),
+            AppError::Io(e) => Some(e),
+            AppError::Pipeline(e) => Some(e),
+            AppError::Core { error, .. } => Some(error),
+        }
+    }
+}
+
+impl From<IoError> for AppError {
+    fn from(e: IoError) -> Self {
+        AppError::Io(e)
+    }
+}
+
+impl From<ConfigError> for AppError {
+    fn from(e: ConfigError) -> Self {
+        AppError::Config(e)
+    }
+}
+
+fn check_latency(latency_s: Option<f64>) -> Result<(), AppError> {
+    match latency_s {
+        Some(l) if !(l.is_finite() && l >= 0.0) => Err(AppError::Usage(format!(
+            "the encoder latency must be a finite number >= 0 s, got {l}"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// The warnings for each stream of `run` whose rate differs from the calibration run's
+/// ([`crate::config::CalibrationRecord::rate_mismatches`]).
+fn rate_warnings(file: &ConfigFile, run: &Run, label: &str) -> Vec<String> {
+    let Some(c) = &file.calibration else {
+        return Vec::new();
+    };
+    let hz = |p: Option<f64>| p.map(|p| 1.0 / p);
+    c.rate_mismatches(hz(run.accel_period_s()), hz(run.encoder_period_s()))
+        .into_iter()
+        .map(|(what, now, cal)| {
+            format!(
+                "the {what} runs at {now:.1} Hz, the calibration run of {label} at {cal:.1} Hz; \
+                 the tuned noise model may not carry over"
+            )
+        })
+        .collect()
+}
+
+fn from_file(file: &ConfigFile, label: String, run: &Run, latency_s: Option<f64>) -> Resolved {
+    Resolved {
+        config: file.fusion,
+        accel_offset_mps2: file.accel_offset_mps2.unwrap_or(0.0),
+        encoder_latency_s: run.encoder_latency_s(latency_s, file.encoder_latency_s),
+        warnings: rate_warnings(file, run, &label),
+        label,
+        tuning: None,
+        tuning_s: 0.0,
+    }
+}
+
+/// The configuration, offset and latency to fuse `run` with (`run` may be the start of a
+/// longer run: [`resolve_for_file`] passes a window). `latency_s` overrides every other source
+/// of the encoder latency.
+pub fn resolve_for_run(
+    run: &Run,
+    choice: &ConfigChoice,
+    latency_s: Option<f64>,
+) -> Result<Resolved, AppError> {
+    resolve(run, choice, latency_s, None)
+}
+
+fn resolve(
+    run: &Run,
+    choice: &ConfigChoice,
+    latency_s: Option<f64>,
+    read_error: Option<&IoError>,
+) -> Result<Resolved, AppError> {
+    check_latency(latency_s)?;
+    let t0 = Instant::now();
+    match choice {
+        ConfigChoice::Paper => Ok(Resolved {
+            config: FusionConfig::paper(),
+            accel_offset_mps2: 0.0,
+            label: "paper".to_owned(),
+            encoder_latency_s: run.encoder_latency_s(latency_s, None),
+            tuning: None,
+            tuning_s: 0.0,
+            warnings: Vec::new(),
+        }),
+        ConfigChoice::File(path) => {
+            let file = read_config_file(path)?;
+            Ok(from_file(&file, path.display().to_string(), run, latency_s))
+        }
+        ConfigChoice::Given { config, label } => {
+            config.fusion.validate().map_err(|error| AppError::Core {
+                during: "the given configuration",
+                error,
+            })?;
+            Ok(from_file(config, label.clone(), run, latency_s))
+        }
+        ConfigChoice::Auto => {
+            let opts = AutoOptions {
+                encoder_latency_s: latency_s,
+                ..AutoOptions::default()
+            };
+            match auto(run, &opts) {
+                Ok(cal) => Ok(Resolved {
+                    config: cal.config,
+                    accel_offset_mps2: 0.0,
+                    label: "auto".to_owned(),
+                    encoder_latency_s: cal.encoder_latency_s,
+                    tuning_s: t0.elapsed().as_secs_f64(),
+                    tuning: Some(cal),
+                    warnings: Vec::new(),
+                }),
+                // Too little to tune on (a short run, or a broken message early on): the
+                // paper's filter needs no tuning, so the run is still fused and nothing intact
+                // is lost; a stream then reports any read error itself.
+                Err(e) => {
+                    let why = read_error.map_or_else(|| e.to_string(), ToString::to_string);
+                    Ok(Resolved {
+                        config: FusionConfig::paper(),
+                        accel_offset_mps2: 0.0,
+                        label: "paper (auto could not tune)".to_owned(),
+                        encoder_latency_s: run.encoder_latency_s(latency_s, None),
+                        tuning: None,
+                        tuning_s: t0.elapsed().as_secs_f64(),
+                        warnings: vec![format!(
+                            "auto could not tune on this run: {why}; fusing with the paper's \
+                             configuration"
+                        )],
+                    })
+                }
+            }
+        }
+    }
+}
+
+/// [`resolve_for_run`] for a file: it reads only the window the decision needs (the first
+/// ≤ 60 s for `auto`, one second otherwise), so memory stays bounded.
+pub fn resolve_for_file(
+    input: &Path,
+    strut: &str,
+    choice: &ConfigChoice,
+    latency_s: Option<f64>,
+) -> Result<Resolved, AppError> {
+    check_latency(latency_s)?;
+    let (window, read_error) = read_window(input, strut, choice.window_s())?;
+    resolve(&window, choice, latency_s, read_error.as_ref())
+}
+
+/// A request to fuse one strut of a file (`strut fuse`, `strut_kf.fuse_file`).
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub struct FuseRequest {
+    /// The run to fuse (MCAP).
+    pub input: PathBuf,
+    /// The output MCAP (never the input itself).
+    pub output: PathBuf,
+    /// The strut (default: [`default_strut`]).
+    pub strut: Option<String>,
+    /// The configuration.
+    pub config: ConfigChoice,
+    /// RTS-smooth (the whole run in memory) instead of streaming forward.
+    pub smooth: bool,
+    /// Encoder latency, s, overriding every other source.
+    pub encoder_latency_s: Option<f64>,
+    /// Write every N-th estimate (streaming only; the smoothed output has every one).
+    pub estimate_every: u64,
+    /// Estimates per `/S/estimate_block` message (`None`: the rule of [`estimate_layout`]).
+    pub estimate_block: Option<usize>,
+    /// Accelerometer samples per `/S/accel_block` message (`None`: the rule of
+    /// [`writer_options`]).
+    pub accel_block: Option<usize>,
+    /// Chunk compression of the output.
+    pub compression: Compression,
+    /// Largest reference gap the accuracy interpolates across, ns (default 20 ms).
+    pub max_reference_gap_ns: u64,
+}
+
+impl FuseRequest {
+    /// Fuse `input` into `output` with every other choice at its default: `auto`, forward
+    /// streaming, every estimate written, the latency from the run.
+    pub fn new(input: impl Into<PathBuf>, output: impl Into<PathBuf>) -> Self {
+        FuseRequest {
+            input: input.into(),
+            output: output.into(),
+            strut: None,
+            config: ConfigChoice::Auto,
+            smooth: false,
+            encoder_latency_s: None,
+            estimate_every: 1,
+            estimate_block: None,
+            accel_block: None,
+            compression: Compression::Zstd,
+            max_reference_gap_ns: DEFAULT_MAX_REFERENCE_GAP_NS,
+        }
+    }
+
+    /// What the output records as `fuse.estimate_every`: the smoothed output has every
+    /// estimate.
+    fn written_every(&self) -> u64 {
+        if self.smooth { 1 } else { self.estimate_every }
+    }
+}
+
+/// What a fuse did.
+#[derive(Debug, Clone)]
+pub struct FuseOutcome {
+    /// The pass's report.
+    pub report: PipelineReport,
+    /// The configuration it ran with.
+    pub resolved: Resolved,
+    /// The input broke in the middle: why. Everything before the break was fused and written.
+    pub error: Option<String>,
+    /// Wall seconds of the pass (the decision excluded: [`Resolved::tuning_s`]).
+    pub elapsed_s: f64,
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Fuses one strut of a file as `req` asks: decides the configuration ([`resolve_for_file`],
+/// or on the whole run with `smooth`), then streams it through
+/// [`crate::pipeline::fuse_file_with_progress`] or, with `smooth`, fuses and smooths it in
+/// memory. `progress` gets the accelerometer samples done so far (streaming only).
+pub fn fuse_path(
+    req: &FuseRequest,
+    progress: &mut dyn FnMut(u64),
+) -> Result<FuseOutcome, AppError> {
+    check_latency(req.encoder_latency_s)?;
+    if req.estimate_every == 0 {
+        return Err(AppError::Usage(
+            "estimate_every must be at least 1".to_owned(),
+        ));
+    }
+    if same_file(&req.input, &req.output) {
+        return Err(AppError::Usage(format!(
+            "{}: the output would overwrite the input; choose another output",
+            req.output.display()
+        )));
+    }
+    let strut = match &req.strut {
+        Some(s) => s.clone(),
+        None => default_strut(&req.input)?,
+    };
+    if req.smooth {
+        let (run, truncated) =
+            crate::read_run_with(&req.input, &strut, &ReadOptions::allow_truncated())?;
+        let resolved = resolve_for_run(&run, &req.config, req.encoder_latency_s)?;
+        let t0 = Instant::now();
+        let fused = fuse_resolved(&run, &resolved, true)?;
+        let mut report = report_of_run(&run, &fused, req.max_reference_gap_ns);
+        report.truncated = truncated.map(|e| e.to_string());
+        report.messages = write_smoothed(req, run, &fused, &resolved)?;
+        return Ok(FuseOutcome {
+            report,
+            resolved,
+            error: None,
+            elapsed_s: t0.elapsed().as_secs_f64(),
+        });
+    }
+    let resolved = resolve_for_file(&req.input, &strut, &req.config, req.encoder_latency_s)?;
+    let mut opts = PipelineOptions::new(strut, resolved.config, req.max_reference_gap_ns);
+    opts.accel_offset_mps2 = resolved.accel_offset_mps2;
+    opts.encoder_latency_s = resolved.encoder_latency_s;
+    opts.estimate_every = req.estimate_every;
+    opts.estimate_block = req.estimate_block;
+    opts.accel_block = req.accel_block;
+    opts.compression = req.compression;
+    opts.input_label = Some(req.input.display().to_string());
+    opts.config_label.clone_from(&resolved.label);
+    let t0 = Instant::now();
+    let (report, error) =
+        match crate::pipeline::fuse_file_with_progress(&req.input, &req.output, &opts, progress) {
+            Ok(rep) => (rep, None),
+            Err(PipelineError::Input { error, report }) => (*report, Some(error.to_string())),
+            Err(e) => return Err(AppError::Pipeline(e)),
+        };
+    Ok(FuseOutcome {
+        report,
+        resolved,
+        error,
+        elapsed_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Fuses a run in memory as [`Resolved`] says (its offset subtracted from the accelerometer,
+/// its latency removed from the encoder), forward and, with `smooth`, RTS-smoothed: the
+/// estimates [`fuse_path`] writes for the same run, bit for bit.
+pub fn fuse_resolved(run: &Run, resolved: &Resolved, smooth: bool) -> Result<FusedRun, AppError> {
+    let opts = FuseOptions {
+        smooth,
+        encoder_latency_s: resolved.encoder_latency_s,
+    };
+    let during = if smooth {
+        "fusion with smoothing"
+    } else {
+        "fusion"
+    };
+    let core = |error| AppError::Core { during, error };
+    if resolved.accel_offset_mps2 == 0.0 {
+        return fuse_run(run, &resolved.config, &opts).map_err(core);
+    }
+    let mut pre = run.clone();
+    for x in &mut pre.accel.accel_mps2 {
+        *x -= resolved.accel_offset_mps2;
+    }
+    fuse_run(&pre, &resolved.config, &opts).map_err(core)
+}
+
+/// The report of a run fused in memory, as the streaming pass would give it: the counts, the
+/// filter's counters and NIS, and the accuracy of the smoothed estimates (else the forward
+/// ones) against the reference (position) and the truth (velocity), across reference gaps of at
+/// most `max_reference_gap_ns`. `messages` and `truncated` are the caller's to fill.
+pub fn report_of_run(run: &Run, fused: &FusedRun, max_reference_gap_ns: u64) -> PipelineReport {
+    let es = fused.smoothed.as_deref().unwrap_or(&fused.estimates);
+    let t: Vec<u64> = es.iter().map(|e| e.t_ns).collect();
+    let mut rep = PipelineReport {
+        strut: run.strut.clone(),
+        accel: run.accel.len() as u64,
+        encoder: run.encoder.len() as u64,
+        reference: run.reference.as_ref().map_or(0, |r| r.len() as u64),
+        truth: run.truth.as_ref().map_or(0, |r| r.t_ns.len() as u64),
+        duplicate_accel_times: run.accel.t_ns.windows(2).filter(|w| w[0] == w[1]).count() as u64,
+        counters: fused.counters,
+        mean_nis: fused.mean_nis,
+        log_likelihood: fused.log_likelihood,
+        ..PipelineReport::default()
+    };
+    if let Some(r) = run.reference.as_ref().filter(|r| !r.is_empty()) {
+        let p: Vec<f64> = es.iter().map(|e| e.position_m).collect();
+        rep.position = compare_to_reference(
+            &t,
+            &p,
+            &r.t_ns,
+            &r.position_m,
+            Some(&r.valid),
+            max_reference_gap_ns,
+        )
+        .ok();
+    }
+    if let Some(tr) = run.truth.as_ref().filter(|r| !r.t_ns.is_empty()) {
+        let v: Vec<f64> = es.iter().map(|e| e.velocity_mps).collect();
+        rep.velocity = compare_to_reference(
+            &t,
+            &v,
+            &tr.t_ns,
+            &tr.velocity_mps,
+            None,
+            max_reference_gap_ns,
+        )
+        .ok();
+    }
+    rep
+}
+
+/// Writes the smoothed output of [`fuse_path`]; returns the messages written.
+fn write_smoothed(
+    req: &FuseRequest,
+    mut run: Run,
+    fused: &FusedRun,
+    resolved: &Resolved,
+) -> Result<u64, AppError> {
+    let es = fused.smoothed.as_deref().unwrap_or(&fused.estimates);
+    let mut enc = EstimateEncoder::default();
+    let estimates: Vec<(u64, crate::EstimateSample)> = es
+        .iter()
+        .zip(&fused.fixes)
+        .map(|(e, f)| (e.t_ns, enc.sample(e, f.as_ref()).clone()))
+        .collect();
+    let rate = run.accel_period_s().map(|d| 1.0 / d);
+    let opts = writer_options(req.compression, req.accel_block, rate)
+        .estimate_layout(estimate_layout(req.estimate_block, rate, 1));
+    let mut w = RunWriter::create(&req.output, &opts)?;
+    w.add_strut(&run.strut)?;
+    let meta = std::mem::take(&mut run.metadata);
+    let input = req.input.display().to_string();
+    write_fuse_metadata(
+        &mut w,
+        &meta,
+        &FuseMetadata {
+            input: &input,
+            config_label: &resolved.label,
+            config: &resolved.config,
+            smooth: true,
+            accel_offset_mps2: resolved.accel_offset_mps2,
+            encoder_latency_s: resolved.encoder_latency_s,
+            estimate_every: req.written_every(),
+        },
+    )?;
+    w.write_run_with_estimates(&run, &estimates)?;
+    Ok(w.finish()?.messages)
+}
+
+/// A finite float, or JSON `null`.
+pub fn json_num(v: f64) -> serde_json::Value {
+    if v.is_finite() {
+        serde_json::json!(v)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+/// Error statistics as JSON, in `unit_scale` units of the SI value (1e3: mm or mm/s).
+pub fn stats_json(s: &ErrorStats, unit_scale: f64) -> serde_json::Value {
+    serde_json::json!({
+        "n": s.n,
+        "skipped": s.skipped,
+        "mean": s.mean * unit_scale,
+        "std": s.std * unit_scale,
+        "rms": s.rms * unit_scale,
+        "max_abs": s.max_abs * unit_scale,
+    })
+}
+
+/// The counters as a JSON object, one key a counter ([`FusionCounters::NAMES`]).
+pub fn counters_json(c: &FusionCounters) -> serde_json::Value {
+    serde_json::Value::Object(
+        c.named()
+            .map(|(k, v)| (k.to_owned(), serde_json::json!(v)))
+            .collect(),
+    )
+}
+
+/// The report of a fuse as one JSON object (`strut fuse --json`, the `report` of
+/// `strut_kf.fuse`): which configuration ran and how it was tuned, the counts, counters, NIS and
+/// accuracy (mm, mm/s). Paths and timings are the caller's to add.
+pub fn report_json(r: &PipelineReport, resolved: &Resolved, smooth: bool) -> serde_json::Value {
+    serde_json::json!({
+        "strut": r.strut,
+        "config": resolved.label,
+        "tuning": resolved.tuning.as_ref().map(|t| serde_json::json!({
+            "method": t.method.name(),
+            "window_s": t.window_s,
+            "evaluations": t.evaluations,
+            "converged": t.converged,
+            "latency_tuned": t.latency_tuned,
+        })),
+        "encoder_latency_s": resolved.encoder_latency_s,
+        "config_values": serde_json::from_str::<serde_json::Value>(&config_to_json(&resolved.config))
+            .unwrap_or_default(),
+        "accel_offset_mps2": resolved.accel_offset_mps2,
+        "smooth": smooth,
+        "warnings": resolved.warnings,
+        "samples": {
+            "accel": r.accel,
+            "encoder": r.encoder,
+            "reference": r.reference,
+            "truth": r.truth,
+            "duplicate_accel_times": r.duplicate_accel_times,
+        },
+        "counters": counters_json(&r.counters),
+        "nis_mean": json_num(r.mean_nis),
+        "log_likelihood": json_num(r.log_likelihood),
+        "accuracy": {
+            "position_mm": r.position.as_ref().map(|s| stats_json(s, 1e3)),
+            "velocity_mmps": r.velocity.as_ref().map(|s| stats_json(s, 1e3)),
+        },
+        "truncated": r.truncated,
+    })
+}
+
+/// How a tuning is described in a text report.
+pub fn method_text(m: Method) -> &'static str {
+    match m {
+        Method::Reference => "minimum error against the reference",
+        Method::Likelihood => "maximum innovation likelihood",
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::float_cmp)] // the latencies are copied, not computed
+mod tests {
+    use super::*;
+
+    #[test]
+    fn best_is_refused_with_the_names_that_replace_it() {
+        let e = ConfigChoice::parse("best").unwrap_err();
+        assert!(matches!(e, AppError::Usage(_)));
+        let m = e.to_string();
+        assert!(m.contains("auto") && m.contains("strut tune"), "{m}");
+        assert_eq!(ConfigChoice::parse("auto").unwrap(), ConfigChoice::Auto);
+        assert_eq!(
+            ConfigChoice::parse("m.json").unwrap(),
+            ConfigChoice::File("m.json".into())
+        );
+    }
+
+    #[test]
+    fn a_negative_latency_is_a_usage_error_before_anything_is_read() {
+        let run = Run::default();
+        let e = resolve_for_run(&run, &ConfigChoice::Paper, Some(-1e-3)).unwrap_err();
+        assert!(matches!(e, AppError::Usage(_)), "{e}");
+    }
+
+    #[test]
+    fn auto_on_too_short_a_run_falls_back_to_the_paper_with_a_warning() {
+        let mut run = Run {
+            strut: "strut".into(),
+            ..Run::default()
+        };
+        run.accel.t_ns = vec![0];
+        run.accel.accel_mps2 = vec![0.0];
+        run.accel.valid = vec![true];
+        let r = resolve_for_run(&run, &ConfigChoice::Auto, None).unwrap();
+        assert_eq!(r.config, FusionConfig::paper());
+        assert!(r.label.starts_with("paper"), "{}", r.label);
+        assert_eq!(r.warnings.len(), 1);
+        assert!(r.tuning.is_none());
+    }
+
+    #[test]
+    fn the_latency_given_wins_over_the_metadata() {
+        let mut run = Run::default();
+        run.metadata
+            .push(("encoder.latency_s".to_owned(), "0.002".to_owned()));
+        let r = resolve_for_run(&run, &ConfigChoice::Paper, None).unwrap();
+        assert_eq!(r.encoder_latency_s, 0.002);
+        let r = resolve_for_run(&run, &ConfigChoice::Paper, Some(0.0005)).unwrap();
+        assert_eq!(r.encoder_latency_s, 0.0005);
+    }
+
+    #[test]
+    fn the_counters_json_has_every_counter_under_the_cores_name() {
+        let c = FusionCounters {
+            accel_samples: 1,
+            accel_invalid: 2,
+            fixes: 3,
+            gated: 4,
+            encoder_invalid: 5,
+            out_of_order: 6,
+            reinitialised: 7,
+        };
+        let j = counters_json(&c);
+        let o = j.as_object().unwrap();
+        assert_eq!(o.len(), 7);
+        for (i, k) in FusionCounters::NAMES.iter().enumerate() {
+            assert_eq!(o[*k], serde_json::json!(i as u64 + 1), "{k}");
+        }
+    }
+}
