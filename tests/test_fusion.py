@@ -51,7 +51,9 @@ def stream(config, t_ns, acc, enc_t, enc_pos):
 
 
 @pytest.mark.parametrize("offset_ns", [0, 500_000])
-@pytest.mark.parametrize("config", ["paper", {"gate_chi2": 25.0, "q0_m2ps4": 1.0}])
+@pytest.mark.parametrize(
+    "config", ["paper", {"gate_chi2": 25.0, "process_noise": {"model": "paper", "q0_m2ps4": 1.0}}]
+)
 def test_streaming_equals_fuse(rng, offset_ns, config):
     t_ns, acc, enc_t, enc_pos, _ = synthetic_run(rng, offset_ns=offset_ns)
     enc_pos = enc_pos.copy()
@@ -72,7 +74,8 @@ def test_streaming_equals_fuse(rng, offset_ns, config):
     np.testing.assert_array_equal(res["t_ns"], t_ns)
     assert res["counters"] == f.counters
     assert res["flags"].dtype == np.uint16
-    assert res["flags"][300] & strut_kf.FLAG_ACCEL_INVALID
+    assert res["flags"][300] & strut_kf.FLAG_INVALID_INPUT
+    assert strut_kf.FLAG_ACCEL_INVALID == strut_kf.FLAG_INVALID_INPUT
     if isinstance(config, dict):
         assert res["counters"]["gated"] == 1
         assert np.any(res["flags"] & strut_kf.FLAG_GATED)
@@ -80,7 +83,7 @@ def test_streaming_equals_fuse(rng, offset_ns, config):
 
 def test_fuse_accuracy_and_smoothing(rng):
     t_ns, acc, enc_t, enc_pos, truth = synthetic_run(rng)
-    res = strut_kf.fuse(t_ns, acc, enc_t, enc_pos, smooth=True)
+    res = strut_kf.fuse(t_ns, acc, enc_t, enc_pos, config="paper", smooth=True)
     for key in ("smoothed_position_m", "smoothed_velocity_mps", "smoothed_sigma_position_m"):
         assert res[key].shape == t_ns.shape
     fwd = strut_kf.evaluate(t_ns, res["position_m"], t_ns, truth)
@@ -133,33 +136,70 @@ def test_streaming_api(rng):
 
 
 def test_config_dict():
-    f = strut_kf.StrutFusion({"accel_white_psd": 1e-4, "bias_rw_psd": 1e-8, "gate_chi2": None})
+    physical = {"model": "physical", "accel_white_psd_m2ps3": 1e-4, "bias_rw_psd_m2ps5": 1e-8}
+    f = strut_kf.StrutFusion({"process_noise": physical, "gate_chi2": None})
     cfg = f.config
-    assert cfg["accel_white_psd"] == 1e-4 and "q0_m2ps4" not in cfg
+    # The keys are the configuration file's, every field present.
+    assert cfg["process_noise"] == physical
+    assert cfg["gate_chi2"] is None and cfg["format"] == "strut_kf.fusion_config"
+    for key in ("compliance_s2", "compliance_tau_s", "max_gap_s", "reacquire_after",
+                "jerk_psd_m2ps5", "model_error_m", "accel_full_scale_mps2"):
+        assert key in cfg, key
     assert strut_kf.StrutFusion(cfg).config == cfg
-    with pytest.raises(strut_kf.InvalidParameterError, match="unknown configuration key"):
+    with pytest.raises(strut_kf.InvalidParameterError, match="unknown field `r`"):
         strut_kf.StrutFusion({"r": 1.0})
-    with pytest.raises(strut_kf.InvalidParameterError):
+    # The keys of the old dict are refused by name (CHANGELOG).
+    with pytest.raises(strut_kf.InvalidParameterError, match="accel_white_psd"):
         strut_kf.StrutFusion({"accel_white_psd": 1e-4})
     with pytest.raises(strut_kf.InvalidParameterError):
-        strut_kf.StrutFusion({"r_encoder_m2": -1.0})
+        strut_kf.StrutFusion({"process_noise": {"model": "physical", "accel_white_psd_m2ps3": 1e-4}})
     with pytest.raises(strut_kf.InvalidParameterError):
-        strut_kf.StrutFusion("textbook")
+        strut_kf.StrutFusion({"r_encoder_m2": -1.0})
+    with pytest.raises(strut_kf.RunFileError):
+        strut_kf.StrutFusion("textbook")  # a path that does not exist
+    with pytest.raises(strut_kf.InvalidParameterError, match="renamed"):
+        strut_kf.StrutFusion("best")
+    with pytest.raises(strut_kf.InvalidParameterError, match="tune"):
+        strut_kf.StrutFusion("auto")
     with pytest.raises(TypeError):
         strut_kf.StrutFusion(3)  # type: ignore[arg-type]
+    # NumPy values are accepted where the file has numbers and lists.
+    f = strut_kf.StrutFusion({"p0_diag": np.array([1e-6, 1e-4, 1e-2]), "r_encoder_m2": np.float64(4e-12)})
+    assert f.config["p0_diag"] == [1e-6, 1e-4, 1e-2] and f.config["r_encoder_m2"] == 4e-12
+
+
+def test_load_and_save_config_round_trip_every_field(tmp_path):
+    cfg = strut_kf.StrutFusion({"gate_chi2": 16.0, "compliance_s2": 1e-4}).config
+    cfg = {**cfg, "encoder_latency_s": 0.001, "accel_offset_mps2": 0.0125, "notes": ["a note"]}
+    strut_kf.save_config(cfg, tmp_path / "m.json")
+    back = strut_kf.load_config(tmp_path / "m.json")
+    assert back == cfg
+    with pytest.raises(strut_kf.InvalidParameterError, match="unknown field `gate`"):
+        strut_kf.save_config({"gate": 1.0}, tmp_path / "bad.json")
+    assert not (tmp_path / "bad.json").exists()
+    (tmp_path / "v9.json").write_text('{"format": "strut_kf.fusion_config", "version": 9}')
+    with pytest.raises(strut_kf.InvalidParameterError):
+        strut_kf.load_config(tmp_path / "v9.json")
+    with pytest.raises(strut_kf.RunFileError):
+        strut_kf.load_config(tmp_path / "missing.json")
 
 
 def test_fuse_errors(rng):
     t_ns, acc, enc_t, enc_pos, _ = synthetic_run(rng, seconds=0.1)
     with pytest.raises(strut_kf.NotFoundError):
-        strut_kf.fuse(t_ns, acc, enc_t, enc_pos, encoder_valid=np.zeros(enc_t.size, bool))
+        strut_kf.fuse(t_ns, acc, enc_t, enc_pos, config="paper", encoder_valid=np.zeros(enc_t.size, bool))
     with pytest.raises(strut_kf.ShapeError):
-        strut_kf.fuse(t_ns, acc[:-1], enc_t, enc_pos)
+        strut_kf.fuse(t_ns, acc[:-1], enc_t, enc_pos, config="paper")
     with pytest.raises(TypeError, match="nanoseconds"):
-        strut_kf.fuse(t_ns * 1e-9, acc, enc_t, enc_pos)
+        strut_kf.fuse(t_ns * 1e-9, acc, enc_t, enc_pos, config="paper")
     with pytest.raises(strut_kf.NonMonotonicTimeError):
-        strut_kf.fuse(t_ns[::-1].copy(), acc, enc_t, enc_pos)
+        strut_kf.fuse(t_ns[::-1].copy(), acc, enc_t, enc_pos, config="paper")
     with pytest.raises(strut_kf.InvalidParameterError):
-        strut_kf.fuse(-t_ns - 1, acc, enc_t, enc_pos)
+        strut_kf.fuse(-t_ns - 1, acc, enc_t, enc_pos, config="paper")
     with pytest.raises(strut_kf.TooShortError):
-        strut_kf.fuse(t_ns[:0], acc[:0], enc_t, enc_pos)
+        strut_kf.fuse(t_ns[:0], acc[:0], enc_t, enc_pos, config="paper")
+
+    # auto on a run too short to tune on says so, then fuses with the paper's configuration.
+    with pytest.warns(UserWarning, match="auto could not tune"):
+        res = strut_kf.fuse(t_ns[:50], acc[:50], enc_t[:5], enc_pos[:5])
+    assert res["report"]["config"] == "paper (auto could not tune)"

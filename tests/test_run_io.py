@@ -114,10 +114,10 @@ def test_from_arrays_round_trips(run):
 
 
 def test_fuse_run_equals_the_array_form(run):
-    by_run = strut_kf.fuse(run, encoder_latency_s=0.0)
+    by_run = strut_kf.fuse(run, config="paper", encoder_latency_s=0.0)
     by_arrays = strut_kf.fuse(
         run.accel_t_ns, run.accel_mps2, run.encoder_t_ns, run.encoder_position_m,
-        accel_valid=run.accel_valid, encoder_valid=run.encoder_valid,
+        accel_valid=run.accel_valid, encoder_valid=run.encoder_valid, config="paper",
     )
     for k in ("t_ns", "position_m", "velocity_mps", "sigma_position_m"):
         assert bits(by_run[k]) == bits(by_arrays[k]), k
@@ -156,12 +156,16 @@ def test_evaluate_run_reports_position_and_velocity(run):
         strut_kf.evaluate(strut_kf.fuse(bare), bare)
 
 
-def test_best_config_beats_the_paper_filter(run):
+def test_twin_best_config_beats_the_paper_filter(run):
     pre, (dap, unc) = strut_kf.precorrect(run)
     assert unc > 0 and abs(dap) < 0.1
-    paper = strut_kf.evaluate(strut_kf.fuse(pre), run)["position"]["std"]
-    best = strut_kf.evaluate(strut_kf.fuse(pre, config="best"), run)["position"]["std"]
+    paper = strut_kf.evaluate(strut_kf.fuse(pre, config="paper"), run)["position"]["std"]
+    best_cfg = strut_kf.twin_best(run)
+    assert best_cfg["compliance_s2"] > 0  # every field, the drive's compliance included
+    best = strut_kf.evaluate(strut_kf.fuse(pre, config=best_cfg), run)["position"]["std"]
     assert best < paper
+    with pytest.raises(strut_kf.InvalidParameterError, match="renamed"):
+        strut_kf.fuse(run, config="best")
 
 
 def test_q_sweep_and_paper_table(run):

@@ -23,7 +23,7 @@ def _selfcheck() -> int:
     t_ns = np.round(t_s * 1e9).astype(np.int64)
     enc = strut_kf.Encoder.paper_rig()
     enc_pos = np.array([enc.sample_m(p) for p in pos_m[::10]])
-    out = strut_kf.fuse(t_ns, accel_mps2, t_ns[::10], enc_pos, smooth=True)
+    out = strut_kf.fuse(t_ns, accel_mps2, t_ns[::10], enc_pos, config="paper", smooth=True)
     for key in ("position_m", "smoothed_position_m"):
         stats = strut_kf.evaluate(t_ns, out[key], t_ns, pos_m)
         print(f"{key:22s} STD error {stats['std'] * 1e3:.4f} mm, max {stats['max_abs'] * 1e3:.4f} mm")
@@ -38,18 +38,18 @@ def _demo(seeds: int, out: Path, preset: str, seed: int) -> int:
     print(table)
     out.mkdir(parents=True, exist_ok=True)
     run = strut_kf.simulate(preset, seed)
-    paper = strut_kf.fuse(run)
-    best = strut_kf.fuse(strut_kf.precorrect(run)[0], config="best")
+    paper = strut_kf.fuse(run, config="paper")
+    auto = strut_kf.fuse(run)
     print()
     print(strut_kf.format_table(
-        {"KF paper": strut_kf.evaluate(paper, run), "best forward": strut_kf.evaluate(best, run)},
+        {"KF paper": strut_kf.evaluate(paper, run), "auto forward": strut_kf.evaluate(auto, run)},
         title=f"Seed {seed} of {preset}:",
     ))
     static = strut_kf.simulate(preset, seed, settle_time_s=120.0)
-    plot.fig6(run, paper, path=out / "fig6.png")
+    plot.fig6(run, auto, path=out / "fig6.png")
     plot.fig7(run, path=out / "fig7.png")
     plot.allan(static, path=out / "allan.png")
-    plot.error_histograms(run, best, path=out / "errors.png")
+    plot.error_histograms(run, auto, path=out / "errors.png")
     for name in ("fig6.png", "fig7.png", "allan.png", "errors.png"):
         print(f"wrote {out / name}")
     return 0

@@ -16,13 +16,22 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
 """
 
 import os
-from typing import Optional, Sequence, Union, overload
+from typing import Literal, Optional, Sequence, TypedDict, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from typing_extensions import final
+from typing_extensions import NotRequired, final
 
 __all__ = [
+    "reference_errors",
+    "COUNTER_NAMES",
+    "FLAG_INVALID_INPUT",
+    "FLAG_REINITIALISED",
+    "fuse_file",
+    "load_config",
+    "save_config",
+    "tune",
+    "twin_best",
     "AccelErrorModel",
     "Adc",
     "ArchitecturallySingularError",
@@ -107,7 +116,93 @@ FLAG_ACCEL_INVALID: int
 FLAG_ENCODER_INVALID: int
 FLAG_OUT_OF_ORDER: int
 FLAG_UNINITIALISED: int
+FLAG_REINITIALISED: int
+FLAG_INVALID_INPUT: int
 FLAG_NAMES: list[str]
+"""The name of each flag bit, in bit order (the core's ``flags::NAMES``, as files write them);
+``FLAG_<NAME>`` is ``1 << i`` for ``FLAG_NAMES[i]``. ``FLAG_ACCEL_INVALID`` is
+``FLAG_INVALID_INPUT`` under the core's older name."""
+COUNTER_NAMES: list[str]
+"""The names of the filter's counters (the core's ``FusionCounters::NAMES``): the keys of every
+``counters`` dict."""
+
+class ProcessNoiseDict(TypedDict):
+    """``process_noise`` of a configuration: ``{"model": "paper", "q0_m2ps4"}`` (m²/s⁴ per
+    step) or ``{"model": "physical", "accel_white_psd_m2ps3", "bias_rw_psd_m2ps5"}``."""
+
+    model: Literal["paper", "physical"]
+    q0_m2ps4: NotRequired[float]
+    accel_white_psd_m2ps3: NotRequired[float]
+    bias_rw_psd_m2ps5: NotRequired[float]
+
+class CalibrationDict(TypedDict):
+    """``calibration`` of a configuration written by :func:`tune` / ``strut tune``."""
+
+    method: Literal["reference", "likelihood"]
+    source: NotRequired[str]
+    accel_rate_hz: NotRequired[float]
+    encoder_rate_hz: NotRequired[float]
+    position_std_m: NotRequired[float]
+    coverage_2sigma: NotRequired[float]
+    mean_nis: NotRequired[float]
+    evaluations: int
+    converged: bool
+
+class ConfigDict(TypedDict, total=False):
+    """A fusion configuration: the configuration file's keys and units (docs/cli.md, format
+    version 2). As an argument, missing keys take the paper's values; an unknown key raises
+    InvalidParameterError naming it."""
+
+    format: str
+    version: int
+    process_noise: ProcessNoiseDict
+    r_encoder_m2: float
+    p0_diag: list[float]
+    gate_chi2: Optional[float]
+    dropout_after_s: float
+    max_latency_s: float
+    compliance_s2: float
+    compliance_tau_s: float
+    max_gap_s: float
+    reacquire_after: int
+    jerk_psd_m2ps5: float
+    model_error_m: float
+    accel_full_scale_mps2: float
+    accel_offset_mps2: float
+    encoder_latency_s: float
+    calibration: CalibrationDict
+    notes: list[str]
+
+class CountersDict(TypedDict):
+    """What the filter saw (:data:`COUNTER_NAMES`)."""
+
+    accel_samples: int
+    accel_invalid: int
+    fixes: int
+    gated: int
+    encoder_invalid: int
+    out_of_order: int
+    reinitialised: int
+
+class FuseReport(TypedDict):
+    """The report of a fuse, as ``strut fuse --json`` prints it (accuracy in mm and mm/s)."""
+
+    strut: str
+    config: str
+    tuning: Optional[dict[str, object]]
+    encoder_latency_s: float
+    config_values: ConfigDict
+    accel_offset_mps2: float
+    smooth: bool
+    warnings: list[str]
+    samples: dict[str, int]
+    counters: CountersDict
+    nis_mean: Optional[float]
+    log_likelihood: Optional[float]
+    accuracy: dict[str, Optional[dict[str, float]]]
+    truncated: Optional[str]
+    messages_written: NotRequired[int]
+    error: NotRequired[Optional[str]]
 
 _F64 = NDArray[np.float64]
 
@@ -746,26 +841,27 @@ class FixOutcome:
     @property
     def log_likelihood(self) -> float: ...
 
-_ConfigLike = Union[str, dict[str, object], None]
+_ConfigLike = Union[str, "os.PathLike[str]", ConfigDict, dict[str, object], None]
 
 @final
 class StrutFusion:
     """The paper's streaming inertial/encoder fusion filter (Sec. IV), closed loop.
 
     Arguments:
-        config: ``"paper"`` / ``None`` for the paper's configuration, or a dict overriding
-            any of ``q0_m2ps4`` (paper Q(0), m²/s⁴) or both ``accel_white_psd`` (m²/s³) and
-            ``bias_rw_psd`` (m²/s⁵), ``r_encoder_m2``, ``p0_diag`` (3 values),
-            ``gate_chi2`` (float or None), ``dropout_after_s``, ``max_latency_s``.
+        config: ``"paper"`` / ``None`` for the paper's configuration, a configuration file's
+            path (``strut tune -o``, :func:`save_config`), or a :class:`ConfigDict` of the
+            file's keys overriding the paper's (e.g. ``{"gate_chi2": 9.0}``). ``"auto"`` needs
+            a run: use :func:`tune` or :func:`fuse`.
 
     Raises:
-        InvalidParameterError: unknown key or invalid value. TypeError: not a str/dict.
+        InvalidParameterError: unknown key (named), invalid value, ``"auto"``, ``"best"``.
+        TypeError: not a str, path or dict. RunFileError: the file cannot be read.
     """
 
     def __new__(cls, config: _ConfigLike = None) -> "StrutFusion": ...
     @property
-    def config(self) -> dict[str, object]:
-        """The configuration, as a dict of the constructor's keys."""
+    def config(self) -> ConfigDict:
+        """The configuration, as a dict of the configuration file's keys."""
     def step_accel(self, t_ns: int, accel_mps2: float) -> Estimate:
         """One accelerometer sample (m/s², NaN = invalid, skipped) at ``t_ns``.
 
@@ -802,9 +898,35 @@ class StrutFusion:
     def covariance(self) -> _F64:
         """Full-state covariance ``(5, 5)``."""
     @property
-    def counters(self) -> dict[str, int]:
-        """Counts: ``accel_samples``, ``accel_invalid``, ``fixes``, ``gated``,
-        ``encoder_invalid``, ``out_of_order``."""
+    def counters(self) -> CountersDict:
+        """Counts, one key of :data:`COUNTER_NAMES` each."""
+
+class FuseResult(TypedDict):
+    """What :func:`fuse` returns: one column per estimate (one per accelerometer sample), the
+    filter's scalars, the configuration it ran with and the report of ``strut fuse --json``."""
+
+    t_ns: NDArray[np.uint64]
+    position_m: _F64
+    velocity_mps: _F64
+    accel_bias_mps2: _F64
+    sigma_position_m: _F64
+    sigma_velocity_mps: _F64
+    sigma_accel_bias_mps2: _F64
+    flags: NDArray[np.uint16]
+    innovation_m: _F64
+    innovation_var_m2: _F64
+    nis: _F64
+    smoothed_position_m: NotRequired[_F64]
+    smoothed_velocity_mps: NotRequired[_F64]
+    smoothed_accel_bias_mps2: NotRequired[_F64]
+    smoothed_sigma_position_m: NotRequired[_F64]
+    smoothed_sigma_velocity_mps: NotRequired[_F64]
+    smoothed_sigma_accel_bias_mps2: NotRequired[_F64]
+    log_likelihood: float
+    mean_nis: float
+    counters: CountersDict
+    config: ConfigDict
+    report: FuseReport
 
 @overload
 def fuse(
@@ -816,8 +938,8 @@ def fuse(
     config: _ConfigLike = None,
     encoder_latency_s: Optional[float] = None,
     smooth: bool = False,
-    calibration_seed: int = 1000,
-) -> dict[str, object]: ...
+    max_gap_ns: Optional[int] = None,
+) -> FuseResult: ...
 @overload
 def fuse(
     accel_t_ns: ArrayLike,
@@ -830,39 +952,144 @@ def fuse(
     encoder_valid: Optional[ArrayLike] = None,
     encoder_latency_s: Optional[float] = None,
     smooth: bool = False,
-    calibration_seed: int = 1000,
-) -> dict[str, object]:
-    """Fuses a whole run offline (``strut_kf::offline::fuse_run``): one estimate per
-    accelerometer sample, encoder fixes merged in time order, optional RTS smoothing.
+    max_gap_ns: Optional[int] = None,
+) -> FuseResult:
+    """Fuses a whole run in memory, making the decisions of ``strut fuse`` on the same run
+    (``strut_io::app``): the same configuration, latency and estimates, bit for bit. One
+    estimate per accelerometer sample, encoder fixes merged in time order, optional RTS
+    smoothing with the same configuration.
 
     Arguments:
         accel_t_ns: a :class:`Run` (then no other positional argument; its validity masks
-            are used and the encoder latency is taken from its ``encoder.latency_s``
-            metadata), or the accelerometer times (int ns, non-decreasing).
+            are used), or the accelerometer times (int ns, non-decreasing).
         accel_mps2: accelerometer values (array form).
         encoder_t_ns, encoder_pos_m: encoder times and positions (m) (array form).
-        config: as :class:`StrutFusion`, or ``"best"`` with a ``Run``: the project's best
-            filter (``strut_eval::best_configs``: Q from the Allan deviation of a static run,
-            R and the drive compliance tuned against the laser on the calibration run
-            ``calibration_seed`` of the run's simulator configuration; the smoothing variant
-            with ``smooth=True``). Tuning takes seconds; the result is cached per process.
+        config: ``"auto"`` (default: the project's model tuned on the run's first ≤ 60 s by
+            innovation likelihood; a run too short to tune on is fused with the paper's
+            configuration and a ``UserWarning``), ``"paper"``, a configuration file's path
+            (:func:`tune`, ``strut tune -o``), or a :class:`ConfigDict`.
         accel_valid, encoder_valid: optional masks (nonzero = valid), array form.
-        encoder_latency_s: known encoder latency, s (default: 0, or the run's metadata).
-        smooth: also return RTS-smoothed estimates.
-        calibration_seed: seed of the calibration run of ``config="best"``.
+        encoder_latency_s: known encoder latency, s (default: the configuration file's, else
+            the run's ``encoder.latency_s`` metadata, else for ``"auto"`` the tuned one, else 0).
+        smooth: also return RTS-smoothed estimates (``smoothed_*``; the forward columns are
+            unchanged).
+        max_gap_ns: longest reference gap the report's accuracy bridges (default 20 ms).
 
     Returns:
-        dict of arrays ``t_ns``, ``position_m``, ``velocity_mps``, ``accel_bias_mps2``,
-        ``sigma_position_m``, ``sigma_velocity_mps``, ``sigma_accel_bias_mps2``, ``flags``
-        (uint16), ``innovation_m``, ``innovation_var_m2``, ``nis`` (NaN without a fix); with
-        ``smooth`` also ``smoothed_position_m`` … ``smoothed_sigma_accel_bias_mps2``; and
-        ``log_likelihood``, ``mean_nis`` (floats), ``counters`` (dict).
+        :class:`FuseResult`.
 
     Raises:
         ShapeError: lengths differ. TypeError: non-integer timestamps, or neither a Run nor
         the four arrays. NonMonotonicTimeError, TooShortError, NotFoundError (no valid
-        encoder fix; for ``"best"``, a run without rest segment), InvalidParameterError
-        (unknown config, ``"best"`` without a simulated run).
+        encoder fix), InvalidParameterError (unknown configuration key, ``"best"``),
+        RunFileError (a configuration file that cannot be read).
+    """
+
+def fuse_file(
+    input: Union[str, "os.PathLike[str]"],
+    output: Union[str, "os.PathLike[str]"],
+    *,
+    config: _ConfigLike = None,
+    strut: Optional[str] = None,
+    smooth: bool = False,
+    encoder_latency_s: Optional[float] = None,
+    estimate_every: int = 1,
+    estimate_block: Optional[int] = None,
+    accel_block: Optional[int] = None,
+    compression: str = "zstd",
+    max_gap_ns: Optional[int] = None,
+) -> FuseReport:
+    """``strut fuse INPUT -o OUTPUT`` as a function: the same decisions and the same output
+    file (streaming with bounded memory; ``smooth`` reads the run into memory).
+
+    Arguments:
+        input: the run (MCAP). output: the fused MCAP (never the input).
+        config, encoder_latency_s, smooth, max_gap_ns: as :func:`fuse`.
+        strut: the strut to fuse (default ``strut``, or the file's only strut).
+        estimate_every: write every N-th estimate (streaming).
+        estimate_block, accel_block: samples per block message (``None``: blocks above 2 kHz).
+        compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
+
+    Returns:
+        the report (:class:`FuseReport`), with ``messages_written`` and ``error`` (why the
+        input broke in the middle, else ``None``; a ``UserWarning`` says so too).
+
+    Raises:
+        RunFileError: the input cannot be opened or is not MCAP. InvalidParameterError: the
+        output is the input, a bad option, ``"best"``.
+    """
+
+def tune(
+    run: Union["Run", str, "os.PathLike[str]"],
+    *,
+    strut: Optional[str] = None,
+    encoder_latency_s: Optional[float] = None,
+    max_evaluations: int = 300,
+    force: bool = False,
+) -> ConfigDict:
+    """Calibrates a machine once, as ``strut tune``: tunes the whole model (Q, R, the drive's
+    mode, the encoder latency, the noise scale and the model error) against the run's laser
+    reference, else by innovation likelihood.
+
+    Arguments:
+        run: the calibration :class:`Run`, or an MCAP file's path (``strut`` picks the strut).
+        encoder_latency_s: known latency, s (then it is not estimated).
+        max_evaluations: most filter passes of the search.
+        force: return the configuration even when the search did not converge.
+
+    Returns:
+        the configuration file as a dict (:func:`save_config` writes it; ``fuse(run,
+        config=...)`` applies it), with the tuning's record under ``"calibration"``.
+
+    Raises:
+        TooShortError: fewer than 100 accelerometer samples or 10 encoder fixes.
+        NoConvergenceError: the search did not converge (and not ``force``).
+    """
+
+def load_config(path: Union[str, "os.PathLike[str]"]) -> ConfigDict:
+    """Reads a configuration file (``strut tune -o``, ``strut calibrate -o``,
+    :func:`save_config`; format versions 1 and 2) as a dict of its keys.
+
+    Raises:
+        RunFileError: missing, empty or unreadable. InvalidParameterError: not the schema
+        (the message names the key, line and column), another version, an invalid value.
+    """
+
+def save_config(config: Union[ConfigDict, dict[str, object]], path: Union[str, "os.PathLike[str]"]) -> None:
+    """Writes a configuration (missing keys take the paper's values) as a configuration file
+    that ``strut fuse --config`` and :func:`load_config` read.
+
+    Raises:
+        InvalidParameterError: an unknown key (named) or an invalid value. RunFileError.
+    """
+
+def twin_best(run: "Run", calibration_seed: int = 1000) -> ConfigDict:
+    """The simulator-tuned filter of the paper's table (``strut_eval::twin_best``) for a
+    simulated run: tuned on the twin that made it, not on the run. For a real machine's runs
+    use :func:`tune` or ``fuse``'s default ``"auto"``. Cached per process.
+
+    Raises:
+        InvalidParameterError: the run is not simulated (no ``sim.name`` metadata).
+    """
+
+def reference_errors(
+    est_t_ns: ArrayLike,
+    est: ArrayLike,
+    ref_t_ns: ArrayLike,
+    ref_values: ArrayLike,
+    *,
+    ref_valid: Optional[ArrayLike] = None,
+    max_gap_ns: Optional[int] = None,
+) -> _F64:
+    """``est − reference`` at every estimate time, with the reference linearly interpolated by
+    the interpolator of every accuracy the project reports (:func:`evaluate`, ``strut fuse``).
+
+    Returns:
+        float64 array like ``est``; NaN where the reference cannot be resampled (outside its
+        valid samples, or across a gap longer than ``max_gap_ns``, default 20 ms).
+
+    Raises:
+        LengthMismatchError, NonMonotonicTimeError, TypeError (non-integer times).
     """
 
 @overload
@@ -1306,11 +1533,11 @@ class PaperTable:
         ``pos_rms_mm``, ``pos_max_mm``, ``vel_std_mmps``, ``vel_rms_mmps``, ``vel_max_mmps``,
         each ``{"mean", "ci95"}`` over the seeds (mm, mm/s)."""
     @property
-    def best(self) -> dict[str, object]:
-        """The best forward configuration (a :func:`fuse` config dict)."""
+    def best(self) -> ConfigDict:
+        """The twin-tuned forward configuration (:func:`twin_best`), every field."""
     @property
-    def best_smooth(self) -> dict[str, object]:
-        """The best smoothing configuration."""
+    def best_smooth(self) -> ConfigDict:
+        """The twin-tuned smoothing configuration of the table's smoothed row."""
     def to_dict(self) -> dict[str, object]:
         """Everything above as one dict.
 

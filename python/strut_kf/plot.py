@@ -17,7 +17,15 @@ from typing import TYPE_CHECKING, Any, Optional, Sequence, Union
 
 import numpy as np
 
-from strut_kf._native import Run, allan_analysis, fuse, inertial_only, precorrect, q_sweep
+from strut_kf._native import (
+    Run,
+    allan_analysis,
+    fuse,
+    inertial_only,
+    precorrect,
+    q_sweep,
+    reference_errors,
+)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -50,24 +58,64 @@ def _t_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
     return (np.asarray(t_ns, dtype=np.int64) - t0_ns) * 1e-9
 
 
-def fig6(
-    run: Run, estimates: Optional[dict[str, Any]] = None, *, path: Optional[_PathLike] = None
-) -> Figure:
-    """Fig. 6: raw inertial position, the KF estimate and the laser reference against time.
+def _label(est: dict[str, Any], default: str = "KF") -> str:
+    """The configuration a :func:`strut_kf.fuse` result ran with (``auto``, ``paper``, a file)."""
+    report = est.get("report")
+    return str(report["config"]) if isinstance(report, dict) and "config" in report else default
 
-    ``estimates`` is a :func:`strut_kf.fuse` result (default: ``fuse(run)``, the paper's filter).
+
+def _errors(run: Run, est: dict[str, Any], column: str) -> np.ndarray:
+    """``est[column] − reference`` by the project's one interpolator (NaN where not comparable)."""
+    return reference_errors(
+        est["t_ns"], est[column], run.reference_t_ns, run.reference_position_m,
+        ref_valid=run.reference_valid,
+    )
+
+
+def fig6(
+    run: Run,
+    estimates: Optional[dict[str, Any]] = None,
+    *,
+    raw_inertial: bool = True,
+    path: Optional[_PathLike] = None,
+) -> Figure:
+    """Fig. 6: raw inertial position, the KF estimate and the laser reference against time, and
+    the estimate's error against the laser with its reported ±2σ band (about the mean error), so
+    that one can see whether ``sigma_position_m`` is honest.
+
+    ``estimates`` is a :func:`strut_kf.fuse` result (default: ``fuse(run)``, ``auto``); the
+    legend names its configuration. The y-limits follow the reference (the raw inertial
+    position drifts off the axes rather than flattening the others); ``raw_inertial=False``
+    leaves it out.
     """
     est = fuse(run) if estimates is None else estimates
-    raw = inertial_only(run)
     t0 = int(run.accel_t_ns[0]) if run.accel_t_ns.size else 0
     fig, (ax, ax_err) = _figure(2, 1, sharex=True, figsize=(8.0, 6.0))
-    ax.plot(_t_s(raw["t_ns"], t0), raw["position_m"] * 1e3, label="raw inertial", lw=1)
-    ax.plot(_t_s(est["t_ns"], t0), est["position_m"] * 1e3, label="KF estimate", lw=1)
+    if raw_inertial:
+        raw = inertial_only(run)
+        ax.plot(_t_s(raw["t_ns"], t0), raw["position_m"] * 1e3, label="raw inertial", lw=1)
+    t = _t_s(est["t_ns"], t0)
+    ax.plot(t, est["position_m"] * 1e3, label=f"KF estimate ({_label(est)})", lw=1)
     if run.reference_t_ns is not None:
         ref_t = run.reference_t_ns
-        ax.plot(_t_s(ref_t, t0), run.reference_position_m * 1e3, "--", label="laser reference", lw=1)
-        ref = np.interp(est["t_ns"].astype(float), ref_t.astype(float), run.reference_position_m)
-        ax_err.plot(_t_s(est["t_ns"], t0), (est["position_m"] - ref) * 1e6, lw=0.8)
+        ref_mm = run.reference_position_m * 1e3
+        ax.plot(_t_s(ref_t, t0), ref_mm, "--", label="laser reference", lw=1)
+        lo, hi = float(np.nanmin(ref_mm)), float(np.nanmax(ref_mm))
+        pad = 0.1 * max(hi - lo, 1e-3)
+        ax.set_ylim(lo - pad, hi + pad)
+        err = _errors(run, est, "position_m")
+        ok = np.isfinite(err)
+        ax_err.plot(t, err * 1e6, lw=0.8, label="error")
+        if ok.any():
+            mean = float(np.mean(err[ok]))
+            two_sigma = 2.0 * np.asarray(est["sigma_position_m"])
+            ax_err.fill_between(
+                t, (mean - two_sigma) * 1e6, (mean + two_sigma) * 1e6, where=ok, alpha=0.25,
+                color="tab:orange", label="±2σ reported (about the mean error)",
+            )
+            inside = float(np.mean(np.abs(err[ok] - mean) <= two_sigma[ok]))
+            ax_err.set_title(f"{100.0 * inside:.1f} % of the errors within ±2σ", fontsize="small")
+            ax_err.legend(loc="best", fontsize="small")
     ax.set_ylabel("strut extension (mm)")
     ax.set_title("Fig. 6: position — raw inertial, Kalman filter, laser")
     ax.legend(loc="best")
@@ -151,23 +199,25 @@ def error_histograms(
     path: Optional[_PathLike] = None,
 ) -> Figure:
     """Histograms of the position error against the laser reference (µm) and of the velocity
-    error against the truth (mm/s) of ``estimates`` (default ``fuse(run)``); the pre-corrected
-    paper filter's errors are drawn beside them for comparison."""
+    error against the truth (mm/s) of ``estimates`` (default ``fuse(run)``, ``auto``); the
+    pre-corrected paper filter's errors are drawn beside them for comparison."""
     est = fuse(run) if estimates is None else estimates
-    pre = fuse(precorrect(run)[0])
+    pre = fuse(precorrect(run)[0], config="paper")
     fig, (ax_p, ax_v) = _figure(1, 2, figsize=(9.0, 4.0))
     t = est["t_ns"].astype(float)
     if run.reference_t_ns is not None:
-        ref = np.interp(t, run.reference_t_ns.astype(float), run.reference_position_m)
-        ax_p.hist((est["position_m"] - ref) * 1e6, bins=bins, alpha=0.6, label="estimate")
-        ax_p.hist((pre["position_m"] - ref) * 1e6, bins=bins, alpha=0.6, label="pre-corrected")
+        e_est, e_pre = _errors(run, est, "position_m"), _errors(run, pre, "position_m")
+        ax_p.hist(e_est[np.isfinite(e_est)] * 1e6, bins=bins, alpha=0.6, label=_label(est))
+        ax_p.hist(e_pre[np.isfinite(e_pre)] * 1e6, bins=bins, alpha=0.6,
+                  label="paper, pre-corrected")
         ax_p.legend(loc="best")
     ax_p.set_xlabel("position error (µm)")
     ax_p.set_ylabel("samples")
     if run.truth_t_ns is not None:
         tv = np.interp(t, run.truth_t_ns.astype(float), run.truth_velocity_mps)
-        ax_v.hist((est["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6, label="estimate")
-        ax_v.hist((pre["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6, label="pre-corrected")
+        ax_v.hist((est["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6, label=_label(est))
+        ax_v.hist((pre["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6,
+                  label="paper, pre-corrected")
         ax_v.legend(loc="best")
     ax_v.set_xlabel("velocity error (mm/s)")
     fig.suptitle("Error histograms")

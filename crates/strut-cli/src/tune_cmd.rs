@@ -3,14 +3,13 @@
 //! configuration file that `strut fuse --config FILE` applies to every later run.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use clap::Args;
 use strut_io::ReadOptions;
-use strut_io::config::{CalibrationRecord, ConfigFile, config_file_to_json, write_config_file};
-use strut_kf::calibration::{CalibrateOptions, Method, calibrate};
+use strut_io::app::{TuneOptions, tune_run};
+use strut_io::config::{config_file_to_json, write_config_file};
 
-use crate::common::{CliError, CmdResult, core, truncation};
+use crate::common::{CliError, CmdResult, truncation};
 
 /// Arguments of `strut tune`.
 #[derive(Debug, Args)]
@@ -42,8 +41,7 @@ pub struct TuneArgs {
     pub json: bool,
 }
 
-/// Runs `tune`.
-#[allow(clippy::too_many_lines)] // the text and JSON reports
+/// Runs `tune`: the decisions are [`strut_io::app::tune_run`]'s; this reads, prints and writes.
 pub fn run(a: &TuneArgs) -> CmdResult {
     if let Some(l) = a.latency_s
         && !(l.is_finite() && l >= 0.0)
@@ -57,74 +55,32 @@ pub fn run(a: &TuneArgs) -> CmdResult {
         None => strut_io::pipeline::default_strut(&a.input)?,
     };
     let (run, trunc) = strut_io::read_run_with(&a.input, &strut, &ReadOptions::allow_truncated())?;
-    if run.accel.len() < 100 || run.encoder.len() < 10 {
-        return Err(CliError::data(format!(
-            "{}: strut {strut}: too short to tune on ({} accelerometer samples, {} encoder fixes; at least 100 and 10 needed)",
-            a.input.display(),
-            run.accel.len(),
-            run.encoder.len()
-        )));
-    }
-    let t0 = Instant::now();
-    let opts = CalibrateOptions {
-        encoder_latency_s: a.latency_s,
-        max_evaluations: a.max_evaluations.max(10),
-        ..CalibrateOptions::default()
-    };
-    let cal = calibrate(&run, &opts).map_err(core("tuning"))?;
-    let elapsed = t0.elapsed().as_secs_f64();
-    let method = match cal.method {
-        Method::Reference => "minimum forward error against the reference",
-        Method::Likelihood => {
-            "maximum innovation likelihood (the run has no reference: the model error is the uncalibrated prior)"
-        }
-    };
-    let record = CalibrationRecord {
-        method: cal.method.name().to_owned(),
-        source: Some(a.input.display().to_string()),
-        accel_rate_hz: Some(cal.accel_rate_hz).filter(|v| v.is_finite()),
-        encoder_rate_hz: Some(cal.encoder_rate_hz).filter(|v| v.is_finite()),
-        position_std_m: cal.position_std_m,
-        coverage_2sigma: cal.coverage_2sigma,
-        mean_nis: Some(cal.mean_nis).filter(|v| v.is_finite()),
-        evaluations: cal.evaluations,
-        converged: cal.converged,
-    };
-    let file = ConfigFile {
-        fusion: cal.config,
-        accel_offset_mps2: None,
-        notes: vec![format!(
-            "strut tune {} --strut {strut}: {method}",
-            a.input.display()
-        )],
-        encoder_latency_s: Some(cal.encoder_latency_s),
-        calibration: Some(record),
-    };
+    let mut opts = TuneOptions::default();
+    opts.encoder_latency_s = a.latency_s;
+    opts.max_evaluations = a.max_evaluations;
+    let tuned = tune_run(&run, &a.input.display().to_string(), &opts)?;
+    let cal = &tuned.calibration;
     if a.json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "input": a.input.display().to_string(),
-                "strut": strut,
-                "method": cal.method.name(),
-                "converged": cal.converged,
-                "evaluations": cal.evaluations,
-                "elapsed_s": elapsed,
-                "position_std_m": cal.position_std_m,
-                "coverage_2sigma": cal.coverage_2sigma,
-                "mean_nis": cal.mean_nis,
-                "noise_scale": cal.noise_scale,
-                "encoder_latency_s": cal.encoder_latency_s,
-                "latency_tuned": cal.latency_tuned,
-                "config": serde_json::from_str::<serde_json::Value>(&config_file_to_json(&file)).unwrap_or_default(),
-                "written": a.output.as_ref().map(|p| p.display().to_string()),
-            })
-        );
+        let mut obj = tuned.to_json();
+        if let Some(o) = obj.as_object_mut() {
+            o.insert("input".into(), a.input.display().to_string().into());
+            o.insert("strut".into(), strut.clone().into());
+            o.insert(
+                "written".into(),
+                a.output.as_ref().map(|p| p.display().to_string()).into(),
+            );
+        }
+        println!("{obj}");
     } else {
-        println!("{} (strut {strut}): tuned by {method}", a.input.display());
         println!(
-            "  {} filter passes in {elapsed:.1} s{}",
+            "{} (strut {strut}): tuned by {}",
+            a.input.display(),
+            tuned.method_text()
+        );
+        println!(
+            "  {} filter passes in {:.1} s{}",
             cal.evaluations,
+            tuned.elapsed_s,
             if cal.converged {
                 ""
             } else {
@@ -157,22 +113,21 @@ pub fn run(a: &TuneArgs) -> CmdResult {
         );
     }
     match &a.output {
-        Some(out) if cal.converged || a.force => {
-            write_config_file(out, &file)?;
+        Some(out) => {
+            tuned.check_writable(a.force).map_err(|e| {
+                CliError::data(format!(
+                    "{e}: {} not written (--max-evaluations raises the budget, --force writes it anyway)",
+                    out.display()
+                ))
+            })?;
+            write_config_file(out, &tuned.file)?;
             if !a.json {
                 println!("wrote {}", out.display());
             }
         }
-        Some(out) => {
-            return Err(CliError::data(format!(
-                "the search did not converge in {} passes: {} not written (raise --max-evaluations, or pass --force to write it anyway)",
-                cal.evaluations,
-                out.display()
-            )));
-        }
         None => {
             if !a.json {
-                print!("{}", config_file_to_json(&file));
+                print!("{}", config_file_to_json(&tuned.file));
             }
         }
     }

@@ -341,14 +341,14 @@ pub fn process_noise_from_static(
     }
 }
 
-/// The project's best configurations (forward, smoothed), found on a calibration run:
-/// physical `Q` from a 600 s static recording, then `R` and the drive compliance tuned
+/// The twin-tuned configurations of the paper's table (forward, smoothed; formerly
+/// `best_configs`), found on a calibration run of the twin: physical `Q` from a 600 s static recording, then `R` and the drive compliance tuned
 /// against the laser on a moving run of seed `calibration_seed` (pre-corrected), the second
 /// one scored on the smoothed output.
 ///
 /// # Errors
 /// As the steps.
-pub fn best_configs(
+pub fn twin_best(
     sim: &SimConfig,
     calibration_seed: u64,
 ) -> Result<(FusionConfig<f64>, FusionConfig<f64>)> {
@@ -590,7 +590,7 @@ pub fn paper_table(sim: &SimConfig, seeds: &[u64], calibration_seed: u64) -> Res
     if seeds.is_empty() {
         return Err(EvalError::Missing("seed to evaluate"));
     }
-    let (best, best_smooth) = best_configs(sim, calibration_seed)?;
+    let (best, best_smooth) = twin_best(sim, calibration_seed)?;
     let threads = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
     let chunk = seeds.len().div_ceil(threads);
     let results: Vec<Result<[Accuracy; 7]>> = std::thread::scope(|s| {

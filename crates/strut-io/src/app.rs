@@ -22,13 +22,16 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use strut_kf::calibration::{AutoOptions, Calibration, Method, auto};
+use strut_kf::calibration::{AutoOptions, CalibrateOptions, Calibration, Method, auto, calibrate};
 use strut_kf::fusion::{FusionConfig, FusionCounters};
 use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats, compare_to_reference};
 use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
 use strut_kf::run::Run;
 
-use crate::config::{ConfigError, ConfigFile, config_to_json, read_config_file};
+use crate::config::{
+    CalibrationRecord, ConfigError, ConfigFile, config_file_to_json, config_to_json,
+    read_config_file,
+};
 use crate::error::IoError;
 use crate::pipeline::{
     EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions, PipelineReport, default_strut,
@@ -114,11 +117,18 @@ pub enum AppError {
     /// output that would overwrite the input). Nothing was read or written.
     Usage(String),
     /// A configuration file could not be read.
-    Config(ConfigError),
+    Config(Box<ConfigError>),
     /// The input could not be opened or read before fusing began, or the output not written.
-    Io(IoError),
+    Io(Box<IoError>),
     /// The streaming pass failed before it wrote anything useful.
-    Pipeline(PipelineError),
+    Pipeline(Box<PipelineError>),
+    /// The run is too short for what was asked (the message says what is needed).
+    TooShort(String),
+    /// A tuning search did not converge and the caller did not force the write.
+    NotConverged {
+        /// Filter passes spent.
+        evaluations: usize,
+    },
     /// The core refused the run or the configuration.
     Core {
         /// What was being done.
@@ -131,7 +141,12 @@ pub enum AppError {
 impl fmt::Display for AppError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            AppError::Usage(m) => f.write_str(m),
+            AppError::Usage(m) | AppError::TooShort(m) => f.write_str(m),
+            AppError::NotConverged { evaluations } => write!(
+                f,
+                "the search did not converge in {evaluations} passes: the configuration was \
+                 not written (raise the most evaluations, or force the write)"
+            ),
             AppError::Config(e) => e.fmt(f),
             AppError::Io(e) => e.fmt(f),
             AppError::Pipeline(e) => e.fmt(f),
@@ -143,10 +158,10 @@ impl fmt::Display for AppError {
 impl std::error::Error for AppError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            AppError::Usage(_) => None,
-            AppError::Config(e) => Some(e),
-            AppError::Io(e) => Some(e),
-            AppError::Pipeline(e) => Some(e),
+            AppError::Usage(_) | AppError::TooShort(_) | AppError::NotConverged { .. } => None,
+            AppError::Config(e) => Some(&**e),
+            AppError::Io(e) => Some(&**e),
+            AppError::Pipeline(e) => Some(&**e),
             AppError::Core { error, .. } => Some(error),
         }
     }
@@ -154,13 +169,13 @@ impl std::error::Error for AppError {
 
 impl From<IoError> for AppError {
     fn from(e: IoError) -> Self {
-        AppError::Io(e)
+        AppError::Io(Box::new(e))
     }
 }
 
 impl From<ConfigError> for AppError {
     fn from(e: ConfigError) -> Self {
-        AppError::Config(e)
+        AppError::Config(Box::new(e))
     }
 }
 
@@ -248,7 +263,24 @@ fn resolve(
                 encoder_latency_s: latency_s,
                 ..AutoOptions::default()
             };
-            match auto(run, &opts) {
+            let (min_accel, min_fixes) = TUNE_MIN_SAMPLES;
+            let tuned = if run.accel.len() < min_accel || run.encoder.len() < min_fixes {
+                Err(strut_kf::Error::TooShort {
+                    needed: if run.accel.len() < min_accel {
+                        min_accel
+                    } else {
+                        min_fixes
+                    },
+                    got: if run.accel.len() < min_accel {
+                        run.accel.len()
+                    } else {
+                        run.encoder.len()
+                    },
+                })
+            } else {
+                auto(run, &opts)
+            };
+            match tuned {
                 Ok(cal) => Ok(Resolved {
                     config: cal.config,
                     accel_offset_mps2: 0.0,
@@ -424,7 +456,7 @@ pub fn fuse_path(
         match crate::pipeline::fuse_file_with_progress(&req.input, &req.output, &opts, progress) {
             Ok(rep) => (rep, None),
             Err(PipelineError::Input { error, report }) => (*report, Some(error.to_string())),
-            Err(e) => return Err(AppError::Pipeline(e)),
+            Err(e) => return Err(AppError::Pipeline(Box::new(e))),
         };
     Ok(FuseOutcome {
         report,
@@ -542,6 +574,140 @@ fn write_smoothed(
     Ok(w.finish()?.messages)
 }
 
+/// Fewest accelerometer samples and encoder fixes [`tune_run`] tunes on.
+pub const TUNE_MIN_SAMPLES: (usize, usize) = (100, 10);
+
+/// Options of [`tune_run`] (`strut tune`, `strut_kf.tune`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct TuneOptions {
+    /// Encoder latency, s, when it is known (then it is not estimated).
+    pub encoder_latency_s: Option<f64>,
+    /// Most filter passes of the search (at least 10 are used).
+    pub max_evaluations: usize,
+}
+
+impl Default for TuneOptions {
+    fn default() -> Self {
+        TuneOptions {
+            encoder_latency_s: None,
+            max_evaluations: 300,
+        }
+    }
+}
+
+/// A calibration run tuned: the configuration file to write and what the tuning found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tuned {
+    /// The file `strut tune -o` writes (with its `calibration` record and provenance note).
+    pub file: ConfigFile,
+    /// The tuning.
+    pub calibration: Calibration,
+    /// Wall seconds of the tuning.
+    pub elapsed_s: f64,
+}
+
+impl Tuned {
+    /// Whether the file may be written: a search that did not converge is written only when
+    /// `force` says so (the error says how to go on).
+    pub fn check_writable(&self, force: bool) -> Result<(), AppError> {
+        if self.calibration.converged || force {
+            Ok(())
+        } else {
+            Err(AppError::NotConverged {
+                evaluations: self.calibration.evaluations,
+            })
+        }
+    }
+
+    /// How the tuning went, in words (`strut tune`'s report).
+    pub fn method_text(&self) -> &'static str {
+        match self.calibration.method {
+            Method::Reference => "minimum forward error against the reference",
+            Method::Likelihood => {
+                "maximum innovation likelihood (the run has no reference: the model error is \
+                 the uncalibrated prior)"
+            }
+        }
+    }
+
+    /// The tuning as one JSON object (`strut tune --json`, `strut_kf.tune(..., report=True)`).
+    pub fn to_json(&self) -> serde_json::Value {
+        let cal = &self.calibration;
+        serde_json::json!({
+            "method": cal.method.name(),
+            "converged": cal.converged,
+            "evaluations": cal.evaluations,
+            "elapsed_s": self.elapsed_s,
+            "position_std_m": cal.position_std_m,
+            "coverage_2sigma": cal.coverage_2sigma,
+            "mean_nis": json_num(cal.mean_nis),
+            "noise_scale": json_num(cal.noise_scale),
+            "encoder_latency_s": cal.encoder_latency_s,
+            "latency_tuned": cal.latency_tuned,
+            "config": serde_json::from_str::<serde_json::Value>(&config_file_to_json(&self.file))
+                .unwrap_or_default(),
+        })
+    }
+}
+
+/// Tunes the whole model on a calibration run ([`strut_kf::calibration::calibrate`]: against
+/// its reference, else by innovation likelihood) and builds the configuration file, its
+/// `calibration` record naming `source`.
+pub fn tune_run(run: &Run, source: &str, opts: &TuneOptions) -> Result<Tuned, AppError> {
+    check_latency(opts.encoder_latency_s)?;
+    let (min_accel, min_fixes) = TUNE_MIN_SAMPLES;
+    if run.accel.len() < min_accel || run.encoder.len() < min_fixes {
+        return Err(AppError::TooShort(format!(
+            "{source}: strut {}: too short to tune on ({} accelerometer samples, {} encoder \
+             fixes; at least {min_accel} and {min_fixes} needed)",
+            run.strut,
+            run.accel.len(),
+            run.encoder.len()
+        )));
+    }
+    let t0 = Instant::now();
+    let copts = CalibrateOptions {
+        encoder_latency_s: opts.encoder_latency_s,
+        max_evaluations: opts.max_evaluations.max(10),
+        ..CalibrateOptions::default()
+    };
+    let cal = calibrate(run, &copts).map_err(|error| AppError::Core {
+        during: "tuning",
+        error,
+    })?;
+    let elapsed_s = t0.elapsed().as_secs_f64();
+    let record = CalibrationRecord {
+        method: cal.method.name().to_owned(),
+        source: Some(source.to_owned()),
+        accel_rate_hz: Some(cal.accel_rate_hz).filter(|v| v.is_finite()),
+        encoder_rate_hz: Some(cal.encoder_rate_hz).filter(|v| v.is_finite()),
+        position_std_m: cal.position_std_m,
+        coverage_2sigma: cal.coverage_2sigma,
+        mean_nis: Some(cal.mean_nis).filter(|v| v.is_finite()),
+        evaluations: cal.evaluations,
+        converged: cal.converged,
+    };
+    let mut tuned = Tuned {
+        file: ConfigFile {
+            fusion: cal.config,
+            accel_offset_mps2: None,
+            notes: Vec::new(),
+            encoder_latency_s: Some(cal.encoder_latency_s),
+            calibration: Some(record),
+        },
+        calibration: cal,
+        elapsed_s,
+    };
+    let note = format!(
+        "strut tune {source} --strut {}: {}",
+        run.strut,
+        tuned.method_text()
+    );
+    tuned.file.notes.push(note);
+    Ok(tuned)
+}
+
 /// A finite float, or JSON `null`.
 pub fn json_num(v: f64) -> serde_json::Value {
     if v.is_finite() {
@@ -649,9 +815,13 @@ mod tests {
             strut: "strut".into(),
             ..Run::default()
         };
-        run.accel.t_ns = vec![0];
-        run.accel.accel_mps2 = vec![0.0];
-        run.accel.valid = vec![true];
+        // Fewer than TUNE_MIN_SAMPLES: 50 accelerometer samples, 5 fixes.
+        run.accel.t_ns = (0..50).map(|i| i * 1_000_000).collect();
+        run.accel.accel_mps2 = vec![0.0; 50];
+        run.accel.valid = vec![true; 50];
+        run.encoder.t_ns = (0..5).map(|i| i * 10_000_000).collect();
+        run.encoder.position_m = vec![0.0; 5];
+        run.encoder.valid = vec![true; 5];
         let r = resolve_for_run(&run, &ConfigChoice::Auto, None).unwrap();
         assert_eq!(r.config, FusionConfig::paper());
         assert!(r.label.starts_with("paper"), "{}", r.label);

@@ -396,6 +396,36 @@ pub fn config_file_from_json(text: &str) -> Result<ConfigFile, ConfigError> {
     from_json(j)
 }
 
+/// A configuration file built from `base` with the top-level keys of the JSON object
+/// `overrides` replaced (Python's `config={"gate_chi2": 9.0}`): the same schema, names and
+/// checks as a file, so an unknown key is refused by name and the result must validate. A key
+/// given as `null` is set to `null` (`"gate_chi2": null` removes the gate).
+pub fn config_file_with_overrides(
+    base: &ConfigFile,
+    overrides: &str,
+) -> Result<ConfigFile, ConfigError> {
+    let json_err = |e: serde_json::Error| ConfigError::Json {
+        path: None,
+        line: e.line(),
+        column: e.column(),
+        detail: e.to_string(),
+    };
+    let over: serde_json::Value = serde_json::from_str(overrides).map_err(json_err)?;
+    let serde_json::Value::Object(over) = over else {
+        return Err(invalid(
+            "a configuration must be a JSON object (a dict of the file's keys)".to_owned(),
+        ));
+    };
+    let mut merged = serde_json::to_value(to_json(base)).map_err(json_err)?;
+    if let serde_json::Value::Object(m) = &mut merged {
+        for (k, v) in over {
+            m.insert(k, v);
+        }
+    }
+    let j: ConfigJson = serde_json::from_value(merged).map_err(json_err)?;
+    from_json(j)
+}
+
 /// Parses the fusion configuration of a configuration file's text (other keys are checked,
 /// then dropped).
 pub fn config_from_json(text: &str) -> Result<FusionConfig<f64>, ConfigError> {

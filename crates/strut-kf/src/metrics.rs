@@ -88,24 +88,19 @@ impl ErrorAccumulator {
 /// `strut_kf.evaluate`, the plots). Each of them takes another gap as an option.
 pub const DEFAULT_MAX_REFERENCE_GAP_NS: u64 = 20_000_000;
 
-/// Statistics of `estimate − reference` with the reference linearly interpolated to the
-/// estimate's times.
-///
-/// `est_t_ns`/`est` and `ref_t_ns`/`ref_v` are time series (ns, non-decreasing); `ref_valid`
-/// marks usable reference samples (`None`: all). Interpolation only bridges valid reference
-/// samples at most `max_gap_ns` apart.
+/// The checks of [`compare_to_reference`] on its inputs, for callers of
+/// [`for_each_reference_error`] (which only reads within bounds and does not repeat them).
 ///
 /// # Errors
 /// [`Error::LengthMismatch`] for inconsistent lengths, [`Error::NonMonotonicTime`] when either
-/// time series goes backwards, [`Error::TooShort`] when no sample could be compared.
-pub fn compare_to_reference(
+/// time series goes backwards.
+pub fn check_reference_inputs(
     est_t_ns: &[u64],
     est: &[f64],
     ref_t_ns: &[u64],
     ref_v: &[f64],
     ref_valid: Option<&[bool]>,
-    max_gap_ns: u64,
-) -> Result<ErrorStats> {
+) -> Result<()> {
     if est.len() != est_t_ns.len() {
         return Err(Error::LengthMismatch {
             expected: est_t_ns.len(),
@@ -126,12 +121,33 @@ pub fn compare_to_reference(
             got: v.len(),
         });
     }
-    for (name_idx, t) in [est_t_ns, ref_t_ns].into_iter().enumerate() {
+    for t in [est_t_ns, ref_t_ns] {
         if let Some(i) = t.windows(2).position(|w| w[1] < w[0]) {
-            let _ = name_idx;
             return Err(Error::NonMonotonicTime { index: i + 1 });
         }
     }
+    Ok(())
+}
+
+/// Statistics of `estimate − reference` with the reference linearly interpolated to the
+/// estimate's times.
+///
+/// `est_t_ns`/`est` and `ref_t_ns`/`ref_v` are time series (ns, non-decreasing); `ref_valid`
+/// marks usable reference samples (`None`: all). Interpolation only bridges valid reference
+/// samples at most `max_gap_ns` apart.
+///
+/// # Errors
+/// [`Error::LengthMismatch`] for inconsistent lengths, [`Error::NonMonotonicTime`] when either
+/// time series goes backwards, [`Error::TooShort`] when no sample could be compared.
+pub fn compare_to_reference(
+    est_t_ns: &[u64],
+    est: &[f64],
+    ref_t_ns: &[u64],
+    ref_v: &[f64],
+    ref_valid: Option<&[bool]>,
+    max_gap_ns: u64,
+) -> Result<ErrorStats> {
+    check_reference_inputs(est_t_ns, est, ref_t_ns, ref_v, ref_valid)?;
     let mut acc = ErrorAccumulator::new();
     for_each_reference_error(
         est_t_ns,

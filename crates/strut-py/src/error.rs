@@ -181,6 +181,33 @@ impl From<PyStrutErr<strut_io::IoError>> for PyErr {
     }
 }
 
+impl From<PyStrutErr<strut_io::config::ConfigError>> for PyErr {
+    fn from(e: PyStrutErr<strut_io::config::ConfigError>) -> Self {
+        match e.0 {
+            strut_io::config::ConfigError::Io(io) => PyStrutErr(io).into(),
+            // Not the schema (an unknown key, a wrong type) or not a valid configuration.
+            other => InvalidParameterError::new_err(other.to_string()),
+        }
+    }
+}
+
+impl From<PyStrutErr<strut_io::app::AppError>> for PyErr {
+    fn from(e: PyStrutErr<strut_io::app::AppError>) -> Self {
+        use strut_io::app::AppError;
+        let message = e.0.to_string();
+        match e.0 {
+            AppError::Usage(_) => InvalidParameterError::new_err(message),
+            AppError::Config(c) => PyStrutErr(*c).into(),
+            AppError::Io(io) => PyStrutErr(*io).into(),
+            AppError::TooShort(_) => TooShortError::new_err(message),
+            AppError::NotConverged { .. } => NoConvergenceError::new_err(message),
+            AppError::Core { error, .. } => exception(&error, message),
+            // The streaming pass and variants added later: a file problem.
+            _ => RunFileError::new_err(message),
+        }
+    }
+}
+
 impl From<PyStrutErr<strut_eval::EvalError>> for PyErr {
     fn from(e: PyStrutErr<strut_eval::EvalError>) -> Self {
         let message = e.0.to_string();

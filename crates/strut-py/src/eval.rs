@@ -1,4 +1,4 @@
-//! `paper_table`, `q_sweep` (`strut_eval`), and the `Run` forms of `fuse`'s `"best"`
+//! `paper_table`, `q_sweep`, `twin_best` (`strut_eval`), and the `Run` form
 //! configuration and of `evaluate`. Conversion only.
 
 use std::sync::Mutex;
@@ -12,46 +12,55 @@ use strut_kf::fusion::FusionConfig;
 use strut_kf::metrics::ErrorStats;
 use strut_sim::SimConfig;
 
+use crate::config::config_dict;
 use crate::error::{PyStrutErr, param_err};
-use crate::fusion::config_dict;
 use crate::run::{Run, sim_config};
-
-/// The best forward and smoothing configurations.
-type BestPair = (FusionConfig<f64>, FusionConfig<f64>);
 
 /// The best configurations already tuned in this process, by simulator configuration and
 /// calibration seed (tuning takes seconds; the result depends on nothing else).
-static BEST: Mutex<Vec<(SimConfig, u64, BestPair)>> = Mutex::new(Vec::new());
+static TWIN_BEST: Mutex<Vec<(SimConfig, u64, FusionConfig<f64>)>> = Mutex::new(Vec::new());
 
-/// `strut_eval::best_configs` for the simulator configuration of `run`: the one that made it
-/// (`simulate`), else the preset named by its `sim.name` metadata.
-pub fn best_for(py: Python<'_>, run: &Run, calibration_seed: u64) -> PyResult<BestPair> {
+/// The simulator-tuned filter of the paper's table (`strut_eval::twin_best`) for a simulated
+/// run: tuned on the twin that made `run` (`simulate`, else the preset its `sim.name`
+/// metadata names), not on the run itself. For runs of a real machine use `tune` (with a
+/// reference) or `fuse`'s default `"auto"`. Returns the configuration as a dict.
+#[pyfunction]
+#[pyo3(signature = (run, calibration_seed = 1000))]
+pub fn twin_best<'py>(
+    py: Python<'py>,
+    run: &Run,
+    calibration_seed: u64,
+) -> PyResult<Bound<'py, PyAny>> {
     let sim = if let Some(s) = &run.sim {
         s.clone()
     } else {
         let name = run.inner.meta("sim.name").ok_or_else(|| {
             param_err(
-                "config=\"best\" needs a simulated run (its simulator configuration is \
-                 what the best filter is tuned on); this run has no sim.name metadata"
+                "twin_best needs a simulated run (its simulator configuration is what the \
+                 filter is tuned on); this run has no sim.name metadata"
                     .to_owned(),
             )
         })?;
         sim_config(name, None)?
     };
-    if let Ok(cache) = BEST.lock()
-        && let Some((_, _, c)) = cache
+    let cached = TWIN_BEST.lock().ok().and_then(|cache| {
+        cache
             .iter()
             .find(|(s, seed, _)| *s == sim && *seed == calibration_seed)
-    {
-        return Ok(*c);
-    }
-    let best = py
-        .detach(|| strut_eval::best_configs(&sim, calibration_seed))
-        .map_err(PyStrutErr)?;
-    if let Ok(mut cache) = BEST.lock() {
-        cache.push((sim, calibration_seed, best));
-    }
-    Ok(best)
+            .map(|(_, _, c)| *c)
+    });
+    let best = if let Some(c) = cached {
+        c
+    } else {
+        let (fwd, _) = py
+            .detach(|| strut_eval::twin_best(&sim, calibration_seed))
+            .map_err(PyStrutErr)?;
+        if let Ok(mut cache) = TWIN_BEST.lock() {
+            cache.push((sim, calibration_seed, fwd));
+        }
+        fwd
+    };
+    config_dict(py, &best)
 }
 
 /// Error statistics as a dict (`n`, `skipped`, `mean`, `std`, `rms`, `max_abs`).
@@ -169,12 +178,12 @@ impl PaperTable {
     }
     /// The best forward configuration (a `fuse` config dict).
     #[getter]
-    fn best<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn best<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         config_dict(py, &self.inner.best)
     }
     /// The best smoothing configuration.
     #[getter]
-    fn best_smooth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn best_smooth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         config_dict(py, &self.inner.best_smooth)
     }
     /// Everything as one dict.

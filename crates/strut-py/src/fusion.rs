@@ -4,110 +4,17 @@
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyString};
-use strut_kf::fusion::{self, FusionConfig, ProcessNoise};
+use pyo3::types::PyDict;
+use strut_io::app::{ConfigChoice, fuse_resolved, report_json, report_of_run};
+use strut_kf::fusion;
 use strut_kf::metrics;
-use strut_kf::offline::{FuseOptions, fuse_run};
 use strut_kf::run::{AccelStream, PositionStream, Run};
 
+use crate::config::{
+    choice_from, config_dict, config_file_dict, config_from, json_value, resolved_file, warn_all,
+};
 use crate::convert::{array, mask, times_ns};
 use crate::error::{PyStrutErr, param_err, shape_err};
-
-/// The keys a configuration dict may hold.
-const CONFIG_KEYS: &str = "q0_m2ps4 | (accel_white_psd, bias_rw_psd), r_encoder_m2, p0_diag, \
-                           gate_chi2, dropout_after_s, max_latency_s";
-
-/// `"paper"`, a dict of overrides of the paper's configuration, or `None` (paper).
-pub fn config_from(obj: Option<&Bound<'_, PyAny>>) -> PyResult<FusionConfig<f64>> {
-    let mut cfg = FusionConfig::<f64>::paper();
-    let Some(obj) = obj else { return Ok(cfg) };
-    if obj.is_none() {
-        return Ok(cfg);
-    }
-    if let Ok(s) = obj.cast::<PyString>() {
-        let s: String = s.extract()?;
-        return if s.as_str() == "paper" {
-            Ok(cfg)
-        } else {
-            Err(param_err(format!(
-                "unknown configuration {s:?} (known: \"paper\")"
-            )))
-        };
-    }
-    let d = obj.cast::<PyDict>().map_err(|_| {
-        pyo3::exceptions::PyTypeError::new_err("config must be \"paper\" or a dict")
-    })?;
-    let mut white = None;
-    let mut bias_rw = None;
-    for (k, v) in d.iter() {
-        let key: String = k.extract()?;
-        match key.as_str() {
-            "q0_m2ps4" => {
-                cfg.process_noise = ProcessNoise::Paper {
-                    q0_m2ps4: v.extract()?,
-                };
-            }
-            "accel_white_psd" => white = Some(v.extract::<f64>()?),
-            "bias_rw_psd" => bias_rw = Some(v.extract::<f64>()?),
-            "r_encoder_m2" => cfg.r_encoder_m2 = v.extract()?,
-            "p0_diag" => {
-                let a = array(&v, "p0_diag")?;
-                let p = a.vector("p0_diag", 3)?;
-                cfg.p0_diag = [p[0], p[1], p[2]];
-            }
-            "gate_chi2" => cfg.gate_chi2 = v.extract()?,
-            "dropout_after_s" => cfg.dropout_after_s = v.extract()?,
-            "max_latency_s" => cfg.max_latency_s = v.extract()?,
-            other => {
-                return Err(param_err(format!(
-                    "unknown configuration key {other:?} (known: {CONFIG_KEYS})"
-                )));
-            }
-        }
-    }
-    match (white, bias_rw) {
-        (None, None) => {}
-        (Some(w), Some(b)) => {
-            if d.contains("q0_m2ps4")? {
-                return Err(param_err(
-                    "give either q0_m2ps4 or (accel_white_psd, bias_rw_psd), not both".to_owned(),
-                ));
-            }
-            cfg.process_noise = ProcessNoise::Physical {
-                accel_white_psd: w,
-                bias_rw_psd: b,
-            };
-        }
-        _ => {
-            return Err(param_err(
-                "accel_white_psd and bias_rw_psd must be given together".to_owned(),
-            ));
-        }
-    }
-    cfg.validate().map_err(PyStrutErr)?;
-    Ok(cfg)
-}
-
-/// The configuration as a dict (the keys `config_from` accepts).
-pub fn config_dict<'py>(py: Python<'py>, cfg: &FusionConfig<f64>) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    match cfg.process_noise {
-        ProcessNoise::Paper { q0_m2ps4 } => d.set_item("q0_m2ps4", q0_m2ps4)?,
-        ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
-        } => {
-            d.set_item("accel_white_psd", accel_white_psd)?;
-            d.set_item("bias_rw_psd", bias_rw_psd)?;
-        }
-    }
-    d.set_item("r_encoder_m2", cfg.r_encoder_m2)?;
-    d.set_item("p0_diag", cfg.p0_diag.to_vec())?;
-    d.set_item("gate_chi2", cfg.gate_chi2)?;
-    d.set_item("dropout_after_s", cfg.dropout_after_s)?;
-    d.set_item("max_latency_s", cfg.max_latency_s)?;
-    Ok(d)
-}
 
 /// One fused estimate of the strut.
 #[pyclass(name = "Estimate", module = "strut_kf._native", frozen, get_all)]
@@ -199,7 +106,7 @@ impl StrutFusion {
 
     /// The configuration as a dict.
     #[getter]
-    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         config_dict(py, self.inner.config())
     }
 
@@ -280,14 +187,14 @@ impl StrutFusion {
     }
 }
 
-fn counters_dict<'py>(py: Python<'py>, c: &fusion::FusionCounters) -> PyResult<Bound<'py, PyDict>> {
+pub fn counters_dict<'py>(
+    py: Python<'py>,
+    c: &fusion::FusionCounters,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("accel_samples", c.accel_samples)?;
-    d.set_item("accel_invalid", c.accel_invalid)?;
-    d.set_item("fixes", c.fixes)?;
-    d.set_item("gated", c.gated)?;
-    d.set_item("encoder_invalid", c.encoder_invalid)?;
-    d.set_item("out_of_order", c.out_of_order)?;
+    for (name, v) in c.named() {
+        d.set_item(name, v)?;
+    }
     Ok(d)
 }
 
@@ -312,14 +219,69 @@ fn estimate_columns(
     Ok(())
 }
 
-/// The offline driver (`strut_kf::offline::fuse_run`) over a `Run` or whole arrays.
+/// A run of the four arrays (`fuse(accel_t_ns, accel_mps2, encoder_t_ns, encoder_pos_m)`).
+fn run_of_arrays(
+    accel_t_ns: &Bound<'_, PyAny>,
+    accel_mps2: Option<&Bound<'_, PyAny>>,
+    encoder_t_ns: Option<&Bound<'_, PyAny>>,
+    encoder_pos_m: Option<&Bound<'_, PyAny>>,
+    accel_valid: Option<&Bound<'_, PyAny>>,
+    encoder_valid: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Run> {
+    let missing = |name: &str| {
+        pyo3::exceptions::PyTypeError::new_err(format!(
+            "fuse() needs a Run or the four arrays; {name} is missing"
+        ))
+    };
+    let accel_mps2 = accel_mps2.ok_or_else(|| missing("accel_mps2"))?;
+    let encoder_t_ns = encoder_t_ns.ok_or_else(|| missing("encoder_t_ns"))?;
+    let encoder_pos_m = encoder_pos_m.ok_or_else(|| missing("encoder_pos_m"))?;
+    let at = times_ns(accel_t_ns, "accel_t_ns")?;
+    let a = array(accel_mps2, "accel_mps2")?;
+    let av = a.series("accel_mps2")?;
+    if av.len() != at.len() {
+        return Err(shape_err(
+            "accel_mps2",
+            &format!("({},)", at.len()),
+            &a.shape,
+        ));
+    }
+    let et = times_ns(encoder_t_ns, "encoder_t_ns")?;
+    let e = array(encoder_pos_m, "encoder_pos_m")?;
+    let ev = e.series("encoder_pos_m")?;
+    if ev.len() != et.len() {
+        return Err(shape_err(
+            "encoder_pos_m",
+            &format!("({},)", et.len()),
+            &e.shape,
+        ));
+    }
+    Ok(Run {
+        strut: "strut".to_owned(),
+        accel: AccelStream {
+            valid: mask(accel_valid, "accel_valid", at.len())?,
+            t_ns: at,
+            accel_mps2: av.to_vec(),
+            ..AccelStream::default()
+        },
+        encoder: PositionStream {
+            valid: mask(encoder_valid, "encoder_valid", et.len())?,
+            t_ns: et,
+            position_m: ev.to_vec(),
+            ..PositionStream::default()
+        },
+        ..Run::default()
+    })
+}
+
+/// Fuses a `Run` (or the four arrays) in memory through the application layer
+/// (`strut_io::app::resolve_for_run` + `fuse_resolved`): the decisions and the estimates of
+/// `strut fuse` on the same run.
 #[pyfunction]
 #[pyo3(signature = (accel_t_ns, accel_mps2 = None, encoder_t_ns = None, encoder_pos_m = None, *,
                     config = None, accel_valid = None, encoder_valid = None,
-                    encoder_latency_s = None, smooth = false,
-                    calibration_seed = 1000))]
-// Two call forms (a Run, or the four arrays) share one output builder.
-#[allow(clippy::too_many_arguments, clippy::too_many_lines)]
+                    encoder_latency_s = None, smooth = false, max_gap_ns = None))]
+#[allow(clippy::too_many_arguments)] // two call forms (a Run, or the four arrays)
 pub fn fuse<'py>(
     py: Python<'py>,
     accel_t_ns: &Bound<'py, PyAny>,
@@ -331,88 +293,38 @@ pub fn fuse<'py>(
     encoder_valid: Option<&Bound<'py, PyAny>>,
     encoder_latency_s: Option<f64>,
     smooth: bool,
-    calibration_seed: u64,
+    max_gap_ns: Option<u64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let best = config.is_some_and(|c| c.extract::<String>().is_ok_and(|s| s == "best"));
-    let out = if let Ok(r) = accel_t_ns.cast::<crate::run::Run>() {
+    let choice = choice_from(config, ConfigChoice::Auto)?;
+    let gap_ns = max_gap_ns.unwrap_or(metrics::DEFAULT_MAX_REFERENCE_GAP_NS);
+    let owned;
+    let run: &Run = if let Ok(r) = accel_t_ns.cast::<crate::run::Run>() {
         if accel_mps2.is_some() || encoder_t_ns.is_some() || encoder_pos_m.is_some() {
             return Err(param_err(
                 "fuse(run, ...) takes the run alone, no arrays after it".to_owned(),
             ));
         }
-        let r = r.get();
-        let cfg = if best {
-            let (fwd, sm) = crate::eval::best_for(py, r, calibration_seed)?;
-            if smooth { sm } else { fwd }
-        } else {
-            config_from(config)?
-        };
-        let mut opts = strut_eval::fuse_options(&r.inner, smooth);
-        if let Some(l) = encoder_latency_s {
-            opts.encoder_latency_s = l;
-        }
-        py.detach(|| fuse_run(&r.inner, &cfg, &opts))
-            .map_err(PyStrutErr)?
+        owned = r.get().inner.clone();
+        &owned
     } else {
-        if best {
-            return Err(param_err(
-                "config=\"best\" needs a Run (the best filter is tuned on its simulator \
-                 configuration)"
-                    .to_owned(),
-            ));
-        }
-        let cfg = config_from(config)?;
-        let missing = |name: &str| {
-            pyo3::exceptions::PyTypeError::new_err(format!(
-                "fuse() needs a Run or the four arrays; {name} is missing"
-            ))
-        };
-        let accel_mps2 = accel_mps2.ok_or_else(|| missing("accel_mps2"))?;
-        let encoder_t_ns = encoder_t_ns.ok_or_else(|| missing("encoder_t_ns"))?;
-        let encoder_pos_m = encoder_pos_m.ok_or_else(|| missing("encoder_pos_m"))?;
-        let at = times_ns(accel_t_ns, "accel_t_ns")?;
-        let a = array(accel_mps2, "accel_mps2")?;
-        let av = a.series("accel_mps2")?;
-        if av.len() != at.len() {
-            return Err(shape_err(
-                "accel_mps2",
-                &format!("({},)", at.len()),
-                &a.shape,
-            ));
-        }
-        let et = times_ns(encoder_t_ns, "encoder_t_ns")?;
-        let e = array(encoder_pos_m, "encoder_pos_m")?;
-        let ev = e.series("encoder_pos_m")?;
-        if ev.len() != et.len() {
-            return Err(shape_err(
-                "encoder_pos_m",
-                &format!("({},)", et.len()),
-                &e.shape,
-            ));
-        }
-        let run = Run {
-            strut: "strut".to_owned(),
-            accel: AccelStream {
-                valid: mask(accel_valid, "accel_valid", at.len())?,
-                t_ns: at,
-                accel_mps2: av.to_vec(),
-                ..AccelStream::default()
-            },
-            encoder: PositionStream {
-                valid: mask(encoder_valid, "encoder_valid", et.len())?,
-                t_ns: et,
-                position_m: ev.to_vec(),
-                ..PositionStream::default()
-            },
-            ..Run::default()
-        };
-        let opts = FuseOptions {
-            smooth,
-            encoder_latency_s: encoder_latency_s.unwrap_or(0.0),
-        };
-        py.detach(|| fuse_run(&run, &cfg, &opts))
-            .map_err(PyStrutErr)?
+        owned = run_of_arrays(
+            accel_t_ns,
+            accel_mps2,
+            encoder_t_ns,
+            encoder_pos_m,
+            accel_valid,
+            encoder_valid,
+        )?;
+        &owned
     };
+    let (resolved, out) = py
+        .detach(|| {
+            let resolved = strut_io::app::resolve_for_run(run, &choice, encoder_latency_s)?;
+            let out = fuse_resolved(run, &resolved, smooth)?;
+            Ok::<_, strut_io::app::AppError>((resolved, out))
+        })
+        .map_err(PyStrutErr)?;
+    warn_all(py, &resolved.warnings)?;
     let d = PyDict::new(py);
     let t: Vec<u64> = out.estimates.iter().map(|e| e.t_ns).collect();
     d.set_item("t_ns", Array1::from(t).into_pyarray(py))?;
@@ -440,6 +352,12 @@ pub fn fuse<'py>(
     d.set_item("log_likelihood", out.log_likelihood)?;
     d.set_item("mean_nis", out.mean_nis)?;
     d.set_item("counters", counters_dict(py, &out.counters)?)?;
+    d.set_item("config", config_file_dict(py, &resolved_file(&resolved))?)?;
+    let report = report_of_run(run, &out, gap_ns);
+    d.set_item(
+        "report",
+        json_value(py, &report_json(&report, &resolved, smooth))?,
+    )?;
     Ok(d)
 }
 
@@ -480,8 +398,48 @@ pub fn evaluate<'py>(
         &rt,
         ra.series("ref_values")?,
         Some(&rv),
-        max_gap_ns.unwrap_or(u64::MAX),
+        max_gap_ns.unwrap_or(metrics::DEFAULT_MAX_REFERENCE_GAP_NS),
     )
     .map_err(PyStrutErr)?;
     crate::eval::stats_dict(py, &s)
+}
+
+/// `estimate − reference` at every estimate time, the reference linearly interpolated by the
+/// one interpolator of every accuracy (`strut_kf::metrics::for_each_reference_error`): NaN
+/// where the reference cannot be resampled (before its first or after its last valid sample,
+/// or across a gap longer than `max_gap_ns`, default 20 ms).
+#[pyfunction]
+#[pyo3(signature = (est_t_ns, est, ref_t_ns, ref_values, *, ref_valid = None, max_gap_ns = None))]
+pub fn reference_errors<'py>(
+    py: Python<'py>,
+    est_t_ns: &Bound<'py, PyAny>,
+    est: &Bound<'py, PyAny>,
+    ref_t_ns: &Bound<'py, PyAny>,
+    ref_values: &Bound<'py, PyAny>,
+    ref_valid: Option<&Bound<'py, PyAny>>,
+    max_gap_ns: Option<u64>,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    let et = times_ns(est_t_ns, "est_t_ns")?;
+    let ea = array(est, "est")?;
+    let ev = ea.series("est")?;
+    let rt = times_ns(ref_t_ns, "ref_t_ns")?;
+    let ra = array(ref_values, "ref_values")?;
+    let rv = ra.series("ref_values")?;
+    let valid = mask(ref_valid, "ref_valid", rt.len())?;
+    metrics::check_reference_inputs(&et, ev, &rt, rv, Some(&valid)).map_err(PyStrutErr)?;
+    let mut out = vec![f64::NAN; et.len()];
+    metrics::for_each_reference_error(
+        &et,
+        ev,
+        &rt,
+        rv,
+        Some(&valid),
+        max_gap_ns.unwrap_or(metrics::DEFAULT_MAX_REFERENCE_GAP_NS),
+        |i, e| {
+            if let Some(e) = e {
+                out[i] = e;
+            }
+        },
+    );
+    Ok(Array1::from(out).into_pyarray(py))
 }

@@ -7,6 +7,8 @@
 //! `KalmanFilter` supports `N` = 1…9 states and `M` = 1…6 measurement dimensions, each size
 //! pair a monomorphised core filter chosen at run time ([`dispatch`]).
 
+mod app;
+mod config;
 mod convert;
 mod dispatch;
 pub mod error;
@@ -27,9 +29,13 @@ mod _native {
     use pyo3::prelude::*;
 
     #[pymodule_export]
-    use crate::eval::{PaperTable, inertial_only, paper_table, precorrect, q_sweep};
+    use crate::app::{fuse_file, tune};
     #[pymodule_export]
-    use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse};
+    use crate::config::{load_config, save_config};
+    #[pymodule_export]
+    use crate::eval::{PaperTable, inertial_only, paper_table, precorrect, q_sweep, twin_best};
+    #[pymodule_export]
+    use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse, reference_errors};
     #[pymodule_export]
     use crate::hexapod::Hexapod;
     #[pymodule_export]
@@ -102,13 +108,17 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "ArchitecturallySingularError",
         py.get_type::<ArchitecturallySingularError>(),
     )?;
-    m.add("FLAG_FIX", flags::FIX)?;
-    m.add("FLAG_GATED", flags::GATED)?;
-    m.add("FLAG_DROPOUT", flags::DROPOUT)?;
+    // The flag constants come from the core's one list of bit names: `FLAG_<NAME>` is bit i
+    // of `flags::NAMES[i]` (`FLAG_FIX`, …, `FLAG_INVALID_INPUT`, …, `FLAG_REINITIALISED`).
+    for (i, name) in flags::NAMES.iter().enumerate() {
+        m.add(format!("FLAG_{}", name.to_uppercase()), 1u16 << i)?;
+    }
+    // The core's name of bit 3, kept for scripts written before the names were unified.
     m.add("FLAG_ACCEL_INVALID", flags::ACCEL_INVALID)?;
-    m.add("FLAG_ENCODER_INVALID", flags::ENCODER_INVALID)?;
-    m.add("FLAG_OUT_OF_ORDER", flags::OUT_OF_ORDER)?;
-    m.add("FLAG_UNINITIALISED", flags::UNINITIALISED)?;
+    m.add(
+        "COUNTER_NAMES",
+        strut_kf::fusion::FusionCounters::NAMES.to_vec(),
+    )?;
     m.add("FLAG_NAMES", flags::NAMES.to_vec())?;
     m.add("MAX_STATES", convert::MAX_N)?;
     m.add("MAX_MEASUREMENTS", convert::MAX_M)?;

@@ -1,0 +1,131 @@
+//! `fuse_file` and `tune`: the commands `strut fuse` and `strut tune` as Python functions,
+//! through the same application layer (`strut_io::app`). Conversion only.
+
+use std::path::PathBuf;
+
+use pyo3::prelude::*;
+use strut_io::app::{ConfigChoice, FuseRequest, TuneOptions, fuse_path, report_json, tune_run};
+use strut_io::{Compression, ReadOptions};
+
+use crate::config::{choice_from, json_value, warn_all};
+use crate::error::{PyStrutErr, param_err};
+
+fn compression(name: &str) -> PyResult<Compression> {
+    match name {
+        "zstd" => Ok(Compression::Zstd),
+        "lz4" => Ok(Compression::Lz4),
+        "none" => Ok(Compression::None),
+        other => Err(param_err(format!(
+            "unknown compression {other:?} (known: \"zstd\", \"lz4\", \"none\")"
+        ))),
+    }
+}
+
+/// Fuses one strut of an MCAP file into another, exactly as `strut fuse INPUT -o OUTPUT` does
+/// with the same options (streaming with bounded memory; with `smooth`, in memory). Returns
+/// the report of `strut fuse --json` as a dict. A file that breaks in the middle is fused up
+/// to the break: the report's `error` says where (and a warning is issued).
+#[pyfunction]
+#[pyo3(signature = (input, output, *, config = None, strut = None, smooth = false,
+                    encoder_latency_s = None, estimate_every = 1, estimate_block = None,
+                    accel_block = None, compression = "zstd", max_gap_ns = None))]
+#[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)] // `strut fuse`'s options
+pub fn fuse_file<'py>(
+    py: Python<'py>,
+    input: PathBuf,
+    output: PathBuf,
+    config: Option<&Bound<'py, PyAny>>,
+    strut: Option<String>,
+    smooth: bool,
+    encoder_latency_s: Option<f64>,
+    estimate_every: u64,
+    estimate_block: Option<usize>,
+    accel_block: Option<usize>,
+    compression: &str,
+    max_gap_ns: Option<u64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let mut req = FuseRequest::new(input, output);
+    req.config = choice_from(config, ConfigChoice::Auto)?;
+    req.strut = strut;
+    req.smooth = smooth;
+    req.encoder_latency_s = encoder_latency_s;
+    req.estimate_every = estimate_every;
+    req.estimate_block = estimate_block;
+    req.accel_block = accel_block;
+    req.compression = self::compression(compression)?;
+    if let Some(g) = max_gap_ns {
+        req.max_reference_gap_ns = g;
+    }
+    let out = py
+        .detach(|| fuse_path(&req, &mut |_| {}))
+        .map_err(PyStrutErr)?;
+    warn_all(py, &out.resolved.warnings)?;
+    let mut report = report_json(&out.report, &out.resolved, smooth);
+    if let Some(o) = report.as_object_mut() {
+        o.insert("messages_written".into(), out.report.messages.into());
+        o.insert("error".into(), out.error.clone().into());
+    }
+    if let Some(e) = &out.error {
+        warn_all(
+            py,
+            &[format!(
+                "{e} (the samples before it were fused and written to {})",
+                req.output.display()
+            )],
+        )?;
+    }
+    json_value(py, &report)
+}
+
+/// Tunes the whole model on a calibration run, as `strut tune` does: against the run's laser
+/// reference (minimum forward error, then the noise scale and the model error), else by
+/// innovation likelihood. `run` is a `Run` or an MCAP file's path. Returns the configuration
+/// file as a dict (`save_config` writes it; `fuse(run, config=...)` applies it), with the
+/// tuning's record under `"calibration"`. A search that did not converge raises
+/// `NoConvergenceError` unless `force`.
+#[pyfunction]
+#[pyo3(signature = (run, *, strut = None, encoder_latency_s = None, max_evaluations = 300,
+                    force = false))]
+#[allow(clippy::needless_pass_by_value)] // pyo3 extracts the strut as an owned String
+pub fn tune<'py>(
+    py: Python<'py>,
+    run: &Bound<'py, PyAny>,
+    strut: Option<String>,
+    encoder_latency_s: Option<f64>,
+    max_evaluations: usize,
+    force: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let mut opts = TuneOptions::default();
+    opts.encoder_latency_s = encoder_latency_s;
+    opts.max_evaluations = max_evaluations;
+    let tuned = if let Ok(r) = run.cast::<crate::run::Run>() {
+        let r = r.get();
+        let source = r.inner.meta("sim.name").unwrap_or("run").to_owned();
+        py.detach(|| tune_run(&r.inner, &source, &opts))
+            .map_err(PyStrutErr)?
+    } else {
+        let path: PathBuf = run.extract().map_err(|_| {
+            pyo3::exceptions::PyTypeError::new_err("tune() takes a Run or an MCAP file's path")
+        })?;
+        let (tuned, truncated) = py
+            .detach(|| {
+                let strut = match &strut {
+                    Some(s) => s.clone(),
+                    None => strut_io::pipeline::default_strut(&path)?,
+                };
+                let (r, trunc) =
+                    strut_io::read_run_with(&path, &strut, &ReadOptions::allow_truncated())?;
+                Ok::<_, strut_io::app::AppError>((
+                    tune_run(&r, &path.display().to_string(), &opts)?,
+                    trunc,
+                ))
+            })
+            .map_err(PyStrutErr)?;
+        if let Some(t) = truncated {
+            warn_all(py, &[format!("{t} (the intact part was tuned on)")])?;
+        }
+        tuned
+    };
+    tuned.check_writable(force).map_err(PyStrutErr)?;
+    json_value(py, &tuned.to_json()["config"])
+}

@@ -1,0 +1,108 @@
+"""Parity of the two front ends: the same file fused and tuned once through the ``strut`` binary
+and once through Python, each with its default arguments, gives identical outputs — estimates
+bit for bit, and equal reports. Both call the one application layer (``strut_io::app``), the CLI
+streaming the file and Python fusing the run in memory, so this test fails whenever a decision
+(configuration, latency, window, fallback, reference gap) is made differently on the two paths.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+import strut_kf
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Keys of `strut fuse --json` that say where and how long, not what was computed.
+NOT_COMPARED = {"input", "output", "messages_written", "error", "tuning_elapsed_s", "elapsed_s",
+                "accel_samples_per_s"}
+
+
+def strut_binary() -> Path:
+    """The `strut` binary of this checkout (`cargo test` or `cargo build` leaves it in
+    target/debug); built here when it is missing, so the test never skips."""
+    exe = Path(os.environ.get("STRUT_BIN", ROOT / "target" / "debug" / "strut"))
+    if not exe.exists():
+        subprocess.run(["cargo", "build", "--quiet", "-p", "strut-cli"], cwd=ROOT, check=True,
+                       timeout=1800)
+    assert exe.exists(), exe
+    return exe
+
+
+def strut(*args: str) -> subprocess.CompletedProcess[str]:
+    proc = subprocess.run([str(strut_binary()), *args], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def written_estimates(path: Path) -> dict[str, np.ndarray]:
+    """Every estimate of a fused file, from `/strut/estimate` or `/strut/estimate_block`, read
+    with the official Python MCAP reader (JSON floats parse back bit for bit)."""
+    cols: dict[str, list[float]] = {"t_ns": [], "position_m": [], "velocity_mps": [],
+                                    "sigma_position_m": []}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+        block = "/strut/estimate_block" in topics
+        topic = "/strut/estimate_block" if block else "/strut/estimate"
+        for _, _, msg in reader.iter_messages(topics=[topic]):
+            m = json.loads(msg.data)
+            if block:
+                n = len(m["position_m"])
+                cols["t_ns"].extend(msg.log_time + m["period_ns"] * i for i in range(n))
+                for k in ("position_m", "velocity_mps", "sigma_position_m"):
+                    cols[k].extend(m[k])
+            else:
+                cols["t_ns"].append(msg.log_time)
+                for k in ("position_m", "velocity_mps", "sigma_position_m"):
+                    cols[k].append(m[k])
+    return {k: np.array(v, dtype=np.uint64 if k == "t_ns" else np.float64)
+            for k, v in cols.items()}
+
+
+@pytest.fixture(scope="module", params=["gao2007", "inclined_compliant"])
+def run_file(request, tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp(request.param) / "run.mcap"
+    strut("simulate", "--preset", request.param, "--seed", "11", "-o", str(path))
+    return path
+
+
+def test_fuse_cli_and_python_agree_bit_for_bit(run_file, tmp_path):
+    out = tmp_path / "cli.mcap"
+    report = json.loads(strut("fuse", str(run_file), "-o", str(out), "--json").stdout)
+    py = strut_kf.fuse(strut_kf.read_run(run_file))
+    cli = written_estimates(out)
+    assert cli["t_ns"].size == py["t_ns"].size > 1000
+    for k, v in cli.items():
+        assert v.tobytes() == np.ascontiguousarray(py[k]).tobytes(), k
+    expected = {k: v for k, v in report.items() if k not in NOT_COMPARED}
+    assert expected["config"] == "auto" and expected["tuning"]["method"] == "likelihood"
+    assert py["report"] == expected
+    # The file API is the same command.
+    rep = strut_kf.fuse_file(run_file, tmp_path / "py.mcap")
+    assert {k: v for k, v in rep.items() if k not in NOT_COMPARED} == expected
+    assert (tmp_path / "py.mcap").read_bytes() == out.read_bytes()
+
+
+def test_fuse_with_a_tuned_file_agrees_and_tune_writes_the_same_file(run_file, tmp_path):
+    cli_cfg, py_cfg = tmp_path / "cli.json", tmp_path / "py.json"
+    strut("tune", str(run_file), "-o", str(cli_cfg))
+    strut_kf.save_config(strut_kf.tune(run_file), py_cfg)
+    assert py_cfg.read_text() == cli_cfg.read_text()
+    assert strut_kf.load_config(cli_cfg)["calibration"]["method"] == "reference"
+    out = tmp_path / "cli.mcap"
+    report = json.loads(
+        strut("fuse", str(run_file), "-o", str(out), "--config", str(cli_cfg), "--json").stdout)
+    py = strut_kf.fuse(strut_kf.read_run(run_file), config=cli_cfg)
+    cli = written_estimates(out)
+    for k, v in cli.items():
+        assert v.tobytes() == np.ascontiguousarray(py[k]).tobytes(), k
+    assert py["report"] == {k: v for k, v in report.items() if k not in NOT_COMPARED}
