@@ -11,9 +11,17 @@ integer nanoseconds). Docstrings with arguments, returns and raised errors are i
 # Every public name of the native module, under its own name: the list is the module's own
 # (``_native.__all__``), not a copy kept here, so a function, flag or error class added in Rust
 # reaches ``strut_kf`` without an edit of this file.
-from strut_kf import _native
+from strut_kf import _native, _types
 from strut_kf._native import *  # noqa: F403
-from strut_kf._native import __version__
-from strut_kf._format import format_table
+from strut_kf._native import __version__ as __version__
+from strut_kf._format import format_table as format_table
+from strut_kf._types import (
+    CalibrationDict as CalibrationDict,
+    ConfigDict as ConfigDict,
+    CountersDict as CountersDict,
+    FuseReport as FuseReport,
+    FuseResult as FuseResult,
+    ProcessNoiseDict as ProcessNoiseDict,
+)
 
-__all__ = sorted([*_native.__all__, "format_table"])
+__all__ = sorted([*_native.__all__, "format_table", *_types.__all__])

@@ -16,11 +16,18 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
 """
 
 import os
-from typing import Literal, Optional, Sequence, TypedDict, Union, overload
+from typing import Optional, Sequence, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from typing_extensions import NotRequired, final
+from typing_extensions import final
+
+from strut_kf._types import (
+    ConfigDict,
+    CountersDict,
+    FuseReport,
+    FuseResult,
+)
 
 __all__ = [
     "reference_errors",
@@ -126,83 +133,10 @@ COUNTER_NAMES: list[str]
 """The names of the filter's counters (the core's ``FusionCounters::NAMES``): the keys of every
 ``counters`` dict."""
 
-class ProcessNoiseDict(TypedDict):
-    """``process_noise`` of a configuration: ``{"model": "paper", "q0_m2ps4"}`` (m²/s⁴ per
-    step) or ``{"model": "physical", "accel_white_psd_m2ps3", "bias_rw_psd_m2ps5"}``."""
 
-    model: Literal["paper", "physical"]
-    q0_m2ps4: NotRequired[float]
-    accel_white_psd_m2ps3: NotRequired[float]
-    bias_rw_psd_m2ps5: NotRequired[float]
 
-class CalibrationDict(TypedDict):
-    """``calibration`` of a configuration written by :func:`tune` / ``strut tune``."""
 
-    method: Literal["reference", "likelihood"]
-    source: NotRequired[str]
-    accel_rate_hz: NotRequired[float]
-    encoder_rate_hz: NotRequired[float]
-    position_std_m: NotRequired[float]
-    coverage_2sigma: NotRequired[float]
-    mean_nis: NotRequired[float]
-    evaluations: int
-    converged: bool
 
-class ConfigDict(TypedDict, total=False):
-    """A fusion configuration: the configuration file's keys and units (docs/cli.md, format
-    version 2). As an argument, missing keys take the paper's values; an unknown key raises
-    InvalidParameterError naming it."""
-
-    format: str
-    version: int
-    process_noise: ProcessNoiseDict
-    r_encoder_m2: float
-    p0_diag: list[float]
-    gate_chi2: Optional[float]
-    dropout_after_s: float
-    max_latency_s: float
-    compliance_s2: float
-    compliance_tau_s: float
-    max_gap_s: float
-    reacquire_after: int
-    jerk_psd_m2ps5: float
-    model_error_m: float
-    accel_full_scale_mps2: float
-    accel_offset_mps2: float
-    encoder_latency_s: float
-    calibration: CalibrationDict
-    notes: list[str]
-
-class CountersDict(TypedDict):
-    """What the filter saw (:data:`COUNTER_NAMES`)."""
-
-    accel_samples: int
-    accel_invalid: int
-    fixes: int
-    gated: int
-    encoder_invalid: int
-    out_of_order: int
-    reinitialised: int
-
-class FuseReport(TypedDict):
-    """The report of a fuse, as ``strut fuse --json`` prints it (accuracy in mm and mm/s)."""
-
-    strut: str
-    config: str
-    tuning: Optional[dict[str, object]]
-    encoder_latency_s: float
-    config_values: ConfigDict
-    accel_offset_mps2: float
-    smooth: bool
-    warnings: list[str]
-    samples: dict[str, int]
-    counters: CountersDict
-    nis_mean: Optional[float]
-    log_likelihood: Optional[float]
-    accuracy: dict[str, Optional[dict[str, float]]]
-    truncated: Optional[str]
-    messages_written: NotRequired[int]
-    error: NotRequired[Optional[str]]
 
 _F64 = NDArray[np.float64]
 
@@ -901,32 +835,6 @@ class StrutFusion:
     def counters(self) -> CountersDict:
         """Counts, one key of :data:`COUNTER_NAMES` each."""
 
-class FuseResult(TypedDict):
-    """What :func:`fuse` returns: one column per estimate (one per accelerometer sample), the
-    filter's scalars, the configuration it ran with and the report of ``strut fuse --json``."""
-
-    t_ns: NDArray[np.uint64]
-    position_m: _F64
-    velocity_mps: _F64
-    accel_bias_mps2: _F64
-    sigma_position_m: _F64
-    sigma_velocity_mps: _F64
-    sigma_accel_bias_mps2: _F64
-    flags: NDArray[np.uint16]
-    innovation_m: _F64
-    innovation_var_m2: _F64
-    nis: _F64
-    smoothed_position_m: NotRequired[_F64]
-    smoothed_velocity_mps: NotRequired[_F64]
-    smoothed_accel_bias_mps2: NotRequired[_F64]
-    smoothed_sigma_position_m: NotRequired[_F64]
-    smoothed_sigma_velocity_mps: NotRequired[_F64]
-    smoothed_sigma_accel_bias_mps2: NotRequired[_F64]
-    log_likelihood: float
-    mean_nis: float
-    counters: CountersDict
-    config: ConfigDict
-    report: FuseReport
 
 @overload
 def fuse(
@@ -1094,7 +1002,7 @@ def reference_errors(
 
 @overload
 def evaluate(
-    est_t_ns: dict[str, object],
+    est_t_ns: Union[FuseResult, dict[str, object]],
     est: "Run",
     ref_t_ns: None = None,
     ref_values: None = None,

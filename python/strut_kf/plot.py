@@ -13,7 +13,7 @@ a function is called; without it the call raises ``ImportError`` saying what to 
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING, Any, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -58,14 +58,15 @@ def _t_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
     return (np.asarray(t_ns, dtype=np.int64) - t0_ns) * 1e-9
 
 
-def _label(est: dict[str, Any], default: str = "KF") -> str:
+def _label(est: Mapping[str, Any], default: str = "KF") -> str:
     """The configuration a :func:`strut_kf.fuse` result ran with (``auto``, ``paper``, a file)."""
     report = est.get("report")
     return str(report["config"]) if isinstance(report, dict) and "config" in report else default
 
 
-def _errors(run: Run, est: dict[str, Any], column: str) -> np.ndarray:
+def _errors(run: Run, est: Mapping[str, Any], column: str) -> np.ndarray:
     """``est[column] − reference`` by the project's one interpolator (NaN where not comparable)."""
+    assert run.reference_t_ns is not None and run.reference_position_m is not None
     return reference_errors(
         est["t_ns"], est[column], run.reference_t_ns, run.reference_position_m,
         ref_valid=run.reference_valid,
@@ -74,7 +75,7 @@ def _errors(run: Run, est: dict[str, Any], column: str) -> np.ndarray:
 
 def fig6(
     run: Run,
-    estimates: Optional[dict[str, Any]] = None,
+    estimates: Optional[Mapping[str, Any]] = None,
     *,
     raw_inertial: bool = True,
     path: Optional[_PathLike] = None,
@@ -93,10 +94,11 @@ def fig6(
     fig, (ax, ax_err) = _figure(2, 1, sharex=True, figsize=(8.0, 6.0))
     if raw_inertial:
         raw = inertial_only(run)
-        ax.plot(_t_s(raw["t_ns"], t0), raw["position_m"] * 1e3, label="raw inertial", lw=1)
+        raw_mm = np.asarray(raw["position_m"], dtype=np.float64) * 1e3
+        ax.plot(_t_s(raw["t_ns"], t0), raw_mm, label="raw inertial", lw=1)
     t = _t_s(est["t_ns"], t0)
     ax.plot(t, est["position_m"] * 1e3, label=f"KF estimate ({_label(est)})", lw=1)
-    if run.reference_t_ns is not None:
+    if run.reference_t_ns is not None and run.reference_position_m is not None:
         ref_t = run.reference_t_ns
         ref_mm = run.reference_position_m * 1e3
         ax.plot(_t_s(ref_t, t0), ref_mm, "--", label="laser reference", lw=1)
@@ -173,7 +175,7 @@ def allan(
     fig, ax = _figure()
     ax.loglog(taus, adev, "o-", ms=3, label="Allan deviation")
     terms: dict[str, Any] = res["terms"]  # type: ignore[assignment]
-    line = {
+    line: dict[str, Callable[[float], Any]] = {
         "velocity_random_walk": lambda v: v / np.sqrt(taus),
         "bias_instability": lambda v: np.full_like(taus, 0.664 * v),
         "rate_random_walk": lambda v: v * np.sqrt(taus / 3.0),
@@ -193,7 +195,7 @@ def allan(
 
 def error_histograms(
     run: Run,
-    estimates: Optional[dict[str, Any]] = None,
+    estimates: Optional[Mapping[str, Any]] = None,
     *,
     bins: int = 60,
     path: Optional[_PathLike] = None,
@@ -213,8 +215,9 @@ def error_histograms(
         ax_p.legend(loc="best")
     ax_p.set_xlabel("position error (µm)")
     ax_p.set_ylabel("samples")
-    if run.truth_t_ns is not None:
-        tv = np.interp(t, run.truth_t_ns.astype(float), run.truth_velocity_mps)
+    if run.truth_t_ns is not None and run.truth_velocity_mps is not None:
+        tv = np.interp(np.asarray(t, dtype=np.float64), run.truth_t_ns.astype(float),
+                       run.truth_velocity_mps)
         ax_v.hist((est["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6, label=_label(est))
         ax_v.hist((pre["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6,
                   label="paper, pre-corrected")

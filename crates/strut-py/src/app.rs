@@ -4,22 +4,11 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
+use strut_io::ReadOptions;
 use strut_io::app::{ConfigChoice, FuseRequest, TuneOptions, fuse_path, report_json, tune_run};
-use strut_io::{Compression, ReadOptions};
 
 use crate::config::{choice_from, json_value, warn_all};
-use crate::error::{PyStrutErr, param_err};
-
-fn compression(name: &str) -> PyResult<Compression> {
-    match name {
-        "zstd" => Ok(Compression::Zstd),
-        "lz4" => Ok(Compression::Lz4),
-        "none" => Ok(Compression::None),
-        other => Err(param_err(format!(
-            "unknown compression {other:?} (known: \"zstd\", \"lz4\", \"none\")"
-        ))),
-    }
-}
+use crate::error::PyStrutErr;
 
 /// Fuses one strut of an MCAP file into another, exactly as `strut fuse INPUT -o OUTPUT` does
 /// with the same options (streaming with bounded memory; with `smooth`, in memory). Returns
@@ -52,7 +41,7 @@ pub fn fuse_file<'py>(
     req.estimate_every = estimate_every;
     req.estimate_block = estimate_block;
     req.accel_block = accel_block;
-    req.compression = self::compression(compression)?;
+    req.compression = crate::convert::compression(compression)?;
     if let Some(g) = max_gap_ns {
         req.max_reference_gap_ns = g;
     }

@@ -254,3 +254,16 @@ pub fn mask(obj: Option<&Bound<'_, PyAny>>, name: &str, n: usize) -> PyResult<Ve
         }
     }
 }
+
+/// The chunk compression named `name` (`"zstd"`, `"lz4"`, `"none"`).
+pub fn compression(name: &str) -> PyResult<strut_io::Compression> {
+    use strut_io::Compression;
+    match name {
+        "zstd" => Ok(Compression::Zstd),
+        "lz4" => Ok(Compression::Lz4),
+        "none" => Ok(Compression::None),
+        other => Err(crate::error::param_err(format!(
+            "unknown compression {other:?} (known: \"zstd\", \"lz4\", \"none\")"
+        ))),
+    }
+}

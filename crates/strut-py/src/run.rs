@@ -5,7 +5,7 @@ use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use strut_io::{Compression, EstimateSample, WriterOptions};
+use strut_io::{EstimateSample, WriterOptions};
 use strut_kf::fusion::flags;
 use strut_kf::run::{AccelStream, PositionStream, Run as CoreRun, Truth};
 use strut_sim::SimConfig;
@@ -393,17 +393,6 @@ pub fn read_run(py: Python<'_>, path: std::path::PathBuf, strut: &str) -> PyResu
     Ok(Run { inner, sim: None })
 }
 
-fn compression(name: &str) -> PyResult<Compression> {
-    match name {
-        "zstd" => Ok(Compression::Zstd),
-        "lz4" => Ok(Compression::Lz4),
-        "none" => Ok(Compression::None),
-        other => Err(param_err(format!(
-            "unknown compression {other:?} (known: \"zstd\", \"lz4\", \"none\")"
-        ))),
-    }
-}
-
 /// The estimates dict of `fuse` as MCAP estimate samples.
 fn estimate_samples(d: &Bound<'_, PyDict>) -> PyResult<Vec<(u64, EstimateSample)>> {
     let get = |k: &str| -> PyResult<Bound<'_, PyAny>> {
@@ -466,7 +455,7 @@ pub fn write_run(
     estimates: Option<&Bound<'_, PyDict>>,
     compression: &str,
 ) -> PyResult<u64> {
-    let opts = WriterOptions::with_compression(self::compression(compression)?);
+    let opts = WriterOptions::with_compression(crate::convert::compression(compression)?);
     let est = estimates.map(estimate_samples).transpose()?;
     let stats = py
         .detach(|| match &est {
