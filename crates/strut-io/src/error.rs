@@ -160,6 +160,14 @@ pub enum IoError {
         /// What is wrong.
         detail: String,
     },
+    /// A ROS 2 bag (or a directory) cannot be read as a run with the mapping given: not a
+    /// bag, a topic or joint that is not there (the message lists what is), a bad mapping.
+    Ros2 {
+        /// The bag, its file or the mapping file.
+        path: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
 }
 
 impl fmt::Display for IoError {
@@ -258,7 +266,7 @@ impl fmt::Display for IoError {
                 crate::schema::CHANNEL_ROLE_KEY,
                 crate::schema::ROLE_DECIMATED
             ),
-            IoError::InvalidInput { path, detail } => {
+            IoError::InvalidInput { path, detail } | IoError::Ros2 { path, detail } => {
                 write!(f, "{}: {detail}", path.display())
             }
         }
@@ -293,7 +301,8 @@ impl IoError {
             | IoError::StrutNotFound { path, .. }
             | IoError::AmbiguousAccel { path, .. }
             | IoError::AmbiguousEstimate { path, .. }
-            | IoError::InvalidInput { path, .. } => path,
+            | IoError::InvalidInput { path, .. }
+            | IoError::Ros2 { path, .. } => path,
         }
     }
 }

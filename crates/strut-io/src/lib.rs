@@ -36,15 +36,18 @@
 pub mod config;
 mod error;
 mod fastjson;
+mod input;
 mod inspect;
 pub mod pipeline;
 mod read;
+pub mod ros2;
 pub mod schema;
 mod sink;
 pub mod synthetic;
 mod write;
 
 pub use error::{IoError, Location};
+pub use input::{Input, InputEvents, InputKind, RunEvents, is_ros2};
 pub use inspect::{Inspection, TopicInfo, inspect};
 pub use read::{
     DuplicatePolicy, Event, ReadOptions, Recording, StrutEvents, events, read_estimates,

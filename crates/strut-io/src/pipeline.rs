@@ -533,9 +533,20 @@ pub fn fuse_file(
 
 /// [`fuse_file`], calling `progress` with the accelerometer samples done so far every 65 536
 /// samples.
-#[allow(clippy::too_many_lines)] // one event loop
 pub fn fuse_file_with_progress(
     input: &Path,
+    output: &Path,
+    opts: &PipelineOptions,
+    progress: &mut dyn FnMut(u64),
+) -> Result<PipelineReport, PipelineError> {
+    fuse_input_with_progress(&crate::Input::run_file(input), output, opts, progress)
+}
+
+/// [`fuse_file_with_progress`] of any [`crate::Input`]: a strut run file (streamed) or a ROS 2
+/// bag (read into memory once, then the same pass over its merged events).
+#[allow(clippy::too_many_lines)] // one event loop
+pub fn fuse_input_with_progress(
+    input: &crate::Input,
     output: &Path,
     opts: &PipelineOptions,
     progress: &mut dyn FnMut(u64),
@@ -562,11 +573,7 @@ pub fn fuse_file_with_progress(
         .with_latency_ns((latency * 1e9).round() as u64);
     let strut = opts.strut.as_str();
     // Decompression and decoding on a second thread (compression on a third).
-    let mut ev = crate::events(
-        input,
-        strut,
-        &ReadOptions::allow_truncated().background(true),
-    )?;
+    let mut ev = input.events(strut, &ReadOptions::allow_truncated().background(true))?;
     // Look ahead to the second accelerometer sample for the rate (the output's layout).
     let mut head: Vec<Event> = Vec::new();
     let mut accel_seen = Vec::new();
@@ -603,7 +610,7 @@ pub fn fuse_file_with_progress(
     let input_label = opts
         .input_label
         .clone()
-        .unwrap_or_else(|| input.display().to_string());
+        .unwrap_or_else(|| input.path().display().to_string());
     write_fuse_metadata(
         &mut w,
         &ev.metadata(),
@@ -667,7 +674,7 @@ pub fn fuse_file_with_progress(
     let last = p.driver.finish();
     p.output(last)?;
     p.flush_refs();
-    rep.truncated = ev.truncated().map(ToString::to_string);
+    rep.truncated = ev.truncated();
     rep.counters = *p.driver.filter().counters();
     rep.mean_nis = p.driver.mean_nis();
     rep.log_likelihood = p.driver.log_likelihood();

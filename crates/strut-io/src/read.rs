@@ -93,6 +93,10 @@ pub(crate) struct ChannelInfo {
     pub role: Option<(String, TopicKind)>,
     /// A `/S/accel` channel marked `strut_kf.role = "decimated"`.
     pub decimated: bool,
+    /// The schema's encoding (empty for a schemaless channel).
+    pub schema_encoding: String,
+    /// The schema's data (a ROS 2 message definition, a JSON schema; empty without one).
+    pub schema_data: Arc<[u8]>,
 }
 
 pub(crate) enum Raw {
@@ -142,11 +146,16 @@ fn record_length_limit(file_len: u64) -> usize {
 }
 
 /// Streams the records of a file in file order; memory is bounded by the largest chunk.
+#[allow(clippy::struct_excessive_bools)] // independent states of the reader
 pub(crate) struct RawReader {
     pub path: PathBuf,
     src: File,
     lr: LinearReader,
     schemas: HashMap<u16, (String, String)>,
+    /// The data of each schema (kept for readers of foreign formats: ROS 2 definitions).
+    schema_data: HashMap<u16, Arc<[u8]>>,
+    /// A reader of a foreign format (ROS 2): no topic is taken as a strut topic.
+    foreign: bool,
     channels: HashMap<u16, Arc<ChannelInfo>>,
     pub bytes_read: u64,
     /// Length of the file when opened: no read request is granted more than what is left,
@@ -173,6 +182,8 @@ impl RawReader {
             src,
             lr: LinearReader::new_with_options(lr_opts),
             schemas: HashMap::new(),
+            schema_data: HashMap::new(),
+            foreign: false,
             channels: HashMap::new(),
             bytes_read: 0,
             file_len,
@@ -182,6 +193,14 @@ impl RawReader {
             last: None,
             seen: Vec::new(),
         })
+    }
+
+    /// A reader that takes no topic as a strut topic (for foreign formats such as ROS 2 bags,
+    /// whose topics may be named anything).
+    pub fn open_foreign(path: &Path, opts: &ReadOptions) -> Result<RawReader, IoError> {
+        let mut r = RawReader::open(path, opts)?;
+        r.foreign = true;
+        Ok(r)
     }
 
     pub fn location(&self) -> Location {
@@ -236,13 +255,19 @@ impl RawReader {
             }
         };
         let _ = id;
-        let role = schema::parse_topic(topic);
+        let role = schema::parse_topic(topic).filter(|_| !self.foreign);
         let mut info = ChannelInfo {
             topic: topic.to_owned(),
             schema_name,
             message_encoding: message_encoding.to_owned(),
             role: role.map(|(s, k)| (s.to_owned(), k)),
             decimated: false,
+            schema_encoding: schema_encoding.clone(),
+            schema_data: self
+                .schema_data
+                .get(&schema_id)
+                .cloned()
+                .unwrap_or_else(|| Arc::from(Vec::new())),
         };
         if let Some((_, kind)) = role {
             let problem = if info.schema_name != kind.schema_name() {
@@ -344,7 +369,10 @@ impl RawReader {
                     };
                     match record {
                         Record::Header(h) => return Some(Ok(Raw::Header { library: h.library })),
-                        Record::Schema { header, .. } => {
+                        Record::Schema { header, data } => {
+                            self.schema_data
+                                .entry(header.id)
+                                .or_insert_with(|| Arc::from(data.into_owned()));
                             self.schemas
                                 .entry(header.id)
                                 .or_insert((header.name, header.encoding));
