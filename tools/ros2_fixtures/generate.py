@@ -12,6 +12,8 @@ OUT_DIR defaults to crates/strut-io/tests/data/ros2/. The files (a few kB each):
                         times; log_time is 2 ms later (the recorder's receive time).
 - odd.mcap              mcap-ros2-support: as imu_joint.mcap but shorter, with two Imu header
                         stamps that go backwards (log_time stays monotonic) and one NaN sample.
+- static.mcap          mcap-ros2-support: the strut at rest for 0.3 s (IMU x: bias 0.02 m/s^2 plus
+                        white noise; joint strut1 constant), for `allan` and `calibrate`.
 - bad_schema.mcap       mcap-ros2-support: /imu registered as sensor_msgs/msg/Imu with a
                         definition that lacks linear_acceleration_covariance.
 - rosbags_bag/          rosbags (a `ros2 bag record`-style directory: metadata.yaml + one
@@ -309,6 +311,14 @@ def main() -> None:
     odd_imu[20][1] = float("nan")
     odd_imu = [tuple(x) for x in odd_imu]
     write_ros2_mcap(out / "odd.mcap", odd_imu, odd_joints, odd_laser, log_times=log_times)
+
+    t_start = T0_S * 1_000_000_000
+    rest_imu = [
+        (t_start + i * 1_000_000, 0.02 + rng.gauss(0.0, 0.05), rng.gauss(0.0, 0.01), G)
+        for i in range(300)
+    ]
+    rest_joints = [(t_start + i * 10_000_000, ["strut1"], [0.1]) for i in range(30)]
+    write_ros2_mcap(out / "static.mcap", rest_imu, rest_joints, [])
 
     write_ros2_mcap(out / "bad_schema.mcap", imu[:5], joints[:2], laser[:1], imu_def=BAD_IMU_DEF)
 

@@ -12,6 +12,7 @@ use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::run::Run;
 
 use crate::common::{CliError, CmdResult, core, num, truncation};
+use crate::input_args::{RosArgs, print_notes};
 
 /// Arguments of `strut allan`.
 #[derive(Debug, Args)]
@@ -27,6 +28,8 @@ pub struct AllanArgs {
     /// Accept a truncated input with exit code 0 instead of 3.
     #[arg(long)]
     pub allow_truncated: bool,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
 /// Arguments of `strut calibrate`.
@@ -46,11 +49,15 @@ pub struct CalibrateArgs {
     /// Accept a truncated input with exit code 0 instead of 3.
     #[arg(long)]
     pub allow_truncated: bool,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
-fn load(path: &Path, strut: &str) -> Result<(Run, Option<String>), CliError> {
-    let (run, t) = strut_io::read_run_with(path, strut, &ReadOptions::allow_truncated())?;
-    Ok((run, t.map(|e| e.to_string())))
+fn load(path: &Path, strut: &str, ros: &RosArgs) -> Result<(Run, Option<String>), CliError> {
+    let input = ros.open(path, Some(strut))?;
+    let r = input.read_run_with(strut, &ReadOptions::allow_truncated())?;
+    print_notes(&input);
+    Ok(r)
 }
 
 /// The accelerometer with invalid samples held at the previous valid value.
@@ -133,7 +140,7 @@ fn print_terms(t: &NoiseTerms) {
 
 /// Runs `allan`.
 pub fn allan(a: &AllanArgs) -> CmdResult {
-    let (run, trunc) = load(&a.input, &a.strut)?;
+    let (run, trunc) = load(&a.input, &a.strut, &a.ros)?;
     let r = allan_of(&run, &a.input, None)?;
     if a.json {
         let obj = serde_json::json!({
@@ -180,7 +187,7 @@ pub fn allan(a: &AllanArgs) -> CmdResult {
 /// Runs `calibrate`.
 #[allow(clippy::too_many_lines)] // steps, then the report
 pub fn calibrate(a: &CalibrateArgs) -> CmdResult {
-    let (run, trunc) = load(&a.input, &a.strut)?;
+    let (run, trunc) = load(&a.input, &a.strut, &a.ros)?;
     let segs = strut_eval::rest_segments(&run, 0.05, 1e-6, 100);
     if segs.is_empty() {
         return Err(CliError::data(format!(

@@ -8,9 +8,9 @@ use clap::Args;
 use strut_io::config::{CalibrationRecord, ConfigFile, config_to_json, read_config_file};
 use strut_io::pipeline::{
     COMPARATOR_PENDING, EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions,
-    PipelineReport, default_strut, estimate_layout, write_fuse_metadata, writer_options,
+    PipelineReport, estimate_layout, write_fuse_metadata, writer_options,
 };
-use strut_io::{ReadOptions, RunWriter};
+use strut_io::{Input, ReadOptions, RunWriter};
 use strut_kf::calibration::{AutoOptions, Calibration, Method, auto};
 use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::metrics::{ErrorStats, compare_to_reference};
@@ -19,6 +19,7 @@ use strut_kf::run::Run;
 
 use crate::WriteArgs;
 use crate::common::{CliError, CmdResult, core, num, progress, stats_json, truncation};
+use crate::input_args::{RosArgs, print_notes};
 
 /// Largest reference gap interpolated across (as the paper's evaluation, strut-eval).
 const MAX_GAP_NS: u64 = strut_eval::REFERENCE_MAX_GAP_NS;
@@ -69,6 +70,8 @@ pub struct FuseArgs {
     pub estimate_block: Option<usize>,
     #[command(flatten)]
     pub write: WriteArgs,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
 fn describe(c: &FusionConfig<f64>) -> String {
@@ -94,9 +97,8 @@ fn describe(c: &FusionConfig<f64>) -> String {
     )
 }
 
-fn read_whole(a: &FuseArgs, strut: &str) -> Result<(Run, Option<String>), CliError> {
-    let (run, trunc) = strut_io::read_run_with(&a.input, strut, &ReadOptions::allow_truncated())?;
-    Ok((run, trunc.map(|e| e.to_string())))
+fn read_whole(input: &Input, strut: &str) -> Result<(Run, Option<String>), CliError> {
+    Ok(input.read_run_with(strut, &ReadOptions::allow_truncated())?)
 }
 
 /// The configuration a fuse runs with, and where it came from.
@@ -118,12 +120,14 @@ pub struct Resolved {
 /// `--config auto|paper|FILE`: the configuration, with `auto` tuned on the run's start.
 fn resolve_config(
     a: &FuseArgs,
+    input: &Input,
     strut: &str,
     whole: &mut Option<(Run, Option<String>)>,
 ) -> Result<Resolved, CliError> {
     // The metadata only: a window of no time reads the first message's record.
     let meta_latency = || {
-        strut_io::pipeline::read_window(&a.input, strut, 0.0)
+        input
+            .read_window(strut, 0.0)
             .map_or(a.latency_s.unwrap_or(0.0), |(r, _)| {
                 r.encoder_latency_s(a.latency_s, None)
             })
@@ -144,12 +148,12 @@ fn resolve_config(
         "auto" => {
             let t0 = Instant::now();
             let (run, read_error) = if a.smooth {
-                let w = read_whole(a, strut)?;
+                let w = read_whole(input, strut)?;
                 let r = w.0.clone();
                 *whole = Some(w);
                 (r, None)
             } else {
-                strut_io::pipeline::read_window(&a.input, strut, AutoOptions::default().window_s)?
+                input.read_window(strut, AutoOptions::default().window_s)?
             };
             let opts = AutoOptions {
                 encoder_latency_s: a.latency_s,
@@ -161,7 +165,7 @@ fn resolve_config(
                 // paper's filter needs no tuning, so the run is still fused and nothing intact
                 // is lost; the stream then reports any read error itself.
                 Err(e) => {
-                    let why = read_error.map_or_else(|| e.to_string(), |r| r.to_string());
+                    let why = read_error.unwrap_or_else(|| e.to_string());
                     eprintln!(
                         "strut: warning: --config auto could not tune on {}: {why}; fusing with the paper's configuration",
                         a.input.display()
@@ -193,7 +197,7 @@ fn resolve_config(
                 calibration,
                 ..
             } = read_config_file(file)?;
-            let (run, _) = strut_io::pipeline::read_window(&a.input, strut, 1.0)?;
+            let (run, _) = input.read_window(strut, 1.0)?;
             if let Some(c) = &calibration {
                 warn_rates(c, &run, &a.input);
             }
@@ -238,18 +242,19 @@ pub fn run(a: &FuseArgs) -> CmdResult {
             a.output.display()
         )));
     }
+    let input = a.ros.open(&a.input, a.strut.as_deref())?;
     let strut = match &a.strut {
         Some(s) => s.clone(),
-        None => default_strut(&a.input)?,
+        None => input.default_strut()?,
     };
     let mut whole: Option<(Run, Option<String>)> = None;
-    let resolved = resolve_config(a, &strut, &mut whole)?;
+    let resolved = resolve_config(a, &input, &strut, &mut whole)?;
     let (cfg, offset, label) = (resolved.config, resolved.offset, resolved.label.clone());
     let t0 = Instant::now();
     let (report, error) = if a.smooth {
         let (run, trunc) = match whole {
             Some(w) => w,
-            None => read_whole(a, &strut)?,
+            None => read_whole(&input, &strut)?,
         };
         (
             smooth(a, run, trunc, &cfg, offset, &label, resolved.latency_s)?,
@@ -257,8 +262,17 @@ pub fn run(a: &FuseArgs) -> CmdResult {
         )
     } else {
         drop(whole);
-        stream(a, strut, cfg, offset, label.clone(), resolved.latency_s)?
+        stream(
+            a,
+            &input,
+            strut,
+            cfg,
+            offset,
+            label.clone(),
+            resolved.latency_s,
+        )?
     };
+    print_notes(&input);
     let elapsed = t0.elapsed().as_secs_f64();
     print_report(a, &report, error.as_deref(), &resolved, elapsed);
     if let Some(e) = &error {
@@ -302,6 +316,7 @@ fn fuse_metadata<'a>(
 /// ended it early (the output then holds everything before it).
 fn stream(
     a: &FuseArgs,
+    input: &Input,
     strut: String,
     cfg: FusionConfig<f64>,
     offset: f64,
@@ -318,7 +333,7 @@ fn stream(
     opts.input_label = Some(a.input.display().to_string());
     opts.config_label = label;
     let pb = progress(&format!("fusing {}", a.input.display()));
-    let r = strut_io::pipeline::fuse_file_with_progress(&a.input, &a.output, &opts, &mut |n| {
+    let r = strut_io::pipeline::fuse_input_with_progress(input, &a.output, &opts, &mut |n| {
         pb.set_position(n);
     });
     pb.finish_and_clear();

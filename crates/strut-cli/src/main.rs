@@ -9,7 +9,9 @@ mod common;
 mod demo;
 mod eval_family;
 mod fuse;
+mod import_cmd;
 mod info;
+mod input_args;
 mod plot;
 mod simulate;
 mod tune_cmd;
@@ -109,6 +111,9 @@ enum Command {
     /// Summarise any MCAP file: topics, rates, duration, gaps, invalid samples, struts.
     #[command(after_long_help = EXIT_CODES)]
     Info(info::InfoArgs),
+    /// Import a recording of another format (CSV) into a strut run file.
+    #[command(after_long_help = EXIT_CODES)]
+    Import(import_cmd::ImportArgs),
     /// The main job: the paper's accuracy table on the digital twin (Monte-Carlo over seeds),
     /// the data and plots of its Fig. 6 and Fig. 7.
     #[command(after_long_help = EXIT_CODES)]
@@ -153,6 +158,7 @@ fn main() -> ExitCode {
         Command::Calibrate(a) => allan_cmd::calibrate(&a),
         Command::Allan(a) => allan_cmd::allan(&a),
         Command::Info(a) => info::run(&a),
+        Command::Import(a) => import_cmd::run(&a),
         Command::Demo(a) => demo::run(&a),
         Command::EvalFamily(a) => eval_family::run(&a),
         Command::BenchGen(a) => simulate::bench_gen(&a),

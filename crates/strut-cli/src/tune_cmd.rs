@@ -11,6 +11,7 @@ use strut_io::config::{CalibrationRecord, ConfigFile, config_file_to_json, write
 use strut_kf::calibration::{CalibrateOptions, Method, calibrate};
 
 use crate::common::{CliError, CmdResult, core, truncation};
+use crate::input_args::{RosArgs, print_notes};
 
 /// Arguments of `strut tune`.
 #[derive(Debug, Args)]
@@ -40,6 +41,8 @@ pub struct TuneArgs {
     /// Print the result as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
 /// Runs `tune`.
@@ -52,11 +55,13 @@ pub fn run(a: &TuneArgs) -> CmdResult {
             "--latency-s must be a finite number >= 0, got {l}"
         )));
     }
+    let input = a.ros.open(&a.input, a.strut.as_deref())?;
     let strut = match &a.strut {
         Some(s) => s.clone(),
-        None => strut_io::pipeline::default_strut(&a.input)?,
+        None => input.default_strut()?,
     };
-    let (run, trunc) = strut_io::read_run_with(&a.input, &strut, &ReadOptions::allow_truncated())?;
+    let (run, trunc) = input.read_run_with(&strut, &ReadOptions::allow_truncated())?;
+    print_notes(&input);
     if run.accel.len() < 100 || run.encoder.len() < 10 {
         return Err(CliError::data(format!(
             "{}: strut {strut}: too short to tune on ({} accelerometer samples, {} encoder fixes; at least 100 and 10 needed)",
@@ -176,5 +181,5 @@ pub fn run(a: &TuneArgs) -> CmdResult {
             }
         }
     }
-    Ok(truncation(trunc.map(|e| e.to_string()), a.allow_truncated))
+    Ok(truncation(trunc, a.allow_truncated))
 }

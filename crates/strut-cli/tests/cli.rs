@@ -581,3 +581,220 @@ fn tune_writes_a_configuration_that_fuse_applies_and_best_is_refused() {
         &["auto", "strut tune"],
     );
 }
+
+/// A committed test file of strut-io (ROS 2 bags, CSV files).
+fn io_data(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../strut-io/tests/data")
+        .join(rel)
+}
+
+/// The flags that map the ROS 2 fixtures onto a strut.
+const ROS_MAP: [&str; 8] = [
+    "--accel-topic",
+    "/imu",
+    "--accel-axis",
+    "x",
+    "--encoder-topic",
+    "/joint_states",
+    "--joint",
+    "strut1",
+];
+
+/// Runs `args`, expects exit 0 and one JSON object on stdout; the object and stderr.
+fn json_ok(args: &[&str]) -> (serde_json::Value, String) {
+    let o = strut(args);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{stdout}\n{err}");
+    (serde_json::from_str(&stdout).unwrap(), err)
+}
+
+fn with_map<'a>(args: &[&'a str]) -> Vec<&'a str> {
+    let mut v = args.to_vec();
+    v.extend_from_slice(&ROS_MAP);
+    v
+}
+
+#[test]
+fn every_reading_command_reads_a_ros2_bag() {
+    let d = dir("ros2");
+    let bag = io_data("ros2/imu_joint.mcap");
+    let rest = io_data("ros2/static.mcap");
+    let out = d.join("fused.mcap");
+    let (rep, err) = json_ok(&with_map(&[
+        "fuse",
+        s(&bag),
+        "-o",
+        s(&out),
+        "--config",
+        "paper",
+        "--json",
+        "--reference-topic",
+        "/laser",
+    ]));
+    assert_eq!(rep["samples"]["accel"], 200);
+    assert_eq!(rep["samples"]["encoder"], 40);
+    assert_eq!(rep["samples"]["reference"], 20);
+    assert!(rep["accuracy"]["position_mm"]["n"].as_u64().unwrap() > 100);
+    assert!(
+        err.contains("10 encoder messages did not carry the joint"),
+        "{err}"
+    );
+    // The smoothed path reads the bag too.
+    let o = strut(&with_map(&[
+        "fuse",
+        s(&bag),
+        "-o",
+        s(&out),
+        "--config",
+        "paper",
+        "--smooth",
+        "--json",
+    ]));
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let o = strut(&with_map(&[
+        "tune",
+        s(&bag),
+        "--max-evaluations",
+        "20",
+        "--json",
+    ]));
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let cfg = d.join("cal.json");
+    let o = strut(&with_map(&["calibrate", s(&rest), "-o", s(&cfg)]));
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(cfg.exists());
+    let (rep, _) = json_ok(&with_map(&["allan", s(&rest), "--json"]));
+    assert!(!rep["points"].as_array().unwrap().is_empty());
+    let o = strut(&with_map(&["info", s(&io_data("ros2/split_bag"))]));
+    let (stdout, _) = text(&o);
+    assert_eq!(code(&o), 0, "{stdout}");
+    assert!(stdout.contains("split_bag_1.mcap") && stdout.contains("accelerometer: 200 samples"));
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn ros2_bad_input_has_clear_messages() {
+    let d = dir("ros2-bad");
+    let bag = io_data("ros2/imu_joint.mcap");
+    let out = d.join("o.mcap");
+    // No mapping: the topics and the flags to map them.
+    let o = strut(&["fuse", s(&bag), "-o", s(&out)]);
+    fails(
+        &o,
+        1,
+        &["ROS 2 bag", "--accel-topic", "/imu (sensor_msgs/msg/Imu)"],
+    );
+    // The wrong type on a topic.
+    let mut args = with_map(&["allan", s(&bag)]);
+    args[3] = "/joint_states";
+    fails(
+        &strut(&args),
+        1,
+        &[
+            "sensor_msgs/msg/JointState",
+            "the decoder expects sensor_msgs/msg/Imu",
+        ],
+    );
+    // A missing joint lists the joints.
+    let mut args = with_map(&["allan", s(&bag)]);
+    let n = args.len();
+    args[n - 1] = "strut7";
+    fails(&strut(&args), 1, &["strut7", "base, strut1"]);
+    // Stamps going backwards: counted, or an error with --strict.
+    let odd = io_data("ros2/odd.mcap");
+    let o = strut(&with_map(&["allan", s(&odd)]));
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(err.contains("2 accelerometer samples dropped"), "{err}");
+    fails(
+        &strut(&with_map(&["allan", s(&odd), "--strict"])),
+        1,
+        &["/imu", "time went backwards"],
+    );
+    // A folder that is not a bag.
+    fails(&strut(&["info", s(&d)]), 1, &["metadata.yaml"]);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn import_csv_then_the_commands_read_the_run() {
+    let d = dir("import");
+    let out = d.join("adxl.mcap");
+    let (rep, _) = json_ok(&[
+        "import",
+        "csv",
+        s(&io_data("csv/klipper_adxl345.csv")),
+        "-o",
+        s(&out),
+        "--format",
+        "klipper",
+        "--accel-column",
+        "accel_z",
+        "--encoder-csv",
+        s(&io_data("csv/encoder_mm.csv")),
+        "--position-unit",
+        "mm",
+        "--json",
+    ]);
+    assert_eq!(rep["samples"]["accel"], 320);
+    assert_eq!(rep["samples"]["encoder"], 50);
+    let o = strut(&["allan", s(&out), "--json"]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let o = strut(&["info", s(&out)]);
+    let (stdout, _) = text(&o);
+    assert!(
+        stdout.contains("/strut/accel_block") && stdout.contains("import.accel_unit = mm/s2"),
+        "{stdout}"
+    );
+    // Text where a number belongs: line and column named, the partial output removed.
+    let bad = d.join("bad.mcap");
+    fails(
+        &strut(&[
+            "import",
+            "csv",
+            s(&io_data("csv/daq_text.csv")),
+            "-o",
+            s(&bad),
+        ]),
+        1,
+        &["line 4, column accel", "\"n/a\"", "was removed"],
+    );
+    assert!(!bad.exists());
+    // The odd DAQ file: counted notes, and --strict refuses its out-of-order row.
+    let odd = io_data("csv/daq_odd.csv");
+    let o = strut(&[
+        "import",
+        "csv",
+        s(&odd),
+        "-o",
+        s(&bad),
+        "--position-column",
+        "Position",
+    ]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(
+        err.contains("2 NaN or infinite") && err.contains("1 rows dropped"),
+        "{err}"
+    );
+    fails(
+        &strut(&["import", "csv", s(&odd), "-o", s(&bad), "--strict"]),
+        1,
+        &["line 15", "went backwards"],
+    );
+    fails(
+        &strut(&[
+            "import",
+            "csv",
+            s(&odd),
+            "-o",
+            s(&bad),
+            "--accel-column",
+            "acc",
+        ]),
+        2,
+        &["no column \"acc\"", "time, accel, position"],
+    );
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -222,10 +222,16 @@ impl Input {
         }
     }
 
-    /// [`inspect`] of every MCAP file of the input (one, or each file of a bag directory).
+    /// [`inspect`] of every MCAP file of the input ([`inspect_recording`]).
     pub fn inspect(&self) -> Result<Vec<Inspection>, IoError> {
-        recording_files(&self.path)?.iter().map(inspect).collect()
+        inspect_recording(&self.path)
     }
+}
+
+/// [`inspect`] of every MCAP file of a recording: one file, or each file of a bag directory in
+/// its `metadata.yaml`'s order. Needs no mapping.
+pub fn inspect_recording(path: &Path) -> Result<Vec<Inspection>, IoError> {
+    recording_files(path)?.iter().map(inspect).collect()
 }
 
 /// An error of the strut reader on a file that turns out to be a ROS 2 bag says how to map it.

@@ -34,6 +34,7 @@
 //! parsing is exact too (without it, parsing may be off by one ulp).
 
 pub mod config;
+pub mod csv_import;
 mod error;
 mod fastjson;
 mod input;
@@ -47,7 +48,7 @@ pub mod synthetic;
 mod write;
 
 pub use error::{IoError, Location};
-pub use input::{Input, InputEvents, InputKind, RunEvents, is_ros2};
+pub use input::{Input, InputEvents, InputKind, RunEvents, inspect_recording, is_ros2};
 pub use inspect::{Inspection, TopicInfo, inspect};
 pub use read::{
     DuplicatePolicy, Event, ReadOptions, Recording, StrutEvents, events, read_estimates,

@@ -56,9 +56,9 @@ pub fn recording_files(path: &Path) -> Result<Vec<PathBuf>, IoError> {
         return Err(bag_err(
             path,
             format!(
-                "a directory without {METADATA_FILE} is not one recording (a `ros2 bag record` \
-                 directory has one); name a run's .mcap file or a bag directory (folders of runs \
-                 are not read as a batch yet)"
+                "a directory, not a regular file: without {METADATA_FILE} it is not one \
+                 recording (a `ros2 bag record` directory has one); name a run's .mcap file or a \
+                 bag directory (folders of runs are not read as a batch yet)"
             ),
         ));
     }
