@@ -20,7 +20,7 @@ cd "$(dirname "$0")/../fuzz"
 secs="${SECONDS_PER_TARGET:-60}"
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-  targets=(read_bytes read_mutated json_messages fusion_ops)
+  targets=(read_bytes read_mutated json_messages fusion_ops ros2_cdr csv_import)
 fi
 # -O: fuzz the release build users run (overflow checks off, as in `cargo build --release`);
 # mcap 0.26 has unchecked length arithmetic that only panics with overflow checks on (F8,

@@ -14,7 +14,8 @@
 - daq_text.csv         a column of text where numbers belong (line 4, column accel).
 - daq_counts.csv       time in ms, acceleration in g, position in encoder counts.
 - daq_iso.csv          ISO 8601 times.
-Deterministic (fixed seed).
+It also writes them (the first 2 kB of each) as the seeds of the csv_import fuzz target
+(fuzz/seeds/csv_import/). Deterministic (fixed seed).
 """
 
 import random
@@ -78,6 +79,12 @@ def main() -> None:
     )
     for p in sorted(out.iterdir()):
         print(f"{p.name}: {p.stat().st_size} bytes")
+    # The seeds of the csv_import fuzz target: the same files (the Klipper one cut short).
+    seeds = root / "fuzz/seeds/csv_import"
+    seeds.mkdir(parents=True, exist_ok=True)
+    for p in sorted(out.iterdir()):
+        data = p.read_bytes()
+        (seeds / p.name).write_bytes(data[:2048])
 
 
 if __name__ == "__main__":

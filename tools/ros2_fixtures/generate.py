@@ -23,6 +23,9 @@ OUT_DIR defaults to crates/strut-io/tests/data/ros2/. The files (a few kB each):
                         a metadata.yaml listing them (written here, in rosbag2's layout).
 - expected.json         the values written, for the Rust tests to compare against.
 
+It also writes the seeds of the `ros2_cdr` fuzz target (fuzz/seeds/ros2_cdr/): one message of each
+type read back from the files above with the `mcap` package, behind the target's selector byte.
+
 The motion: the strut extends p(t) = A sin(2 pi f t), A = 5 mm, f = 2 Hz; the IMU's x axis points
 along the strut, so linear_acceleration.x = p''(t) + noise, y = small cross-axis noise,
 z = 9.80665 m/s^2 (gravity, the IMU's z points up). Deterministic (fixed seed).
@@ -363,6 +366,32 @@ def main() -> None:
     for p in sorted(out.rglob("*")):
         if p.is_file():
             print(f"{p.relative_to(out)}: {p.stat().st_size} bytes")
+    write_fuzz_seeds(out, root / "fuzz/seeds/ros2_cdr")
+
+
+def write_fuzz_seeds(data: Path, seeds: Path) -> None:
+    """One CDR payload of each type, prefixed by the ros2_cdr target's selector byte."""
+    from mcap.reader import make_reader
+
+    seeds.mkdir(parents=True, exist_ok=True)
+    selector = {
+        "sensor_msgs/msg/Imu": 0,
+        "sensor_msgs/msg/JointState": 1,
+        "std_msgs/msg/Float64": 2,
+        "std_msgs/msg/Float64MultiArray": 3,
+    }
+    found = {}
+    for f in [data / "imu_joint.mcap", data / "rosbags_bag/rosbags_bag.mcap"]:
+        with f.open("rb") as fh:
+            for schema, _channel, message in make_reader(fh).iter_messages():
+                if schema is not None and schema.name not in found:
+                    found[schema.name] = message.data
+    for name, payload in sorted(found.items()):
+        short = name.rsplit("/", 1)[-1].lower()
+        (seeds / short).write_bytes(bytes([selector[name]]) + payload)
+        # The same type with the schema-check bit, its definition as the payload.
+        print(f"seed {short}: {len(payload) + 1} bytes")
+    (seeds / "imu_definition").write_bytes(bytes([4]) + IMU_DEF.encode())
 
 
 if __name__ == "__main__":
