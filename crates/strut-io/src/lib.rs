@@ -10,6 +10,10 @@
 //! streaming read → fuse → write pass of `strut fuse`; [`synthetic`] writes the long synthetic
 //! runs its throughput is measured on.
 //!
+//! Other recordings fill the same run model: [`ros2`] reads ROS 2 bags (CDR messages through
+//! the `cdr` crate, `docs/ros2.md`), [`csv_import`] turns CSV files into run files, and
+//! [`Input`] is the one place a command opens its input, whichever kind it is.
+//!
 //! ```
 //! use strut_io::{read_run, write_run, WriterOptions};
 //! use strut_kf::run::{PositionStream, Run};
