@@ -196,7 +196,12 @@ fn write_csv(path: &Path) {
         let t = i as f64 * 1e-4;
         let a = (t * std::f64::consts::TAU).sin() * 0.2;
         if i % 10 == 0 {
-            writeln!(f, "{t:.4},{a:.6},{:.7}", 0.001 * (t * std::f64::consts::TAU).sin()).expect("write");
+            writeln!(
+                f,
+                "{t:.4},{a:.6},{:.7}",
+                0.001 * (t * std::f64::consts::TAU).sin()
+            )
+            .expect("write");
         } else {
             writeln!(f, "{t:.4},{a:.6},").expect("write");
         }

@@ -195,7 +195,7 @@ impl fmt::Display for PositionUnit {
 fn parse_decimal_scaled(cell: &str, scale: i128) -> Result<i128, String> {
     let s = cell.trim();
     let bad = || format!("{s:?} is not a number");
-    if s.contains(['e', 'E']) {
+    if s.bytes().any(|b| b == b'e' || b == b'E') {
         let v: f64 = s.parse().map_err(|_| bad())?;
         let x = v * scale as f64;
         if !x.is_finite() || x.abs() > 9.0e27 {
@@ -224,7 +224,12 @@ fn parse_decimal_scaled(cell: &str, scale: i128) -> Result<i128, String> {
     v = v.checked_mul(scale).ok_or_else(bad)?;
     // The fraction: `k` digits resolve one unit of `scale` (a power of ten); the next digit
     // rounds half up.
-    let k = scale.to_string().len() - 1;
+    let mut k = 0;
+    let mut p = scale;
+    while p >= 10 {
+        p /= 10;
+        k += 1;
+    }
     let (head, tail) = frac.split_at(frac.len().min(k));
     let mut f: i128 = 0;
     for b in head.bytes() {
