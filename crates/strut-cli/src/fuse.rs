@@ -4,13 +4,14 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use strut_io::app::{ConfigChoice, FuseOutcome, FuseRequest, fuse_path, method_text, report_json};
+use strut_io::app::{ConfigChoice, FuseOutcome, FuseRequest, fuse_input, method_text, report_json};
 use strut_io::pipeline::COMPARATOR_PENDING;
 use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::metrics::ErrorStats;
 
 use crate::WriteArgs;
 use crate::common::{CliError, CmdResult, progress, truncation};
+use crate::input_args::{RosArgs, print_notes};
 
 /// Arguments of `strut fuse`.
 #[derive(Debug, Args)]
@@ -58,6 +59,8 @@ pub struct FuseArgs {
     pub estimate_block: Option<usize>,
     #[command(flatten)]
     pub write: WriteArgs,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
 fn describe(c: &FusionConfig<f64>) -> String {
@@ -94,10 +97,12 @@ pub fn run(a: &FuseArgs) -> CmdResult {
     req.estimate_block = a.estimate_block;
     req.accel_block = a.write.block;
     req.compression = a.write.compression.into();
+    let input = a.ros.open(&a.input, a.strut.as_deref())?;
     let pb = progress(&format!("fusing {}", a.input.display()));
-    let out = fuse_path(&req, &mut |n| pb.set_position(n));
+    let out = fuse_input(&input, &req, &mut |n| pb.set_position(n));
     pb.finish_and_clear();
     let out = out?;
+    print_notes(&input);
     for w in &out.resolved.warnings {
         eprintln!("strut: warning: {}: {w}", a.input.display());
     }

@@ -10,6 +10,7 @@ use strut_io::app::{TuneOptions, tune_run};
 use strut_io::config::{config_file_to_json, write_config_file};
 
 use crate::common::{CliError, CmdResult, truncation};
+use crate::input_args::{RosArgs, print_notes};
 
 /// Arguments of `strut tune`.
 #[derive(Debug, Args)]
@@ -39,6 +40,8 @@ pub struct TuneArgs {
     /// Print the result as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
 /// Runs `tune`: the decisions are [`strut_io::app::tune_run`]'s; this reads, prints and writes.
@@ -50,11 +53,13 @@ pub fn run(a: &TuneArgs) -> CmdResult {
             "--latency-s must be a finite number >= 0, got {l}"
         )));
     }
+    let input = a.ros.open(&a.input, a.strut.as_deref())?;
     let strut = match &a.strut {
         Some(s) => s.clone(),
-        None => strut_io::pipeline::default_strut(&a.input)?,
+        None => input.default_strut()?,
     };
-    let (run, trunc) = strut_io::read_run_with(&a.input, &strut, &ReadOptions::allow_truncated())?;
+    let (run, trunc) = input.read_run_with(&strut, &ReadOptions::allow_truncated())?;
+    print_notes(&input);
     let mut opts = TuneOptions::default();
     opts.encoder_latency_s = a.latency_s;
     opts.max_evaluations = a.max_evaluations;
@@ -131,5 +136,5 @@ pub fn run(a: &TuneArgs) -> CmdResult {
             }
         }
     }
-    Ok(truncation(trunc.map(|e| e.to_string()), a.allow_truncated))
+    Ok(truncation(trunc, a.allow_truncated))
 }

@@ -34,10 +34,10 @@ use crate::config::{
 };
 use crate::error::IoError;
 use crate::pipeline::{
-    EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions, PipelineReport, default_strut,
-    estimate_layout, read_window, write_fuse_metadata, writer_options,
+    EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions, PipelineReport, estimate_layout,
+    write_fuse_metadata, writer_options,
 };
-use crate::{Compression, ReadOptions, RunWriter};
+use crate::{Compression, Input, ReadOptions, RunWriter};
 
 /// Seconds of the run read to learn its rates and metadata when nothing is tuned.
 const META_WINDOW_S: f64 = 1.0;
@@ -233,7 +233,7 @@ fn resolve(
     run: &Run,
     choice: &ConfigChoice,
     latency_s: Option<f64>,
-    read_error: Option<&IoError>,
+    read_error: Option<&str>,
 ) -> Result<Resolved, AppError> {
     check_latency(latency_s)?;
     let t0 = Instant::now();
@@ -294,7 +294,7 @@ fn resolve(
                 // paper's filter needs no tuning, so the run is still fused and nothing intact
                 // is lost; a stream then reports any read error itself.
                 Err(e) => {
-                    let why = read_error.map_or_else(|| e.to_string(), ToString::to_string);
+                    let why = read_error.map_or_else(|| e.to_string(), str::to_owned);
                     Ok(Resolved {
                         config: FusionConfig::paper(),
                         accel_offset_mps2: 0.0,
@@ -321,9 +321,19 @@ pub fn resolve_for_file(
     choice: &ConfigChoice,
     latency_s: Option<f64>,
 ) -> Result<Resolved, AppError> {
+    resolve_for_input(&Input::run_file(input), strut, choice, latency_s)
+}
+
+/// [`resolve_for_file`] of any [`Input`] (a strut run file or a ROS 2 bag).
+pub fn resolve_for_input(
+    input: &Input,
+    strut: &str,
+    choice: &ConfigChoice,
+    latency_s: Option<f64>,
+) -> Result<Resolved, AppError> {
     check_latency(latency_s)?;
-    let (window, read_error) = read_window(input, strut, choice.window_s())?;
-    resolve(&window, choice, latency_s, read_error.as_ref())
+    let (window, read_error) = input.read_window(strut, choice.window_s())?;
+    resolve(&window, choice, latency_s, read_error.as_deref())
 }
 
 /// A request to fuse one strut of a file (`strut fuse`, `strut_kf.fuse_file`).
@@ -409,6 +419,16 @@ pub fn fuse_path(
     req: &FuseRequest,
     progress: &mut dyn FnMut(u64),
 ) -> Result<FuseOutcome, AppError> {
+    fuse_input(&Input::run_file(&req.input), req, progress)
+}
+
+/// [`fuse_path`] of an opened [`Input`] (a strut run file, or a ROS 2 bag with its mapping);
+/// `req.input` is then only the name the output's metadata and the messages give it.
+pub fn fuse_input(
+    input: &Input,
+    req: &FuseRequest,
+    progress: &mut dyn FnMut(u64),
+) -> Result<FuseOutcome, AppError> {
     check_latency(req.encoder_latency_s)?;
     if req.estimate_every == 0 {
         return Err(AppError::Usage(
@@ -423,16 +443,15 @@ pub fn fuse_path(
     }
     let strut = match &req.strut {
         Some(s) => s.clone(),
-        None => default_strut(&req.input)?,
+        None => input.default_strut()?,
     };
     if req.smooth {
-        let (run, truncated) =
-            crate::read_run_with(&req.input, &strut, &ReadOptions::allow_truncated())?;
+        let (run, truncated) = input.read_run_with(&strut, &ReadOptions::allow_truncated())?;
         let resolved = resolve_for_run(&run, &req.config, req.encoder_latency_s)?;
         let t0 = Instant::now();
         let fused = fuse_resolved(&run, &resolved, true)?;
         let mut report = report_of_run(&run, &fused, req.max_reference_gap_ns);
-        report.truncated = truncated.map(|e| e.to_string());
+        report.truncated = truncated;
         report.messages = write_smoothed(req, run, &fused, &resolved)?;
         return Ok(FuseOutcome {
             report,
@@ -441,7 +460,7 @@ pub fn fuse_path(
             elapsed_s: t0.elapsed().as_secs_f64(),
         });
     }
-    let resolved = resolve_for_file(&req.input, &strut, &req.config, req.encoder_latency_s)?;
+    let resolved = resolve_for_input(input, &strut, &req.config, req.encoder_latency_s)?;
     let mut opts = PipelineOptions::new(strut, resolved.config, req.max_reference_gap_ns);
     opts.accel_offset_mps2 = resolved.accel_offset_mps2;
     opts.encoder_latency_s = resolved.encoder_latency_s;
@@ -453,7 +472,7 @@ pub fn fuse_path(
     opts.config_label.clone_from(&resolved.label);
     let t0 = Instant::now();
     let (report, error) =
-        match crate::pipeline::fuse_file_with_progress(&req.input, &req.output, &opts, progress) {
+        match crate::pipeline::fuse_input_with_progress(input, &req.output, &opts, progress) {
             Ok(rep) => (rep, None),
             Err(PipelineError::Input { error, report }) => (*report, Some(error.to_string())),
             Err(e) => return Err(AppError::Pipeline(Box::new(e))),
