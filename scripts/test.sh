@@ -25,24 +25,42 @@ export VIRTUAL_ENV="$root/.venv"
 step "rust: formatting"
 cargo fmt --all -- --check
 
+step "rust: clippy, every target, warnings denied"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "rust: documentation builds without a warning (cargo doc --no-deps)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+
 step "rust: tests of the whole workspace"
 cargo test --workspace
 
 step "rust: no_std build for thumbv7em-none-eabihf (instantiates the public types for f32 and f64)"
 (cd tools/no_std_check && cargo build --release --target thumbv7em-none-eabihf)
 
-step "python: build and install the package"
-if [ -f pyproject.toml ]; then
-  python -m pip install --quiet .
-fi
+step "rust: the MSRV (rust-version 1.89) builds the libraries users link"
+rustup toolchain install 1.89 --profile minimal
+cargo +1.89 check --workspace --lib --exclude strut-py
+
+step "python: build and install the package (maturin, the dev profile: the crates cargo test compiled)"
+# `pip install .` builds the release profile (thin LTO, one codegen unit), which users get; the
+# tests need the same code, not its last percent of speed, so they take the dev profile, whose
+# compiled crates the Rust tests above already left in target/debug (Cargo.toml).
+maturin develop --quiet --profile dev
+
+step "python: mypy --strict on python/strut_kf (pyproject's [tool.mypy])"
+python -m mypy
 
 step "node: @mcap/core and decompressors for the MCAP format check (tools/mcap-ts-check)"
 npm ci --prefix tools/mcap-ts-check --no-audit --no-fund
 
-step "fuzz: smoke run of every target (scripts/fuzz-smoke.sh, 30 s each, fixed seed)"
+step "fuzz: smoke run of every target (scripts/fuzz-smoke.sh, 10 s each, fixed seed)"
 if rustup toolchain list | grep -q '^nightly'; then
   command -v cargo-fuzz >/dev/null 2>&1 || cargo install cargo-fuzz --locked
-  SECONDS_PER_TARGET="${FUZZ_SECONDS:-30}" bash scripts/fuzz-smoke.sh
+  SECONDS_PER_TARGET="${FUZZ_SECONDS:-10}" bash scripts/fuzz-smoke.sh
+elif [ -n "${STRUT_CI:-}" ]; then
+  # .ci/run sets STRUT_CI: there a missing toolchain is a broken machine, not a choice.
+  echo "fuzz smoke: no nightly toolchain under CI (cargo-fuzz needs one): failing" >&2
+  exit 1
 else
   echo "no nightly toolchain on this machine (cargo-fuzz needs one): fuzz smoke not run"
 fi

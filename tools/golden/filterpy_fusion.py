@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Golden vectors for the fusion filter (crates/strut-kf/tests/fusion_golden.rs).
+"""Golden vectors for the fusion filter (crates/strut-kf/tests/all/fusion_golden.rs).
 
 A direct filterpy implementation of the paper's filter (Sec. IV) in the closed-loop form the
 project uses: full state [p, v, c] with the measured acceleration as control input,

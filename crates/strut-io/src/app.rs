@@ -344,7 +344,7 @@ pub struct FuseRequest {
     pub input: PathBuf,
     /// The output MCAP (never the input itself).
     pub output: PathBuf,
-    /// The strut (default: [`default_strut`]).
+    /// The strut (default: [`crate::pipeline::default_strut`]).
     pub strut: Option<String>,
     /// The configuration.
     pub config: ConfigChoice,

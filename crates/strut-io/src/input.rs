@@ -35,7 +35,7 @@ pub enum InputKind {
     Ros2,
 }
 
-/// A command's input (see the [module docs](self)).
+/// A command's input (see the module docs of `strut_io::input`).
 #[derive(Debug)]
 pub struct Input {
     path: PathBuf,

@@ -29,7 +29,7 @@
 //!   `P_mj · r/s` — so `P_mm` stays positive however small `r` is against `P_mm` — and the other
 //!   entries as `P_ij − k_i P_jm`. Only unique entries are stored, so `P` is exactly symmetric.
 //!   The results agree with [`KalmanFilter::update_unit`] (Joseph form) to better than 1e-12
-//!   relative over 10⁵ steps (measured: 7e-14 on the paper's model; `tests/bank_equivalence.rs`).
+//!   relative over 10⁵ steps (measured: 7e-14 on the paper's model; `tests/all/bank_equivalence.rs`).
 //! - **Missing measurements**: a NaN `z` leaves that filter's state as predicted (its gain is
 //!   zero; the lane is not branched on).
 //!

@@ -42,7 +42,7 @@
 //! `max_i |l_i(pose) − l_i|` is at most the tolerance ([`FK_TOLERANCE_F64_M`] = 1e-12 m or
 //! [`FK_TOLERANCE_F32_M`] = 2e-5 m by default), then refuses a pose whose Jacobian is
 //! singular. From the previous pose of a 10 kHz trajectory it needs 1–2 iterations
-//! (`tests/hexapod.rs`, `docs/hexapod.md`).
+//! (`tests/all/hexapod.rs`, `docs/hexapod.md`).
 //!
 //! ## Pose covariance
 //!

@@ -1,11 +1,11 @@
 //! Python bindings of strut-kf: the extension module `strut_kf._native`.
 //!
-//! Bindings only — argument conversion ([`convert`]), GIL release, error mapping ([`error`]).
+//! Bindings only — argument conversion (`convert`), GIL release, error mapping ([`error`]).
 //! Every function calls the Rust API of `strut_kf` (the batch loops are
 //! `strut_kf::batch`); the binding holds no logic of its own.
 //!
 //! `KalmanFilter` supports `N` = 1…9 states and `M` = 1…6 measurement dimensions, each size
-//! pair a monomorphised core filter chosen at run time ([`dispatch`]).
+//! pair a monomorphised core filter chosen at run time (`dispatch`).
 
 mod app;
 mod config;

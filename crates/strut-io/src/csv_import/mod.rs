@@ -3,7 +3,7 @@
 //! command then reads the MCAP file.
 //!
 //! Rows are split by `csv_core` (the `csv` crate's parser) one at a time, with the importer's own
-//! line count ([`records`]), and written with [`RunWriter`] as they come (two files are merged
+//! line count (`records`), and written with [`RunWriter`] as they come (two files are merged
 //! in time order on the fly), so memory does not grow with the file.
 //!
 //! What odd rows get, deliberately (each counted in [`ImportReport`]):

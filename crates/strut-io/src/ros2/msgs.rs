@@ -1,5 +1,5 @@
 //! The ROS 2 message types the reader decodes, as plain serde structs for the `cdr` crate, with
-//! the field list each expects of its schema record (checked by [`super::msgdef`]).
+//! the field list each expects of its schema record (checked by `msgdef`).
 //!
 //! Decoding is bounded: [`decode`] gives `cdr` a size limit of the message's length, and every
 //! `string` is read as a CDR sequence of octets ([`CdrString`]; the same bytes on the wire), so a
@@ -189,7 +189,7 @@ pub enum MsgType {
 }
 
 /// A field list: `(type, name)` of each field, types as the reader normalises them
-/// ([`super::msgdef::normalise_type`]).
+/// (`msgdef::normalise_type`).
 pub type Fields = &'static [(&'static str, &'static str)];
 
 const HEADER: Fields = &[("Time", "stamp"), ("string", "frame_id")];

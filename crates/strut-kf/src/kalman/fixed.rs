@@ -39,7 +39,7 @@
 //! The numbers agree with [`predict`](KalmanFilter::predict) + [`update_unit`](KalmanFilter::update_unit)
 //! (Joseph form) to rounding: `P`, the gain and `s` to 1e-12 relative, `x` to 1e-10 (its
 //! acceleration entry amplifies the rounding of the innovation by its large gain) over 10⁵
-//! paper-model steps, `tests/kalman_fixed.rs`. One
+//! paper-model steps, `tests/all/kalman_fixed.rs`. One
 //! difference: the two-call path also rejects a *predicted* covariance that lost definiteness
 //! to rounding; here only the committed posterior is tested (it is what the filter keeps).
 
