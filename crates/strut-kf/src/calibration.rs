@@ -10,9 +10,16 @@
 //!    Nelder–Mead in log space over every parameter, minimising
 //!    - [`calibrate`], with a reference: the STD of the *forward* position error against the
 //!      reference (never the smoothed error: `--smooth` uses the same configuration);
-//!    - [`auto`], or [`calibrate`] without a reference: the negative innovation
-//!      log-likelihood, on a window at the start of the run (≤ 60 s, within a budget of
-//!      filter steps).
+//!    - [`auto`], or [`calibrate`] without a reference, on a window at the start of the run
+//!      (≤ 60 s, within a budget of filter steps, the accelerometer averaged to 1 kHz first,
+//!      see `decimated`), in three stages: the drive (k, τ; the latency when unknown) by the
+//!      **held-out error** of the encoder ([`holdout_rms_m`]: a third of the fixes, in
+//!      stretches of 0.1 s, predicted from the accelerometer alone), scanned over 8
+//!      frequencies × 3 dampings; then R and the jerk PSD by the innovation likelihood with the
+//!      drive fixed, kept only if the held-out error grows by ≤ 10 %; then the drive again by
+//!      the held-out error. The likelihood alone does not identify the drive: a one-step
+//!      innovation hardly depends on it, and it picked a rigid drive with a fast bias, or a
+//!      4 Hz drive for an 11 Hz one (docs/fusion.md).
 //! 2. **Noise scale.** Q, R and P0 are scaled together by the mean NIS. Scaling all three by
 //!    one factor leaves every gain, so every estimate, unchanged (to rounding) and divides the
 //!    NIS by it: the NIS mean becomes 1 and the filter's own P its honest share of σ.
@@ -33,7 +40,7 @@ use alloc::vec::Vec;
 use nalgebra::ComplexField;
 
 use crate::error::{Error, Result};
-use crate::fusion::{FusionConfig, ProcessNoise, flags};
+use crate::fusion::{FusionConfig, ProcessNoise, StrutFusion, flags};
 use crate::metrics::for_each_reference_error;
 use crate::offline::{FuseOptions, FusedRun, fuse_run};
 use crate::run::Run;
@@ -58,15 +65,25 @@ const REFERENCE_TOL: (f64, f64) = (1e-9, 1e-3);
 /// When a likelihood search has converged: its log-likelihoods agree to 0.01 nats plus 10⁻⁴
 /// of their size.
 const LIKELIHOOD_TOL: (f64, f64) = (1e-2, 1e-4);
+/// The coordinates of [`auto`]'s second stage: R and the jerk PSD, by likelihood.
+const NOISE_FREE: [bool; N_LOG] = [false, false, true, false, false, true];
+/// How much larger a held-out mean squared error the second stage may leave.
+const HOLDOUT_SLACK: f64 = 1.1;
+/// Most passes of that stage.
+const NOISE_EVALUATIONS: usize = 40;
+/// When a held-out search has converged: its mean squared errors agree to 0.1 % (or
+/// 10⁻¹⁸ m²).
+const HOLDOUT_TOL: (f64, f64) = (1e-18, 1e-3);
 /// Damping ratio the scan assumes (τ = 2ζ/ω_n).
 const SCAN_DAMPING: f64 = 0.05;
+/// Damping ratios of the held-out scan: its error has a narrow, curved valley in (k, τ), and
+/// a start at the wrong damping ends on the bound `ζ = 1` (631 against 136 µm of held-out
+/// error on `soft11`, ζ = 0.2).
+const HOLDOUT_SCAN_DAMPING: [f64; 3] = [0.02, 0.1, 0.4];
 /// The coordinates of a reference tuning: every one.
 const ALL_FREE: [bool; N_LOG] = [true; N_LOG];
-/// The coordinates of a likelihood tuning: the drive (k, τ), the jerk PSD and R. The white
-/// noise stays at what the accelerometer's own sample-to-sample spread shows and the bias
-/// random walk at a MEMS part's: without a reference the likelihood trades them against the
-/// structure (a fast bias explains the deflection as well as the drive does).
-const LIKELIHOOD_FREE: [bool; N_LOG] = [false, false, true, true, true, true];
+/// The coordinates of a held-out tuning: the drive (k, τ) (and the latency, when unknown).
+const HOLDOUT_FREE: [bool; N_LOG] = [false, false, false, true, true, false];
 /// Encoder latencies of the coarse scan, s.
 const SCAN_LATENCY_S: [f64; 4] = [0.0, 0.5e-3, 1.0e-3, 2.0e-3];
 /// Largest latency the search considers, s.
@@ -233,8 +250,8 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
         &w,
         latency,
         opts.max_evaluations,
-        &objective_w(&w, max_gap_ns),
-        f64::INFINITY,
+        Objective::Fused(&objective_w(&w, max_gap_ns)),
+        REFERENCE_BOUNDS,
         REFERENCE_TOL,
         ALL_FREE,
     )?;
@@ -250,9 +267,10 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
     Ok(cal)
 }
 
-/// The default configuration of `strut fuse` (`auto`): tuned by innovation likelihood on a
-/// window at the start of the run (see the module docs), with the uncalibrated model-error
-/// prior. Needs no reference; a reference in the run is not used.
+/// The default configuration of `strut fuse` (`auto`): the drive tuned by the held-out
+/// error of the encoder, the noise by innovation likelihood, on a window at the start of the
+/// run (see the module docs), with the uncalibrated model-error prior. Needs no reference; a
+/// reference in the run is not used. [`Method::Likelihood`] names it (no reference).
 ///
 /// # Errors
 /// As [`calibrate`].
@@ -264,13 +282,13 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
         });
     }
     let mut w = window(
-        run,
+        &decimated(run, LIKELIHOOD_RATE_HZ),
         opts.window_s,
         opts.budget_samples,
         opts.max_evaluations,
     )?;
     w.reference = None;
-    let objective = |fused: &FusedRun| -fused.log_likelihood;
+    let held = holdout_mask(&w);
     let latency = opts
         .encoder_latency_s
         .or_else(|| run.encoder_latency_meta_s());
@@ -280,13 +298,65 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
         &w,
         latency,
         opts.max_evaluations,
-        &objective,
-        r_max,
-        LIKELIHOOD_TOL,
-        LIKELIHOOD_FREE,
+        Objective::HoldOut(&held),
+        Bounds {
+            r_max,
+            max_damping: MAX_UNCALIBRATED_DAMPING,
+            scan_damping: &HOLDOUT_SCAN_DAMPING,
+        },
+        HOLDOUT_TOL,
+        HOLDOUT_FREE,
     )?;
+    // The noise of the motion model and of the encoder (jerk PSD, R), the drive and the
+    // latency now fixed: by innovation likelihood, which measures them (one-step prediction
+    // is what they govern) where it cannot measure the drive.
+    let objective = |fused: &FusedRun| -fused.log_likelihood;
+    let o = Objective::Fused(&objective);
+    let v0 = eval(&w, &search.point, o);
+    let noise = refine(
+        &w,
+        (v0, search.point),
+        false,
+        NOISE_EVALUATIONS,
+        o,
+        LIKELIHOOD_TOL,
+        NOISE_FREE,
+    );
+    // The held-out error has the last word: the likelihood's choice stands only where it
+    // predicts the held-out fixes about as well (it may trade the drive's τ against the
+    // noise, as it traded the drive against the bias).
+    let h0 = eval(&w, &search.point, Objective::HoldOut(&held));
+    let h1 = eval(&w, &noise.point, Objective::HoldOut(&held));
+    let mut evaluations = search.evaluations + noise.evaluations + 3;
+    let point = if h1 <= h0 * HOLDOUT_SLACK {
+        // The drive again, by the held-out error, with the new noise: the best τ moves with
+        // the jerk PSD (it sets how much of the accelerometer's noise reaches `d`).
+        let again = refine(
+            &w,
+            (h1, noise.point),
+            search.latency_tuned,
+            NOISE_EVALUATIONS,
+            Objective::HoldOut(&held),
+            HOLDOUT_TOL,
+            HOLDOUT_FREE,
+        );
+        evaluations += again.evaluations;
+        again.point
+    } else {
+        search.point
+    };
+    let search = Searched {
+        point,
+        latency_tuned: search.latency_tuned,
+        evaluations,
+        converged: search.converged && noise.converged,
+    };
     let span = span_s(&w);
-    let mut cal = finish(&w, search, Method::Likelihood, span)?;
+    // The noise scale at the run's own rate (its NIS is what the fuse reports).
+    let end = w.accel.t_ns.last().map_or(0, |t| t + 1);
+    let mut full = run.window(end);
+    full.reference = None;
+    let mut cal = finish(&full, search, Method::Likelihood, span)?;
     let defl = UNCALIBRATED_DEFLECTION_SHARE * rms_deflection(&w, &cal.config);
     let spread = structure_spread(&w, &cal)?;
     cal.evaluations += ALTERNATIVE_FREQ_HZ.len();
@@ -301,12 +371,16 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
 /// The start of `run` that `budget_samples` allow for `max_evaluations` passes (plus the
 /// scan), at most `window_s` long (the whole run when it fits).
 fn window(run: &Run, window_s: f64, budget_samples: f64, max_evaluations: usize) -> Result<Run> {
-    let passes = (max_evaluations + SCAN_FREQ_HZ.len() * SCAN_LATENCY_S.len()) as f64;
+    let passes = (max_evaluations
+        + SCAN_FREQ_HZ.len() * HOLDOUT_SCAN_DAMPING.len() * SCAN_LATENCY_S.len()
+        + 2 * NOISE_EVALUATIONS) as f64;
     let dt = run.accel_period_s().ok_or(Error::TooShort {
         needed: 2,
         got: run.accel.len(),
     })?;
-    let budget_s = budget_samples / passes * dt;
+    // Every encoder fix costs a filter step too.
+    let steps_per_s = 1.0 / dt + run.encoder_period_s().map_or(0.0, |p| 1.0 / p);
+    let budget_s = budget_samples / passes / steps_per_s;
     let window_s = window_s.min(budget_s);
     let t0 = run.accel.t_ns.first().copied().unwrap_or(0);
     let end = t0.saturating_add(if window_s.is_finite() {
@@ -319,6 +393,73 @@ fn window(run: &Run, window_s: f64, budget_samples: f64, max_evaluations: usize)
     } else {
         run.window(end)
     })
+}
+
+/// Accelerometer rate a likelihood tuning runs at, Hz: faster streams are averaged in blocks
+/// down to it first (see [`decimated`]).
+const LIKELIHOOD_RATE_HZ: f64 = 1000.0;
+
+/// `run` with its accelerometer averaged in blocks of `⌊rate/rate_hz⌋` samples (the invalid
+/// and the out-of-range ones left out), stamped at the mean time of the samples averaged; the
+/// run itself when it is not faster than `rate_hz`. Every parameter a tuning fits is a
+/// continuous-time one (PSDs, `1/ω_n²`, τ, latency) or the encoder's, and the average of `n`
+/// white samples over `n·T` has the same PSD as one over `T`, so what is tuned on the averaged
+/// run carries over to the full rate; the block's low-pass (sinc, −0.5 % at a tenth of the
+/// block rate) leaves the drive modes worth modelling alone. At 20 kHz this makes a tuning
+/// window of a budget 20× longer: a 2 s window (the rest at the start of a run) identifies
+/// nothing.
+fn decimated(run: &Run, rate_hz: f64) -> Run {
+    let n = run
+        .accel_period_s()
+        .map_or(1, |dt| (1.0 / (dt * rate_hz)) as usize);
+    if n < 2 {
+        return run.clone();
+    }
+    let a = &run.accel;
+    let blocks = a.len().div_ceil(n);
+    let mut t_ns = Vec::with_capacity(blocks);
+    let mut accel_mps2 = Vec::with_capacity(blocks);
+    let mut valid = Vec::with_capacity(blocks);
+    for (ts, (xs, vs)) in a
+        .t_ns
+        .chunks(n)
+        .zip(a.accel_mps2.chunks(n).zip(a.valid.chunks(n)))
+    {
+        let t0 = ts[0];
+        let (mut sx, mut st, mut k) = (0.0, 0.0, 0usize);
+        for ((t, x), v) in ts.iter().zip(xs).zip(vs) {
+            if *v && x.is_finite() && x.abs() <= crate::fusion::DEFAULT_ACCEL_FULL_SCALE_MPS2 {
+                sx += x;
+                st += (t - t0) as f64;
+                k += 1;
+            }
+        }
+        let t = if k > 0 {
+            t0 + ComplexField::round(st / k as f64) as u64
+        } else {
+            ts[ts.len() / 2]
+        };
+        // Strictly after the previous block (its samples all lie before this one's).
+        let t = t.max(t_ns.last().map_or(0, |p: &u64| p + 1));
+        t_ns.push(t);
+        accel_mps2.push(if k > 0 { sx / k as f64 } else { f64::NAN });
+        valid.push(k > 0);
+    }
+    Run {
+        strut: run.strut.clone(),
+        accel: crate::run::AccelStream {
+            t_ns,
+            accel_mps2,
+            cross_y_mps2: None,
+            cross_z_mps2: None,
+            temperature_c: None,
+            valid,
+        },
+        encoder: run.encoder.clone(),
+        reference: run.reference.clone(),
+        truth: None,
+        metadata: run.metadata.clone(),
+    }
 }
 
 fn budget_window(run: &Run, budget_samples: f64, max_evaluations: usize) -> Result<Run> {
@@ -366,11 +507,34 @@ fn structure_spread(run: &Run, cal: &Calibration) -> Result<f64> {
 struct Point {
     cfg: FusionConfig<f64>,
     latency_s: f64,
-    /// Largest encoder variance the search may set, m² (likelihood tuning only: without a
-    /// reference the likelihood would otherwise explain the deflection the encoder misses as
-    /// encoder noise, and pick a rigid drive).
-    r_max: f64,
+    bounds: Bounds,
 }
+
+/// Bounds of a search beyond those every search keeps (see [`from_vec`]).
+#[derive(Debug, Clone, Copy)]
+struct Bounds {
+    /// Largest encoder variance the search may set, m² (without a reference the search
+    /// would otherwise explain the deflection the encoder misses as encoder noise, and pick a
+    /// rigid drive).
+    r_max: f64,
+    /// Largest damping ratio of the drive, `ζ = τ·ω_n/2`.
+    max_damping: f64,
+    /// Damping ratios of the coarse scan.
+    scan_damping: &'static [f64],
+}
+
+/// The bounds of a reference tuning: none beyond the common ones.
+const REFERENCE_BOUNDS: Bounds = Bounds {
+    r_max: f64::INFINITY,
+    max_damping: f64::INFINITY,
+    scan_damping: &[SCAN_DAMPING],
+};
+
+/// Largest damping ratio of the drive a tuning without a reference considers: a critically
+/// damped drive. A drive train is a lightly damped structure; without the bound the held-out
+/// search can pair a stiff drive with τ of 0.1 s, a slow deflection that trades against the
+/// velocity over a short gap and leaves millimetres of error.
+const MAX_UNCALIBRATED_DAMPING: f64 = 1.0;
 
 struct Searched {
     point: Point,
@@ -436,21 +600,119 @@ fn k_of_hz(f: f64) -> f64 {
     1.0 / (w * w)
 }
 
-/// Evaluates one point: the objective of the forward pass, ∞ where it fails.
-fn eval(run: &Run, p: &Point, objective: &dyn Fn(&FusedRun) -> f64) -> f64 {
+/// What a search minimises.
+#[derive(Clone, Copy)]
+enum Objective<'a> {
+    /// A function of the forward pass over the run (reference error, −log-likelihood).
+    Fused(&'a dyn Fn(&FusedRun) -> f64),
+    /// The mean squared error of the encoder fixes held out of the run, predicted
+    /// ([`holdout_mse`]).
+    HoldOut(&'a [bool]),
+}
+
+/// Evaluates one point: the objective, ∞ where the filter fails.
+fn eval(run: &Run, p: &Point, objective: Objective<'_>) -> f64 {
     if p.cfg.validate().is_err() {
         return f64::INFINITY;
     }
-    let opts = FuseOptions {
-        smooth: false,
-        encoder_latency_s: p.latency_s,
-    };
-    match fuse_run(run, &p.cfg, &opts) {
-        Ok(f) => {
-            let v = objective(&f);
-            if v.is_finite() { v } else { f64::INFINITY }
+    let v = match objective {
+        Objective::Fused(f) => {
+            let opts = FuseOptions {
+                smooth: false,
+                encoder_latency_s: p.latency_s,
+            };
+            fuse_run(run, &p.cfg, &opts).map_or(f64::INFINITY, |fused| f(&fused))
         }
-        Err(_) => f64::INFINITY,
+        Objective::HoldOut(held) => holdout_mse(run, &p.cfg, p.latency_s, held),
+    };
+    if v.is_finite() { v } else { f64::INFINITY }
+}
+
+/// The held-out criterion [`auto`] tunes the drive by, on a whole run: the RMS error (m) of
+/// the encoder fixes held out ([`HOLDOUT_S`] of every [`HOLDOUT_EVERY_S`]) as `cfg` predicts
+/// them from the accelerometer (averaged to 1 kHz as `auto` does), with `latency_s` removed
+/// from the encoder's stamps. ∞ where the filter fails.
+pub fn holdout_rms_m(run: &Run, cfg: &FusionConfig<f64>, latency_s: f64) -> f64 {
+    let d = decimated(run, LIKELIHOOD_RATE_HZ);
+    ComplexField::sqrt(holdout_mse(&d, cfg, latency_s, &holdout_mask(&d)))
+}
+
+/// Length of one stretch of encoder fixes [`holdout_mse`] holds out, s.
+const HOLDOUT_S: f64 = 0.1;
+/// One stretch is held out every this many seconds.
+const HOLDOUT_EVERY_S: f64 = 0.3;
+
+/// Which of `run`'s encoder fixes [`holdout_mse`] holds out: those in the last
+/// [`HOLDOUT_S`] of every [`HOLDOUT_EVERY_S`] (a third of the fixes, in both moves and
+/// dwells).
+fn holdout_mask(run: &Run) -> Vec<bool> {
+    let t0 = run.encoder.t_ns.first().copied().unwrap_or(0);
+    let every = (HOLDOUT_EVERY_S * 1e9) as u64;
+    let keep = ((HOLDOUT_EVERY_S - HOLDOUT_S) * 1e9) as u64;
+    run.encoder
+        .t_ns
+        .iter()
+        .map(|&t| (t - t0) % every >= keep)
+        .collect()
+}
+
+/// The mean squared error (m²) of the encoder's fixes marked in `held`, each predicted by the
+/// filter from the accelerometer alone since the last fix it was given: `p + d` at the fix's
+/// time (less `latency_s`), the motor's position the encoder reads. The other fixes are
+/// applied as usual.
+///
+/// This is what identifies the drive without a reference. A one-step innovation hardly
+/// depends on it (the deflection changes little in one encoder interval, and a fast bias can
+/// follow what it leaves), so the innovation likelihood cannot tell a soft drive from a rigid
+/// one. Over 0.1 s without the encoder, a drive model that is wrong by `Δk` mispredicts the
+/// motor by `Δk` times the change of the end's acceleration, while the bias and the scale
+/// factor move the prediction by only `Δc·t²/2` and `Δs·Δv·t` — the same criterion as a
+/// calibration against a reference, with the motor standing in for the laser over short gaps.
+fn holdout_mse(run: &Run, cfg: &FusionConfig<f64>, latency_s: f64, held: &[bool]) -> f64 {
+    let Ok(mut f) = StrutFusion::new(*cfg) else {
+        return f64::INFINITY;
+    };
+    let latency_ns = ComplexField::round(latency_s * 1e9) as u64;
+    let enc = &run.encoder;
+    let compliant = cfg.compliance_s2 > 0.0;
+    let (mut sse, mut n) = (0.0, 0usize);
+    let mut fix = |f: &mut StrutFusion<f64>, j: usize| {
+        let (z, t) = (enc.position_m[j], enc.t_ns[j].saturating_sub(latency_ns));
+        if !enc.valid[j] || !z.is_finite() {
+            return;
+        }
+        if held[j] {
+            if f.is_initialised()
+                && f.time_ns().is_some_and(|now| t >= now)
+                && f.advance_to(t).is_ok()
+            {
+                let x = f.state();
+                let e = z - x[0] - if compliant { x[3] } else { 0.0 };
+                sse += e * e;
+                n += 1;
+            }
+        } else {
+            let _ = f.fix_encoder(t, z);
+        }
+    };
+    let enc_t = |j: usize| enc.t_ns[j].saturating_sub(latency_ns);
+    let mut j = 0usize;
+    for (i, &t) in run.accel.t_ns.iter().enumerate() {
+        while j < enc.len() && enc_t(j) < t {
+            fix(&mut f, j);
+            j += 1;
+        }
+        let a = run.accel.accel_mps2[i];
+        let _ = f.step_accel(t, if run.accel.valid[i] { a } else { f64::NAN });
+        while j < enc.len() && enc_t(j) == t {
+            fix(&mut f, j);
+            j += 1;
+        }
+    }
+    if n == 0 {
+        f64::INFINITY
+    } else {
+        sse / n as f64
     }
 }
 
@@ -506,9 +768,11 @@ fn from_vec(base: &Point, v: &[f64], with_latency: bool) -> Point {
         accel_white_psd: e(v[0].clamp(lw0 - span, lw0 + span)),
         bias_rw_psd: e(v[1]).clamp(MIN_BIAS_RW_PSD, MAX_BIAS_RW_PSD),
     };
-    cfg.r_encoder_m2 = e(v[2]).clamp(MIN_R_M2, base.r_max.max(MIN_R_M2));
+    cfg.r_encoder_m2 = e(v[2]).clamp(MIN_R_M2, base.bounds.r_max.max(MIN_R_M2));
     cfg.compliance_s2 = e(v[3]);
-    cfg.compliance_tau_s = e(v[4]).min(0.1);
+    // τ = 2ζ/ω_n = 2ζ·√k.
+    let tau_max = 2.0 * base.bounds.max_damping * ComplexField::sqrt(cfg.compliance_s2);
+    cfg.compliance_tau_s = e(v[4]).min(0.1).min(tau_max);
     cfg.jerk_psd_m2ps5 = e(v[5]).clamp(MIN_JERK_PSD, MAX_JERK_PSD);
     let latency_s = if with_latency {
         (v[N_LOG] * 1e-3).clamp(0.0, MAX_TUNED_LATENCY_S)
@@ -518,7 +782,7 @@ fn from_vec(base: &Point, v: &[f64], with_latency: bool) -> Point {
     Point {
         cfg,
         latency_s,
-        r_max: base.r_max,
+        bounds: base.bounds,
     }
 }
 
@@ -527,8 +791,8 @@ fn search(
     run: &Run,
     latency: Option<f64>,
     max_evaluations: usize,
-    objective: &dyn Fn(&FusedRun) -> f64,
-    r_max: f64,
+    objective: Objective<'_>,
+    bounds: Bounds,
     (f_abs_tol, f_rel_tol): (f64, f64),
     free: [bool; N_LOG],
 ) -> Result<Searched> {
@@ -551,29 +815,53 @@ fn search(
         Point {
             cfg: start,
             latency_s: latency.unwrap_or(0.0),
-            r_max,
+            bounds,
         },
     );
     let mut evals = 0;
     for &f in &SCAN_FREQ_HZ {
-        for &l in lat_scan {
-            let mut cfg = start;
-            cfg.compliance_s2 = k_of_hz(f);
-            cfg.compliance_tau_s = 2.0 * SCAN_DAMPING / (2.0 * core::f64::consts::PI * f);
-            let p = Point {
-                cfg,
-                latency_s: latency.unwrap_or(l),
-                r_max,
-            };
-            let v = eval(run, &p, objective);
-            evals += 1;
-            if v < best.0 {
-                best = (v, p);
+        for &zeta in bounds.scan_damping {
+            for &l in lat_scan {
+                let mut cfg = start;
+                cfg.compliance_s2 = k_of_hz(f);
+                cfg.compliance_tau_s = 2.0 * zeta / (2.0 * core::f64::consts::PI * f);
+                let p = Point {
+                    cfg,
+                    latency_s: latency.unwrap_or(l),
+                    bounds,
+                };
+                let v = eval(run, &p, objective);
+                evals += 1;
+                if v < best.0 {
+                    best = (v, p);
+                }
             }
         }
     }
-    let with_latency = latency.is_none();
-    let base = best.1;
+    let mut s = refine(
+        run,
+        best,
+        latency.is_none(),
+        max_evaluations.saturating_sub(evals),
+        objective,
+        (f_abs_tol, f_rel_tol),
+        free,
+    );
+    s.evaluations += evals;
+    Ok(s)
+}
+
+/// Nelder–Mead from `(value, base)` over the coordinates `free` (and the latency, in ms, when
+/// `with_latency`), within `budget` passes.
+fn refine(
+    run: &Run,
+    (base_value, base): (f64, Point),
+    with_latency: bool,
+    budget: usize,
+    objective: Objective<'_>,
+    (f_abs_tol, f_rel_tol): (f64, f64),
+    free: [bool; N_LOG],
+) -> Searched {
     let full = to_vec(&base, with_latency);
     // The coordinates searched (the others stay at the start's values).
     let idx: Vec<usize> = (0..full.len()).filter(|&i| i >= N_LOG || free[i]).collect();
@@ -590,25 +878,24 @@ fn search(
         v
     };
     let f = |x: &[f64]| eval(run, &from_vec(&base, &expand(x), with_latency), objective);
-    let budget = max_evaluations.saturating_sub(evals).max(x0.len() + 2);
+    let budget = budget.max(x0.len() + 2);
     let tol = Tolerance {
         x: 2e-3,
         f_abs: f_abs_tol,
         f_rel: f_rel_tol,
     };
     let nm = nelder_mead(&f, &x0, &steps, tol, budget);
-    evals += nm.evaluations;
-    let point = if nm.value <= best.0 {
+    let point = if nm.value <= base_value {
         from_vec(&base, &expand(&nm.x), with_latency)
     } else {
         base
     };
-    Ok(Searched {
+    Searched {
         point,
         latency_tuned: with_latency,
-        evaluations: evals,
+        evaluations: nm.evaluations,
         converged: nm.converged,
-    })
+    }
 }
 
 /// Stages 2 and 4: the noise scale from the mean NIS, then no gate.

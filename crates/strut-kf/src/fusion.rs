@@ -655,6 +655,12 @@ pub struct StrutFusion<T: RealField + Copy> {
     accel_prior: Option<(u64, SVector<T, STATES>, SMatrix<T, STATES, STATES>)>,
     cache_dt_ns: u64,
     cache: Model<T>,
+    /// Measurement form, before the first fix: the sum and count of the valid accelerometer
+    /// samples, and the last sample interval (ns) — the strut at rest, their mean is the
+    /// initial correction `c` (see [`Self::fix_encoder`]).
+    pre_sum: T,
+    pre_n: u32,
+    pre_dt_ns: u64,
 }
 
 impl<T: RealField + Copy> StrutFusion<T> {
@@ -676,6 +682,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
             accel_prior: None,
             cache_dt_ns: 0,
             cache: (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros()),
+            pre_sum: T::zero(),
+            pre_n: 0,
+            pre_dt_ns: 0,
         })
     }
 
@@ -734,6 +743,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.last_fix_ns = None;
         self.initialised = false;
         self.flags = flags::UNINITIALISED;
+        self.pre_sum = T::zero();
+        self.pre_n = 0;
+        self.pre_dt_ns = 0;
         Ok(())
     }
 
@@ -913,10 +925,48 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 self.measure_accel(before, t_ns, accel_mps2);
             }
         } else {
+            if valid && self.measurement_form() && self.counters.fixes == 0 {
+                self.pre_sum += accel_mps2;
+                self.pre_n = self.pre_n.saturating_add(1);
+                if let Some(t0) = self.t_ns {
+                    self.pre_dt_ns = t_ns - t0;
+                }
+            }
             self.t_ns = Some(t_ns);
         }
         self.a_held = a_new;
         Ok(self.estimate())
+    }
+
+    /// The correction `c` the first fix starts from, and what to add to its P0 entry (see
+    /// [`Self::fix_encoder`]).
+    ///
+    /// In the measurement form the strut is taken at rest (a = 0), so `c` starts as minus the
+    /// mean of the samples before the fix, and P0 of `c` grows by that mean's variance,
+    /// `accel_white_psd/(n·T)`. Taken as 0 with the tight P0 when the first fix came before
+    /// the first sample, the error (gravity on the incline) stayed in `c` for seconds, `a`
+    /// carried the opposite offset and the deflection `k·a` with it (250 µm on
+    /// `inclined_compliant`, seed 2). Otherwise (the control form, a re-initialisation) `c` is
+    /// kept.
+    fn initial_correction(&self) -> (T, T) {
+        if !(self.measurement_form() && self.counters.fixes == 0) {
+            return (self.kf.x()[2], T::zero());
+        }
+        if self.pre_n == 0 {
+            // No sample yet: `c` is unknown to the full scale, and the first sample measures it.
+            let fs = self.cfg.accel_full_scale_mps2;
+            return self
+                .a_held
+                .map_or((T::zero(), fs * fs), |a| (-a, T::zero()));
+        }
+        let n = c::<T>(f64::from(self.pre_n));
+        let var = match self.cfg.process_noise {
+            ProcessNoise::Physical {
+                accel_white_psd, ..
+            } if self.pre_dt_ns > 0 => accel_white_psd / (n * c::<T>(self.pre_dt_ns as f64 * 1e-9)),
+            _ => T::zero(),
+        };
+        (-self.pre_sum / n, var)
     }
 
     /// Applies an encoder fix: the strut extension `position_m` (m) measured at `t_ns` (ns).
@@ -937,19 +987,18 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         if !self.initialised {
             // First fix (or the first after a long gap): position from the encoder, velocity
-            // zero, the bias kept (zero on a new filter), P0.
-            // In the measurement form the strut is taken at rest (a = 0), so the correction
-            // starts as minus the measured acceleration (gravity on an incline, the bias).
-            let c0 = if self.measurement_form() && self.counters.fixes == 0 {
-                -self.a_held.unwrap_or_else(T::zero)
-            } else {
-                self.kf.x()[2]
-            };
+            // zero, the bias kept (zero on a new filter; in the measurement form minus the mean
+            // measured acceleration, gravity on an incline and the bias), P0.
+            let (c0, pc_extra) = self.initial_correction();
             let x0 = SVector::<T, STATES>::new(position_m, T::zero(), c0, T::zero(), T::zero());
             if self.counters.fixes > 0 {
                 self.flags |= flags::REINITIALISED;
             }
-            self.kf.set_state(x0, Self::p0(&self.cfg))?;
+            let mut p0 = Self::p0(&self.cfg);
+            if pc_extra.is_finite() {
+                p0[(2, 2)] += pc_extra;
+            }
+            self.kf.set_state(x0, p0)?;
             self.initialised = true;
             self.t_ns = Some(self.t_ns.map_or(t_ns, |t| t.max(t_ns)));
             self.last_fix_ns = Some(t_ns);
