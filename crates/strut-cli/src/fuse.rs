@@ -11,7 +11,7 @@ use strut_io::pipeline::{
     PipelineReport, default_strut, estimate_layout, write_fuse_metadata, writer_options,
 };
 use strut_io::{ReadOptions, RunWriter};
-use strut_kf::calibration::{AutoOptions, Calibration, Method, auto};
+use strut_kf::calibration::{AutoOptions, Calibration, Method, auto_or_paper};
 use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::metrics::{ErrorStats, compare_to_reference};
 use strut_kf::offline::{FuseOptions, fuse_run};
@@ -138,7 +138,7 @@ fn resolve_config(
             tuning_s: 0.0,
         }),
         "best" => Err(CliError::usage(
-            "--config best was renamed: use --config auto (tuned on this run by innovation likelihood), \
+            "--config best was renamed: use --config auto (tuned on this run without a reference), \
              or `strut tune CAL.mcap -o machine.json` then --config machine.json (see CHANGELOG.md)",
         )),
         "auto" => {
@@ -155,34 +155,27 @@ fn resolve_config(
                 encoder_latency_s: a.latency_s,
                 ..AutoOptions::default()
             };
-            let cal = match auto(&run, &opts) {
-                Ok(c) => c,
-                // Too little to tune on (a short run, or a broken message early on): the
-                // paper's filter needs no tuning, so the run is still fused and nothing intact
-                // is lost; the stream then reports any read error itself.
-                Err(e) => {
-                    let why = read_error.map_or_else(|| e.to_string(), |r| r.to_string());
-                    eprintln!(
-                        "strut: warning: --config auto could not tune on {}: {why}; fusing with the paper's configuration",
-                        a.input.display()
-                    );
-                    return Ok(Resolved {
-                        config: FusionConfig::paper(),
-                        offset: 0.0,
-                        label: "paper (auto could not tune)".to_owned(),
-                        latency_s: run.encoder_latency_s(a.latency_s, None),
-                        tuning: None,
-                        tuning_s: t0.elapsed().as_secs_f64(),
-                    });
-                }
+            // The library decides (as for Python): auto, or the paper's filter where auto
+            // cannot tune, so that the run is still fused and nothing intact is lost; the
+            // stream then reports any read error itself.
+            let d = auto_or_paper(&run, &opts);
+            let label = if let Some(e) = &d.fallback {
+                let why = read_error.map_or_else(|| e.to_string(), |r| r.to_string());
+                eprintln!(
+                    "strut: warning: --config auto could not tune on {}: {why}; fusing with the paper's configuration",
+                    a.input.display()
+                );
+                "paper (auto could not tune)"
+            } else {
+                "auto"
             };
             Ok(Resolved {
-                config: cal.config,
+                config: d.config,
                 offset: 0.0,
-                label: "auto".to_owned(),
-                latency_s: cal.encoder_latency_s,
+                label: label.to_owned(),
+                latency_s: d.encoder_latency_s,
                 tuning_s: t0.elapsed().as_secs_f64(),
-                tuning: Some(cal),
+                tuning: d.tuning,
             })
         }
         file => {
@@ -476,7 +469,9 @@ fn print_report(
             "tuned by {} on the first {:.1} s in {} passes ({:.1} s){}; latency {:.3} ms{}",
             match t.method {
                 Method::Reference => "minimum error against the reference",
-                Method::Likelihood => "maximum innovation likelihood",
+                Method::Likelihood => {
+                    "the encoder's held-out error (drive) and the innovation likelihood (noise)"
+                }
             },
             t.window_s,
             t.evaluations,

@@ -1,5 +1,5 @@
 //! `strut tune`: calibrate a machine once — tune the whole model against the laser reference
-//! of a calibration run (or by innovation likelihood when it has none) and write the
+//! of a calibration run (or as `auto`, without a reference, when it has none) and write the
 //! configuration file that `strut fuse --config FILE` applies to every later run.
 
 use std::path::PathBuf;
@@ -76,7 +76,7 @@ pub fn run(a: &TuneArgs) -> CmdResult {
     let method = match cal.method {
         Method::Reference => "minimum forward error against the reference",
         Method::Likelihood => {
-            "maximum innovation likelihood (the run has no reference: the model error is the uncalibrated prior)"
+            "the encoder's held-out error and the innovation likelihood (the run has no reference: the model error is the uncalibrated prior)"
         }
     };
     let record = CalibrationRecord {

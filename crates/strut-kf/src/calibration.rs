@@ -368,6 +368,53 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
     Ok(cal)
 }
 
+/// What the default configuration of a fuse is for one run ([`auto_or_paper`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DefaultConfig {
+    /// The filter's configuration: [`auto`]'s, or [`FusionConfig::paper`] when it could not
+    /// tune.
+    pub config: FusionConfig<f64>,
+    /// Encoder latency to remove from the encoder's timestamps, s.
+    pub encoder_latency_s: f64,
+    /// [`auto`]'s tuning, when it tuned.
+    pub tuning: Option<Calibration>,
+    /// Why [`auto`] could not tune, when the paper's configuration stands in.
+    pub fallback: Option<Error>,
+}
+
+impl DefaultConfig {
+    /// The options of [`fuse_run`] for this configuration.
+    pub fn fuse_options(&self, smooth: bool) -> FuseOptions {
+        FuseOptions {
+            smooth,
+            encoder_latency_s: self.encoder_latency_s,
+        }
+    }
+}
+
+/// The default configuration of every front end (`strut fuse`, Python's `fuse`): [`auto`]
+/// tuned on `run`, or — when it cannot tune (too little to tune on: a short run, no valid
+/// fix in the window, a broken message early on) — the paper's configuration, which needs no
+/// tuning, so that the run is still fused. The latency is then `opts.encoder_latency_s`, else
+/// the run's metadata, else 0 ([`Run::encoder_latency_s`]). The one place that decides, so
+/// that every front end decides alike.
+pub fn auto_or_paper(run: &Run, opts: &AutoOptions) -> DefaultConfig {
+    match auto(run, opts) {
+        Ok(cal) => DefaultConfig {
+            config: cal.config,
+            encoder_latency_s: cal.encoder_latency_s,
+            tuning: Some(cal),
+            fallback: None,
+        },
+        Err(e) => DefaultConfig {
+            config: FusionConfig::paper(),
+            encoder_latency_s: run.encoder_latency_s(opts.encoder_latency_s, None),
+            tuning: None,
+            fallback: Some(e),
+        },
+    }
+}
+
 /// The start of `run` that `budget_samples` allow for `max_evaluations` passes (plus the
 /// scan), at most `window_s` long (the whole run when it fits).
 fn window(run: &Run, window_s: f64, budget_samples: f64, max_evaluations: usize) -> Result<Run> {
@@ -1188,5 +1235,71 @@ pub fn nelder_mead(
         value: values[best],
         evaluations: evals,
         converged,
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::float_cmp)] // the latencies are copied through, never computed
+mod tests {
+    use super::*;
+    use crate::run::{AccelStream, PositionStream};
+
+    /// `n` samples at 1 kHz of a strut at rest, with encoder fixes at 100 Hz (all invalid when
+    /// `!valid_fixes`).
+    fn rest_run(n: u64, valid_fixes: bool) -> Run {
+        let t: Vec<u64> = (0..n).map(|i| i * 1_000_000).collect();
+        let te: Vec<u64> = t.iter().copied().step_by(10).collect();
+        Run {
+            strut: "strut".into(),
+            accel: AccelStream {
+                // A deterministic sawtooth stands in for the noise.
+                accel_mps2: (0..n).map(|i| ((i % 7) as f64 - 3.0) * 1e-3).collect(),
+                valid: alloc::vec![true; t.len()],
+                t_ns: t,
+                ..AccelStream::default()
+            },
+            encoder: PositionStream {
+                position_m: alloc::vec![0.1; te.len()],
+                valid: alloc::vec![valid_fixes; te.len()],
+                t_ns: te,
+                count: None,
+            },
+            metadata: alloc::vec![("encoder.latency_s".into(), "0.0015".into())],
+            ..Run::default()
+        }
+    }
+
+    #[test]
+    fn auto_or_paper_falls_back_to_the_paper_configuration_with_the_reason() {
+        let opts = AutoOptions::default();
+        for run in [Run::default(), rest_run(2000, false)] {
+            let d = auto_or_paper(&run, &opts);
+            assert_eq!(d.config, FusionConfig::paper());
+            assert!(d.tuning.is_none());
+            assert_eq!(d.fallback, Some(auto(&run, &opts).unwrap_err()));
+        }
+        // The latency of the fallback: given, else the metadata's.
+        let run = rest_run(2000, false);
+        assert_eq!(auto_or_paper(&run, &opts).encoder_latency_s, 0.0015);
+        let given = AutoOptions {
+            encoder_latency_s: Some(0.0002),
+            ..opts
+        };
+        let d = auto_or_paper(&run, &given);
+        assert_eq!(d.encoder_latency_s, 0.0002);
+        assert_eq!(d.fuse_options(true).encoder_latency_s, 0.0002);
+    }
+
+    #[test]
+    fn auto_or_paper_is_auto_where_auto_tunes() {
+        let run = rest_run(3000, true);
+        let opts = AutoOptions::default();
+        let d = auto_or_paper(&run, &opts);
+        let cal = auto(&run, &opts).unwrap();
+        assert!(d.fallback.is_none());
+        assert_eq!(d.config, cal.config);
+        assert_ne!(d.config, FusionConfig::paper());
+        assert_eq!(d.encoder_latency_s, cal.encoder_latency_s);
+        assert_eq!(d.tuning, Some(cal));
     }
 }

@@ -34,11 +34,14 @@ pub fn calibrate(cal_run: &Run) -> Result<Calibrated, String> {
         .map_err(|e| format!("calibrate: {e}"))
 }
 
-/// The configuration without any reference (plain `strut fuse`, `--config auto`).
+/// The configuration without any reference (plain `strut fuse`, `--config auto`): the
+/// library's decision, auto or the paper's filter where auto cannot tune.
 pub fn default_config(run: &Run) -> Result<Calibrated, String> {
-    strut_kf::calibration::auto(run, &AutoOptions::default())
-        .map(|c| from(&c))
-        .map_err(|e| format!("auto: {e}"))
+    let d = strut_kf::calibration::auto_or_paper(run, &AutoOptions::default());
+    Ok(Calibrated {
+        config: d.config,
+        options: d.fuse_options(false),
+    })
 }
 
 /// The paper's filter (Sec. IV), no latency compensation.
