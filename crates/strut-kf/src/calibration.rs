@@ -428,18 +428,22 @@ fn window(run: &Run, window_s: f64, budget_samples: f64, max_evaluations: usize)
     // Every encoder fix costs a filter step too.
     let steps_per_s = 1.0 / dt + run.encoder_period_s().map_or(0.0, |p| 1.0 / p);
     let budget_s = budget_samples / passes / steps_per_s;
-    let window_s = window_s.min(budget_s);
+    Ok(cut(run, window_s.min(budget_s)))
+}
+
+/// The first `window_s` of `run` (the whole run when it is not longer).
+fn cut(run: &Run, window_s: f64) -> Run {
     let t0 = run.accel.t_ns.first().copied().unwrap_or(0);
     let end = t0.saturating_add(if window_s.is_finite() {
         (window_s * 1e9) as u64
     } else {
         u64::MAX - t0
     });
-    Ok(if end >= run.accel.t_ns.last().copied().unwrap_or(0) {
+    if end >= run.accel.t_ns.last().copied().unwrap_or(0) {
         run.clone()
     } else {
         run.window(end)
-    })
+    }
 }
 
 /// Accelerometer rate a likelihood tuning runs at, Hz: faster streams are averaged in blocks
@@ -509,8 +513,15 @@ fn decimated(run: &Run, rate_hz: f64) -> Run {
     }
 }
 
+/// The start of `run` a reference tuning's budget allows: `budget_samples` accelerometer
+/// samples over `max_evaluations` passes plus its scan.
 fn budget_window(run: &Run, budget_samples: f64, max_evaluations: usize) -> Result<Run> {
-    window(run, f64::INFINITY, budget_samples, max_evaluations)
+    let passes = (max_evaluations + SCAN_FREQ_HZ.len() * SCAN_LATENCY_S.len()) as f64;
+    let dt = run.accel_period_s().ok_or(Error::TooShort {
+        needed: 2,
+        got: run.accel.len(),
+    })?;
+    Ok(cut(run, budget_samples / passes * dt))
 }
 
 /// Drive modes [`auto`] compares its choice with, Hz (damping ratio 0.1).
