@@ -183,7 +183,7 @@ impl Workflow {
             Workflow::PaperOracle => "oracle: paper filter, grid on truth",
             Workflow::FamilyOracle => "oracle: project family, tuned on truth",
             Workflow::Paper => "paper configuration",
-            Workflow::Default => "default (ML on the run)",
+            Workflow::Default => "default (auto on the run)",
             Workflow::Calibrated => "calibrated (forward)",
             Workflow::CalibratedSmooth => "calibrated + smooth",
         }
