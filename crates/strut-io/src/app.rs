@@ -22,7 +22,9 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use strut_kf::calibration::{AutoOptions, CalibrateOptions, Calibration, Method, auto, calibrate};
+use strut_kf::calibration::{
+    AutoOptions, CalibrateOptions, Calibration, DefaultConfig, Method, auto_or_paper, calibrate,
+};
 use strut_kf::fusion::{FusionConfig, FusionCounters};
 use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats, compare_to_reference};
 use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
@@ -264,51 +266,47 @@ fn resolve(
                 ..AutoOptions::default()
             };
             let (min_accel, min_fixes) = TUNE_MIN_SAMPLES;
-            let tuned = if run.accel.len() < min_accel || run.encoder.len() < min_fixes {
-                Err(strut_kf::Error::TooShort {
-                    needed: if run.accel.len() < min_accel {
-                        min_accel
-                    } else {
-                        min_fixes
-                    },
-                    got: if run.accel.len() < min_accel {
-                        run.accel.len()
-                    } else {
-                        run.encoder.len()
-                    },
-                })
+            let too_short = if run.accel.len() < min_accel {
+                Some((min_accel, run.accel.len()))
+            } else if run.encoder.len() < min_fixes {
+                Some((min_fixes, run.encoder.len()))
             } else {
-                auto(run, &opts)
+                None
             };
-            match tuned {
-                Ok(cal) => Ok(Resolved {
-                    config: cal.config,
-                    accel_offset_mps2: 0.0,
-                    label: "auto".to_owned(),
-                    encoder_latency_s: cal.encoder_latency_s,
-                    tuning_s: t0.elapsed().as_secs_f64(),
-                    tuning: Some(cal),
-                    warnings: Vec::new(),
-                }),
-                // Too little to tune on (a short run, or a broken message early on): the
-                // paper's filter needs no tuning, so the run is still fused and nothing intact
-                // is lost; a stream then reports any read error itself.
-                Err(e) => {
-                    let why = read_error.map_or_else(|| e.to_string(), str::to_owned);
-                    Ok(Resolved {
-                        config: FusionConfig::paper(),
-                        accel_offset_mps2: 0.0,
-                        label: "paper (auto could not tune)".to_owned(),
-                        encoder_latency_s: run.encoder_latency_s(latency_s, None),
-                        tuning: None,
-                        tuning_s: t0.elapsed().as_secs_f64(),
-                        warnings: vec![format!(
-                            "auto could not tune on this run: {why}; fusing with the paper's \
-                             configuration"
-                        )],
-                    })
+            // The library's one decision (strut_kf::calibration::auto_or_paper): auto, or the
+            // paper's filter where auto cannot tune — too little to tune on (a short run, or a
+            // broken message early on) — so that the run is still fused and nothing intact is
+            // lost; a stream then reports any read error itself.
+            let d = match too_short {
+                Some((needed, got)) => DefaultConfig {
+                    config: FusionConfig::paper(),
+                    encoder_latency_s: run.encoder_latency_s(latency_s, None),
+                    tuning: None,
+                    fallback: Some(strut_kf::Error::TooShort { needed, got }),
+                },
+                None => auto_or_paper(run, &opts),
+            };
+            let warnings = d.fallback.as_ref().map_or_else(Vec::new, |e| {
+                let why = read_error.map_or_else(|| e.to_string(), str::to_owned);
+                vec![format!(
+                    "auto could not tune on this run: {why}; fusing with the paper's \
+                     configuration"
+                )]
+            });
+            Ok(Resolved {
+                config: d.config,
+                accel_offset_mps2: 0.0,
+                label: if d.fallback.is_some() {
+                    "paper (auto could not tune)"
+                } else {
+                    "auto"
                 }
-            }
+                .to_owned(),
+                encoder_latency_s: d.encoder_latency_s,
+                tuning: d.tuning,
+                tuning_s: t0.elapsed().as_secs_f64(),
+                warnings,
+            })
         }
     }
 }
@@ -644,8 +642,8 @@ impl Tuned {
         match self.calibration.method {
             Method::Reference => "minimum forward error against the reference",
             Method::Likelihood => {
-                "maximum innovation likelihood (the run has no reference: the model error is \
-                 the uncalibrated prior)"
+                "the encoder's held-out error and the innovation likelihood (the run has no \
+                 reference: the model error is the uncalibrated prior)"
             }
         }
     }
@@ -799,7 +797,9 @@ pub fn report_json(r: &PipelineReport, resolved: &Resolved, smooth: bool) -> ser
 pub fn method_text(m: Method) -> &'static str {
     match m {
         Method::Reference => "minimum error against the reference",
-        Method::Likelihood => "maximum innovation likelihood",
+        Method::Likelihood => {
+            "the encoder's held-out error (drive) and the innovation likelihood (noise)"
+        }
     }
 }
 
