@@ -69,6 +69,10 @@ const LIKELIHOOD_TOL: (f64, f64) = (1e-2, 1e-4);
 const NOISE_FREE: [bool; N_LOG] = [false, false, true, false, false, true];
 /// How much larger a held-out mean squared error the second stage may leave.
 const HOLDOUT_SLACK: f64 = 1.1;
+/// How much larger a held-out mean squared error a simpler model (rigid, or without a tuned
+/// latency) may have and still be chosen over the tuned point (2.25: 1.5× in RMS; see
+/// [`auto`]).
+const RIGID_PREFERENCE: f64 = 2.25;
 /// Most passes of that stage.
 const NOISE_EVALUATIONS: usize = 40;
 /// When a held-out search has converged: its mean squared errors agree to 0.1 % (or
@@ -327,7 +331,7 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
     // noise, as it traded the drive against the bias).
     let h0 = eval(&w, &search.point, Objective::HoldOut(&held));
     let h1 = eval(&w, &noise.point, Objective::HoldOut(&held));
-    let mut evaluations = search.evaluations + noise.evaluations + 3;
+    let mut evaluations = search.evaluations + noise.evaluations + 4;
     let point = if h1 <= h0 * HOLDOUT_SLACK {
         // The drive again, by the held-out error, with the new noise: the best τ moves with
         // the jerk PSD (it sets how much of the accelerometer's noise reaches `d`).
@@ -345,6 +349,44 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
     } else {
         search.point
     };
+    // Occam: a drive and a latency are believed only where they predict the held-out fixes
+    // clearly better than the simpler model without them. A quasi-static deflection `k·a` is
+    // not identifiable from the encoder and the accelerometer alone (at low frequency the end
+    // moves with the motor, so the accelerometer cannot tell them apart), nor is a latency on a
+    // slow, smooth motion; a spurious `k` or latency absorbs the filter's own lag there, and the
+    // estimate then carries `k·a` or `v·latency` as an error (a rigid, latency-free bench-gen
+    // sinusoid: 57.6 µm against the paper's 1.5 µm). A real drive's dynamics, and a real
+    // latency during moves, lower the held-out error by much more than [`RIGID_PREFERENCE`]
+    // on the twin's machines. The candidates, simplest first: rigid without latency, rigid,
+    // without latency, the tuned point; a given or recorded latency is never dropped.
+    let h_final = eval(&w, &point, Objective::HoldOut(&held));
+    let simpler = |rigid: bool, no_latency: bool| {
+        let mut p = point;
+        if rigid {
+            p.cfg.compliance_s2 = 0.0;
+            p.cfg.compliance_tau_s = 0.0;
+        }
+        if no_latency {
+            p.latency_s = 0.0;
+        }
+        p
+    };
+    let mut candidates = Vec::with_capacity(3);
+    for (rigid, no_latency) in [(true, true), (true, false), (false, true)] {
+        if no_latency && !search.latency_tuned {
+            continue;
+        }
+        candidates.push(simpler(rigid, no_latency));
+    }
+    let mut chosen = point;
+    for c in candidates {
+        evaluations += 1;
+        if eval(&w, &c, Objective::HoldOut(&held)) <= RIGID_PREFERENCE * h_final {
+            chosen = c;
+            break;
+        }
+    }
+    let point = chosen;
     let search = Searched {
         point,
         latency_tuned: search.latency_tuned,

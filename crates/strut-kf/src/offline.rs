@@ -202,10 +202,13 @@ fn smooth(
     node_of: &[usize],
     forward: &[Estimate<f64>],
 ) -> Result<Vec<Estimate<f64>>> {
-    // The states the form uses: the control form leaves `a` (and, on a rigid drive, `d`)
+    // The states the form uses: the control form leaves `a`, and a rigid drive `d`,
     // identically 0 with no variance, which RTS cannot invert, so it smooths the others.
-    if cfg.jerk_psd_m2ps5 > 0.0 {
+    let compliant = cfg.compliance_s2 > 0.0;
+    if cfg.jerk_psd_m2ps5 > 0.0 && compliant {
         smooth_block::<5>(cfg, nodes, node_of, forward, [0, 1, 2, 3, 4])
+    } else if cfg.jerk_psd_m2ps5 > 0.0 {
+        smooth_block::<4>(cfg, nodes, node_of, forward, [0, 1, 2, 4])
     } else if cfg.compliance_s2 > 0.0 {
         smooth_block::<4>(cfg, nodes, node_of, forward, [0, 1, 2, 3])
     } else {
@@ -309,6 +312,29 @@ mod tests {
         };
         c.r_encoder_m2 = 1e-12 / 12.0;
         c
+    }
+
+    #[test]
+    fn the_measurement_form_on_a_rigid_drive_smooths() {
+        // d stays 0 with no variance there; RTS used to invert it (NotPositiveDefinite).
+        let (r, truth) = run();
+        let mut c = cfg();
+        c.jerk_psd_m2ps5 = 10.0;
+        c.compliance_s2 = 0.0;
+        c.compliance_tau_s = 0.0;
+        let opts = FuseOptions {
+            smooth: true,
+            ..Default::default()
+        };
+        let out = fuse_run(&r, &c, &opts).unwrap();
+        let sm = out.smoothed.as_ref().unwrap();
+        let worst = sm
+            .iter()
+            .zip(&truth)
+            .skip(200)
+            .map(|(e, t)| (e.position_m - t).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-4, "smoothed error {worst}");
     }
 
     #[test]
