@@ -187,7 +187,15 @@ impl fmt::Display for IoError {
                 path.display()
             ),
             IoError::Mcap { path, at, source } => {
-                write!(f, "{}: invalid MCAP {at}: {source}", path.display())
+                if matches!(source, mcap::McapError::BadMagic) {
+                    write!(
+                        f,
+                        "{}: not an MCAP file (it does not start with the MCAP magic)",
+                        path.display()
+                    )
+                } else {
+                    write!(f, "{}: invalid MCAP {at}: {source}", path.display())
+                }
             }
             IoError::Schema {
                 path,

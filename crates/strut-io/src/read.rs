@@ -139,6 +139,9 @@ pub(crate) fn open(path: &Path) -> Result<(File, u64), IoError> {
 /// 4 GiB. A corrupt length field beyond it is an error (`RecordTooLarge`/`ChunkTooLarge`)
 /// instead of an allocation of that size or an arithmetic overflow inside the mcap crate
 /// (both found by the fuzzer, docs/reliability.md).
+/// Length of the MCAP magic, bytes (`\x89MCAP0\r\n`).
+const MCAP_MAGIC_LEN: u64 = 8;
+
 fn record_length_limit(file_len: u64) -> usize {
     const MIN: u64 = 64 << 20;
     const MAX: u64 = 4 << 30;
@@ -211,6 +214,15 @@ impl RawReader {
     }
 
     fn mcap_error(&self, source: McapError) -> IoError {
+        // A file shorter than the 8-byte magic is not an MCAP file that was cut: it never was
+        // one (an empty log, a text file, a download's error page).
+        if self.file_len < MCAP_MAGIC_LEN {
+            return IoError::Mcap {
+                path: self.path.clone(),
+                at: self.location(),
+                source: McapError::BadMagic,
+            };
+        }
         let truncated = self.eof
             && !matches!(
                 source,

@@ -99,6 +99,10 @@ fn truncated_files_error_strictly_and_give_their_intact_part_when_allowed() {
                 }
                 // Cut before the first channel/metadata: nothing of a strut is there.
                 IoError::NoStrut { .. } | IoError::StrutNotFound { .. } => {}
+                // Shorter than the 8-byte magic: not an MCAP file at all.
+                IoError::Mcap { .. } if cut < 8 => {
+                    assert!(msg.contains("not an MCAP file"), "{msg}");
+                }
                 e => panic!("cut at {cut}: unexpected {e:?}"),
             }
             match read_run_with(&cut_path, "strut", &ReadOptions::allow_truncated()) {
@@ -113,6 +117,7 @@ fn truncated_files_error_strictly_and_give_their_intact_part_when_allowed() {
                     last_count = count;
                 }
                 Err(IoError::NoStrut { .. } | IoError::StrutNotFound { .. }) => assert!(cut < 4096),
+                Err(IoError::Mcap { .. }) if cut < 8 => {}
                 Err(e) => panic!("cut at {cut}: {e}"),
             }
             // inspect never panics and says what it saw.
@@ -123,7 +128,11 @@ fn truncated_files_error_strictly_and_give_their_intact_part_when_allowed() {
             if let Ok(ev) = events(&cut_path, "strut", &ReadOptions::allow_truncated()) {
                 let mut prev = 0;
                 for e in ev {
-                    let t = e.unwrap().t_ns();
+                    let t = match e {
+                        Ok(e) => e.t_ns(),
+                        Err(IoError::Mcap { .. }) if cut < 8 => break,
+                        Err(e) => panic!("cut at {cut}: {e}"),
+                    };
                     assert!(t >= prev);
                     prev = t;
                 }
@@ -418,4 +427,25 @@ fn writer_misuse_is_reported() {
     w.finish().unwrap();
     let rec = read_recording(&path, None, &ReadOptions::default()).unwrap();
     assert_eq!(rec.runs[0].metadata, [("k".to_owned(), "v".to_owned())]);
+}
+
+#[test]
+fn a_file_shorter_than_the_mcap_magic_is_not_an_mcap_file_not_a_truncated_one() {
+    for (name, bytes) in [
+        ("three.bin", &b"abc"[..]),
+        ("seven.bin", &b"\x89MCAP0\r"[..]),
+    ] {
+        let path = tmp(name);
+        std::fs::write(&path, bytes).unwrap();
+        for opts in [ReadOptions::default(), ReadOptions::allow_truncated()] {
+            let e = strut_io::read_run_with(&path, "strut", &opts).unwrap_err();
+            assert!(matches!(e, IoError::Mcap { .. }), "{name}: {e:?}");
+            assert!(e.to_string().contains("not an MCAP file"), "{name}: {e}");
+        }
+    }
+    // With the whole magic and then a cut, the file is an MCAP file that was truncated.
+    let path = tmp("cut-after-magic.mcap");
+    std::fs::write(&path, b"\x89MCAP0\r\nxx").unwrap();
+    let e = strut_io::read_run(&path, "strut").unwrap_err();
+    assert!(matches!(e, IoError::Truncated { .. }), "{e:?}");
 }
