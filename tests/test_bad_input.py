@@ -61,7 +61,7 @@ CALLS = {
     "allan_deviation": (strut_kf.allan_deviation, (np.arange(100.0) % 7, 10.0), {}),
     "allan_analysis": (strut_kf.allan_analysis, (np.arange(1000.0) % 7, 10.0), {}),
     "StrutFusion": (strut_kf.StrutFusion, ("paper",), {}),
-    "fuse": (strut_kf.fuse, (T_NS, ACC, T_NS[::5], np.zeros(4)), {}),
+    "fuse": (strut_kf.fuse, (T_NS, ACC, T_NS[::5], np.zeros(4)), {"config": "paper"}),
     "evaluate": (strut_kf.evaluate, (T_NS, ACC, T_NS, ACC), {}),
     "AccelErrorModel": (strut_kf.AccelErrorModel, (), {"scale_factor": 1.0}),
     "Adc": (strut_kf.Adc, (16, 0.0, 10.0, 0.1), {}),
