@@ -171,6 +171,7 @@ pub enum IoError {
 }
 
 impl fmt::Display for IoError {
+    #[allow(clippy::too_many_lines)] // one arm a variant
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             IoError::Open { path, source } => {

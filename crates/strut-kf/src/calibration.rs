@@ -349,44 +349,8 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
     } else {
         search.point
     };
-    // Occam: a drive and a latency are believed only where they predict the held-out fixes
-    // clearly better than the simpler model without them. A quasi-static deflection `k·a` is
-    // not identifiable from the encoder and the accelerometer alone (at low frequency the end
-    // moves with the motor, so the accelerometer cannot tell them apart), nor is a latency on a
-    // slow, smooth motion; a spurious `k` or latency absorbs the filter's own lag there, and the
-    // estimate then carries `k·a` or `v·latency` as an error (a rigid, latency-free bench-gen
-    // sinusoid: 57.6 µm against the paper's 1.5 µm). A real drive's dynamics, and a real
-    // latency during moves, lower the held-out error by much more than [`RIGID_PREFERENCE`]
-    // on the twin's machines. The candidates, simplest first: rigid without latency, rigid,
-    // without latency, the tuned point; a given or recorded latency is never dropped.
-    let h_final = eval(&w, &point, Objective::HoldOut(&held));
-    let simpler = |rigid: bool, no_latency: bool| {
-        let mut p = point;
-        if rigid {
-            p.cfg.compliance_s2 = 0.0;
-            p.cfg.compliance_tau_s = 0.0;
-        }
-        if no_latency {
-            p.latency_s = 0.0;
-        }
-        p
-    };
-    let mut candidates = Vec::with_capacity(3);
-    for (rigid, no_latency) in [(true, true), (true, false), (false, true)] {
-        if no_latency && !search.latency_tuned {
-            continue;
-        }
-        candidates.push(simpler(rigid, no_latency));
-    }
-    let mut chosen = point;
-    for c in candidates {
-        evaluations += 1;
-        if eval(&w, &c, Objective::HoldOut(&held)) <= RIGID_PREFERENCE * h_final {
-            chosen = c;
-            break;
-        }
-    }
-    let point = chosen;
+    let (point, tried) = simplest_within(&w, point, &held, search.latency_tuned);
+    evaluations += tried;
     let search = Searched {
         point,
         latency_tuned: search.latency_tuned,
@@ -455,6 +419,50 @@ pub fn auto_or_paper(run: &Run, opts: &AutoOptions) -> DefaultConfig {
             fallback: Some(e),
         },
     }
+}
+
+/// The Occam step of [`auto`]: the simplest of the tuned `point`'s simpler variants whose
+/// held-out error is within [`RIGID_PREFERENCE`] of its own, and the filter passes it took.
+fn simplest_within(w: &Run, point: Point, held: &[bool], latency_tuned: bool) -> (Point, usize) {
+    // Occam: a drive and a latency are believed only where they predict the held-out fixes
+    // clearly better than the simpler model without them. A quasi-static deflection `k·a` is
+    // not identifiable from the encoder and the accelerometer alone (at low frequency the end
+    // moves with the motor, so the accelerometer cannot tell them apart), nor is a latency on a
+    // slow, smooth motion; a spurious `k` or latency absorbs the filter's own lag there, and the
+    // estimate then carries `k·a` or `v·latency` as an error (a rigid, latency-free bench-gen
+    // sinusoid: 57.6 µm against the paper's 1.5 µm). A real drive's dynamics, and a real
+    // latency during moves, lower the held-out error by much more than [`RIGID_PREFERENCE`]
+    // on the twin's machines. The candidates, simplest first: rigid without latency, rigid,
+    // without latency, the tuned point; a given or recorded latency is never dropped.
+    let h_final = eval(w, &point, Objective::HoldOut(held));
+    let simpler = |rigid: bool, no_latency: bool| {
+        let mut p = point;
+        if rigid {
+            p.cfg.compliance_s2 = 0.0;
+            p.cfg.compliance_tau_s = 0.0;
+        }
+        if no_latency {
+            p.latency_s = 0.0;
+        }
+        p
+    };
+    let mut candidates = Vec::with_capacity(3);
+    for (rigid, no_latency) in [(true, true), (true, false), (false, true)] {
+        if no_latency && !latency_tuned {
+            continue;
+        }
+        candidates.push(simpler(rigid, no_latency));
+    }
+    let mut chosen = point;
+    let mut tried = 1;
+    for c in candidates {
+        tried += 1;
+        if eval(w, &c, Objective::HoldOut(held)) <= RIGID_PREFERENCE * h_final {
+            chosen = c;
+            break;
+        }
+    }
+    (chosen, tried)
 }
 
 /// The start of `run` that `budget_samples` allow for `max_evaluations` passes (plus the
@@ -729,7 +737,7 @@ fn eval(run: &Run, p: &Point, objective: Objective<'_>) -> f64 {
 }
 
 /// The held-out criterion [`auto`] tunes the drive by, on a whole run: the RMS error (m) of
-/// the encoder fixes held out ([`HOLDOUT_S`] of every [`HOLDOUT_EVERY_S`]) as `cfg` predicts
+/// the encoder fixes held out (the last 0.1 s of every 0.3 s) as `cfg` predicts
 /// them from the accelerometer (averaged to 1 kHz as `auto` does), with `latency_s` removed
 /// from the encoder's stamps. ∞ where the filter fails.
 pub fn holdout_rms_m(run: &Run, cfg: &FusionConfig<f64>, latency_s: f64) -> f64 {

@@ -5,6 +5,30 @@
 //! double integration and its drift, eq. 4–5; the 3-state Kalman filter with encoder
 //! correction, eq. 6–9) and the numerical machinery around it.
 //!
+//! ## In a controller
+//!
+//! One filter a strut, built once; per accelerometer sample one `step_accel`, per encoder
+//! reading one `fix_encoder` (`examples/controller.rs` runs a 10 kHz loop; `examples/smooth_run.rs`
+//! smooths a recorded run offline):
+//!
+//! ```
+//! use strut_kf::fusion::{FusionConfig, StrutFusion, flags};
+//!
+//! let mut f = StrutFusion::<f64>::new(FusionConfig::paper())?;
+//! for i in 0..1000u64 {
+//!     let t_ns = i * 100_000; // 10 kHz
+//!     let e = f.step_accel(t_ns, 0.0)?; // m/s²
+//!     if i % 10 == 0 {
+//!         f.fix_encoder(t_ns, 0.0125)?; // m, 1 kHz
+//!     }
+//!     assert!(e.sigma_position_m.is_finite());
+//! }
+//! let e = f.estimate();
+//! assert!((e.position_m - 0.0125).abs() < 1e-6);
+//! assert_eq!(e.flags & flags::UNINITIALISED, 0);
+//! # Ok::<(), strut_kf::Error>(())
+//! ```
+//!
 //! ## Const generics
 //!
 //! [`KalmanFilter<T, N, M>`](kalman::KalmanFilter): `T` is the scalar (`f32` or `f64`), `N` is
