@@ -67,11 +67,7 @@ pub const STANDARD_GRAVITY_MPS2: f64 = 9.806_65;
 /// Measured noise σ of the paper's rig accelerometer data, m/s² (Sec. IV: "σ is about 0.3 m/s²").
 pub const PAPER_NOISE_SIGMA_MPS2: f64 = 0.3;
 
-/// Converts an `f64` literal into `T`.
-#[inline]
-fn c<T: RealField + Copy>(x: f64) -> T {
-    nalgebra::convert(x)
-}
+use crate::num::c;
 
 /// Returns `Err(NonFinite)` unless `x` is finite.
 #[inline]

@@ -465,10 +465,7 @@ impl FusionCounters {
     }
 }
 
-#[inline]
-fn c<T: RealField + Copy>(v: f64) -> T {
-    nalgebra::convert(v)
-}
+use crate::num::c;
 
 /// Transition `F`, control input `B` and process noise `Q` of one interval.
 pub(crate) type Model<T> = (

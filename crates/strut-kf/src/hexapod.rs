@@ -121,10 +121,7 @@ const PROBES: [([f64; 3], [f64; 3]); 6] = [
     ([0.02, -0.05, 1.5], [-0.15, 0.05, 0.1]),
 ];
 
-/// `f64` constant in the scalar `T`.
-fn c<T: RealField + Copy>(v: f64) -> T {
-    nalgebra::convert(v)
-}
+use crate::num::c;
 
 /// Whether `T` has single precision (or less): picks the `f32` limits.
 fn single<T: RealField + Copy>() -> bool {

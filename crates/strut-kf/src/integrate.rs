@@ -86,10 +86,7 @@ impl<T: RealField + Copy> Grid<'_, T> {
     }
 }
 
-#[inline]
-fn c<T: RealField + Copy>(x: f64) -> T {
-    nalgebra::convert(x)
-}
+use crate::num::c;
 
 /// Integral over `[t_i, t_{i+1}]` of the parabola through samples `i−1, i, i+1` (backward).
 #[inline]

@@ -66,6 +66,7 @@ pub mod integrate;
 pub mod kalman;
 pub mod metrics;
 pub mod models;
+mod num;
 #[cfg(feature = "alloc")]
 pub mod offline;
 #[cfg(feature = "alloc")]

@@ -37,9 +37,7 @@ fn check_noise<T: RealField + Copy>(v: T, what: &'static str) -> Result<()> {
     }
 }
 
-fn c<T: RealField + Copy>(v: f64) -> T {
-    nalgebra::convert(v)
-}
+use crate::num::c;
 
 /// Constant-velocity model, state `[position m, velocity m/s]`, driven by continuous white
 /// acceleration noise of PSD `q_accel_psd` (m²/s³).

@@ -18,10 +18,7 @@ use nalgebra::RealField;
 use crate::accel::finite;
 use crate::error::{Error, Result};
 
-#[inline]
-fn c<T: RealField + Copy>(x: f64) -> T {
-    nalgebra::convert(x)
-}
+use crate::num::c;
 
 /// `x` (already rounded to an integer value) as `i64`, if it fits.
 #[inline]
