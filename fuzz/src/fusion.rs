@@ -43,8 +43,8 @@ fn config(b: &[u8; 64]) -> FusionConfig<f64> {
     let mag = |k: usize| 10f64.powf(f64::from(b[k]) / 8.0 - 16.0);
     if ctl & 1 != 0 {
         c.process_noise = ProcessNoise::Physical {
-            accel_white_psd: mag(1),
-            bias_rw_psd: mag(2),
+            accel_white_psd_m2ps3: mag(1),
+            bias_rw_psd_m2ps5: mag(2),
         };
     } else if ctl & 2 != 0 {
         c.process_noise = ProcessNoise::Paper { q0_m2ps4: mag(1) };
@@ -89,11 +89,11 @@ fn to_f32(c: &FusionConfig<f64>) -> FusionConfig<f32> {
                 q0_m2ps4: f(q0_m2ps4),
             },
             ProcessNoise::Physical {
-                accel_white_psd,
-                bias_rw_psd,
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
             } => ProcessNoise::Physical {
-                accel_white_psd: f(accel_white_psd),
-                bias_rw_psd: f(bias_rw_psd),
+                accel_white_psd_m2ps3: f(accel_white_psd_m2ps3),
+                bias_rw_psd_m2ps5: f(bias_rw_psd_m2ps5),
             },
         },
         r_encoder_m2: f(c.r_encoder_m2),

@@ -687,18 +687,19 @@ def paper_f(dt: float) -> _F64:
         InvalidTimeStepError.
     """
 
-def paper_q(dt: float, sigma: float) -> _F64:
+def paper_q(dt_s: float, q0_m2ps4: float) -> _F64:
     """The paper's process noise, eq. (8) corrected (symmetric), ``(3, 3)``.
 
     Arguments:
-        dt: filter step, s.
-        sigma: the paper's ``Q(0)``, variance of the acceleration-error increment a step, m²/s⁴.
+        dt_s: filter step, s.
+        q0_m2ps4: the paper's ``Q(0)``, variance of the acceleration-error increment a step,
+            m²/s⁴.
 
     Raises:
         InvalidTimeStepError, InvalidParameterError.
     """
 
-def paper_q_printed(dt: float, sigma: float) -> _F64:
+def paper_q_printed(dt_s: float, q0_m2ps4: float) -> _F64:
     """Eq. (8) exactly as printed (asymmetric: not a covariance; ``predict`` refuses it).
 
     Raises:

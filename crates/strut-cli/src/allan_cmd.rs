@@ -212,8 +212,8 @@ pub fn calibrate(a: &CalibrateArgs) -> CmdResult {
             let k = last.adev * (3.0 / last.tau_s).sqrt();
             (
                 ProcessNoise::Physical {
-                    accel_white_psd: n * n,
-                    bias_rw_psd: k * k,
+                    accel_white_psd_m2ps3: n * n,
+                    bias_rw_psd_m2ps5: k * k,
                 },
                 format!(
                     "N from the Allan curve; no bias term on it, so K bounded by its last point (τ = {:.3} s)",
@@ -262,9 +262,9 @@ pub fn calibrate(a: &CalibrateArgs) -> CmdResult {
     }
     let (wpsd, kpsd) = match noise {
         ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
-        } => (accel_white_psd, bias_rw_psd),
+            accel_white_psd_m2ps3,
+            bias_rw_psd_m2ps5,
+        } => (accel_white_psd_m2ps3, bias_rw_psd_m2ps5),
         ProcessNoise::Paper { .. } => (f64::NAN, f64::NAN),
     };
     if a.json {

@@ -67,10 +67,10 @@ fn describe(c: &FusionConfig<f64>) -> String {
     let q = match c.process_noise {
         ProcessNoise::Paper { q0_m2ps4 } => format!("paper Q(0) = {q0_m2ps4:.4e} m²/s⁴"),
         ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
+            accel_white_psd_m2ps3,
+            bias_rw_psd_m2ps5,
         } => format!(
-            "physical Q: accel white PSD {accel_white_psd:.4e} m²/s³, bias RW PSD {bias_rw_psd:.4e} m²/s⁵"
+            "physical Q: accel white PSD {accel_white_psd_m2ps3:.4e} m²/s³, bias RW PSD {bias_rw_psd_m2ps5:.4e} m²/s⁵"
         ),
     };
     format!(

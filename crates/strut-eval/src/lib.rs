@@ -333,8 +333,8 @@ pub fn process_noise_from_static(
             let n = terms.velocity_random_walk.map_or(0.0, |t| t.value);
             let k = last.adev * (3.0 / last.tau_s).sqrt();
             Ok(ProcessNoise::Physical {
-                accel_white_psd: n * n,
-                bias_rw_psd: k * k,
+                accel_white_psd_m2ps3: n * n,
+                bias_rw_psd_m2ps5: k * k,
             })
         }
         other => other.map_err(core("Q from Allan terms")),
@@ -706,10 +706,10 @@ impl fmt::Display for PaperTable {
             let q = match c.process_noise {
                 ProcessNoise::Paper { q0_m2ps4 } => format!("paper Q(0) = {q0_m2ps4:.3e} m²/s⁴"),
                 ProcessNoise::Physical {
-                    accel_white_psd,
-                    bias_rw_psd,
+                    accel_white_psd_m2ps3,
+                    bias_rw_psd_m2ps5,
                 } => format!(
-                    "accel white PSD {accel_white_psd:.3e} m²/s³, bias RW PSD {bias_rw_psd:.3e} m²/s⁵"
+                    "accel white PSD {accel_white_psd_m2ps3:.3e} m²/s³, bias RW PSD {bias_rw_psd_m2ps5:.3e} m²/s⁵"
                 ),
             };
             format!(

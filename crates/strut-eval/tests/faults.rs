@@ -50,8 +50,8 @@ fn step_m(sim: &SimConfig) -> f64 {
 fn config(sim: &SimConfig, gate: Option<f64>) -> FusionConfig<f64> {
     let mut c = FusionConfig::paper();
     c.process_noise = ProcessNoise::Physical {
-        accel_white_psd: 9e-5,
-        bias_rw_psd: 3e-9,
+        accel_white_psd_m2ps3: 9e-5,
+        bias_rw_psd_m2ps5: 3e-9,
     };
     let s = step_m(sim);
     c.r_encoder_m2 = s * s / 12.0;

@@ -15,8 +15,8 @@ fn config() -> FusionConfig<f64> {
     let mut c = FusionConfig::paper();
     // The accelerometer is perfect: tiny process noise, R = the quantisation noise.
     c.process_noise = ProcessNoise::Physical {
-        accel_white_psd: 1e-9,
-        bias_rw_psd: 1e-12,
+        accel_white_psd_m2ps3: 1e-9,
+        bias_rw_psd_m2ps5: 1e-12,
     };
     c.r_encoder_m2 = STEP_M * STEP_M / 12.0;
     c

@@ -50,8 +50,8 @@ fn auto_tuning_is_within_ten_percent_of_the_best_grid_point() {
     let (run, _) = precorrect(&run).unwrap();
     let mut base = FusionConfig::paper();
     base.process_noise = strut_kf::fusion::ProcessNoise::Physical {
-        accel_white_psd: 9e-5,
-        bias_rw_psd: 3e-9,
+        accel_white_psd_m2ps3: 9e-5,
+        bias_rw_psd_m2ps5: 3e-9,
     };
     base.r_encoder_m2 = 1e-12;
     base.compliance_s2 = 1e-4;

@@ -294,11 +294,11 @@ fn to_json(cfg: &ConfigFile) -> ConfigJson {
         process_noise: match c.process_noise {
             ProcessNoise::Paper { q0_m2ps4 } => NoiseJson::Paper { q0_m2ps4 },
             ProcessNoise::Physical {
-                accel_white_psd,
-                bias_rw_psd,
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
             } => NoiseJson::Physical {
-                accel_white_psd_m2ps3: accel_white_psd,
-                bias_rw_psd_m2ps5: bias_rw_psd,
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
             },
         },
         r_encoder_m2: c.r_encoder_m2,
@@ -346,8 +346,8 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
                 accel_white_psd_m2ps3,
                 bias_rw_psd_m2ps5,
             } => ProcessNoise::Physical {
-                accel_white_psd: accel_white_psd_m2ps3,
-                bias_rw_psd: bias_rw_psd_m2ps5,
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
             },
         },
         r_encoder_m2: j.r_encoder_m2,
@@ -530,8 +530,8 @@ mod tests {
         let text = config_file_to_json(&file);
         assert_eq!(config_file_from_json(&text).unwrap(), file);
         cfg.process_noise = ProcessNoise::Physical {
-            accel_white_psd: 9e-4 / 3.0,
-            bias_rw_psd: 1e-9,
+            accel_white_psd_m2ps3: 9e-4 / 3.0,
+            bias_rw_psd_m2ps5: 1e-9,
         };
         assert_eq!(config_from_json(&config_to_json(&cfg)).unwrap(), cfg);
     }

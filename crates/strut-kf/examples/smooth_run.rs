@@ -41,8 +41,8 @@ fn main() -> Result<(), strut_kf::Error> {
     };
     let mut cfg = FusionConfig::paper();
     cfg.process_noise = ProcessNoise::Physical {
-        accel_white_psd: 1e-6,
-        bias_rw_psd: 1e-6,
+        accel_white_psd_m2ps3: 1e-6,
+        bias_rw_psd_m2ps5: 1e-6,
     };
     cfg.r_encoder_m2 = 1e-12 / 12.0;
     let out = fuse_run(

@@ -689,8 +689,8 @@ fn start_config(run: &Run) -> Result<FusionConfig<f64>> {
     let step = run.encoder_step_m().unwrap_or(1e-6);
     let mut c = FusionConfig::<f64>::paper();
     c.process_noise = ProcessNoise::Physical {
-        accel_white_psd: sigma_a * sigma_a * dt,
-        bias_rw_psd: 1e-6,
+        accel_white_psd_m2ps3: sigma_a * sigma_a * dt,
+        bias_rw_psd_m2ps5: 1e-6,
     };
     c.r_encoder_m2 = (step * step / 12.0).max(1e-14);
     c.compliance_s2 = 1e-4;
@@ -829,9 +829,9 @@ const N_LOG: usize = 6;
 fn to_vec(p: &Point, with_latency: bool) -> Vec<f64> {
     let (w, b) = match p.cfg.process_noise {
         ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
-        } => (accel_white_psd, bias_rw_psd),
+            accel_white_psd_m2ps3,
+            bias_rw_psd_m2ps5,
+        } => (accel_white_psd_m2ps3, bias_rw_psd_m2ps5),
         ProcessNoise::Paper { q0_m2ps4 } => (q0_m2ps4, 1e-6),
     };
     let mut v = alloc::vec![
@@ -866,15 +866,16 @@ fn from_vec(base: &Point, v: &[f64], with_latency: bool) -> Point {
     let mut cfg = base.cfg;
     let w0 = match base.cfg.process_noise {
         ProcessNoise::Physical {
-            accel_white_psd, ..
-        } => accel_white_psd,
+            accel_white_psd_m2ps3,
+            ..
+        } => accel_white_psd_m2ps3,
         ProcessNoise::Paper { q0_m2ps4 } => q0_m2ps4,
     };
     let span = WHITE_PSD_DECADES * core::f64::consts::LN_10;
     let lw0 = ComplexField::ln(w0);
     cfg.process_noise = ProcessNoise::Physical {
-        accel_white_psd: e(v[0].clamp(lw0 - span, lw0 + span)),
-        bias_rw_psd: e(v[1]).clamp(MIN_BIAS_RW_PSD, MAX_BIAS_RW_PSD),
+        accel_white_psd_m2ps3: e(v[0].clamp(lw0 - span, lw0 + span)),
+        bias_rw_psd_m2ps5: e(v[1]).clamp(MIN_BIAS_RW_PSD, MAX_BIAS_RW_PSD),
     };
     cfg.r_encoder_m2 = e(v[2]).clamp(MIN_R_M2, base.bounds.r_max.max(MIN_R_M2));
     cfg.compliance_s2 = e(v[3]);
@@ -1054,11 +1055,11 @@ pub fn scale_noise(cfg: &mut FusionConfig<f64>, s: f64) {
             q0_m2ps4: q0_m2ps4 * s,
         },
         ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
+            accel_white_psd_m2ps3,
+            bias_rw_psd_m2ps5,
         } => ProcessNoise::Physical {
-            accel_white_psd: accel_white_psd * s,
-            bias_rw_psd: bias_rw_psd * s,
+            accel_white_psd_m2ps3: accel_white_psd_m2ps3 * s,
+            bias_rw_psd_m2ps5: bias_rw_psd_m2ps5 * s,
         },
     };
     cfg.r_encoder_m2 *= s;

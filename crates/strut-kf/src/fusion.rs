@@ -103,22 +103,22 @@ pub enum ProcessNoise<T> {
         q0_m2ps4: T,
     },
     /// A physical model: the accelerometer's white noise enters the velocity (PSD
-    /// `accel_white_psd` in m²/s³ = (m/s²)²/Hz, the square of the velocity random walk) and the
-    /// bias follows a random walk driven by white noise of PSD `bias_rw_psd` (m²/s⁵, the square
+    /// `accel_white_psd_m2ps3` in m²/s³ = (m/s²)²/Hz, the square of the velocity random walk) and the
+    /// bias follows a random walk driven by white noise of PSD `bias_rw_psd_m2ps5` (m²/s⁵, the square
     /// of the Allan rate-random-walk coefficient K). Both are what an Allan deviation of a
     /// static recording measures ([`crate::allan`]).
     Physical {
         /// White acceleration-noise PSD, m²/s³.
-        accel_white_psd: T,
+        accel_white_psd_m2ps3: T,
         /// Bias random-walk PSD, m²/s⁵.
-        bias_rw_psd: T,
+        bias_rw_psd_m2ps5: T,
     },
 }
 
 impl ProcessNoise<f64> {
     /// The physical process noise from the Allan-deviation noise terms of a static recording
     /// ([`crate::allan::fit_noise_terms`]; the project's improvement (4)):
-    /// `accel_white_psd = N²` from the velocity random walk `N` (m/s/√s), `bias_rw_psd = K²`
+    /// `accel_white_psd_m2ps3 = N²` from the velocity random walk `N` (m/s/√s), `bias_rw_psd_m2ps5 = K²`
     /// from the rate random walk `K` (m/s²/√s). Without a rate-random-walk region (a short
     /// recording), the bias is modelled as the random walk that reaches the bias instability
     /// `B` at the τ where it was read: `K = B·√(3/τ_B)` (the +½ line through that point).
@@ -140,8 +140,8 @@ impl ProcessNoise<f64> {
             }
         };
         Ok(Self::Physical {
-            accel_white_psd: n.value * n.value,
-            bias_rw_psd: k * k,
+            accel_white_psd_m2ps3: n.value * n.value,
+            bias_rw_psd_m2ps5: k * k,
         })
     }
 }
@@ -173,7 +173,7 @@ pub struct FusionConfig<T> {
     /// with the measured acceleration moved to the left side; the damping term (a fraction
     /// 2ζ of the ringing amplitude) is neglected. The accelerometer's sample noise enters
     /// that fix, so `R` grows by `compliance_s2²·σ_a²` (σ_a² from the process-noise model:
-    /// `q0_m2ps4` for the paper's, `accel_white_psd/dt` for the physical one). The project's
+    /// `q0_m2ps4` for the paper's, `accel_white_psd_m2ps3/dt` for the physical one). The project's
     /// improvement (5); the value comes from the rig's drive mode or from [`crate::tune`].
     pub compliance_s2: T,
     /// Time constant (s) of the first-order low-pass that smooths the measured acceleration
@@ -187,7 +187,7 @@ pub struct FusionConfig<T> {
     ///
     /// With `jerk_psd_m2ps5 > 0` the true acceleration `a` is a state of its own (white-jerk
     /// random walk) and each accelerometer sample is a *measurement* `a_M = a − c + n` with
-    /// variance `accel_white_psd/T` (`T` the sample interval): the filter then smooths the
+    /// variance `accel_white_psd_m2ps3/T` (`T` the sample interval): the filter then smooths the
     /// accelerometer's white noise before it drives the deflection, instead of carrying every
     /// sample's noise into `d` (which makes a noisy accelerometer useless for the compliance
     /// term). Needs [`ProcessNoise::Physical`]. The project's improvement (6), the
@@ -266,12 +266,12 @@ impl<T: RealField + Copy> FusionConfig<T> {
                 }
             }
             ProcessNoise::Physical {
-                accel_white_psd,
-                bias_rw_psd,
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
             } => {
-                if !ok(accel_white_psd) || !ok(bias_rw_psd) {
+                if !ok(accel_white_psd_m2ps3) || !ok(bias_rw_psd_m2ps5) {
                     return Err(Error::InvalidParameter {
-                        what: "accel_white_psd and bias_rw_psd must be finite and >= 0",
+                        what: "accel_white_psd_m2ps3 and bias_rw_psd_m2ps5 must be finite and >= 0",
                     });
                 }
             }
@@ -488,7 +488,7 @@ pub const STATES: usize = 5;
 /// response `ḋ = (k·(u + c − w_a) − d)/τ` with `k = compliance_s2 = 1/ω_n²` and
 /// `τ = compliance_tau_s = 2ζ/ω_n`; over an interval with the input held,
 /// `d ← φ d + k(1 − φ)(u + c)` with `φ = e^{−T/τ}` (`τ = 0`: the quasi-static `d = k(u + c)`).
-/// The accelerometer's white noise `w_a` (PSD `accel_white_psd`) drives the velocity *and*
+/// The accelerometer's white noise `w_a` (PSD `accel_white_psd_m2ps3`) drives the velocity *and*
 /// the deflection, so `Q` carries their cross-covariance exactly; the bias random walk drives
 /// `c` and, through it, `v`, `p` and `d`. So the noises the filter assumes independent are:
 /// the encoder's, the accelerometer's and the bias's — as they are. `τ` below half a sample
@@ -519,12 +519,12 @@ pub(crate) fn model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Resu
                 .copy_from(&models::paper_q(dt_s, q0_m2ps4)?);
         }
         ProcessNoise::Physical {
-            accel_white_psd: qa,
-            bias_rw_psd: qb,
+            accel_white_psd_m2ps3: qa,
+            bias_rw_psd_m2ps5: qb,
         } => {
             if !(qa.is_finite() && qa >= T::zero() && qb.is_finite() && qb >= T::zero()) {
                 return Err(Error::InvalidParameter {
-                    what: "accel_white_psd and bias_rw_psd must be finite and >= 0",
+                    what: "accel_white_psd_m2ps3 and bias_rw_psd_m2ps5 must be finite and >= 0",
                 });
             }
             let (_, q_b) = models::constant_acceleration(dt_s, qb)?;
@@ -602,7 +602,8 @@ fn measurement_model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Res
     /// The indices of `p, v, a`: the constant-acceleration block.
     const PVA: [usize; 3] = [0, 1, 4];
     let ProcessNoise::Physical {
-        bias_rw_psd: qb, ..
+        bias_rw_psd_m2ps5: qb,
+        ..
     } = cfg.process_noise
     else {
         return Err(Error::InvalidParameter {
@@ -617,7 +618,7 @@ fn measurement_model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Res
     let (f_ca, q_ca) = models::constant_acceleration(dt_s, cfg.jerk_psd_m2ps5)?;
     if !(qb.is_finite() && qb >= T::zero()) {
         return Err(Error::InvalidParameter {
-            what: "bias_rw_psd must be finite and >= 0",
+            what: "bias_rw_psd_m2ps5 must be finite and >= 0",
         });
     }
     let mut F = SMatrix::<T, STATES, STATES>::zeros();
@@ -873,12 +874,13 @@ impl<T: RealField + Copy> StrutFusion<T> {
     }
 
     /// The accelerometer sample as a measurement `a_M = a − c + n`, `n` of variance
-    /// `accel_white_psd/T` over the sample interval `T` (the measurement form). A sample the
+    /// `accel_white_psd_m2ps3/T` over the sample interval `T` (the measurement form). A sample the
     /// gate rejects (a spike within the full scale) is skipped and flagged like an invalid one.
     #[allow(non_snake_case)]
     fn measure_accel(&mut self, before: Option<u64>, t_ns: u64, accel_mps2: T) {
         let ProcessNoise::Physical {
-            accel_white_psd, ..
+            accel_white_psd_m2ps3,
+            ..
         } = self.cfg.process_noise
         else {
             return;
@@ -886,7 +888,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
         let Some(dt_ns) = before.map(|b| t_ns.saturating_sub(b)).filter(|&d| d > 0) else {
             return;
         };
-        let r = accel_white_psd / c::<T>(dt_ns as f64 * 1e-9);
+        let r = accel_white_psd_m2ps3 / c::<T>(dt_ns as f64 * 1e-9);
         if !(r > T::zero() && r.is_finite()) {
             return;
         }
@@ -974,7 +976,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
     ///
     /// In the measurement form the strut is taken at rest (a = 0), so `c` starts as minus the
     /// mean of the samples before the fix, and P0 of `c` grows by that mean's variance,
-    /// `accel_white_psd/(n·T)`. Taken as 0 with the tight P0 when the first fix came before
+    /// `accel_white_psd_m2ps3/(n·T)`. Taken as 0 with the tight P0 when the first fix came before
     /// the first sample, the error (gravity on the incline) stayed in `c` for seconds, `a`
     /// carried the opposite offset and the deflection `k·a` with it (250 µm on
     /// `inclined_compliant`, seed 2). Otherwise (the control form, a re-initialisation) `c` is
@@ -993,8 +995,11 @@ impl<T: RealField + Copy> StrutFusion<T> {
         let n = c::<T>(f64::from(self.pre_n));
         let var = match self.cfg.process_noise {
             ProcessNoise::Physical {
-                accel_white_psd, ..
-            } if self.pre_dt_ns > 0 => accel_white_psd / (n * c::<T>(self.pre_dt_ns as f64 * 1e-9)),
+                accel_white_psd_m2ps3,
+                ..
+            } if self.pre_dt_ns > 0 => {
+                accel_white_psd_m2ps3 / (n * c::<T>(self.pre_dt_ns as f64 * 1e-9))
+            }
             _ => T::zero(),
         };
         (-self.pre_sum / n, var)
@@ -1358,8 +1363,8 @@ mod tests {
         assert!(StrutFusion::new(cfg).is_err());
         let mut cfg = FusionConfig::<f64>::paper();
         cfg.process_noise = ProcessNoise::Physical {
-            accel_white_psd: f64::NAN,
-            bias_rw_psd: 0.0,
+            accel_white_psd_m2ps3: f64::NAN,
+            bias_rw_psd_m2ps5: 0.0,
         };
         assert!(StrutFusion::new(cfg).is_err());
     }
@@ -1381,21 +1386,22 @@ mod tests {
             rate_random_walk: Some(term(2e-3, 30.0)),
         };
         let ProcessNoise::Physical {
-            accel_white_psd,
-            bias_rw_psd,
+            accel_white_psd_m2ps3,
+            bias_rw_psd_m2ps5,
         } = ProcessNoise::from_noise_terms(&t).unwrap()
         else {
             panic!("physical model expected")
         };
-        assert!((accel_white_psd - 1e-4).abs() < 1e-18);
-        assert!((bias_rw_psd - 4e-6).abs() < 1e-18);
+        assert!((accel_white_psd_m2ps3 - 1e-4).abs() < 1e-18);
+        assert!((bias_rw_psd_m2ps5 - 4e-6).abs() < 1e-18);
         t.rate_random_walk = None;
-        let ProcessNoise::Physical { bias_rw_psd, .. } =
-            ProcessNoise::from_noise_terms(&t).unwrap()
+        let ProcessNoise::Physical {
+            bias_rw_psd_m2ps5, ..
+        } = ProcessNoise::from_noise_terms(&t).unwrap()
         else {
             panic!("physical model expected")
         };
-        assert!((bias_rw_psd - 9e-6 * 3.0 / 12.0).abs() < 1e-18);
+        assert!((bias_rw_psd_m2ps5 - 9e-6 * 3.0 / 12.0).abs() < 1e-18);
         t.velocity_random_walk = None;
         assert!(matches!(
             ProcessNoise::from_noise_terms(&t),
@@ -1410,8 +1416,8 @@ mod tests {
         let run_with = |compliance_s2: f64| {
             let mut cfg = FusionConfig::<f64>::paper();
             cfg.process_noise = ProcessNoise::Physical {
-                accel_white_psd: 1e-8,
-                bias_rw_psd: 1e-8,
+                accel_white_psd_m2ps3: 1e-8,
+                bias_rw_psd_m2ps5: 1e-8,
             };
             cfg.r_encoder_m2 = 1e-12;
             cfg.compliance_s2 = compliance_s2;

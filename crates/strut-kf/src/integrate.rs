@@ -12,7 +12,7 @@
 //! For white acceleration noise of density `N` (m/s²/√Hz, per-sample σ_w = N/√dt), the
 //! integrals are Wiener processes: `σ_v(t) = N·√t` and, because
 //! `Var ∫₀ᵗ W(s) ds = N²·∫₀ᵗ∫₀ᵗ min(s,u) du ds = N²·t³/3`,
-//! `σ_p(t) = N·√(t³/3) = σ_w·√(dt·t³/3)`. See [`random_walk_sigma_m`] and
+//! `σ_p(t) = N·√(t³/3) = σ_w·√(dt·t³/3)`. See [`random_walk_sigma_velocity_position`] and
 //! [`position_spread`].
 //!
 //! # Rules
@@ -348,12 +348,23 @@ impl<T: RealField + Copy> StreamingIntegrator<T> {
 
 /// σ of integrated white noise of density `vrw_mps2_per_rthz` after `t_s` seconds:
 /// velocity `N·√t` (m/s) and position `N·√(t³/3)` (m) — the random-walk law of Fig. 4.
-pub fn random_walk_sigma_m<T: RealField + Copy>(vrw_mps2_per_rthz: T, t_s: T) -> (T, T) {
+/// Returns `(σ_v in m/s, σ_p in m)`.
+pub fn random_walk_sigma_velocity_position<T: RealField + Copy>(
+    vrw_mps2_per_rthz: T,
+    t_s: T,
+) -> (T, T) {
     let three: T = c(3.0);
     (
         vrw_mps2_per_rthz * t_s.sqrt(),
         vrw_mps2_per_rthz * (t_s * t_s * t_s / three).sqrt(),
     )
+}
+
+/// The former name of [`random_walk_sigma_velocity_position`] (it returns a velocity and a
+/// position, not only metres); kept for one release.
+#[deprecated(note = "renamed random_walk_sigma_velocity_position: it returns (m/s, m)")]
+pub fn random_walk_sigma_m<T: RealField + Copy>(vrw_mps2_per_rthz: T, t_s: T) -> (T, T) {
+    random_walk_sigma_velocity_position(vrw_mps2_per_rthz, t_s)
 }
 
 /// Spread of position error over many zero-g runs (Fig. 4): each run of `run_len` samples

@@ -137,15 +137,15 @@ pub fn paper_f<T: RealField + Copy>(dt: T) -> Result<SMatrix<T, 3, 3>> {
     Ok(ca_f(dt)) // eq. (7)
 }
 
-/// Eq. (8) **exactly as printed**: `σ [[t⁴/20, t³/8, t²/8], [t³/8, t²/3, t/2], [t²/6, t/2, 1]]`.
+/// Eq. (8) **exactly as printed** (`σ` = `q0_m2ps4`, the paper's `Q(0)`): `σ [[t⁴/20, t³/8, t²/8], [t³/8, t²/3, t/2], [t²/6, t/2, 1]]`.
 ///
 /// Do not use it in a filter: it is not symmetric (entry (1,3) is `t²/8`, entry (3,1) `t²/6`),
 /// so it is not a covariance, and [`KalmanFilter::predict`](crate::kalman::KalmanFilter::predict)
 /// rejects it. It is here to document and test the misprint; use [`paper_q`].
-pub fn paper_q_printed<T: RealField + Copy>(dt: T, sigma: T) -> Result<SMatrix<T, 3, 3>> {
-    check_dt(dt)?;
-    check_noise(sigma, "sigma must be finite and >= 0 (m^2/s^4)")?;
-    let t = dt;
+pub fn paper_q_printed<T: RealField + Copy>(dt_s: T, q0_m2ps4: T) -> Result<SMatrix<T, 3, 3>> {
+    check_dt(dt_s)?;
+    check_noise(q0_m2ps4, "q0_m2ps4 must be finite and >= 0 (m^2/s^4)")?;
+    let t = dt_s;
     let t2 = t * t;
     let t3 = t2 * t;
     let m = SMatrix::<T, 3, 3>::new(
@@ -159,7 +159,7 @@ pub fn paper_q_printed<T: RealField + Copy>(dt: T, sigma: T) -> Result<SMatrix<T
         t / c(2.0),
         T::one(),
     );
-    Ok(m * sigma) // eq. (8) as printed
+    Ok(m * q0_m2ps4) // eq. (8) as printed
 }
 
 /// The paper's process noise, eq. (8) **corrected**: the symmetric matrix the project uses.
@@ -170,18 +170,18 @@ pub fn paper_q_printed<T: RealField + Copy>(dt: T, sigma: T) -> Result<SMatrix<T
 /// `t²/8` for `t²/6` (entry (3,1) has the right `t²/6`). This function returns the printed
 /// matrix with that entry corrected, i.e. `σ/T · Q_white_jerk(T)`.
 ///
-/// **Interpretation of `sigma`**: `sigma` is the paper's `Q(0)` — the variance of the
+/// **Interpretation of `q0_m2ps4`**: `q0_m2ps4` is the paper's `Q(0)` — the variance of the
 /// acceleration-error increment over one filter step, in **m²/s⁴** (the paper sets
 /// `Q(0) = 0.30² m²/s⁴` for the accelerometer's σ = 0.3 m/s²). It is *not* a standard deviation
-/// and *not* a PSD: the jerk PSD passed to [`constant_acceleration`] is `q = sigma / dt`
-/// (m²/s⁵), so that `Q[(2, 2)] = sigma` exactly, as printed. Because `q` scales with `1/dt`,
-/// the same `sigma` means more process noise per second at a higher filter rate — that is the
+/// and *not* a PSD: the jerk PSD passed to [`constant_acceleration`] is `q = q0_m2ps4 / dt_s`
+/// (m²/s⁵), so that `Q[(2, 2)] = q0_m2ps4` exactly, as printed. Because `q` scales with `1/dt`,
+/// the same `q0_m2ps4` means more process noise per second at a higher filter rate — that is the
 /// paper's tuning knob (Fig. 7 sweeps it over 100², 1², 0.01²); callers who want a
 /// rate-independent model use [`constant_acceleration`] with a PSD directly.
-pub fn paper_q<T: RealField + Copy>(dt: T, sigma: T) -> Result<SMatrix<T, 3, 3>> {
-    check_dt(dt)?;
-    check_noise(sigma, "sigma must be finite and >= 0 (m^2/s^4)")?;
-    let (_, q) = constant_acceleration(dt, sigma / dt)?; // eq. (8), corrected
+pub fn paper_q<T: RealField + Copy>(dt_s: T, q0_m2ps4: T) -> Result<SMatrix<T, 3, 3>> {
+    check_dt(dt_s)?;
+    check_noise(q0_m2ps4, "q0_m2ps4 must be finite and >= 0 (m^2/s^4)")?;
+    let (_, q) = constant_acceleration(dt_s, q0_m2ps4 / dt_s)?; // eq. (8), corrected
     Ok(q)
 }
 

@@ -307,8 +307,8 @@ mod tests {
     fn cfg() -> FusionConfig<f64> {
         let mut c = FusionConfig::paper();
         c.process_noise = ProcessNoise::Physical {
-            accel_white_psd: 1e-6,
-            bias_rw_psd: 1e-6,
+            accel_white_psd_m2ps3: 1e-6,
+            bias_rw_psd_m2ps5: 1e-6,
         };
         c.r_encoder_m2 = 1e-12 / 12.0;
         c

@@ -123,16 +123,16 @@ fn params(cfg: &FusionConfig<f64>, sel: TuneParams) -> Result<Vec<f64>> {
                 p.push(ln(q0_m2ps4, "tuning needs q0_m2ps4 > 0 to start from")?);
             }
             ProcessNoise::Physical {
-                accel_white_psd,
-                bias_rw_psd,
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
             } => {
                 p.push(ln(
-                    accel_white_psd,
-                    "tuning needs accel_white_psd > 0 to start from",
+                    accel_white_psd_m2ps3,
+                    "tuning needs accel_white_psd_m2ps3 > 0 to start from",
                 )?);
                 p.push(ln(
-                    bias_rw_psd,
-                    "tuning needs bias_rw_psd > 0 to start from",
+                    bias_rw_psd_m2ps5,
+                    "tuning needs bias_rw_psd_m2ps5 > 0 to start from",
                 )?);
             }
         }
@@ -167,8 +167,8 @@ fn with_params(base: &FusionConfig<f64>, sel: TuneParams, p: &[f64]) -> FusionCo
         cfg.process_noise = match base.process_noise {
             ProcessNoise::Paper { .. } => ProcessNoise::Paper { q0_m2ps4: next() },
             ProcessNoise::Physical { .. } => ProcessNoise::Physical {
-                accel_white_psd: next(),
-                bias_rw_psd: next(),
+                accel_white_psd_m2ps3: next(),
+                bias_rw_psd_m2ps5: next(),
             },
         };
     }
@@ -410,8 +410,8 @@ mod tests {
     fn base() -> FusionConfig<f64> {
         let mut c = FusionConfig::paper();
         c.process_noise = ProcessNoise::Physical {
-            accel_white_psd: 1e-3,
-            bias_rw_psd: 1e-6,
+            accel_white_psd_m2ps3: 1e-3,
+            bias_rw_psd_m2ps5: 1e-6,
         };
         c.r_encoder_m2 = 1e-8;
         c
@@ -468,8 +468,8 @@ mod tests {
         let r = run(1e-5);
         let mut b = base();
         b.process_noise = ProcessNoise::Physical {
-            accel_white_psd: 0.0,
-            bias_rw_psd: 1e-6,
+            accel_white_psd_m2ps3: 0.0,
+            bias_rw_psd_m2ps5: 1e-6,
         };
         assert!(matches!(
             tune(&r, &b, &TuneOptions::default()),

@@ -76,16 +76,19 @@ pub fn paper_f(py: Python<'_>, dt: f64) -> PyResult<Mat<'_>> {
     np_mat(py, &models::paper_f(dt).map_err(PyStrutErr)?)
 }
 
-/// The paper's process noise, eq. (8) corrected (`sigma` = Q(0), m²/s⁴).
+/// The paper's process noise, eq. (8) corrected (`dt_s` the step, s; `q0_m2ps4` = Q(0), m²/s⁴).
 #[pyfunction]
-pub fn paper_q(py: Python<'_>, dt: f64, sigma: f64) -> PyResult<Mat<'_>> {
-    np_mat(py, &models::paper_q(dt, sigma).map_err(PyStrutErr)?)
+pub fn paper_q(py: Python<'_>, dt_s: f64, q0_m2ps4: f64) -> PyResult<Mat<'_>> {
+    np_mat(py, &models::paper_q(dt_s, q0_m2ps4).map_err(PyStrutErr)?)
 }
 
 /// Eq. (8) exactly as printed (asymmetric; not a covariance).
 #[pyfunction]
-pub fn paper_q_printed(py: Python<'_>, dt: f64, sigma: f64) -> PyResult<Mat<'_>> {
-    np_mat(py, &models::paper_q_printed(dt, sigma).map_err(PyStrutErr)?)
+pub fn paper_q_printed(py: Python<'_>, dt_s: f64, q0_m2ps4: f64) -> PyResult<Mat<'_>> {
+    np_mat(
+        py,
+        &models::paper_q_printed(dt_s, q0_m2ps4).map_err(PyStrutErr)?,
+    )
 }
 
 fn oadev_points(

@@ -384,7 +384,7 @@ pub fn double_integrate<'py>(
 /// σ of integrated white noise after `t_s`: `(sigma_velocity_mps, sigma_position_m)`.
 #[pyfunction]
 pub fn random_walk_sigma(vrw_mps2_per_rthz: f64, t_s: f64) -> (f64, f64) {
-    integrate::random_walk_sigma_m(vrw_mps2_per_rthz, t_s)
+    integrate::random_walk_sigma_velocity_position(vrw_mps2_per_rthz, t_s)
 }
 
 /// Static segments `[(start, end), …]` by the moving-variance detector.

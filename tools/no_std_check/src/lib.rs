@@ -191,7 +191,7 @@ fn exercise_sensors<T: RealField + Copy>(z: T) -> Result<T> {
         acc += v + p;
     }
     si.reset_velocity();
-    let (sv, sp) = integrate::random_walk_sigma_m(z, c(1.0));
+    let (sv, sp) = integrate::random_walk_sigma_velocity_position(z, c(1.0));
     Ok(acc + pos[7] + vel[7] + sv + sp + si.position_m() + si.velocity_mps())
 }
 

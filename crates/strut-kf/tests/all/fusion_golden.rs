@@ -62,8 +62,8 @@ fn check(name: &str) {
             q0_m2ps4: m["q0_m2ps4"].as_f64().unwrap(),
         },
         _ => ProcessNoise::Physical {
-            accel_white_psd: m["accel_white_psd"].as_f64().unwrap(),
-            bias_rw_psd: m["bias_rw_psd"].as_f64().unwrap(),
+            accel_white_psd_m2ps3: m["accel_white_psd"].as_f64().unwrap(),
+            bias_rw_psd_m2ps5: m["bias_rw_psd"].as_f64().unwrap(),
         },
     };
     cfg.r_encoder_m2 = g["r_m2"].as_f64().unwrap();

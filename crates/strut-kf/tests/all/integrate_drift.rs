@@ -6,7 +6,7 @@
 use strut_kf::Error;
 use strut_kf::integrate::{
     Grid, Rule, StreamingIntegrator, cumulative, double_integrate, double_integrate_segments,
-    position_spread, random_walk_sigma_m,
+    position_spread, random_walk_sigma_velocity_position,
 };
 
 /// Rounding tolerance of exact-in-theory integrals (relative to the value's scale).
@@ -236,7 +236,7 @@ fn zero_g_position_spread_follows_random_walk_law() {
     let tol = 4.0 / (2.0 * (runs as f64 - 1.0)).sqrt();
     for k in [200, 500, 1000, 2000] {
         let t = k as f64 * dt;
-        let (_, sp) = random_walk_sigma_m(vrw, t);
+        let (_, sp) = random_walk_sigma_velocity_position(vrw, t);
         let r = std[k] / sp;
         assert!(
             (r - 1.0).abs() < tol + 2.0 * dt / t,

@@ -182,8 +182,8 @@ fn soak<T: RealField + Copy>(steps: u64, r_m2: f64, seed: u64, fault: Fault) -> 
     let accel_psd = ACCEL_SIGMA * ACCEL_SIGMA * dt;
     let mut cfg = FusionConfig::<T>::paper();
     cfg.process_noise = ProcessNoise::Physical {
-        accel_white_psd: conv(accel_psd),
-        bias_rw_psd: conv(BIAS_RW_PSD),
+        accel_white_psd_m2ps3: conv(accel_psd),
+        bias_rw_psd_m2ps5: conv(BIAS_RW_PSD),
     };
     cfg.r_encoder_m2 = conv(r_m2);
     cfg.p0_diag = [conv(r_m2), conv(1e-6), conv(1e-4)];
