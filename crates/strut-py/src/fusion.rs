@@ -297,6 +297,8 @@ pub fn fuse<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let choice = choice_from(config, ConfigChoice::Auto)?;
     let gap_ns = max_gap_ns.unwrap_or(metrics::DEFAULT_MAX_REFERENCE_GAP_NS);
+    // The run is borrowed, not copied (a 10 min, 10 kHz run is ~200 MB).
+    let bound;
     let owned;
     let run: &Run = if let Ok(r) = accel_t_ns.cast::<crate::run::Run>() {
         if accel_mps2.is_some() || encoder_t_ns.is_some() || encoder_pos_m.is_some() {
@@ -304,8 +306,8 @@ pub fn fuse<'py>(
                 "fuse(run, ...) takes the run alone, no arrays after it".to_owned(),
             ));
         }
-        owned = r.get().inner.clone();
-        &owned
+        bound = r;
+        &bound.get().inner
     } else {
         owned = run_of_arrays(
             accel_t_ns,
