@@ -86,7 +86,7 @@
 use nalgebra::{Cholesky, Matrix3, Matrix6, Quaternion, RealField, SVD, UnitQuaternion, Vector3};
 
 use crate::error::{Error, Result};
-use crate::kalman::to_f64;
+use crate::filter::kalman::to_f64;
 
 /// Condition number above which an `f64` Jacobian counts as singular.
 pub const COND_LIMIT_F64: f64 = 1e10;

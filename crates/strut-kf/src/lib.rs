@@ -51,30 +51,26 @@ compile_error!("strut-kf needs the `std` or the `libm` feature for floating-poin
 #[cfg(feature = "alloc")]
 extern crate alloc;
 
-pub mod accel;
-pub mod allan;
-pub mod bank;
-pub mod batch;
-pub mod calibrate;
-#[cfg(feature = "alloc")]
-pub mod calibration;
-pub mod driver;
 pub mod error;
-pub mod fusion;
+pub mod filter;
 pub mod hexapod;
-pub mod integrate;
-pub mod kalman;
-pub mod metrics;
-pub mod models;
 mod num;
+pub mod sensor;
+pub mod strut;
+
+// The paths before the modules were grouped into `filter`, `sensor` and `strut` (0.3): kept as
+// re-exports for one release (CHANGELOG), hidden from the documentation.
 #[cfg(feature = "alloc")]
-pub mod offline;
+#[doc(hidden)]
+pub use filter::bank;
+#[doc(hidden)]
+pub use filter::{batch, kalman, models, smoother, steady_state};
+#[doc(hidden)]
+pub use sensor::{accel, allan, calibrate, integrate, quantisers as sensors};
 #[cfg(feature = "alloc")]
-pub mod run;
-pub mod sensors;
-pub mod smoother;
-pub mod steady_state;
-#[cfg(feature = "alloc")]
-pub mod tune;
+#[doc(hidden)]
+pub use strut::{calibration, offline, run, tune};
+#[doc(hidden)]
+pub use strut::{driver, fusion, metrics};
 
 pub use error::{Error, Result};

@@ -1,8 +1,8 @@
 //! The event driver: a recorded or live pair of streams (accelerometer samples and encoder
 //! fixes, each with its own timestamps and `valid` flags) through [`StrutFusion`], one
 //! [`Output`] per accelerometer sample. O(1) per event, allocation-free: the MCAP pipeline
-//! (`strut fuse`) streams a file of any length through it, and [`crate::offline::fuse_run`]
-//! runs an in-memory [`Run`](crate::run::Run) through it.
+//! (`strut fuse`) streams a file of any length through it, and [`crate::strut::offline::fuse_run`]
+//! runs an in-memory [`Run`](crate::strut::run::Run) through it.
 //!
 //! # Event order
 //!
@@ -21,7 +21,7 @@
 use nalgebra::RealField;
 
 use crate::error::{Error, Result};
-use crate::fusion::{Estimate, FixOutcome, FusionConfig, StrutFusion, flags};
+use crate::strut::fusion::{Estimate, FixOutcome, FusionConfig, StrutFusion, flags};
 
 /// What the driver produces for one accelerometer sample.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -28,7 +28,7 @@
 //!   sensitivity to the nominal sensitivity `S_nom` (V per m/s²) with which the DAQ voltage is
 //!   turned into "m/s² at nominal sensitivity" (`a_Mx = V / S_nom`). `K_sf = 1` is an ideal
 //!   sensor. The nominal sensitivity itself is carried in
-//!   [`AccelErrorModel::sensitivity_nominal_v_per_mps2`] for the DAQ (see [`crate::sensors`]).
+//!   [`AccelErrorModel::sensitivity_nominal_v_per_mps2`] for the DAQ (see [`crate::sensor::quantisers`]).
 //! * `e_SF` (temperature-induced scale-factor error, in true m/s²): the paper gives no form.
 //!   This module uses `e_SF = κ_SF·ΔT·a_Rx + κ_b·ΔT` with `ΔT = T − T_ref` (K): a relative
 //!   scale-factor change `κ_SF` (1/K, multiplies the applied acceleration, so it is truly a

@@ -902,8 +902,8 @@ mod tests {
 
     #[test]
     fn fused_predict_update_unit_equals_the_two_calls() {
-        let f = crate::models::paper_f(1e-3_f64).unwrap();
-        let q = crate::models::paper_q(1e-3_f64, 0.09).unwrap();
+        let f = crate::filter::models::paper_f(1e-3_f64).unwrap();
+        let q = crate::filter::models::paper_q(1e-3_f64, 0.09).unwrap();
         let p0 = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(1e-6, 4e-5, 3e-4));
         let mut a = KalmanFilter::<f64, 3, 1>::new(SVector::zeros(), p0).unwrap();
         let mut b = a.clone();

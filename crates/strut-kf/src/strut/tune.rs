@@ -8,7 +8,7 @@
 //!   of the state-space model, Harvey 1989, §3.4). This is the right objective for a filter
 //!   whose model is right; it cannot see errors the encoder shares with the model.
 //! - [`Objective::MinReferenceError`] — when a laser reference is present: minimise the RMS
-//!   position error of the estimate against it (resampled as in [`crate::metrics`]).
+//!   position error of the estimate against it (resampled as in [`crate::strut::metrics`]).
 //!
 //! The search is Nelder–Mead (Lagarias et al. 1998 coefficients) over the natural logarithms of
 //! the noise parameters, which keeps them positive and makes the problem scale-free. The
@@ -20,10 +20,10 @@ use alloc::vec::Vec;
 use nalgebra::ComplexField;
 
 use crate::error::{Error, Result};
-use crate::fusion::{FusionConfig, ProcessNoise};
-use crate::metrics::{ErrorStats, compare_to_reference};
-use crate::offline::{FuseOptions, FusedRun, fuse_run};
-use crate::run::Run;
+use crate::strut::fusion::{FusionConfig, ProcessNoise};
+use crate::strut::metrics::{ErrorStats, compare_to_reference};
+use crate::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use crate::strut::run::Run;
 
 /// What the tuner optimises.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -263,12 +263,12 @@ pub fn tune(run: &Run, base: &FusionConfig<f64>, opts: &TuneOptions) -> Result<T
         }
     };
     let steps = alloc::vec![opts.initial_step_ln; x0.len()];
-    let tol = crate::calibration::Tolerance {
+    let tol = crate::strut::calibration::Tolerance {
         x: opts.tol_ln,
         f_abs: -1.0, // the simplex's span alone decides
         f_rel: 0.0,
     };
-    let m = crate::calibration::nelder_mead(&f, &x0, &steps, tol, opts.max_evaluations);
+    let m = crate::strut::calibration::nelder_mead(&f, &x0, &steps, tol, opts.max_evaluations);
     if let Some(e) = first_error.into_inner() {
         return Err(e);
     }
@@ -342,7 +342,7 @@ pub fn grid_search(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::run::{AccelStream, PositionStream};
+    use crate::strut::run::{AccelStream, PositionStream};
     use alloc::vec;
 
     /// Deterministic pseudo-noise (xorshift + Box–Muller), for the test only.

@@ -40,10 +40,10 @@ use alloc::vec::Vec;
 use nalgebra::ComplexField;
 
 use crate::error::{Error, Result};
-use crate::fusion::{FusionConfig, ProcessNoise, StrutFusion, flags};
-use crate::metrics::for_each_reference_error;
-use crate::offline::{FuseOptions, FusedRun, fuse_run};
-use crate::run::Run;
+use crate::strut::fusion::{FusionConfig, ProcessNoise, StrutFusion, flags};
+use crate::strut::metrics::for_each_reference_error;
+use crate::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use crate::strut::run::Run;
 
 /// Prior standard uncertainty of what an uncalibrated machine's sensors cannot see, m: 20 µm,
 /// the thermal growth of a 0.6 m steel strut over 3 K (11.5·10⁻⁶/K) or a worn screw's play.
@@ -529,7 +529,8 @@ fn decimated(run: &Run, rate_hz: f64) -> Run {
         let t0 = ts[0];
         let (mut sx, mut st, mut k) = (0.0, 0.0, 0usize);
         for ((t, x), v) in ts.iter().zip(xs).zip(vs) {
-            if *v && x.is_finite() && x.abs() <= crate::fusion::DEFAULT_ACCEL_FULL_SCALE_MPS2 {
+            if *v && x.is_finite() && x.abs() <= crate::strut::fusion::DEFAULT_ACCEL_FULL_SCALE_MPS2
+            {
                 sx += x;
                 st += (t - t0) as f64;
                 k += 1;
@@ -548,7 +549,7 @@ fn decimated(run: &Run, rate_hz: f64) -> Run {
     }
     Run {
         strut: run.strut.clone(),
-        accel: crate::run::AccelStream {
+        accel: crate::strut::run::AccelStream {
             t_ns,
             accel_mps2,
             cross_y_mps2: None,
@@ -1304,7 +1305,7 @@ pub fn nelder_mead(
 #[allow(clippy::float_cmp)] // the latencies are copied through, never computed
 mod tests {
     use super::*;
-    use crate::run::{AccelStream, PositionStream};
+    use crate::strut::run::{AccelStream, PositionStream};
 
     /// `n` samples at 1 kHz of a strut at rest, with encoder fixes at 100 Hz (all invalid when
     /// `!valid_fixes`).

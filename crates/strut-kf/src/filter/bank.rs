@@ -65,8 +65,8 @@
 //! # Ok::<(), strut_kf::Error>(())
 //! ```
 //!
-//! [`KalmanFilter`]: crate::kalman::KalmanFilter
-//! [`KalmanFilter::update_unit`]: crate::kalman::KalmanFilter::update_unit
+//! [`KalmanFilter`]: crate::filter::kalman::KalmanFilter
+//! [`KalmanFilter::update_unit`]: crate::filter::kalman::KalmanFilter::update_unit
 
 // The bank owns its storage: it needs an allocator.
 #![cfg(feature = "alloc")]
@@ -88,7 +88,7 @@ use alloc::vec::Vec;
 use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::error::{Error, Result};
-use crate::kalman::{KalmanFilter, all_finite, check_q};
+use crate::filter::kalman::{KalmanFilter, all_finite, check_q};
 
 /// Filters per block: the width of the `[T; LANES]` arrays the step works on.
 ///

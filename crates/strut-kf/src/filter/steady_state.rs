@@ -12,7 +12,7 @@
 use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use crate::error::{Error, Result};
-use crate::kalman::{all_finite, check_q, check_r, mat_vec, tree_sum};
+use crate::filter::kalman::{all_finite, check_q, check_r, mat_vec, tree_sum};
 
 /// Upper bound on doubling steps (each one doubles the horizon: 2⁶⁰ Riccati steps).
 const MAX_DOUBLING: usize = 60;

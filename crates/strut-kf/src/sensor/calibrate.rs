@@ -11,7 +11,7 @@
 //!
 //! Everything here is offline analysis on `f64` slices; nothing allocates.
 //!
-//! # Model (see [`crate::accel`])
+//! # Model (see [`crate::sensor::accel`])
 //!
 //! At rest with the sensing axis inclined by θ: `a_M = K_sf·g·sin θ + b_a + w`, so the static
 //! mean is `b_a + K_sf·e_gx = K_sf·δa_p` (eq. (3), at `T_ref`). In a tumble the axis is set to

@@ -16,13 +16,13 @@ use alloc::vec::Vec;
 
 use nalgebra::{ComplexField, SMatrix, SVector};
 
-use crate::driver::{Observer, Output, RunDriver};
 use crate::error::{Error, Result};
-use crate::fusion::{
+use crate::filter::smoother::rts_smooth;
+use crate::strut::driver::{Observer, Output, RunDriver};
+use crate::strut::fusion::{
     Estimate, FixOutcome, FusionConfig, FusionCounters, STATES, StrutFusion, flags, model,
 };
-use crate::run::Run;
-use crate::smoother::rts_smooth;
+use crate::strut::run::Run;
 
 /// Options of [`fuse_run`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -265,8 +265,8 @@ fn smooth_block<const M: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fusion::ProcessNoise;
-    use crate::run::{AccelStream, PositionStream};
+    use crate::strut::fusion::ProcessNoise;
+    use crate::strut::run::{AccelStream, PositionStream};
     use alloc::vec;
 
     /// A 2 s run: 1 kHz accelerometer (exact acceleration + a constant bias), 100 Hz encoder

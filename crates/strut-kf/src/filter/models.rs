@@ -140,7 +140,7 @@ pub fn paper_f<T: RealField + Copy>(dt: T) -> Result<SMatrix<T, 3, 3>> {
 /// Eq. (8) **exactly as printed** (`σ` = `q0_m2ps4`, the paper's `Q(0)`): `σ [[t⁴/20, t³/8, t²/8], [t³/8, t²/3, t/2], [t²/6, t/2, 1]]`.
 ///
 /// Do not use it in a filter: it is not symmetric (entry (1,3) is `t²/8`, entry (3,1) `t²/6`),
-/// so it is not a covariance, and [`KalmanFilter::predict`](crate::kalman::KalmanFilter::predict)
+/// so it is not a covariance, and [`KalmanFilter::predict`](crate::filter::kalman::KalmanFilter::predict)
 /// rejects it. It is here to document and test the misprint; use [`paper_q`].
 pub fn paper_q_printed<T: RealField + Copy>(dt_s: T, q0_m2ps4: T) -> Result<SMatrix<T, 3, 3>> {
     check_dt(dt_s)?;

@@ -9,7 +9,7 @@
 //!
 //! - **Predict** (eq. 6–8): `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` (upper triangle, mirrored); for a unit
 //!   upper-triangular `F` the products with its structural zeros and ones are skipped (the
-//!   filter bank's kernel, [`crate::bank`]): 38 instead of 96 flops for `N = 3`. For `N ≤ 4`
+//!   filter bank's kernel, [`crate::filter::bank`]): 38 instead of 96 flops for `N = 3`. For `N ≤ 4`
 //!   every entry of `P⁻` is formed straight from `P` with weights precomputed by
 //!   [`FixedModel::new`] (`predict_kron`): one multiplication and a balanced sum deep instead of
 //!   two multiply–add levels, and `s = P⁻_mm + r` with `r` inside that sum. The prediction is on
@@ -420,7 +420,7 @@ fn tree_max<T: RealField + Copy, const N: usize>(mut t: [T; N]) -> T {
 impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
     /// Predict with a [`FixedModel`] and update with a direct measurement `z` of state `index`
     /// (`H = e_indexᵀ`, the encoder fix of eq. 9) with variance `r`: the controller's per-sample
-    /// path (module documentation of [`crate::kalman`]'s `fixed` part above).
+    /// path (module documentation of [`crate::filter::kalman`]'s `fixed` part above).
     ///
     /// Numbers: those of [`predict_update_unit`](Self::predict_update_unit) to rounding (the
     /// covariance is updated in the cancellation-free form `P⁻ − k kᵀ s` instead of Joseph's).

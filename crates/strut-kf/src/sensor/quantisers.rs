@@ -15,8 +15,8 @@
 
 use nalgebra::RealField;
 
-use crate::accel::finite;
 use crate::error::{Error, Result};
+use crate::sensor::accel::finite;
 
 use crate::num::c;
 
@@ -94,7 +94,7 @@ impl<T: RealField + Copy> Adc<T> {
 
     /// The rig's DAQ as assumed here: 16 bit (paper, Sec. II), ±10 V (a common range of 16-bit
     /// DAQ cards; the paper does not state it), behind a sensor of `sensitivity_v_per_mps2`
-    /// (e.g. [`AccelErrorModel::sensitivity_nominal_v_per_mps2`](crate::accel::AccelErrorModel)).
+    /// (e.g. [`AccelErrorModel::sensitivity_nominal_v_per_mps2`](crate::sensor::accel::AccelErrorModel)).
     pub fn paper_rig(sensitivity_v_per_mps2: T) -> Result<Self> {
         Self::new(16, T::zero(), c(10.0), sensitivity_v_per_mps2)
     }

@@ -81,8 +81,8 @@ pub fn rts_smooth<T: RealField + Copy, const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kalman::KalmanFilter;
-    use crate::models;
+    use crate::filter::kalman::KalmanFilter;
+    use crate::filter::models;
     use nalgebra::{Matrix2, Vector2};
 
     #[test]

@@ -37,8 +37,8 @@ use core::fmt;
 use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::error::Error;
-use crate::kalman::{FixedModel, Innovation, KalmanFilter, ScalarInnovation};
-use crate::smoother;
+use crate::filter::kalman::{FixedModel, Innovation, KalmanFilter, ScalarInnovation};
+use crate::filter::smoother;
 
 /// A batch driver's failure: the core error and, when it happened at a step of the series
 /// (not in the up-front length checks), that step's index (row of the input).
@@ -489,7 +489,7 @@ pub fn rts_smooth_posteriors<T: RealField + Copy, const N: usize>(
 #[allow(clippy::float_cmp)] // exact agreement is the point of these tests
 mod tests {
     use super::*;
-    use crate::models;
+    use crate::filter::models;
     use nalgebra::{Matrix2, Matrix3, RowVector3, Vector2, Vector3};
 
     /// Agreement of the drivers with the hand loop: the same calls, so bit for bit.

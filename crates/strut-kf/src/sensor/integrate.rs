@@ -28,8 +28,8 @@
 
 use nalgebra::RealField;
 
-use crate::accel::{check_dt, finite};
 use crate::error::{Error, Result};
+use crate::sensor::accel::{check_dt, finite};
 
 /// Quadrature rule of the cumulative integrals.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
