@@ -106,3 +106,40 @@ def test_fuse_with_a_tuned_file_agrees_and_tune_writes_the_same_file(run_file, t
     for k, v in cli.items():
         assert v.tobytes() == np.ascontiguousarray(py[k]).tobytes(), k
     assert py["report"] == {k: v for k, v in report.items() if k not in NOT_COMPARED}
+
+
+def test_calibrate_writes_the_same_file_and_report(run_file, tmp_path):
+    """`strut calibrate` and `strut_kf.calibrate` are one function (`strut_io::app::rest`):
+    the same configuration file, byte for byte, and the same report; and a `Run` in memory
+    calibrates to the same numbers as its file."""
+    cli_cfg, py_cfg = tmp_path / "cli.json", tmp_path / "py.json"
+    report = json.loads(strut("calibrate", str(run_file), "-o", str(cli_cfg), "--json").stdout)
+    py = strut_kf.calibrate(run_file)
+    strut_kf.save_config(py["config"], py_cfg)
+    assert py_cfg.read_text() == cli_cfg.read_text()
+    assert report.pop("config_file") == str(cli_cfg)
+    assert py["report"].pop("config_file") is None
+    assert py["report"] == report
+    assert report["rest_segments"] >= 1 and report["accel_white_psd_m2ps3"] > 0
+    mem = strut_kf.calibrate(strut_kf.read_run(run_file))
+    assert mem["config"]["process_noise"] == py["config"]["process_noise"]
+    assert mem["config"]["accel_offset_mps2"] == py["config"]["accel_offset_mps2"]
+    assert mem["report"]["input"] == strut_kf.read_run(run_file).metadata.get("sim.name", "run")
+
+
+def test_calibrate_without_rest_is_a_clear_error_in_both(tmp_path):
+    """A run that never stands still: both front ends refuse it with the same message."""
+    path = tmp_path / "moving.mcap"
+    t = np.arange(4000, dtype=np.uint64) * np.uint64(1_000_000)
+    ts = t.astype(np.float64) * 1e-9
+    enc_t = t[::10]
+    run = strut_kf.Run.from_arrays(
+        accel_t_ns=t, accel_mps2=-0.01 * np.sin(ts), encoder_t_ns=enc_t,
+        encoder_position_m=0.01 * np.sin(enc_t.astype(np.float64) * 1e-9))
+    strut_kf.write_run(path, run)
+    proc = subprocess.run([str(strut_binary()), "calibrate", str(path)], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 1
+    assert "no segment at rest" in proc.stderr
+    with pytest.raises(strut_kf.TooShortError, match="no segment at rest"):
+        strut_kf.calibrate(path)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import strut_kf
 import strut_kf._native as native
+import strut_kf._types
 
 
 def test_stubtest_clean():
@@ -27,8 +28,8 @@ def test_package_is_typed():
 
 
 # Names of the Python layer (not in the native module).
-PYTHON_ONLY = {"format_table", "CalibrationDict", "ConfigDict", "CountersDict", "FuseReport",
-               "FuseResult", "ProcessNoiseDict"}
+# The pure-Python names: the table formatter and the typed dicts of `_types`.
+PYTHON_ONLY = {"format_table", *strut_kf._types.__all__}
 
 
 def test_all_reexports_the_native_module():

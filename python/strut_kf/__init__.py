@@ -16,11 +16,14 @@ from strut_kf._native import *  # noqa: F403
 from strut_kf._native import __version__ as __version__
 from strut_kf._format import format_table as format_table
 from strut_kf._types import (
+    CalibrateReport as CalibrateReport,
+    CalibrateResult as CalibrateResult,
     CalibrationDict as CalibrationDict,
     ConfigDict as ConfigDict,
     CountersDict as CountersDict,
     FuseReport as FuseReport,
     FuseResult as FuseResult,
+    NoiseTermDict as NoiseTermDict,
     ProcessNoiseDict as ProcessNoiseDict,
 )
 

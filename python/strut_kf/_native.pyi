@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from typing_extensions import final
 
 from strut_kf._types import (
+    CalibrateResult,
     ConfigDict,
     CountersDict,
     FuseReport,
@@ -38,6 +39,7 @@ __all__ = [
     "load_config",
     "save_config",
     "tune",
+    "calibrate",
     "twin_best",
     "AccelErrorModel",
     "Adc",
@@ -953,6 +955,30 @@ def tune(
     Raises:
         TooShortError: fewer than 100 accelerometer samples or 10 encoder fixes.
         NoConvergenceError: the search did not converge (and not ``force``).
+    """
+
+def calibrate(
+    run: Union["Run", str, "os.PathLike[str]"],
+    *,
+    strut: Optional[str] = None,
+) -> CalibrateResult:
+    """Calibration at rest, as ``strut calibrate``: δa_p (the mean output at rest, m/s²), the
+    physical Q from the Allan deviation of the longest segment at rest (K bounded by the last
+    Allan point when white noise hides the drift), and R = step²/12 from the encoder's step.
+
+    Arguments:
+        run: a :class:`Run` or an MCAP file's path (``strut`` picks the strut: default
+            ``strut``, or the file's only strut). A truncated file's intact part is used, with
+            a warning.
+
+    Returns:
+        ``{"config": ..., "report": ...}``: the configuration file as a dict
+        (:func:`save_config` writes the file ``strut calibrate -o`` writes) and the report of
+        ``strut calibrate --json``.
+
+    Raises:
+        TooShortError: no segment at rest (encoder still within 1 µm for ±50 ms, ≥ 100
+        samples). RunFileError: the file cannot be read.
     """
 
 def load_config(path: Union[str, "os.PathLike[str]"]) -> ConfigDict:

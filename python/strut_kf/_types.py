@@ -18,8 +18,8 @@ else:  # a dependency of the package on Python < 3.11
 
 _F64 = NDArray[np.float64]
 
-__all__ = ["CalibrationDict", "ConfigDict", "CountersDict", "FuseReport", "FuseResult",
-           "ProcessNoiseDict"]
+__all__ = ["CalibrateReport", "CalibrateResult", "CalibrationDict", "ConfigDict", "CountersDict",
+           "FuseReport", "FuseResult", "NoiseTermDict", "ProcessNoiseDict"]
 
 
 class ProcessNoiseDict(TypedDict):
@@ -131,3 +131,47 @@ class FuseResult(TypedDict):
     counters: CountersDict
     config: ConfigDict
     report: FuseReport
+
+
+class NoiseTermDict(TypedDict):
+    """One Allan noise term: its value in ``unit``, the τ it was read at (s) and its 68 % and
+    95 % confidence intervals."""
+
+    value: float
+    unit: str
+    tau_s: float
+    ci68: list[float]
+    ci95: list[float]
+
+
+class CalibrateTermsDict(TypedDict):
+    """The noise terms ``strut calibrate`` reports (``None``: no region of that slope)."""
+
+    velocity_random_walk: Optional[NoiseTermDict]
+    bias_instability: Optional[NoiseTermDict]
+    rate_random_walk: Optional[NoiseTermDict]
+
+
+class CalibrateReport(TypedDict):
+    """The report of ``strut calibrate --json`` (docs/cli.md)."""
+
+    input: str
+    strut: str
+    rest_segments: int
+    rest_samples: int
+    accel_offset_mps2: float
+    accel_offset_std_unc_mps2: float
+    accel_white_psd_m2ps3: Optional[float]
+    bias_rw_psd_m2ps5: Optional[float]
+    encoder_step_m: Optional[float]
+    r_encoder_m2: float
+    terms: CalibrateTermsDict
+    config_file: Optional[str]
+    truncated: Optional[str]
+
+
+class CalibrateResult(TypedDict):
+    """What :func:`calibrate` returns: the configuration file and the report."""
+
+    config: ConfigDict
+    report: CalibrateReport

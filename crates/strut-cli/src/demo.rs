@@ -8,6 +8,7 @@ use clap::Args;
 use plotters::style::RGBColor;
 use strut_eval::{PaperTable, Summary, Trace};
 use strut_kf::fusion::FusionConfig;
+use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, for_each_reference_error};
 use strut_kf::offline::{FuseOptions, fuse_run};
 use strut_kf::run::{PositionStream, Run};
 use strut_sim::SimConfig;
@@ -76,27 +77,26 @@ fn table_json(t: &PaperTable) -> serde_json::Value {
     })
 }
 
-/// The reference linearly interpolated to `t_ns` between valid neighbours (NaN outside).
+/// The reference at `t_ns`, by the core's one interpolator
+/// ([`for_each_reference_error`] of zero estimates; NaN where the reference has a gap of more
+/// than 20 ms or ends).
 fn resample(r: &PositionStream, t_ns: &[u64]) -> Vec<f64> {
-    let idx: Vec<usize> = (0..r.len())
-        .filter(|&i| r.valid[i] && r.position_m[i].is_finite())
-        .collect();
-    let mut j = 0;
-    t_ns.iter()
-        .map(|&t| {
-            while j + 1 < idx.len() && r.t_ns[idx[j + 1]] <= t {
-                j += 1;
+    let zeros = vec![0.0; t_ns.len()];
+    let mut out = vec![f64::NAN; t_ns.len()];
+    for_each_reference_error(
+        t_ns,
+        &zeros,
+        &r.t_ns,
+        &r.position_m,
+        Some(&r.valid),
+        DEFAULT_MAX_REFERENCE_GAP_NS,
+        |i, e| {
+            if let Some(e) = e {
+                out[i] = -e;
             }
-            match (idx.get(j), idx.get(j + 1)) {
-                (Some(&a), _) if r.t_ns[a] == t => r.position_m[a],
-                (Some(&a), Some(&b)) if r.t_ns[a] < t && t < r.t_ns[b] => {
-                    let w = (t - r.t_ns[a]) as f64 / (r.t_ns[b] - r.t_ns[a]) as f64;
-                    r.position_m[a] + w * (r.position_m[b] - r.position_m[a])
-                }
-                _ => f64::NAN,
-            }
-        })
-        .collect()
+        },
+    );
+    out
 }
 
 fn write(path: &Path, text: &str) -> Result<(), CliError> {
@@ -123,8 +123,8 @@ fn fig6(run: &Run, t: &PaperTable, dir: &Path) -> Result<(), CliError> {
         .reference
         .as_ref()
         .ok_or_else(|| CliError::data("the preset has no laser reference: no Fig. 6"))?;
-    let raw = strut_eval::inertial_only(run)?;
-    let (pre, _) = strut_eval::precorrect(run)?;
+    let raw = strut_eval::inertial_only(run).map_err(core("inertial integration"))?;
+    let (pre, _) = strut_eval::precorrect(run).map_err(core("pre-correction"))?;
     let paper = fuse_run(run, &FusionConfig::paper(), &FuseOptions::default())
         .map_err(core("fusion (KF paper)"))?;
     let best = fuse_run(&pre, &t.best, &FuseOptions::default()).map_err(core("fusion (best)"))?;

@@ -5,6 +5,7 @@
 //! See `docs/cli.md` for every command, its flags and the exit codes.
 
 mod allan_cmd;
+mod calibrate_cmd;
 mod common;
 mod demo;
 mod eval_family;
@@ -104,7 +105,7 @@ enum Command {
     /// Calibrate from a recording at rest: δa_p (bias), Allan noise terms → physical Q, R from
     /// the encoder step; writes a configuration file for `fuse --config FILE`.
     #[command(after_long_help = EXIT_CODES)]
-    Calibrate(allan_cmd::CalibrateArgs),
+    Calibrate(calibrate_cmd::CalibrateArgs),
     /// Allan deviation of a recording at rest, and the noise terms read off it.
     #[command(after_long_help = EXIT_CODES)]
     Allan(allan_cmd::AllanArgs),
@@ -155,7 +156,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(&a),
         Command::Fuse(a) => fuse::run(&a),
         Command::Tune(a) => tune_cmd::run(&a),
-        Command::Calibrate(a) => allan_cmd::calibrate(&a),
+        Command::Calibrate(a) => calibrate_cmd::calibrate(&a),
         Command::Allan(a) => allan_cmd::allan(&a),
         Command::Info(a) => info::run(&a),
         Command::Import(a) => import_cmd::run(&a),

@@ -5,8 +5,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use strut_io::ReadOptions;
-use strut_io::app::{TuneOptions, tune_run};
+use strut_io::app::{TuneOptions, read_command_run, tune_run};
 use strut_io::config::{config_file_to_json, write_config_file};
 
 use crate::common::{CliError, CmdResult, truncation};
@@ -54,11 +53,7 @@ pub fn run(a: &TuneArgs) -> CmdResult {
         )));
     }
     let input = a.ros.open(&a.input, a.strut.as_deref())?;
-    let strut = match &a.strut {
-        Some(s) => s.clone(),
-        None => input.default_strut()?,
-    };
-    let (run, trunc) = input.read_run_with(&strut, &ReadOptions::allow_truncated())?;
+    let (run, strut, trunc) = read_command_run(&input, a.strut.as_deref())?;
     print_notes(&input);
     let mut opts = TuneOptions::default();
     opts.encoder_latency_s = a.latency_s;

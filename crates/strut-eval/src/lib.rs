@@ -26,18 +26,20 @@
 
 use std::fmt;
 
-use strut_kf::allan::{self, Taus};
-use strut_kf::calibrate::{Segment, static_mean};
-use strut_kf::fusion::{Estimate, FusionConfig, ProcessNoise};
-use strut_kf::integrate::{Grid, Rule, double_integrate};
+use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::metrics::{ErrorStats, compare_to_reference};
 use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
 use strut_kf::run::Run;
+use strut_kf::strut::analysis;
 use strut_kf::tune::{Objective, TuneOptions, TuneParams, tune};
 use strut_sim::SimConfig;
 use strut_sim::motion::{Segment as MotionSegment, Trajectory};
 
 pub mod family;
+
+/// The run analysis of the table's reference rows lives in the core, for real recordings as well
+/// as the twin's ([`strut_kf::strut::analysis`]).
+pub use strut_kf::strut::analysis::{Trace, encoder_only, inertial_only, precorrect};
 
 /// Errors of the evaluation.
 #[derive(Debug)]
@@ -102,28 +104,6 @@ pub struct Accuracy {
     pub velocity: ErrorStats,
 }
 
-/// A time series of position and velocity (any method's output).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Trace {
-    /// Times, ns.
-    pub t_ns: Vec<u64>,
-    /// Position, m.
-    pub position_m: Vec<f64>,
-    /// Velocity, m/s.
-    pub velocity_mps: Vec<f64>,
-}
-
-impl Trace {
-    /// The positions and velocities of fused estimates.
-    pub fn from_estimates(es: &[Estimate<f64>]) -> Self {
-        Self {
-            t_ns: es.iter().map(|e| e.t_ns).collect(),
-            position_m: es.iter().map(|e| e.position_m).collect(),
-            velocity_mps: es.iter().map(|e| e.velocity_mps).collect(),
-        }
-    }
-}
-
 /// Accuracy of `trace` on `run`: position against the laser, velocity against the truth.
 ///
 /// # Errors
@@ -155,156 +135,6 @@ pub fn accuracy(run: &Run, trace: &Trace) -> Result<Accuracy> {
     Ok(Accuracy { position, velocity })
 }
 
-/// The accelerometer samples with invalid ones replaced by the previous valid value (the
-/// first valid one at the start), for the integrators that need finite input.
-fn held_accel(run: &Run) -> Result<Vec<f64>> {
-    let a = &run.accel;
-    let first = a
-        .valid
-        .iter()
-        .zip(&a.accel_mps2)
-        .find(|(v, x)| **v && x.is_finite())
-        .map(|(_, x)| *x)
-        .ok_or(EvalError::Missing("valid accelerometer sample"))?;
-    let mut last = first;
-    Ok(a.valid
-        .iter()
-        .zip(&a.accel_mps2)
-        .map(|(&v, &x)| {
-            if v && x.is_finite() {
-                last = x;
-            }
-            last
-        })
-        .collect())
-}
-
-fn first_encoder_position(run: &Run) -> Result<f64> {
-    run.encoder
-        .valid
-        .iter()
-        .zip(&run.encoder.position_m)
-        .find(|(v, p)| **v && p.is_finite())
-        .map(|(_, p)| *p)
-        .ok_or(EvalError::Missing("valid encoder sample"))
-}
-
-/// Pure inertial position and velocity (eq. 4–5): trapezoidal double integration of the
-/// run's accelerometer from rest at the first encoder position.
-///
-/// # Errors
-/// As the integrator; [`EvalError::Missing`] for a run without valid samples.
-pub fn inertial_only(run: &Run) -> Result<Trace> {
-    let a = held_accel(run)?;
-    let t_s: Vec<f64> = run.accel.t_ns.iter().map(|&t| t as f64 * 1e-9).collect();
-    let mut v = vec![0.0; a.len()];
-    let mut p = vec![0.0; a.len()];
-    double_integrate(
-        &a,
-        Grid::Timed(&t_s),
-        0.0,
-        first_encoder_position(run)?,
-        Rule::Trapezoid,
-        &mut v,
-        &mut p,
-    )
-    .map_err(core("double integration"))?;
-    Ok(Trace {
-        t_ns: run.accel.t_ns.clone(),
-        position_m: p,
-        velocity_mps: v,
-    })
-}
-
-/// The encoder alone: its positions, velocity by central differences of valid neighbours.
-pub fn encoder_only(run: &Run) -> Trace {
-    let e = &run.encoder;
-    let idx: Vec<usize> = (0..e.len())
-        .filter(|&i| e.valid[i] && e.position_m[i].is_finite())
-        .collect();
-    let mut tr = Trace::default();
-    for (k, &i) in idx.iter().enumerate() {
-        let (a, b) = (idx[k.saturating_sub(1)], idx[(k + 1).min(idx.len() - 1)]);
-        let dt = (e.t_ns[b] as f64 - e.t_ns[a] as f64) * 1e-9;
-        let v = if dt > 0.0 {
-            (e.position_m[b] - e.position_m[a]) / dt
-        } else {
-            0.0
-        };
-        tr.t_ns.push(e.t_ns[i]);
-        tr.position_m.push(e.position_m[i]);
-        tr.velocity_mps.push(v);
-    }
-    tr
-}
-
-/// The accelerometer samples taken while the strut stood still: the encoder did not move by
-/// more than `tolerance_m` within `±window_s` of the sample. Returns index segments of the
-/// accelerometer stream of at least `min_len` samples.
-pub fn rest_segments(run: &Run, window_s: f64, tolerance_m: f64, min_len: usize) -> Vec<Segment> {
-    let e = &run.encoder;
-    let w = (window_s * 1e9) as u64;
-    let mut segs = Vec::new();
-    let mut start: Option<usize> = None;
-    let mut j0 = 0usize;
-    for (i, &t) in run.accel.t_ns.iter().enumerate() {
-        while j0 < e.len() && e.t_ns[j0] + w < t {
-            j0 += 1;
-        }
-        let (mut lo, mut hi, mut any) = (f64::INFINITY, f64::NEG_INFINITY, false);
-        let mut j = j0;
-        while j < e.len() && e.t_ns[j] <= t + w {
-            if e.valid[j] && e.position_m[j].is_finite() {
-                lo = lo.min(e.position_m[j]);
-                hi = hi.max(e.position_m[j]);
-                any = true;
-            }
-            j += 1;
-        }
-        let still = any && hi - lo <= tolerance_m && run.accel.valid[i];
-        match (still, start) {
-            (true, None) => start = Some(i),
-            (false, Some(s)) => {
-                if i - s >= min_len {
-                    segs.push(Segment { start: s, end: i });
-                }
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some(s) = start
-        && run.accel.len() - s >= min_len
-    {
-        segs.push(Segment {
-            start: s,
-            end: run.accel.len(),
-        });
-    }
-    segs
-}
-
-/// Pre-correction (the paper's "pre-corrected inertial data", Fig. 5): the predictable error
-/// δa_p (bias, gravity and cross-axis offsets, at nominal scale) estimated as the mean output
-/// at rest (encoder still for ±50 ms, at least 100 samples a segment), subtracted from every
-/// sample. Returns the corrected run and the estimate (m/s², with its standard uncertainty).
-///
-/// # Errors
-/// [`EvalError::Missing`] when the run has no rest segment.
-pub fn precorrect(run: &Run) -> Result<(Run, strut_kf::calibrate::Estimate)> {
-    let segs = rest_segments(run, 0.05, 1e-6, 100);
-    if segs.is_empty() {
-        return Err(EvalError::Missing("segment at rest (encoder still)"));
-    }
-    let a = held_accel(run)?;
-    let est = static_mean(&a, &segs).map_err(core("static mean"))?;
-    let mut out = run.clone();
-    for x in &mut out.accel.accel_mps2 {
-        *x -= est.value;
-    }
-    Ok((out, est))
-}
-
 /// Q of the project's filter from the Allan deviation of a static recording (improvement
 /// (4)): `duration_s` of the same rig at rest (same sensor, seed `seed`), octave τ. When the
 /// white noise hides the bias drift over the whole recording (no bias-instability or
@@ -321,24 +151,10 @@ pub fn process_noise_from_static(
     cfg.trajectory = Trajectory::new().then(MotionSegment::Dwell { duration_s });
     cfg.settle_time_s = 0.0;
     let run = strut_sim::simulate(&cfg, seed)?;
-    let a = held_accel(&run)?;
-    let rate_hz = cfg.accel.timing.rate_hz;
-    let points = allan::oadev(&a, rate_hz, Taus::Octave).map_err(core("Allan deviation"))?;
-    let terms = allan::fit_noise_terms(&points, a.len()).map_err(core("Allan noise fit"))?;
-    match ProcessNoise::from_noise_terms(&terms) {
-        Err(strut_kf::Error::NotFound { .. }) if terms.velocity_random_walk.is_some() => {
-            // White noise hides the bias drift over the whole recording: bound it by the
-            // last Allan point (the drift cannot exceed it), K = σ(τ_max)·√(3/τ_max).
-            let last = points.last().ok_or(EvalError::Missing("Allan points"))?;
-            let n = terms.velocity_random_walk.map_or(0.0, |t| t.value);
-            let k = last.adev * (3.0 / last.tau_s).sqrt();
-            Ok(ProcessNoise::Physical {
-                accel_white_psd_m2ps3: n * n,
-                bias_rw_psd_m2ps5: k * k,
-            })
-        }
-        other => other.map_err(core("Q from Allan terms")),
-    }
+    let allan = analysis::allan_of(&run, None).map_err(core("Allan deviation"))?;
+    let (noise, _) = analysis::process_noise_from_allan(&allan.points, &allan.terms)
+        .map_err(core("Q from Allan terms"))?;
+    Ok(noise)
 }
 
 /// The twin-tuned configurations of the paper's table (forward, smoothed; formerly
@@ -354,7 +170,7 @@ pub fn twin_best(
 ) -> Result<(FusionConfig<f64>, FusionConfig<f64>)> {
     let noise = process_noise_from_static(sim, 600.0, calibration_seed)?;
     let run = strut_sim::simulate(sim, calibration_seed)?;
-    let (run, _) = precorrect(&run)?;
+    let (run, _) = precorrect(&run).map_err(core("pre-correction"))?;
     let step_m = strut_kf::sensors::Encoder::<f64>::new(
         sim.encoder.lines_per_rev,
         sim.encoder.quadrature_x4,
@@ -463,7 +279,7 @@ pub fn evaluate_run(
     best: &FusionConfig<f64>,
     best_smooth: &FusionConfig<f64>,
 ) -> Result<[Accuracy; 7]> {
-    let (pre, _) = precorrect(run)?;
+    let (pre, _) = precorrect(run).map_err(core("pre-correction"))?;
     let paper = FusionConfig::paper();
     let smoothed = fused(&pre, best_smooth, true)?;
     let sm = smoothed
@@ -471,8 +287,14 @@ pub fn evaluate_run(
         .as_deref()
         .ok_or(EvalError::Missing("smoothed estimates"))?;
     Ok([
-        accuracy(run, &inertial_only(run)?)?,
-        accuracy(run, &inertial_only(&pre)?)?,
+        accuracy(
+            run,
+            &inertial_only(run).map_err(core("inertial integration"))?,
+        )?,
+        accuracy(
+            run,
+            &inertial_only(&pre).map_err(core("inertial integration"))?,
+        )?,
         accuracy(run, &encoder_only(run))?,
         accuracy(
             run,
@@ -752,7 +574,7 @@ pub struct QSweep {
 /// As the fusion.
 pub fn q_sweep(run: &Run, q0s: &[f64]) -> Result<QSweep> {
     let truth = run.truth.as_ref().ok_or(EvalError::Missing("truth"))?;
-    let (pre, _) = precorrect(run)?;
+    let (pre, _) = precorrect(run).map_err(core("pre-correction"))?;
     let mut velocity_mps = Vec::with_capacity(q0s.len());
     for &q0 in q0s {
         let mut cfg = FusionConfig::paper();
@@ -808,7 +630,7 @@ mod tests {
             (est.value - 0.0149).abs() < 3.0 * est.std_unc + 0.006,
             "{est:?}"
         );
-        let segs = rest_segments(&run, 0.05, 1e-6, 100);
+        let segs = analysis::rest_segments(&run, &analysis::RestOptions::default());
         assert!(segs.len() >= 2, "{segs:?}");
     }
 

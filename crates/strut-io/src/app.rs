@@ -31,7 +31,7 @@ use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
 use strut_kf::run::Run;
 
 use crate::config::{
-    CalibrationRecord, ConfigError, ConfigFile, config_file_to_json, config_to_json,
+    CalibrationRecord, ConfigError, ConfigFile, config_file_to_value, config_to_json,
     read_config_file,
 };
 use crate::error::IoError;
@@ -40,6 +40,8 @@ use crate::pipeline::{
     write_fuse_metadata, writer_options,
 };
 use crate::{Compression, Input, ReadOptions, RunWriter};
+
+pub mod rest;
 
 /// Seconds of the run read to learn its rates and metadata when nothing is tuned.
 const META_WINDOW_S: f64 = 1.0;
@@ -662,8 +664,7 @@ impl Tuned {
             "noise_scale": json_num(cal.noise_scale),
             "encoder_latency_s": cal.encoder_latency_s,
             "latency_tuned": cal.latency_tuned,
-            "config": serde_json::from_str::<serde_json::Value>(&config_file_to_json(&self.file))
-                .unwrap_or_default(),
+            "config": config_file_to_value(&self.file),
         })
     }
 }
@@ -723,6 +724,31 @@ pub fn tune_run(run: &Run, source: &str, opts: &TuneOptions) -> Result<Tuned, Ap
     );
     tuned.file.notes.push(note);
     Ok(tuned)
+}
+
+/// A command's whole run of one strut, as `strut tune`, `strut calibrate` and `strut allan`
+/// (and their Python functions) read it: the strut named, else the input's default
+/// ([`Input::default_strut`]: `strut`, or the file's only strut, or a bag's mapped strut); a
+/// truncated input gives its intact part. Returns the run, the strut and where the input broke.
+///
+/// # Errors
+/// [`AppError::Io`] when the input cannot be read or has no such strut.
+pub fn read_command_run(
+    input: &Input,
+    strut: Option<&str>,
+) -> Result<(Run, String, Option<String>), AppError> {
+    let strut = match strut {
+        Some(s) => s.to_owned(),
+        None => input.default_strut()?,
+    };
+    let (run, truncated) = input.read_run_with(&strut, &ReadOptions::allow_truncated())?;
+    Ok((run, strut, truncated))
+}
+
+/// The name a run held in memory goes by in notes and reports: its `sim.name` metadata (a
+/// twin's preset), else `run`. Files go by their path.
+pub fn run_source_label(run: &Run) -> String {
+    run.meta("sim.name").unwrap_or("run").to_owned()
 }
 
 /// A finite float, or JSON `null`.

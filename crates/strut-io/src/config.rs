@@ -432,6 +432,12 @@ pub fn config_from_json(text: &str) -> Result<FusionConfig<f64>, ConfigError> {
     config_file_from_json(text).map(|c| c.fusion)
 }
 
+/// A configuration file as a JSON value (the file's object: what Python's dicts hold).
+pub fn config_file_to_value(cfg: &ConfigFile) -> serde_json::Value {
+    // Plain structs of floats and strings serialise; `Null` is unreachable.
+    serde_json::to_value(to_json(cfg)).unwrap_or_default()
+}
+
 /// The JSON text of a configuration file (pretty-printed, with a final newline).
 pub fn config_file_to_json(cfg: &ConfigFile) -> String {
     // Serialising plain structs of floats and strings cannot fail; non-finite floats (which a

@@ -8,3 +8,9 @@ use nalgebra::RealField;
 pub(crate) fn c<T: RealField + Copy>(v: f64) -> T {
     nalgebra::convert(v)
 }
+
+/// `√x` in `f64` through nalgebra's trait, so that it works with `std` and with `libm` alike.
+#[inline]
+pub(crate) fn sqrt(x: f64) -> f64 {
+    <f64 as nalgebra::ComplexField>::sqrt(x)
+}

@@ -1,11 +1,16 @@
-//! `fuse_file` and `tune`: the commands `strut fuse` and `strut tune` as Python functions,
+//! `fuse_file`, `tune` and `calibrate`: the commands `strut fuse`, `strut tune` and
+//! `strut calibrate` as Python functions,
 //! through the same application layer (`strut_io::app`). Conversion only.
 
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use strut_io::ReadOptions;
-use strut_io::app::{ConfigChoice, FuseRequest, TuneOptions, fuse_path, report_json, tune_run};
+use strut_io::Input;
+use strut_io::app::rest::calibrate_run;
+use strut_io::app::{
+    AppError, ConfigChoice, FuseRequest, TuneOptions, fuse_path, read_command_run, report_json,
+    run_source_label, tune_run,
+};
 
 use crate::config::{choice_from, json_value, warn_all};
 use crate::error::PyStrutErr;
@@ -87,34 +92,71 @@ pub fn tune<'py>(
     let mut opts = TuneOptions::default();
     opts.encoder_latency_s = encoder_latency_s;
     opts.max_evaluations = max_evaluations;
-    let tuned = if let Ok(r) = run.cast::<crate::run::Run>() {
-        let r = r.get();
-        let source = r.inner.meta("sim.name").unwrap_or("run").to_owned();
-        py.detach(|| tune_run(&r.inner, &source, &opts))
-            .map_err(PyStrutErr)?
-    } else {
-        let path: PathBuf = run.extract().map_err(|_| {
-            pyo3::exceptions::PyTypeError::new_err("tune() takes a Run or an MCAP file's path")
-        })?;
-        let (tuned, truncated) = py
-            .detach(|| {
-                let strut = match &strut {
-                    Some(s) => s.clone(),
-                    None => strut_io::pipeline::default_strut(&path)?,
-                };
-                let (r, trunc) =
-                    strut_io::read_run_with(&path, &strut, &ReadOptions::allow_truncated())?;
-                Ok::<_, strut_io::app::AppError>((
-                    tune_run(&r, &path.display().to_string(), &opts)?,
-                    trunc,
-                ))
-            })
-            .map_err(PyStrutErr)?;
-        if let Some(t) = truncated {
-            warn_all(py, &[format!("{t} (the intact part was tuned on)")])?;
-        }
-        tuned
-    };
+    let tuned = with_run(py, run, strut.as_deref(), "tune", |r, source| {
+        tune_run(r, source, &opts)
+    })?;
     tuned.check_writable(force).map_err(PyStrutErr)?;
     json_value(py, &tuned.to_json()["config"])
+}
+
+/// `f(run, source)` on a `Run` (named by [`run_source_label`]) or on an MCAP file's path (read
+/// as the CLI reads it, [`read_command_run`]; named by its path), without the GIL. A truncated
+/// file's intact part is used, with a warning. `what` names the function in a type error.
+fn with_run<T: Send>(
+    py: Python<'_>,
+    run: &Bound<'_, PyAny>,
+    strut: Option<&str>,
+    what: &str,
+    f: impl FnOnce(&strut_kf::run::Run, &str) -> Result<T, AppError> + Send,
+) -> PyResult<T> {
+    if let Ok(r) = run.cast::<crate::run::Run>() {
+        let r = r.get();
+        let source = run_source_label(&r.inner);
+        return py
+            .detach(|| f(&r.inner, &source))
+            .map_err(|e| PyStrutErr(e).into());
+    }
+    let path: PathBuf = run.extract().map_err(|_| {
+        pyo3::exceptions::PyTypeError::new_err(format!(
+            "{what}() takes a Run or an MCAP file's path"
+        ))
+    })?;
+    let (out, truncated) = py
+        .detach(|| {
+            let input = Input::run_file(&path);
+            let (r, _, truncated) = read_command_run(&input, strut)?;
+            Ok::<_, AppError>((f(&r, &path.display().to_string())?, truncated))
+        })
+        .map_err(PyStrutErr)?;
+    if let Some(t) = truncated {
+        warn_all(py, &[format!("{t} (the intact part was used)")])?;
+    }
+    Ok(out)
+}
+
+/// Calibration at rest, as `strut calibrate`: δa_p (the mean output at rest), the physical `Q`
+/// from the Allan deviation of the longest segment at rest, and `R = step²/12` from the
+/// encoder's step. `run` is a `Run` or an MCAP file's path. Returns `{"config": ...,
+/// "report": ...}`: the configuration file as a dict (`save_config` writes the file that
+/// `strut calibrate -o` writes) and the report of `strut calibrate --json`.
+#[pyfunction]
+#[pyo3(signature = (run, *, strut = None))]
+#[allow(clippy::needless_pass_by_value)] // pyo3 extracts the strut as an owned String
+pub fn calibrate<'py>(
+    py: Python<'py>,
+    run: &Bound<'py, PyAny>,
+    strut: Option<String>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (cal, source, strut) = with_run(py, run, strut.as_deref(), "calibrate", |r, source| {
+        Ok((
+            calibrate_run(r, source)?,
+            source.to_owned(),
+            r.strut.clone(),
+        ))
+    })?;
+    let out = serde_json::json!({
+        "config": strut_io::config::config_file_to_value(&cal.file),
+        "report": cal.to_json(&source, &strut, None, None),
+    });
+    json_value(py, &out)
 }

@@ -29,7 +29,7 @@ mod _native {
     use pyo3::prelude::*;
 
     #[pymodule_export]
-    use crate::app::{fuse_file, tune};
+    use crate::app::{calibrate, fuse_file, tune};
     #[pymodule_export]
     use crate::config::{load_config, save_config};
     #[pymodule_export]

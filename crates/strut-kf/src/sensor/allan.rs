@@ -31,11 +31,9 @@
 //! caller slices, with `Vec`-returning helpers behind the `alloc` feature.
 
 use crate::error::{Error, Result};
+use crate::num::sqrt;
 
 // f64 math through nalgebra's trait, so that it works with `std` and with `libm` alike.
-fn sqrt(x: f64) -> f64 {
-    <f64 as nalgebra::ComplexField>::sqrt(x)
-}
 fn ln(x: f64) -> f64 {
     <f64 as nalgebra::ComplexField>::ln(x)
 }

@@ -25,9 +25,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
 
-fn sqrt(x: f64) -> f64 {
-    <f64 as nalgebra::ComplexField>::sqrt(x)
-}
+use crate::num::sqrt;
 
 /// An estimate and its standard uncertainty.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -3,6 +3,8 @@
 //! calibration on a recorded run.
 
 #[cfg(feature = "alloc")]
+pub mod analysis;
+#[cfg(feature = "alloc")]
 pub mod calibration;
 pub mod config;
 pub mod driver;
