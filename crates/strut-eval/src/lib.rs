@@ -27,7 +27,7 @@
 use std::fmt;
 
 use strut_kf::fusion::{FusionConfig, ProcessNoise};
-use strut_kf::metrics::{ErrorStats, compare_to_reference};
+use strut_kf::metrics::ErrorStats;
 use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
 use strut_kf::run::Run;
 use strut_kf::strut::analysis;
@@ -109,30 +109,21 @@ pub struct Accuracy {
 /// # Errors
 /// [`EvalError::Missing`] without a reference or truth; the metric's errors.
 pub fn accuracy(run: &Run, trace: &Trace) -> Result<Accuracy> {
-    let r = run
-        .reference
-        .as_ref()
-        .ok_or(EvalError::Missing("laser reference"))?;
-    let truth = run.truth.as_ref().ok_or(EvalError::Missing("truth"))?;
-    let position = compare_to_reference(
+    let a = analysis::run_accuracy(
+        run,
         &trace.t_ns,
         &trace.position_m,
-        &r.t_ns,
-        &r.position_m,
-        Some(&r.valid),
-        REFERENCE_MAX_GAP_NS,
-    )
-    .map_err(core("position error"))?;
-    let velocity = compare_to_reference(
-        &trace.t_ns,
         &trace.velocity_mps,
-        &truth.t_ns,
-        &truth.velocity_mps,
-        None,
         REFERENCE_MAX_GAP_NS,
-    )
-    .map_err(core("velocity error"))?;
-    Ok(Accuracy { position, velocity })
+    );
+    Ok(Accuracy {
+        position: a
+            .position
+            .ok_or(EvalError::Missing("laser reference over the trace"))?,
+        velocity: a
+            .velocity
+            .ok_or(EvalError::Missing("truth over the trace"))?,
+    })
 }
 
 /// Q of the project's filter from the Allan deviation of a static recording (improvement

@@ -26,9 +26,10 @@ use strut_kf::calibration::{
     AutoOptions, CalibrateOptions, Calibration, DefaultConfig, Method, auto_or_paper, calibrate,
 };
 use strut_kf::fusion::{FusionConfig, FusionCounters};
-use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats, compare_to_reference};
+use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats};
 use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
 use strut_kf::run::Run;
+use strut_kf::strut::analysis::run_accuracy;
 
 use crate::config::{
     CalibrationRecord, ConfigError, ConfigFile, config_file_to_value, config_to_json,
@@ -528,30 +529,11 @@ pub fn report_of_run(run: &Run, fused: &FusedRun, max_reference_gap_ns: u64) -> 
         log_likelihood: fused.log_likelihood,
         ..PipelineReport::default()
     };
-    if let Some(r) = run.reference.as_ref().filter(|r| !r.is_empty()) {
-        let p: Vec<f64> = es.iter().map(|e| e.position_m).collect();
-        rep.position = compare_to_reference(
-            &t,
-            &p,
-            &r.t_ns,
-            &r.position_m,
-            Some(&r.valid),
-            max_reference_gap_ns,
-        )
-        .ok();
-    }
-    if let Some(tr) = run.truth.as_ref().filter(|r| !r.t_ns.is_empty()) {
-        let v: Vec<f64> = es.iter().map(|e| e.velocity_mps).collect();
-        rep.velocity = compare_to_reference(
-            &t,
-            &v,
-            &tr.t_ns,
-            &tr.velocity_mps,
-            None,
-            max_reference_gap_ns,
-        )
-        .ok();
-    }
+    let p: Vec<f64> = es.iter().map(|e| e.position_m).collect();
+    let v: Vec<f64> = es.iter().map(|e| e.velocity_mps).collect();
+    let acc = run_accuracy(run, &t, &p, &v, max_reference_gap_ns);
+    rep.position = acc.position;
+    rep.velocity = acc.velocity;
     rep
 }
 

@@ -10,6 +10,8 @@
 //!   ([`encoder_only`]), the paper's reference rows;
 //! - the segments at rest ([`rest_segments`]) and the pre-correction of δa_p (eq. 3, Fig. 5,
 //!   [`precorrect`]);
+//! - the accuracy of estimates on their run ([`run_accuracy`]: against the reference and, on a
+//!   twin's run, the truth);
 //! - calibration at rest ([`calibrate_at_rest`]): the offset at rest, the Allan deviation of the
 //!   longest rest segment, the physical `Q` from its noise terms with the documented fallback
 //!   ([`process_noise_from_allan`]), and `R` from the encoder's step.
@@ -26,6 +28,7 @@ use crate::sensor::integrate::{Grid, Rule, double_integrate};
 
 use super::config::{FusionConfig, ProcessNoise};
 use super::fusion::Estimate;
+use super::metrics::{ErrorStats, compare_to_reference};
 use super::run::{AccelStream, Run};
 
 /// A time series of position and velocity (any method's output).
@@ -138,6 +141,62 @@ pub fn encoder_only(run: &Run) -> Trace {
         tr.velocity_mps.push(v);
     }
     tr
+}
+
+/// The accuracy of a trace on its run ([`run_accuracy`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunAccuracy {
+    /// Position error against the run's laser reference, m; `None` when the run has none, or
+    /// nothing could be compared.
+    pub position: Option<ErrorStats>,
+    /// Velocity error against the run's truth (a twin's), m/s; `None` when the run has none (a
+    /// real recording), or nothing could be compared.
+    pub velocity: Option<ErrorStats>,
+}
+
+/// The accuracy of estimates `(t_ns, position_m, velocity_mps)` on `run`: position against the
+/// laser reference (its valid samples) and velocity against the truth, each resampled by the
+/// one interpolator ([`compare_to_reference`]) across gaps of at most `max_reference_gap_ns`.
+/// Every front end's accuracy is this function: the fuse report, Python's `evaluate` and the
+/// paper's table.
+pub fn run_accuracy(
+    run: &Run,
+    t_ns: &[u64],
+    position_m: &[f64],
+    velocity_mps: &[f64],
+    max_reference_gap_ns: u64,
+) -> RunAccuracy {
+    let position = run
+        .reference
+        .as_ref()
+        .filter(|r| !r.is_empty())
+        .and_then(|r| {
+            compare_to_reference(
+                t_ns,
+                position_m,
+                &r.t_ns,
+                &r.position_m,
+                Some(&r.valid),
+                max_reference_gap_ns,
+            )
+            .ok()
+        });
+    let velocity = run
+        .truth
+        .as_ref()
+        .filter(|tr| !tr.t_ns.is_empty())
+        .and_then(|tr| {
+            compare_to_reference(
+                t_ns,
+                velocity_mps,
+                &tr.t_ns,
+                &tr.velocity_mps,
+                None,
+                max_reference_gap_ns,
+            )
+            .ok()
+        });
+    RunAccuracy { position, velocity }
 }
 
 /// When a strut counts as standing still ([`rest_segments`]).
