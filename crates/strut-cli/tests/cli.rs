@@ -271,6 +271,26 @@ fn calibrate_writes_a_config_that_fuse_reads() {
 }
 
 #[test]
+fn allan_and_calibrate_take_the_files_only_strut() {
+    // As `strut fuse` and `strut tune` do: a file with one strut needs no `--strut` (before
+    // 1d88c7c both commands assumed `strut` and failed on `leg3`).
+    let d = dir("only-strut");
+    let st = d.join("static.mcap");
+    let o = strut(&["simulate", "--static-s", "20", "-o", s(&st)]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let mut run = strut_io::read_run(&st, "strut").unwrap();
+    run.strut = "leg3".into();
+    let leg = d.join("leg3.mcap");
+    strut_io::write_run(&leg, &run, &strut_io::WriterOptions::default()).unwrap();
+    let (rep, _) = json_ok(&["calibrate", s(&leg), "--json"]);
+    assert_eq!(rep["strut"], "leg3");
+    let (rep, _) = json_ok(&["allan", s(&leg), "--json"]);
+    assert_eq!(rep["strut"], "leg3");
+    // Naming another strut still fails, with the struts the file has.
+    fails(&strut(&["allan", s(&leg), "--strut", "leg9"]), 1, &["leg9", "leg3"]);
+}
+
+#[test]
 fn demo_writes_its_files() {
     let d = dir("demo");
     let o = strut(&["demo", "--seeds", "3", "--out", s(&d)]);
