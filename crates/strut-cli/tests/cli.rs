@@ -287,7 +287,11 @@ fn allan_and_calibrate_take_the_files_only_strut() {
     let (rep, _) = json_ok(&["allan", s(&leg), "--json"]);
     assert_eq!(rep["strut"], "leg3");
     // Naming another strut still fails, with the struts the file has.
-    fails(&strut(&["allan", s(&leg), "--strut", "leg9"]), 1, &["leg9", "leg3"]);
+    fails(
+        &strut(&["allan", s(&leg), "--strut", "leg9"]),
+        1,
+        &["leg9", "leg3"],
+    );
 }
 
 #[test]

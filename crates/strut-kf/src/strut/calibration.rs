@@ -250,6 +250,9 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
     // Tune on the start of the run that the budget allows; the model error is then fitted on
     // the whole run.
     let w = budget_window(run, opts.budget_samples, opts.max_evaluations)?;
+    // The starts' winner is chosen on the whole run: the window's error alone picked, on
+    // family 1's machine 5, an over-damped 55 Hz drive (42 µm over the run) over the 44 Hz one.
+    let whole = objective_w(run, max_gap_ns);
     let search = search(
         &w,
         latency,
@@ -258,6 +261,7 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
         REFERENCE_BOUNDS,
         REFERENCE_TOL,
         ALL_FREE,
+        Some((run, Objective::Fused(&whole))),
     )?;
     let span_s = span_s(&w);
     let mut cal = finish(run, search, Method::Reference, span_s)?;
@@ -307,9 +311,11 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
             r_max,
             max_damping: MAX_UNCALIBRATED_DAMPING,
             scan_damping: &HOLDOUT_SCAN_DAMPING,
+            starts: 1,
         },
         HOLDOUT_TOL,
         HOLDOUT_FREE,
+        None,
     )?;
     // The noise of the motion model and of the encoder (jerk PSD, R), the drive and the
     // latency now fixed: by innovation likelihood, which measures them (one-step prediction
@@ -353,6 +359,7 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
     evaluations += tried;
     let search = Searched {
         point,
+        value: f64::NAN,
         latency_tuned: search.latency_tuned,
         evaluations,
         converged: search.converged && noise.converged,
@@ -364,8 +371,8 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
     full.reference = None;
     let mut cal = finish(&full, search, Method::Likelihood, span)?;
     let defl = UNCALIBRATED_DEFLECTION_SHARE * rms_deflection(&w, &cal.config);
-    let spread = structure_spread(&w, &cal)?;
-    cal.evaluations += ALTERNATIVE_FREQ_HZ.len();
+    let (spread, passes) = structure_spread(&w, &cal, &held)?;
+    cal.evaluations += passes;
     cal.config.model_error_m = ComplexField::sqrt(
         UNCALIBRATED_MODEL_ERROR_M * UNCALIBRATED_MODEL_ERROR_M + defl * defl + spread * spread,
     );
@@ -580,17 +587,34 @@ const ALTERNATIVE_FREQ_HZ: [f64; 4] = [6.5, 10.0, 16.0, 25.0];
 
 /// How far the estimate would move under other plausible drives (m): the largest RMS
 /// difference between the chosen configuration's positions and those with the drive mode
-/// replaced by each of [`ALTERNATIVE_FREQ_HZ`]. Without a reference the likelihood cannot
-/// always tell a soft drive from a rigid one (both predict the encoder), so this spread is
-/// part of an uncalibrated σ: it is the error the choice may carry.
-fn structure_spread(run: &Run, cal: &Calibration) -> Result<f64> {
+/// replaced by one of [`ALTERNATIVE_FREQ_HZ`] that the data do not rule out. Without a
+/// reference the likelihood cannot always tell a soft drive from a rigid one (both predict the
+/// encoder), so this spread is part of an uncalibrated σ: it is the error the choice may carry.
+///
+/// An alternative is plausible when it predicts the held-out encoder fixes (`held`) within
+/// [`RIGID_PREFERENCE`] of the chosen configuration's mean squared error, the margin by which
+/// [`simplest_within`] calls two models equally good. A drive the held-out fixes reject adds
+/// nothing: counting every alternative made `auto`'s σ 1.2–1.6 mm on family 1's 6.3 Hz machine,
+/// whose error is 15–30 µm (100 % coverage, σ 50× the error). Returns the spread and the filter
+/// passes spent.
+fn structure_spread(run: &Run, cal: &Calibration, held: &[bool]) -> Result<(f64, usize)> {
     let opts = cal.fuse_options(false);
     let base = fuse_run(run, &cal.config, &opts)?;
+    let lat = cal.encoder_latency_s;
+    let h_chosen = holdout_mse(run, &cal.config, lat, held);
+    let mut passes = 2;
     let mut worst = 0.0_f64;
     for &f in &ALTERNATIVE_FREQ_HZ {
         let mut alt = cal.config;
         alt.compliance_s2 = k_of_hz(f);
         alt.compliance_tau_s = 0.2 / (2.0 * core::f64::consts::PI * f);
+        passes += 1;
+        let h_alt = holdout_mse(run, &alt, lat, held);
+        // NaN or ∞ on either side: not known to be ruled out, so counted.
+        if h_alt > RIGID_PREFERENCE * h_chosen {
+            continue;
+        }
+        passes += 1;
         let Ok(o) = fuse_run(run, &alt, &opts) else {
             continue;
         };
@@ -608,7 +632,7 @@ fn structure_spread(run: &Run, cal: &Calibration) -> Result<f64> {
             worst = worst.max(ComplexField::sqrt(s / n as f64));
         }
     }
-    Ok(worst)
+    Ok((worst, passes))
 }
 
 /// The parameters of the search, in log space except the latency (ms, clamped).
@@ -630,6 +654,10 @@ struct Bounds {
     max_damping: f64,
     /// Damping ratios of the coarse scan.
     scan_damping: &'static [f64],
+    /// Starts of the Nelder–Mead refinement: the best scan point of this many distinct drive
+    /// frequencies, each refined briefly, then the best of them (by the search's `select`
+    /// objective where it has one) to the end of the budget.
+    starts: usize,
 }
 
 /// The bounds of a reference tuning: none beyond the common ones.
@@ -637,7 +665,14 @@ const REFERENCE_BOUNDS: Bounds = Bounds {
     r_max: f64::INFINITY,
     max_damping: f64::INFINITY,
     scan_damping: &[SCAN_DAMPING],
+    starts: REFERENCE_STARTS,
 };
+
+/// Starts of a reference tuning ([`Bounds::starts`]). With one start, the scan's best point
+/// (with the start's noise) decided the drive's basin: on family 1's machine 6 (a 14.3 Hz
+/// drive, a point-to-point calibration run) it was 40 Hz, and the search ended at 54.5 Hz with
+/// 57 µm of error where the 14 Hz basin gives 10–13 µm.
+const REFERENCE_STARTS: usize = 3;
 
 /// Largest damping ratio of the drive a tuning without a reference considers: a critically
 /// damped drive. A drive train is a lightly damped structure; without the bound the held-out
@@ -647,6 +682,8 @@ const MAX_UNCALIBRATED_DAMPING: f64 = 1.0;
 
 struct Searched {
     point: Point,
+    /// The objective at `point`.
+    value: f64,
     latency_tuned: bool,
     evaluations: usize,
     converged: bool,
@@ -905,6 +942,7 @@ fn search(
     bounds: Bounds,
     (f_abs_tol, f_rel_tol): (f64, f64),
     free: [bool; N_LOG],
+    select: Option<(&Run, Objective<'_>)>,
 ) -> Result<Searched> {
     let start = start_config(run)?;
     // The run must fuse at all with the start point (a clear error instead of ∞ everywhere).
@@ -929,7 +967,10 @@ fn search(
         },
     );
     let mut evals = 0;
+    // The best scan point of each drive frequency.
+    let mut per_freq: Vec<(f64, Point)> = Vec::with_capacity(SCAN_FREQ_HZ.len());
     for &f in &SCAN_FREQ_HZ {
+        let mut best_f = (f64::INFINITY, best.1);
         for &zeta in bounds.scan_damping {
             for &l in lat_scan {
                 let mut cfg = start;
@@ -942,21 +983,74 @@ fn search(
                 };
                 let v = eval(run, &p, objective);
                 evals += 1;
-                if v < best.0 {
-                    best = (v, p);
+                if v < best_f.0 {
+                    best_f = (v, p);
                 }
             }
         }
+        if best_f.0 < best.0 {
+            best = best_f;
+        }
+        if best_f.0.is_finite() {
+            per_freq.push(best_f);
+        }
     }
-    let mut s = refine(
-        run,
-        best,
-        latency.is_none(),
-        max_evaluations.saturating_sub(evals),
-        objective,
-        (f_abs_tol, f_rel_tol),
-        free,
-    );
+    let budget = max_evaluations.saturating_sub(evals);
+    let mut s = if bounds.starts > 1 && per_freq.len() > 1 {
+        // Several basins: each of the best frequencies refined briefly, then the winner on.
+        per_freq.sort_by(|a, b| a.0.total_cmp(&b.0));
+        per_freq.truncate(bounds.starts);
+        let pilot = budget / (2 * per_freq.len());
+        let mut spent = 0;
+        let mut winner: Option<(f64, Searched)> = None;
+        for start in per_freq {
+            let r = refine(
+                run,
+                start,
+                latency.is_none(),
+                pilot,
+                objective,
+                (f_abs_tol, f_rel_tol),
+                free,
+            );
+            spent += r.evaluations;
+            // The score that picks the winner: `select`'s (another run) where given.
+            let score = match select {
+                Some((sel_run, sel_obj)) => {
+                    spent += 1;
+                    eval(sel_run, &r.point, sel_obj)
+                }
+                None => r.value,
+            };
+            if winner.as_ref().is_none_or(|(ws, _)| score < *ws) {
+                winner = Some((score, r));
+            }
+        }
+        let (_, w) = winner.ok_or(Error::NotFound {
+            what: "a start point of the search",
+        })?;
+        let mut r = refine(
+            run,
+            (w.value, w.point),
+            latency.is_none(),
+            budget.saturating_sub(spent),
+            objective,
+            (f_abs_tol, f_rel_tol),
+            free,
+        );
+        r.evaluations += spent;
+        r
+    } else {
+        refine(
+            run,
+            best,
+            latency.is_none(),
+            budget,
+            objective,
+            (f_abs_tol, f_rel_tol),
+            free,
+        )
+    };
     s.evaluations += evals;
     Ok(s)
 }
@@ -995,13 +1089,14 @@ fn refine(
         f_rel: f_rel_tol,
     };
     let nm = nelder_mead(&f, &x0, &steps, tol, budget);
-    let point = if nm.value <= base_value {
-        from_vec(&base, &expand(&nm.x), with_latency)
+    let (point, value) = if nm.value <= base_value {
+        (from_vec(&base, &expand(&nm.x), with_latency), nm.value)
     } else {
-        base
+        (base, base_value)
     };
     Searched {
         point,
+        value,
         latency_tuned: with_latency,
         evaluations: nm.evaluations,
         converged: nm.converged,
