@@ -231,6 +231,15 @@ pub fn resolve_for_run(
     resolve(run, choice, latency_s, None)
 }
 
+/// Refuses a run whose timestamps cannot be nanoseconds (`Run::check_time_unit`): every
+/// front end fuses and tunes through here, so `strut` and `strut_kf` refuse the same runs.
+fn check_time_unit(run: &Run) -> Result<(), AppError> {
+    run.check_time_unit().map_err(|error| AppError::Core {
+        during: "checking the run's timestamps",
+        error,
+    })
+}
+
 fn resolve(
     run: &Run,
     choice: &ConfigChoice,
@@ -238,6 +247,7 @@ fn resolve(
     read_error: Option<&str>,
 ) -> Result<Resolved, AppError> {
     check_latency(latency_s)?;
+    check_time_unit(run)?;
     let t0 = Instant::now();
     match choice {
         ConfigChoice::Paper => Ok(Resolved {
@@ -673,6 +683,7 @@ impl Tuned {
 /// `calibration` record naming `source`.
 pub fn tune_run(run: &Run, source: &str, opts: &TuneOptions) -> Result<Tuned, AppError> {
     check_latency(opts.encoder_latency_s)?;
+    check_time_unit(run)?;
     let (min_accel, min_fixes) = TUNE_MIN_SAMPLES;
     if run.accel.len() < min_accel || run.encoder.len() < min_fixes {
         return Err(AppError::TooShort(format!(

@@ -86,6 +86,15 @@ pub enum Error {
         /// Largest leg-length residual `max |l_i(pose) − l_i|` at the last pose, in m.
         residual_m: f64,
     },
+    /// A stream's timestamps cannot be nanoseconds: their median interval is below 1 µs
+    /// (a rate above 1 MHz), or the whole stream lies inside one nanosecond. Integer
+    /// milliseconds or seconds passed as nanoseconds look like this.
+    ImplausibleTimestamps {
+        /// Which stream (`"accel"`, `"encoder"`, `"reference"`).
+        stream: &'static str,
+        /// Median of the positive intervals, ns (0 when every stamp is the same).
+        median_interval_ns: u64,
+    },
 }
 
 impl fmt::Display for Error {
@@ -137,6 +146,30 @@ impl fmt::Display for Error {
                 "forward kinematics did not converge: {iterations} iterations, leg residual \
                  {residual_m:.3e} m"
             ),
+            Error::ImplausibleTimestamps {
+                stream,
+                median_interval_ns,
+            } => {
+                write!(
+                    f,
+                    "{stream} timestamps are not plausible nanoseconds: their median interval \
+                     is {median_interval_ns} ns (a sampling rate above 1 MHz)"
+                )?;
+                // The first unit in which the interval is at least 10 µs (≤ 100 kHz).
+                let unit = [(1_000_u64, "microseconds"), (1_000_000, "milliseconds")]
+                    .into_iter()
+                    .find(|(ns, _)| median_interval_ns.saturating_mul(*ns) >= 10_000);
+                match unit {
+                    Some((ns, name)) => write!(
+                        f,
+                        "; they look like {name}: multiply them by {ns} to give nanoseconds"
+                    ),
+                    None => f.write_str(
+                        "; they look like whole seconds: multiply them by 1000000000 to give \
+                         nanoseconds",
+                    ),
+                }
+            }
         }
     }
 }

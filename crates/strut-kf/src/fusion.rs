@@ -40,13 +40,23 @@
 //! as a delayed measurement with `H = [1, −L, L²/2]` (the position `L` seconds ago), up to
 //! [`FusionConfig::max_latency_s`].
 //!
-//! # Bad input
+//! # Bad input: one policy for NaN
 //!
-//! A non-finite accelerometer sample, or one beyond the sensor's full scale
-//! ([`FusionConfig::accel_full_scale_mps2`]), is skipped (the last valid acceleration is held) and
-//! flagged [`flags::ACCEL_INVALID`]; a non-finite or gated encoder fix leaves the state
-//! untouched and returns an [`Error`]; time going backwards is [`Error::NonMonotonicTime`] and
-//! changes nothing. Every function is O(1) and allocation-free.
+//! A non-finite number on either stream is a missing sample, never a failure of the filter:
+//! it is counted ([`FusionCounters::accel_invalid`], [`FusionCounters::encoder_invalid`]),
+//! flagged on the estimate ([`flags::ACCEL_INVALID`], [`flags::ENCODER_INVALID`]) and not
+//! applied, and the filter goes on. Nothing panics or stops on data. Each call says so in
+//! its own return value: [`StrutFusion::step_accel`] returns the flagged estimate (`Ok`; the
+//! last valid acceleration is held, as for a sample beyond the full scale
+//! [`FusionConfig::accel_full_scale_mps2`]); [`StrutFusion::fix_encoder`] returns
+//! `Err(`[`Error::NonFinite`]`)`, "this fix was not applied", already counted and flagged, as a
+//! gated fix returns [`Error::Gated`]: a controller may ignore it (`let _ = f.fix_encoder(…)`).
+//! The offline driver, `strut fuse` and the Python bindings follow the same policy (Python's
+//! `StrutFusion.fix_encoder` returns `None` for a skipped non-finite fix, and
+//! `Run.from_arrays` marks such samples invalid with
+//! [`Run::invalidate_non_finite`](crate::run::Run::invalidate_non_finite)). Time going
+//! backwards is [`Error::NonMonotonicTime`] and changes nothing. Every function is O(1) and
+//! allocation-free.
 
 use nalgebra::{RealField, SMatrix, SVector};
 

@@ -288,6 +288,11 @@ impl Run {
 
 /// Median positive interval of a non-decreasing time series, s.
 fn median_interval_s(t: &[u64]) -> Option<f64> {
+    median_interval_ns(t).map(|m| m as f64 * 1e-9)
+}
+
+/// Median of the positive intervals, ns (`None` with fewer than two distinct stamps).
+fn median_interval_ns(t: &[u64]) -> Option<u64> {
     let mut d: Vec<u64> = t
         .windows(2)
         .map(|w| w[1].saturating_sub(w[0]))
@@ -298,7 +303,148 @@ fn median_interval_s(t: &[u64]) -> Option<f64> {
     }
     let mid = d.len() / 2;
     let (_, m, _) = d.select_nth_unstable(mid);
-    Some(*m as f64 * 1e-9)
+    Some(*m)
+}
+
+/// The smallest median interval that nanosecond timestamps of a strut's sensors may have,
+/// ns: 1 µs (a 1 MHz stream). Below it the stamps are taken for another unit
+/// ([`Run::check_time_unit`]).
+pub const MIN_PLAUSIBLE_INTERVAL_NS: u64 = 1_000;
+
+fn check_time_unit(stream: &'static str, t_ns: &[u64]) -> Result<()> {
+    if t_ns.len() < 2 {
+        return Ok(());
+    }
+    let median_interval_ns = match median_interval_ns(t_ns) {
+        Some(m) => m,
+        // Every stamp the same: a run inside one nanosecond. Stamps that only go back are
+        // left to the time-order check.
+        None if t_ns.first() == t_ns.last() => 0,
+        None => return Ok(()),
+    };
+    if median_interval_ns < MIN_PLAUSIBLE_INTERVAL_NS {
+        return Err(Error::ImplausibleTimestamps {
+            stream,
+            median_interval_ns,
+        });
+    }
+    Ok(())
+}
+
+/// `a` and `b` hold the same bits where `valid` (the values of invalid samples are not
+/// compared: a run file does not keep them).
+fn same_where_valid(valid: &[bool], a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && valid.len() == a.len()
+        && valid
+            .iter()
+            .zip(a.iter().zip(b))
+            .all(|(v, (x, y))| !*v || x.to_bits() == y.to_bits())
+}
+
+fn same_opt_where_valid(valid: &[bool], a: Option<&Vec<f64>>, b: Option<&Vec<f64>>) -> bool {
+    match (a, b) {
+        (None, None) => true,
+        (Some(a), Some(b)) => same_where_valid(valid, a, b),
+        _ => false,
+    }
+}
+
+fn same_position_stream(a: &PositionStream, b: &PositionStream) -> bool {
+    a.t_ns == b.t_ns
+        && a.valid == b.valid
+        && a.count == b.count
+        && same_where_valid(&a.valid, &a.position_m, &b.position_m)
+}
+
+impl Run {
+    /// The run's start, ns: the earliest first timestamp of its streams (`None` when every
+    /// stream is empty).
+    pub fn start_ns(&self) -> Option<u64> {
+        [
+            self.accel.t_ns.first(),
+            self.encoder.t_ns.first(),
+            self.reference.as_ref().and_then(|r| r.t_ns.first()),
+            self.truth.as_ref().and_then(|t| t.t_ns.first()),
+        ]
+        .into_iter()
+        .flatten()
+        .min()
+        .copied()
+    }
+
+    /// Refuses timestamps that cannot be nanoseconds: a stream (accelerometer, encoder,
+    /// reference) whose median positive interval is below [`MIN_PLAUSIBLE_INTERVAL_NS`], or
+    /// whose stamps (two or more) are all the same, is [`Error::ImplausibleTimestamps`], whose message names the
+    /// unit the stamps look like (integer milliseconds give a median interval of 1 ns at
+    /// 1 kHz). Every front end checks a run with this before fusing or tuning it.
+    pub fn check_time_unit(&self) -> Result<()> {
+        check_time_unit("accel", &self.accel.t_ns)?;
+        check_time_unit("encoder", &self.encoder.t_ns)?;
+        if let Some(r) = &self.reference {
+            check_time_unit("reference", &r.t_ns)?;
+        }
+        Ok(())
+    }
+
+    /// Marks every sample that holds a non-finite number invalid. This is the core's one
+    /// policy for NaN and infinity in recorded data: a non-finite value is a missing sample,
+    /// never a number (the fusion filter skips, counts and flags it, and the run file stores
+    /// such a sample as invalid).
+    pub fn invalidate_non_finite(&mut self) {
+        let a = &mut self.accel;
+        for (i, v) in a.valid.iter_mut().enumerate() {
+            let finite = |c: &Option<Vec<f64>>| {
+                c.as_ref()
+                    .is_none_or(|c| c.get(i).is_some_and(|x| x.is_finite()))
+            };
+            if !(a.accel_mps2.get(i).is_some_and(|x| x.is_finite())
+                && finite(&a.cross_y_mps2)
+                && finite(&a.cross_z_mps2)
+                && finite(&a.temperature_c))
+            {
+                *v = false;
+            }
+        }
+        let streams = core::iter::once(&mut self.encoder).chain(self.reference.as_mut());
+        for s in streams {
+            for (v, p) in s.valid.iter_mut().zip(&s.position_m) {
+                *v &= p.is_finite();
+            }
+        }
+    }
+
+    /// True when the two runs hold what a run file stores alike: the strut name, every
+    /// timestamp, validity flag and count, the values of the valid samples bit for bit, the
+    /// ground truth, and the metadata in any order (a file's metadata record is a map). The
+    /// values of invalid samples are not compared: the file does not keep a non-finite one
+    /// (it stores 0.0), so a run and its file round trip compare equal.
+    pub fn eq_stored(&self, other: &Run) -> bool {
+        fn sorted(m: &[(String, String)]) -> Vec<(&str, &str)> {
+            let mut v: Vec<(&str, &str)> =
+                m.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+            v.sort_unstable();
+            v
+        }
+        let (a, b) = (&self.accel, &other.accel);
+        let accel = a.t_ns == b.t_ns
+            && a.valid == b.valid
+            && same_where_valid(&a.valid, &a.accel_mps2, &b.accel_mps2)
+            && same_opt_where_valid(&a.valid, a.cross_y_mps2.as_ref(), b.cross_y_mps2.as_ref())
+            && same_opt_where_valid(&a.valid, a.cross_z_mps2.as_ref(), b.cross_z_mps2.as_ref())
+            && same_opt_where_valid(&a.valid, a.temperature_c.as_ref(), b.temperature_c.as_ref());
+        let reference = match (&self.reference, &other.reference) {
+            (None, None) => true,
+            (Some(a), Some(b)) => same_position_stream(a, b),
+            _ => false,
+        };
+        self.strut == other.strut
+            && accel
+            && same_position_stream(&self.encoder, &other.encoder)
+            && reference
+            && self.truth == other.truth
+            && sorted(&self.metadata) == sorted(&other.metadata)
+    }
 }
 
 #[cfg(test)]
@@ -331,5 +477,81 @@ mod tests {
     #[test]
     fn ns_to_s_converts() {
         assert!((ns_to_s(1_500_000_000) - 1.5).abs() < 1e-15);
+    }
+
+    fn stamped(step_ns: u64, n: u64) -> Run {
+        let t: Vec<u64> = (0..n).map(|i| i * step_ns).collect();
+        let k = t.len();
+        Run {
+            accel: AccelStream {
+                t_ns: t.clone(),
+                accel_mps2: vec![0.0; k],
+                valid: vec![true; k],
+                ..AccelStream::default()
+            },
+            encoder: PositionStream {
+                t_ns: t,
+                position_m: vec![0.0; k],
+                valid: vec![true; k],
+                count: None,
+            },
+            ..Run::default()
+        }
+    }
+
+    #[test]
+    fn time_unit_refuses_milliseconds_and_seconds_and_names_them() {
+        use alloc::string::ToString;
+        assert!(stamped(1_000_000, 100).check_time_unit().is_ok()); // 1 kHz in ns
+        assert!(
+            stamped(MIN_PLAUSIBLE_INTERVAL_NS, 100)
+                .check_time_unit()
+                .is_ok()
+        );
+        let ms = stamped(1, 100).check_time_unit().unwrap_err();
+        assert!(matches!(
+            ms,
+            Error::ImplausibleTimestamps {
+                stream: "accel",
+                median_interval_ns: 1
+            }
+        ));
+        assert!(ms.to_string().contains("milliseconds"));
+        let us = stamped(100, 100).check_time_unit().unwrap_err(); // 10 kHz in µs
+        assert!(us.to_string().contains("microseconds"), "{us}");
+        let s = stamped(0, 100).check_time_unit().unwrap_err(); // all in one second
+        assert!(s.to_string().contains("seconds"), "{s}");
+        // Time that only goes back is the order check's business, one sample is nothing.
+        let mut back = stamped(1_000_000, 3);
+        back.accel.t_ns.reverse();
+        assert!(back.check_time_unit().is_ok());
+        assert!(stamped(1, 1).check_time_unit().is_ok());
+    }
+
+    #[test]
+    fn non_finite_samples_become_invalid_and_stored_equality_ignores_their_values() {
+        let mut r = stamped(1_000_000, 5);
+        r.accel.accel_mps2[1] = f64::NAN;
+        r.encoder.position_m[2] = f64::INFINITY;
+        r.accel.temperature_c = Some(vec![20.0, 20.0, 20.0, f64::NAN, 20.0]);
+        r.invalidate_non_finite();
+        assert_eq!(r.accel.valid, [true, false, true, false, true]);
+        assert_eq!(r.encoder.valid, [true, true, false, true, true]);
+        // What a file gives back: 0.0 for the non-finite values.
+        let mut stored = r.clone();
+        stored.accel.accel_mps2[1] = 0.0;
+        stored.encoder.position_m[2] = 0.0;
+        stored.accel.temperature_c.as_mut().unwrap()[3] = 0.0;
+        assert!(r.eq_stored(&stored) && stored.eq_stored(&r));
+        assert_ne!(r, stored);
+        stored.accel.accel_mps2[0] = 1e-300; // a valid value differs
+        assert!(!r.eq_stored(&stored));
+        let mut meta = r.clone();
+        meta.metadata = vec![("a".into(), "1".into()), ("b".into(), "2".into())];
+        let mut swapped = meta.clone();
+        swapped.metadata.reverse();
+        assert!(meta.eq_stored(&swapped) && !meta.eq_stored(&r));
+        assert_eq!(r.start_ns(), Some(0));
+        assert_eq!(Run::default().start_ns(), None);
     }
 }
