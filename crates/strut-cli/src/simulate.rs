@@ -28,6 +28,11 @@ pub struct SimulateArgs {
     /// recording for `strut calibrate` / `strut allan`).
     #[arg(long, value_name = "SECONDS")]
     pub static_s: Option<f64>,
+    /// Length of the run, s: the preset's motion cycle is repeated as many whole times as fit
+    /// before its settle time, and the rest is recorded at rest (`SimConfig::with_duration_s`;
+    /// Python's `simulate(duration_s=...)`).
+    #[arg(long, value_name = "SECONDS", conflicts_with = "static_s")]
+    pub duration_s: Option<f64>,
     #[command(flatten)]
     pub write: WriteArgs,
 }
@@ -43,6 +48,9 @@ pub fn run(a: &SimulateArgs) -> CmdResult {
         }
         sim.trajectory = Trajectory::new().then(Segment::Dwell { duration_s: d });
         sim.settle_time_s = 0.0;
+    }
+    if let Some(d) = a.duration_s {
+        sim = sim.with_duration_s(d)?;
     }
     let t0 = Instant::now();
     let run = strut_sim::simulate(&sim, a.seed)?;

@@ -3,7 +3,7 @@
 use strut_kf::accel::AccelErrorModel;
 
 use crate::SimError;
-use crate::motion::{Plan, ProfileKind, Segment, Trajectory};
+use crate::motion::{Move, Plan, ProfileKind, Segment, Trajectory};
 use crate::sensors::{AccelSensor, EncoderSensor, LaserSensor, Outage};
 use crate::structure::{Environment, Structure, nonneg, pos};
 
@@ -96,6 +96,60 @@ impl SimConfig {
     /// Duration of the run for a planned trajectory, s.
     pub fn duration_s(&self, plan: &Plan) -> f64 {
         plan.duration_s() + self.settle_time_s
+    }
+
+    /// This configuration lengthened to a run of `duration_s` seconds: the motion (the
+    /// trajectory, one cycle) is repeated as many whole times as fit before the settle time,
+    /// and the rest of the run is recorded at rest after the last cycle (the settle time grows
+    /// by what is left, less than one cycle). A motion that ends away from home (a single move
+    /// out, as `gao2007`) alternates with its mirror image (the segments in reverse order,
+    /// each move reversed), so the strut goes out and back and stays within its travel. A
+    /// trajectory that is only rest becomes one rest of `duration_s`.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidParameter`] for a `duration_s` that is not finite and > 0,
+    /// [`SimError::DurationTooShort`] below one cycle and the settle time, and the errors of
+    /// [`Trajectory::plan`].
+    pub fn with_duration_s(&self, duration_s: f64) -> Result<SimConfig, SimError> {
+        pos(duration_s, "duration_s")?;
+        let plan = self.trajectory.plan()?;
+        let cycle_s = plan.duration_s();
+        let min_s = cycle_s + self.settle_time_s;
+        if duration_s < min_s {
+            return Err(SimError::DurationTooShort { duration_s, min_s });
+        }
+        let mut out = self.clone();
+        if cycle_s <= 0.0 {
+            out.settle_time_s = duration_s;
+            return Ok(out);
+        }
+        let returns_home = plan.final_position_m().abs() <= 1e-12 * self.travel_m.max(1.0);
+        let mirror: Vec<Segment> = self
+            .trajectory
+            .segments
+            .iter()
+            .rev()
+            .map(|seg| match *seg {
+                Segment::Move(mv) => Segment::Move(Move {
+                    length_m: -mv.length_m,
+                    ..mv
+                }),
+                other => other,
+            })
+            .collect();
+        // Whole cycles that fit before the settle time (at least one, checked above).
+        let cycles = (((duration_s - self.settle_time_s) / cycle_s).floor() as usize).max(1);
+        out.trajectory.segments = (0..cycles)
+            .flat_map(|k| {
+                if returns_home || k % 2 == 0 {
+                    self.trajectory.segments.clone()
+                } else {
+                    mirror.clone()
+                }
+            })
+            .collect();
+        out.settle_time_s = (duration_s - out.trajectory.plan()?.duration_s()).max(0.0);
+        Ok(out)
     }
 
     /// The configuration as `key=value` metadata (dotted keys, floats in Rust's shortest

@@ -43,6 +43,14 @@ pub enum SimError {
         /// What is wrong with it.
         reason: &'static str,
     },
+    /// A requested run length is shorter than one cycle of the motion and its settle time
+    /// ([`crate::SimConfig::with_duration_s`]).
+    DurationTooShort {
+        /// The requested length, s.
+        duration_s: f64,
+        /// One cycle of the motion plus the settle time, s.
+        min_s: f64,
+    },
 }
 
 impl fmt::Display for SimError {
@@ -72,6 +80,11 @@ impl fmt::Display for SimError {
             ),
             SimError::Core(e) => write!(f, "core: {e}"),
             SimError::SeedRole { seed, reason } => write!(f, "run seed {seed:#x}: {reason}"),
+            SimError::DurationTooShort { duration_s, min_s } => write!(
+                f,
+                "a run of {duration_s} s is shorter than one cycle of the motion and its settle \
+                 time ({min_s} s)"
+            ),
         }
     }
 }

@@ -550,3 +550,36 @@ fn bad_configuration_is_a_clear_error() {
         Err(SimError::UnknownPreset(_))
     ));
 }
+
+#[test]
+fn with_duration_repeats_the_motion_cycle_and_rests_for_the_remainder() {
+    let base = SimConfig::preset("gao2007").unwrap();
+    let plan = base.trajectory.plan().unwrap();
+    let cycle_s = plan.duration_s();
+    let want_s = 2.5 * cycle_s + base.settle_time_s;
+    let long = base.with_duration_s(want_s).unwrap();
+    assert_eq!(
+        long.trajectory.segments.len(),
+        2 * base.trajectory.segments.len()
+    );
+    let long_plan = long.trajectory.plan().unwrap();
+    assert!((long.duration_s(&long_plan) - want_s).abs() < 1e-9);
+    // gao2007 moves out once: the second cycle is its mirror image and brings it home,
+    // within the same range.
+    assert!(plan.final_position_m() > 0.1);
+    assert!(long_plan.final_position_m().abs() < 1e-12);
+    assert_eq!(long_plan.position_range_m(), plan.position_range_m());
+    let first = long_plan.state_at(0.37 * cycle_s).position_m;
+    assert!((first - plan.state_at(0.37 * cycle_s).position_m).abs() < 1e-12);
+    let run = simulate(&long, 3).unwrap();
+    let last_s = ns_to_s(*run.accel.t_ns.last().unwrap());
+    assert!((last_s - want_s).abs() < 0.01, "{last_s} vs {want_s}");
+    assert!(matches!(
+        base.with_duration_s(0.5 * cycle_s),
+        Err(SimError::DurationTooShort { .. })
+    ));
+    assert!(matches!(
+        base.with_duration_s(f64::NAN),
+        Err(SimError::InvalidParameter { .. })
+    ));
+}
