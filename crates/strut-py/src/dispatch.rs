@@ -2,281 +2,22 @@
 //! _ => fallback)` expands to one `match` arm per supported `(N, M)` (N = 1…9, M = 1…6), in
 //! which `N` and `M` are `const` items usable as const generic arguments; `with_n!` does the
 //! same over `N` alone. The fallback arm handles sizes out of range.
+//!
+//! The arms are generated from the lists of sizes by `with_size!` (one `match` over a list),
+//! so the supported sizes are written once each, here, and must match
+//! [`MAX_N`](crate::convert::MAX_N) and [`MAX_M`](crate::convert::MAX_M) (a test checks it).
 
-/// Dispatches `(n, m)` to const generics `N` (1…9), `M` (1…6).
-macro_rules! with_nm {
-    ($n:expr, $m:expr, |$N:ident, $M:ident| $body:expr, _ => $fallback:expr) => {
-        match ($n, $m) {
-            (1, 1) => {
-                const $N: usize = 1;
-                const $M: usize = 1;
-                $body
-            }
-            (1, 2) => {
-                const $N: usize = 1;
-                const $M: usize = 2;
-                $body
-            }
-            (1, 3) => {
-                const $N: usize = 1;
-                const $M: usize = 3;
-                $body
-            }
-            (1, 4) => {
-                const $N: usize = 1;
-                const $M: usize = 4;
-                $body
-            }
-            (1, 5) => {
-                const $N: usize = 1;
-                const $M: usize = 5;
-                $body
-            }
-            (1, 6) => {
-                const $N: usize = 1;
-                const $M: usize = 6;
-                $body
-            }
-            (2, 1) => {
-                const $N: usize = 2;
-                const $M: usize = 1;
-                $body
-            }
-            (2, 2) => {
-                const $N: usize = 2;
-                const $M: usize = 2;
-                $body
-            }
-            (2, 3) => {
-                const $N: usize = 2;
-                const $M: usize = 3;
-                $body
-            }
-            (2, 4) => {
-                const $N: usize = 2;
-                const $M: usize = 4;
-                $body
-            }
-            (2, 5) => {
-                const $N: usize = 2;
-                const $M: usize = 5;
-                $body
-            }
-            (2, 6) => {
-                const $N: usize = 2;
-                const $M: usize = 6;
-                $body
-            }
-            (3, 1) => {
-                const $N: usize = 3;
-                const $M: usize = 1;
-                $body
-            }
-            (3, 2) => {
-                const $N: usize = 3;
-                const $M: usize = 2;
-                $body
-            }
-            (3, 3) => {
-                const $N: usize = 3;
-                const $M: usize = 3;
-                $body
-            }
-            (3, 4) => {
-                const $N: usize = 3;
-                const $M: usize = 4;
-                $body
-            }
-            (3, 5) => {
-                const $N: usize = 3;
-                const $M: usize = 5;
-                $body
-            }
-            (3, 6) => {
-                const $N: usize = 3;
-                const $M: usize = 6;
-                $body
-            }
-            (4, 1) => {
-                const $N: usize = 4;
-                const $M: usize = 1;
-                $body
-            }
-            (4, 2) => {
-                const $N: usize = 4;
-                const $M: usize = 2;
-                $body
-            }
-            (4, 3) => {
-                const $N: usize = 4;
-                const $M: usize = 3;
-                $body
-            }
-            (4, 4) => {
-                const $N: usize = 4;
-                const $M: usize = 4;
-                $body
-            }
-            (4, 5) => {
-                const $N: usize = 4;
-                const $M: usize = 5;
-                $body
-            }
-            (4, 6) => {
-                const $N: usize = 4;
-                const $M: usize = 6;
-                $body
-            }
-            (5, 1) => {
-                const $N: usize = 5;
-                const $M: usize = 1;
-                $body
-            }
-            (5, 2) => {
-                const $N: usize = 5;
-                const $M: usize = 2;
-                $body
-            }
-            (5, 3) => {
-                const $N: usize = 5;
-                const $M: usize = 3;
-                $body
-            }
-            (5, 4) => {
-                const $N: usize = 5;
-                const $M: usize = 4;
-                $body
-            }
-            (5, 5) => {
-                const $N: usize = 5;
-                const $M: usize = 5;
-                $body
-            }
-            (5, 6) => {
-                const $N: usize = 5;
-                const $M: usize = 6;
-                $body
-            }
-            (6, 1) => {
-                const $N: usize = 6;
-                const $M: usize = 1;
-                $body
-            }
-            (6, 2) => {
-                const $N: usize = 6;
-                const $M: usize = 2;
-                $body
-            }
-            (6, 3) => {
-                const $N: usize = 6;
-                const $M: usize = 3;
-                $body
-            }
-            (6, 4) => {
-                const $N: usize = 6;
-                const $M: usize = 4;
-                $body
-            }
-            (6, 5) => {
-                const $N: usize = 6;
-                const $M: usize = 5;
-                $body
-            }
-            (6, 6) => {
-                const $N: usize = 6;
-                const $M: usize = 6;
-                $body
-            }
-            (7, 1) => {
-                const $N: usize = 7;
-                const $M: usize = 1;
-                $body
-            }
-            (7, 2) => {
-                const $N: usize = 7;
-                const $M: usize = 2;
-                $body
-            }
-            (7, 3) => {
-                const $N: usize = 7;
-                const $M: usize = 3;
-                $body
-            }
-            (7, 4) => {
-                const $N: usize = 7;
-                const $M: usize = 4;
-                $body
-            }
-            (7, 5) => {
-                const $N: usize = 7;
-                const $M: usize = 5;
-                $body
-            }
-            (7, 6) => {
-                const $N: usize = 7;
-                const $M: usize = 6;
-                $body
-            }
-            (8, 1) => {
-                const $N: usize = 8;
-                const $M: usize = 1;
-                $body
-            }
-            (8, 2) => {
-                const $N: usize = 8;
-                const $M: usize = 2;
-                $body
-            }
-            (8, 3) => {
-                const $N: usize = 8;
-                const $M: usize = 3;
-                $body
-            }
-            (8, 4) => {
-                const $N: usize = 8;
-                const $M: usize = 4;
-                $body
-            }
-            (8, 5) => {
-                const $N: usize = 8;
-                const $M: usize = 5;
-                $body
-            }
-            (8, 6) => {
-                const $N: usize = 8;
-                const $M: usize = 6;
-                $body
-            }
-            (9, 1) => {
-                const $N: usize = 9;
-                const $M: usize = 1;
-                $body
-            }
-            (9, 2) => {
-                const $N: usize = 9;
-                const $M: usize = 2;
-                $body
-            }
-            (9, 3) => {
-                const $N: usize = 9;
-                const $M: usize = 3;
-                $body
-            }
-            (9, 4) => {
-                const $N: usize = 9;
-                const $M: usize = 4;
-                $body
-            }
-            (9, 5) => {
-                const $N: usize = 9;
-                const $M: usize = 5;
-                $body
-            }
-            (9, 6) => {
-                const $N: usize = 9;
-                const $M: usize = 6;
-                $body
-            }
+/// One `match` arm per size in the list: `with_size!(v, |K| body, _ => fallback, [1 2 3])`
+/// runs `body` with `const K: usize` equal to `v`, or `fallback` for a size not listed.
+macro_rules! with_size {
+    ($v:expr, |$K:ident| $body:expr, _ => $fallback:expr, [$($k:literal)+]) => {
+        match $v {
+            $(
+                $k => {
+                    const $K: usize = $k;
+                    $body
+                }
+            )+
             _ => $fallback,
         }
     };
@@ -285,46 +26,40 @@ macro_rules! with_nm {
 /// Dispatches `n` to a const generic `N` (1…9).
 macro_rules! with_n {
     ($n:expr, |$N:ident| $body:expr, _ => $fallback:expr) => {
-        match $n {
-            1 => {
-                const $N: usize = 1;
-                $body
-            }
-            2 => {
-                const $N: usize = 2;
-                $body
-            }
-            3 => {
-                const $N: usize = 3;
-                $body
-            }
-            4 => {
-                const $N: usize = 4;
-                $body
-            }
-            5 => {
-                const $N: usize = 5;
-                $body
-            }
-            6 => {
-                const $N: usize = 6;
-                $body
-            }
-            7 => {
-                const $N: usize = 7;
-                $body
-            }
-            8 => {
-                const $N: usize = 8;
-                $body
-            }
-            9 => {
-                const $N: usize = 9;
-                $body
-            }
-            _ => $fallback,
-        }
+        $crate::dispatch::with_size!($n, |$N| $body, _ => $fallback, [1 2 3 4 5 6 7 8 9])
     };
 }
 
-pub(crate) use {with_n, with_nm};
+/// Dispatches `(n, m)` to const generics `N` (1…9), `M` (1…6): a `match` over `m` inside
+/// each arm of the `match` over `n`, so a size out of range on either runs the fallback.
+macro_rules! with_nm {
+    ($n:expr, $m:expr, |$N:ident, $M:ident| $body:expr, _ => $fallback:expr) => {
+        $crate::dispatch::with_n!(
+            $n,
+            |$N| $crate::dispatch::with_size!($m, |$M| $body, _ => $fallback, [1 2 3 4 5 6]),
+            _ => $fallback
+        )
+    };
+}
+
+pub(crate) use {with_n, with_nm, with_size};
+
+#[cfg(test)]
+mod tests {
+    use crate::convert::{MAX_M, MAX_N};
+
+    /// Every size pair in range reaches its own arm with the right constants; every size out
+    /// of range reaches the fallback.
+    #[test]
+    fn every_supported_size_dispatches_to_its_constants() {
+        for n in 0..=MAX_N + 2 {
+            for m in 0..=MAX_M + 2 {
+                let got: Option<(usize, usize)> = with_nm!(n, m, |N, M| Some((N, M)), _ => None);
+                let inside = (1..=MAX_N).contains(&n) && (1..=MAX_M).contains(&m);
+                assert_eq!(got, inside.then_some((n, m)), "n = {n}, m = {m}");
+            }
+            let got: Option<usize> = with_n!(n, |N| Some(N), _ => None);
+            assert_eq!(got, (1..=MAX_N).contains(&n).then_some(n), "n = {n}");
+        }
+    }
+}
