@@ -128,8 +128,11 @@ def test_streaming_api(rng):
     assert f.state.shape == (5,) and f.covariance.shape == (5, 5)
     with pytest.raises(strut_kf.NonMonotonicTimeError):
         f.step_accel(50 * MS, 0.0)
-    with pytest.raises(strut_kf.NonFiniteError):
-        f.fix_encoder(100 * MS, float("nan"))
+    # The core's one NaN policy: a non-finite fix is skipped, counted and flagged, not raised.
+    invalid_before = f.counters["encoder_invalid"]
+    assert f.fix_encoder(100 * MS, float("nan")) is None
+    assert f.counters["encoder_invalid"] == invalid_before + 1
+    assert f.estimate().flags & strut_kf.FLAG_ENCODER_INVALID
     assert f.config["r_encoder_m2"] == 9e-12
     f.reset()
     assert not f.is_initialised

@@ -30,7 +30,7 @@ def test_simulate_is_seeded_and_typed(run):
     assert again == run
     assert strut_kf.simulate("gao2007", seed=4) != run
     assert run.strut == "strut"
-    assert run.accel_t_ns.dtype == np.uint64 and run.accel_valid.dtype == np.bool_
+    assert run.accel_t_ns.dtype == np.int64 and run.accel_valid.dtype == np.bool_
     assert run.accel_mps2.shape == run.accel_t_ns.shape
     assert run.metadata["sim.seed"] == "3"
     assert run.truth_velocity_mps is not None and run.reference_t_ns is not None

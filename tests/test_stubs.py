@@ -27,8 +27,8 @@ def test_package_is_typed():
 
 
 # Names of the Python layer (not in the native module).
-PYTHON_ONLY = {"format_table", "CalibrationDict", "ConfigDict", "CountersDict", "FuseReport",
-               "FuseResult", "ProcessNoiseDict"}
+PYTHON_ONLY = {"format_table", "CalibrationDict", "ConfigDict", "CountersDict", "EstimatesDict",
+               "FuseReport", "FuseResultDict", "ProcessNoiseDict"}
 
 
 def test_all_reexports_the_native_module():
@@ -43,8 +43,10 @@ def test_typed_dicts_name_every_key_of_what_they_describe(tmp_path):
     """The TypedDicts are kept by hand: this checks them against real results."""
     run = strut_kf.simulate("gao2007", seed=2)
     res = strut_kf.fuse(run, config="paper", smooth=True)
-    hints = strut_kf.FuseResult.__annotations__
-    assert set(res) == set(hints), set(res) ^ set(hints)
+    hints = strut_kf.FuseResultDict.__annotations__
+    assert set(res) == set(hints), set(res) ^ set(hints)  # dict-style access, one release
+    assert set(res.to_dict()) == set(hints)
+    assert set(res.estimates) == set(strut_kf.EstimatesDict.__annotations__)
     assert set(res["counters"]) == set(strut_kf.CountersDict.__annotations__)
     assert set(res["counters"]) == set(strut_kf.COUNTER_NAMES)
     assert set(res["report"]) <= set(strut_kf.FuseReport.__annotations__)

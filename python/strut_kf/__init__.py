@@ -4,8 +4,10 @@ The Python face of the Rust crate ``strut-kf`` (the paper's Kalman filter, Sec. 
 machinery around it). Everything here is implemented in Rust (``strut_kf._native``); this
 module only re-exports it by name, plus ``format_table`` (plain-text tables) and the optional
 ``strut_kf.plot`` (matplotlib figures). Units are SI everywhere (m, m/s, m/s², s; timestamps in
-integer nanoseconds). Docstrings with arguments, returns and raised errors are in
-``_native.pyi``.
+integer nanoseconds, int64 in every output). ``help()`` on any function shows its arguments,
+returns and raised errors (the native functions' own docstrings); ``_native.pyi`` types them for
+type checkers. pandas is optional (``strut_kf[pandas]``): ``Run.to_pandas``,
+``Run.from_pandas`` and ``FuseResult.to_pandas`` import it when called.
 """
 
 # Every public name of the native module, under its own name: the list is the module's own
@@ -19,8 +21,9 @@ from strut_kf._types import (
     CalibrationDict as CalibrationDict,
     ConfigDict as ConfigDict,
     CountersDict as CountersDict,
+    EstimatesDict as EstimatesDict,
     FuseReport as FuseReport,
-    FuseResult as FuseResult,
+    FuseResultDict as FuseResultDict,
     ProcessNoiseDict as ProcessNoiseDict,
 )
 

@@ -9,24 +9,33 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
 - A wrong shape raises :class:`ShapeError` (a ``ValueError``) whose message names the expected
   shape, e.g. ``F must have shape (3, 3), got (2, 2)``.
 - Errors of the core raise a subclass of :class:`StrutError` (itself a ``ValueError``).
-- Timestamps are integer nanoseconds (int64/uint64 arrays); float arrays raise ``TypeError``.
+- Timestamps are integer nanoseconds (int64/uint64 arrays in, int64 arrays out); float arrays
+  raise ``TypeError``. Timestamps whose median interval is below 1 µs are refused with
+  ``InvalidParameterError`` naming the unit they look like (``strut_kf::run::Run::
+  check_time_unit``, the check ``strut fuse`` makes too).
+- A NaN or infinite sample in recorded data is a missing sample, never an exception: it is
+  counted, flagged and skipped (the core's one NaN policy, ``strut_kf::fusion``).
 - Batch functions copy their inputs, release the GIL while they run, and return new arrays
   (``batch_filter``/``batch_filter_ll`` read a C-contiguous float64 ``zs`` in place and can
   write into preallocated arrays given as ``out=``).
 """
 
 import os
-from typing import Optional, Sequence, Union, overload
+from typing import Any, Iterator, Optional, Sequence, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from typing_extensions import final
 
+# pandas is optional (and ships no type information): its DataFrames are typed as Any.
+_DataFrame = Any
+
 from strut_kf._types import (
     ConfigDict,
     CountersDict,
+    EstimatesDict,
     FuseReport,
-    FuseResult,
+    FuseResultDict,
 )
 
 __all__ = [
@@ -53,6 +62,7 @@ __all__ = [
     "FLAG_OUT_OF_ORDER",
     "FLAG_UNINITIALISED",
     "FixOutcome",
+    "FuseResult",
     "GatedError",
     "Hexapod",
     "Innovation",
@@ -803,13 +813,17 @@ class StrutFusion:
         Raises:
             NonMonotonicTimeError: time went backwards (nothing changed).
         """
-    def fix_encoder(self, t_ns: int, position_m: float) -> FixOutcome:
+    def fix_encoder(self, t_ns: int, position_m: float) -> Optional[FixOutcome]:
         """One encoder fix (m) at ``t_ns`` (earlier than the filter time by at most
         ``max_latency_s``: applied as a delayed fix).
 
+        Returns:
+            the outcome, or ``None`` for a NaN/infinite position: skipped, counted in
+            ``encoder_invalid`` and flagged, as :meth:`step_accel` skips a NaN sample.
+
         Raises:
-            NonFiniteError: position not finite. GatedError: rejected by the gate.
-            NonMonotonicTimeError: older than the latency limit.
+            GatedError: rejected by the gate. NonMonotonicTimeError: older than the latency
+            limit.
         """
     def advance_to(self, t_ns: int) -> None:
         """Advances the clock to ``t_ns`` holding the last acceleration.
@@ -837,25 +851,54 @@ class StrutFusion:
         """Counts, one key of :data:`COUNTER_NAMES` each."""
 
 
-@overload
+@final
+class FuseResult:
+    """What :func:`fuse` returns: the estimate columns (:attr:`estimates`), the report of
+    ``strut fuse --json`` (:attr:`report`) and the filter's scalars, with :meth:`to_pandas`.
+    Dict-style access (``result["position_m"]``, ``result["report"]``) is kept for one
+    release."""
+
+    @property
+    def estimates(self) -> EstimatesDict:
+        """One column per estimate (one per accelerometer sample); ``t_ns`` is int64 ns."""
+    @property
+    def report(self) -> FuseReport:
+        """The report of ``strut fuse --json`` on the same run."""
+    @property
+    def config(self) -> ConfigDict:
+        """The configuration the filter ran with (a configuration file's dict)."""
+    @property
+    def counters(self) -> CountersDict: ...
+    @property
+    def log_likelihood(self) -> float: ...
+    @property
+    def mean_nis(self) -> float: ...
+    @property
+    def start_ns(self) -> Optional[int]:
+        """The run's start, ns (the origin of the :meth:`to_pandas` index)."""
+    def to_pandas(self, absolute: bool = False) -> _DataFrame:
+        """The estimates as a DataFrame: ``timedelta64[ns]`` index since the run's start (or
+        ``datetime64[ns]`` with ``absolute``), ``attrs["start_ns"]`` and ``attrs["report"]``.
+
+        Raises:
+            ImportError: pandas is not installed (``pip install 'strut_kf[pandas]'``).
+        """
+    def to_dict(self) -> FuseResultDict:
+        """Everything as the one dict :func:`fuse` returned before this class."""
+    def keys(self) -> list[str]: ...
+    def get(self, key: str, default: object = None) -> Any: ...
+    def __getitem__(self, key: str, /) -> Any: ...
+    def __contains__(self, key: str, /) -> bool: ...
+    def __iter__(self) -> Iterator[str]: ...
+    def __len__(self) -> int: ...
+
 def fuse(
-    accel_t_ns: "Run",
-    accel_mps2: None = None,
-    encoder_t_ns: None = None,
-    encoder_pos_m: None = None,
+    run: Union["Run", ArrayLike, None] = None,
+    accel_mps2: Optional[ArrayLike] = None,
+    encoder_t_ns: Optional[ArrayLike] = None,
+    encoder_pos_m: Optional[ArrayLike] = None,
     *,
-    config: _ConfigLike = None,
-    encoder_latency_s: Optional[float] = None,
-    smooth: bool = False,
-    max_gap_ns: Optional[int] = None,
-) -> FuseResult: ...
-@overload
-def fuse(
-    accel_t_ns: ArrayLike,
-    accel_mps2: ArrayLike,
-    encoder_t_ns: ArrayLike,
-    encoder_pos_m: ArrayLike,
-    *,
+    accel_t_ns: Optional[ArrayLike] = None,
     config: _ConfigLike = None,
     accel_valid: Optional[ArrayLike] = None,
     encoder_valid: Optional[ArrayLike] = None,
@@ -864,34 +907,17 @@ def fuse(
     max_gap_ns: Optional[int] = None,
 ) -> FuseResult:
     """Fuses a whole run in memory, making the decisions of ``strut fuse`` on the same run
-    (``strut_io::app``): the same configuration, latency and estimates, bit for bit. One
-    estimate per accelerometer sample, encoder fixes merged in time order, optional RTS
-    smoothing with the same configuration.
+    (``strut_io::app``): the same configuration, latency and estimates, bit for bit.
 
-    Arguments:
-        accel_t_ns: a :class:`Run` (then no other positional argument; its validity masks
-            are used), or the accelerometer times (int ns, non-decreasing).
-        accel_mps2: accelerometer values (array form).
-        encoder_t_ns, encoder_pos_m: encoder times and positions (m) (array form).
-        config: ``"auto"`` (default: the project's model tuned on the run's first ≤ 60 s by
-            innovation likelihood; a run too short to tune on is fused with the paper's
-            configuration and a ``UserWarning``), ``"paper"``, a configuration file's path
-            (:func:`tune`, ``strut tune -o``), or a :class:`ConfigDict`.
-        accel_valid, encoder_valid: optional masks (nonzero = valid), array form.
-        encoder_latency_s: known encoder latency, s (default: the configuration file's, else
-            the run's ``encoder.latency_s`` metadata, else for ``"auto"`` the tuned one, else 0).
-        smooth: also return RTS-smoothed estimates (``smoothed_*``; the forward columns are
-            unchanged).
-        max_gap_ns: longest reference gap the report's accuracy bridges (default 20 ms).
+    Called as ``fuse(run)`` with a :class:`Run`, or ``fuse(accel_t_ns, accel_mps2,
+    encoder_t_ns, encoder_pos_m)`` with arrays (the first positionally or as ``accel_t_ns=``).
 
     Returns:
         :class:`FuseResult`.
 
     Raises:
-        ShapeError: lengths differ. TypeError: non-integer timestamps, or neither a Run nor
-        the four arrays. NonMonotonicTimeError, TooShortError, NotFoundError (no valid
-        encoder fix), InvalidParameterError (unknown configuration key, ``"best"``),
-        RunFileError (a configuration file that cannot be read).
+        ShapeError, TypeError, InvalidParameterError (implausible timestamps, unknown
+        configuration key), NonMonotonicTimeError, TooShortError, NotFoundError, RunFileError.
     """
 
 def fuse_file(
@@ -1003,7 +1029,7 @@ def reference_errors(
 
 @overload
 def evaluate(
-    est_t_ns: Union[FuseResult, dict[str, object]],
+    est_t_ns: Union[FuseResult, FuseResultDict, dict[str, object]],
     est: "Run",
     ref_t_ns: None = None,
     ref_values: None = None,
@@ -1267,15 +1293,18 @@ def fit_against_encoder(
     """
 
 _PathLike = Union[str, "os.PathLike[str]"]
-_U64 = NDArray[np.uint64]
+_I64 = NDArray[np.int64]
 _Bool = NDArray[np.bool_]
 
 @final
 class Run:
     """One strut's run (``strut_kf::run::Run``): accelerometer, encoder, optional laser
     reference and ground truth, metadata. Made by :func:`simulate`, :func:`read_run` or
-    :meth:`from_arrays`. Every property returns a new NumPy copy. Two runs compare equal when
-    every stream is equal bit for bit and the metadata holds the same pairs."""
+    :meth:`from_arrays` / :meth:`from_pandas`. Every property returns a new NumPy copy;
+    timestamps are int64 ns. Two runs compare equal when a run file would store the same:
+    timestamps, validity and counts equal, the values of valid samples bit for bit, truth and
+    metadata equal (the values of invalid samples are not compared; a file stores a NaN as
+    0.0)."""
 
     @staticmethod
     def from_arrays(
@@ -1294,6 +1323,7 @@ class Run:
         truth_position_m: Optional[ArrayLike] = None,
         truth_velocity_mps: Optional[ArrayLike] = None,
         truth_accel_mps2: Optional[ArrayLike] = None,
+        accel_temperature_c: Optional[ArrayLike] = None,
         metadata: Optional[dict[str, object]] = None,
         strut: str = "strut",
     ) -> "Run":
@@ -1307,20 +1337,40 @@ class Run:
             reference_t_ns, reference_position_m: laser reference (both or neither).
             truth_t_ns, truth_position_m, truth_velocity_mps, truth_accel_mps2: ground truth
                 (all four or none).
+            accel_temperature_c: sensor temperature, °C.
             metadata: key/value pairs (values are stored as ``str(value)``).
             strut: strut name (MCAP topic prefix).
+
+        A NaN or infinite sample is marked invalid whatever its mask says.
 
         Returns:
             The run.
 
         Raises:
             ShapeError: a column's length differs from its times. TypeError: float times.
-            NonMonotonicTimeError: times go back. InvalidParameterError: half a stream given.
+            NonMonotonicTimeError: times go back. InvalidParameterError: half a stream given,
+            timestamps whose median interval is below 1 µs (not ns; the message names the unit).
         """
+    @staticmethod
+    def from_pandas(
+        accel: object,
+        encoder: object = None,
+        reference: object = None,
+        truth: object = None,
+        *,
+        metadata: Optional[dict[str, str]] = None,
+        strut: Optional[str] = None,
+    ) -> "Run":
+        """A run from DataFrames, or from the dict of :meth:`to_pandas` (see ``help()``)."""
+    def to_pandas(self, absolute: bool = False) -> dict[str, _DataFrame]:
+        """One DataFrame per stream (``accel``, ``encoder``, ``reference``, ``truth``)."""
+    @property
+    def start_ns(self) -> Optional[int]:
+        """The earliest first timestamp of the run's streams, ns."""
     @property
     def strut(self) -> str: ...
     @property
-    def accel_t_ns(self) -> _U64: ...
+    def accel_t_ns(self) -> _I64: ...
     @property
     def accel_mps2(self) -> _F64: ...
     @property
@@ -1328,7 +1378,7 @@ class Run:
     @property
     def accel_temperature_c(self) -> Optional[_F64]: ...
     @property
-    def encoder_t_ns(self) -> _U64: ...
+    def encoder_t_ns(self) -> _I64: ...
     @property
     def encoder_position_m(self) -> _F64: ...
     @property
@@ -1336,13 +1386,13 @@ class Run:
     @property
     def encoder_count(self) -> Optional[NDArray[np.int64]]: ...
     @property
-    def reference_t_ns(self) -> Optional[_U64]: ...
+    def reference_t_ns(self) -> Optional[_I64]: ...
     @property
     def reference_position_m(self) -> Optional[_F64]: ...
     @property
     def reference_valid(self) -> Optional[_Bool]: ...
     @property
-    def truth_t_ns(self) -> Optional[_U64]: ...
+    def truth_t_ns(self) -> Optional[_I64]: ...
     @property
     def truth_position_m(self) -> Optional[_F64]: ...
     @property
@@ -1353,13 +1403,21 @@ class Run:
     def metadata(self) -> dict[str, str]: ...
     def __eq__(self, other: object, /) -> bool: ...
 
-def simulate(preset: str = "gao2007", seed: int = 0, **overrides: object) -> Run:
+def simulate(
+    preset: str = "gao2007",
+    seed: int = 0,
+    *,
+    duration_s: Optional[float] = None,
+    **overrides: object,
+) -> Run:
     """Runs the seeded digital twin of the rig (``strut_sim::simulate``); the same preset,
     overrides and seed give a bit-identical run.
 
     Arguments:
         preset: one of :func:`presets` (``"gao2007"``, ``"inclined_compliant"``, ``"ideal"``).
         seed: seed of every random stream.
+        duration_s: length of the run, s: the preset's motion cycle repeated as many whole
+            times as fit before its settle time, then rest (``strut simulate --duration-s``).
         overrides: ``accel_rate_hz``, ``encoder_rate_hz``, ``laser_rate_hz`` (Hz);
             ``encoder_latency_s``; ``accel_dropout_probability``,
             ``encoder_dropout_probability``; ``compliance_hz`` (enables the drive compliance
@@ -1383,16 +1441,19 @@ def presets() -> list[str]:
         The names, the paper's rig (``"gao2007"``) first.
     """
 
-def read_run(path: _PathLike, strut: str = "strut") -> Run:
+def read_run(path: _PathLike, strut: str = "strut", *, allow_truncated: bool = False) -> Run:
     """Reads one strut's run from an MCAP run file (``strut_io::read_run``,
     ``docs/mcap-schema.md``).
 
     Arguments:
         path: the file.
         strut: which strut (topic prefix ``/<strut>/``).
+        allow_truncated: return the intact part of a file that breaks in the middle, with a
+            ``UserWarning`` saying where it broke (``--allow-truncated``).
 
     Returns:
-        The run, bit for bit as written.
+        The run: timestamps, validity, counts and the values of valid samples bit for bit as
+        written; an invalid sample's NaN value comes back as 0.0.
 
     Raises:
         RunFileError: the file is missing, empty, not MCAP, truncated, holds a malformed
@@ -1402,7 +1463,7 @@ def read_run(path: _PathLike, strut: str = "strut") -> Run:
 def write_run(
     path: _PathLike,
     run: Run,
-    estimates: Optional[dict[str, object]] = None,
+    estimates: Union[FuseResult, dict[str, object], None] = None,
     compression: str = "zstd",
 ) -> int:
     """Writes a run, and optionally the estimates of :func:`fuse` on ``/<strut>/estimate``,
@@ -1500,7 +1561,7 @@ def inertial_only(run: Run) -> dict[str, NDArray[np.generic]]:
         run: the run.
 
     Returns:
-        dict ``t_ns`` (uint64), ``position_m``, ``velocity_mps``.
+        dict ``t_ns`` (int64), ``position_m``, ``velocity_mps``.
 
     Raises:
         NotFoundError: no valid accelerometer or encoder sample.

@@ -1,5 +1,5 @@
 """The typed dicts of strut_kf's results and configurations (``typing.TypedDict``): what
-:func:`strut_kf.fuse`, :func:`strut_kf.fuse_file`, :func:`strut_kf.tune` and
+:class:`strut_kf.FuseResult`, :func:`strut_kf.fuse_file`, :func:`strut_kf.tune` and
 :func:`strut_kf.load_config` return, key by key, for type checkers and IDEs. At run time they
 are plain dicts."""
 
@@ -18,8 +18,8 @@ else:  # a dependency of the package on Python < 3.11
 
 _F64 = NDArray[np.float64]
 
-__all__ = ["CalibrationDict", "ConfigDict", "CountersDict", "FuseReport", "FuseResult",
-           "ProcessNoiseDict"]
+__all__ = ["CalibrationDict", "ConfigDict", "CountersDict", "EstimatesDict", "FuseReport",
+           "FuseResultDict", "ProcessNoiseDict"]
 
 
 class ProcessNoiseDict(TypedDict):
@@ -105,11 +105,10 @@ class FuseReport(TypedDict):
     error: NotRequired[Optional[str]]
 
 
-class FuseResult(TypedDict):
-    """What :func:`fuse` returns: one column per estimate (one per accelerometer sample), the
-    filter's scalars, the configuration it ran with and the report of ``strut fuse --json``."""
+class EstimatesDict(TypedDict):
+    """:attr:`FuseResult.estimates`: one column per estimate (one per accelerometer sample)."""
 
-    t_ns: NDArray[np.uint64]
+    t_ns: NDArray[np.int64]
     position_m: _F64
     velocity_mps: _F64
     accel_bias_mps2: _F64
@@ -126,6 +125,13 @@ class FuseResult(TypedDict):
     smoothed_sigma_position_m: NotRequired[_F64]
     smoothed_sigma_velocity_mps: NotRequired[_F64]
     smoothed_sigma_accel_bias_mps2: NotRequired[_F64]
+
+
+class FuseResultDict(EstimatesDict):
+    """:meth:`FuseResult.to_dict` (what :func:`fuse` returned before it returned a
+    :class:`FuseResult`): the estimate columns, the filter's scalars, the configuration it ran
+    with and the report of ``strut fuse --json``."""
+
     log_likelihood: float
     mean_nis: float
     counters: CountersDict

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Sequence, Un
 import numpy as np
 
 from strut_kf._native import (
+    FuseResult,
     Run,
     allan_analysis,
     fuse,
@@ -33,6 +34,8 @@ if TYPE_CHECKING:
 __all__ = ["allan", "error_histograms", "fig6", "fig7"]
 
 _PathLike = Union[str, "os.PathLike[str]"]
+# A fuse() result, or a dict of its columns (what fuse returned before FuseResult).
+_Estimates = Union[FuseResult, Mapping[str, Any]]
 
 
 def _figure(nrows: int = 1, ncols: int = 1, **kw: Any) -> tuple[Figure, Any]:
@@ -58,9 +61,14 @@ def _t_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
     return (np.asarray(t_ns, dtype=np.int64) - t0_ns) * 1e-9
 
 
-def _label(est: Mapping[str, Any], default: str = "KF") -> str:
+def _cols(est: _Estimates) -> Mapping[str, Any]:
+    """The estimate columns of a :func:`strut_kf.fuse` result."""
+    return est.estimates if isinstance(est, FuseResult) else est
+
+
+def _label(est: _Estimates, default: str = "KF") -> str:
     """The configuration a :func:`strut_kf.fuse` result ran with (``auto``, ``paper``, a file)."""
-    report = est.get("report")
+    report = est.report if isinstance(est, FuseResult) else est.get("report")
     return str(report["config"]) if isinstance(report, dict) and "config" in report else default
 
 
@@ -75,7 +83,7 @@ def _errors(run: Run, est: Mapping[str, Any], column: str) -> np.ndarray:
 
 def fig6(
     run: Run,
-    estimates: Optional[Mapping[str, Any]] = None,
+    estimates: Optional[_Estimates] = None,
     *,
     raw_inertial: bool = True,
     path: Optional[_PathLike] = None,
@@ -89,7 +97,8 @@ def fig6(
     position drifts off the axes rather than flattening the others); ``raw_inertial=False``
     leaves it out.
     """
-    est = fuse(run) if estimates is None else estimates
+    result = fuse(run) if estimates is None else estimates
+    est = _cols(result)
     t0 = int(run.accel_t_ns[0]) if run.accel_t_ns.size else 0
     fig, (ax, ax_err) = _figure(2, 1, sharex=True, figsize=(8.0, 6.0))
     if raw_inertial:
@@ -97,7 +106,7 @@ def fig6(
         raw_mm = np.asarray(raw["position_m"], dtype=np.float64) * 1e3
         ax.plot(_t_s(raw["t_ns"], t0), raw_mm, label="raw inertial", lw=1)
     t = _t_s(est["t_ns"], t0)
-    ax.plot(t, est["position_m"] * 1e3, label=f"KF estimate ({_label(est)})", lw=1)
+    ax.plot(t, est["position_m"] * 1e3, label=f"KF estimate ({_label(result)})", lw=1)
     if run.reference_t_ns is not None and run.reference_position_m is not None:
         ref_t = run.reference_t_ns
         ref_mm = run.reference_position_m * 1e3
@@ -195,7 +204,7 @@ def allan(
 
 def error_histograms(
     run: Run,
-    estimates: Optional[Mapping[str, Any]] = None,
+    estimates: Optional[_Estimates] = None,
     *,
     bins: int = 60,
     path: Optional[_PathLike] = None,
@@ -203,13 +212,14 @@ def error_histograms(
     """Histograms of the position error against the laser reference (µm) and of the velocity
     error against the truth (mm/s) of ``estimates`` (default ``fuse(run)``, ``auto``); the
     pre-corrected paper filter's errors are drawn beside them for comparison."""
-    est = fuse(run) if estimates is None else estimates
-    pre = fuse(precorrect(run)[0], config="paper")
+    result = fuse(run) if estimates is None else estimates
+    est = _cols(result)
+    pre = fuse(precorrect(run)[0], config="paper").estimates
     fig, (ax_p, ax_v) = _figure(1, 2, figsize=(9.0, 4.0))
     t = est["t_ns"].astype(float)
     if run.reference_t_ns is not None:
         e_est, e_pre = _errors(run, est, "position_m"), _errors(run, pre, "position_m")
-        ax_p.hist(e_est[np.isfinite(e_est)] * 1e6, bins=bins, alpha=0.6, label=_label(est))
+        ax_p.hist(e_est[np.isfinite(e_est)] * 1e6, bins=bins, alpha=0.6, label=_label(result))
         ax_p.hist(e_pre[np.isfinite(e_pre)] * 1e6, bins=bins, alpha=0.6,
                   label="paper, pre-corrected")
         ax_p.legend(loc="best")
@@ -218,7 +228,7 @@ def error_histograms(
     if run.truth_t_ns is not None and run.truth_velocity_mps is not None:
         tv = np.interp(np.asarray(t, dtype=np.float64), run.truth_t_ns.astype(float),
                        run.truth_velocity_mps)
-        ax_v.hist((est["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6, label=_label(est))
+        ax_v.hist((est["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6, label=_label(result))
         ax_v.hist((pre["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6,
                   label="paper, pre-corrected")
         ax_v.legend(loc="best")

@@ -10,10 +10,24 @@ use strut_io::app::{ConfigChoice, FuseRequest, TuneOptions, fuse_path, report_js
 use crate::config::{choice_from, json_value, warn_all};
 use crate::error::PyStrutErr;
 
-/// Fuses one strut of an MCAP file into another, exactly as `strut fuse INPUT -o OUTPUT` does
-/// with the same options (streaming with bounded memory; with `smooth`, in memory). Returns
-/// the report of `strut fuse --json` as a dict. A file that breaks in the middle is fused up
-/// to the break: the report's `error` says where (and a warning is issued).
+/// `strut fuse INPUT -o OUTPUT` as a function: the same decisions and the same output
+/// file (streaming with bounded memory; `smooth` reads the run into memory).
+///
+/// Arguments:
+///     input: the run (MCAP). output: the fused MCAP (never the input).
+///     config, encoder_latency_s, smooth, max_gap_ns: as `fuse`.
+///     strut: the strut to fuse (default `strut`, or the file's only strut).
+///     estimate_every: write every N-th estimate (streaming).
+///     estimate_block, accel_block: samples per block message (`None`: blocks above 2 kHz).
+///     compression: `"zstd"`, `"lz4"` or `"none"`.
+///
+/// Returns:
+///     the report (`FuseReport`), with `messages_written` and `error` (why the
+///     input broke in the middle, else `None`; a `UserWarning` says so too).
+///
+/// Raises:
+///     RunFileError: the input cannot be opened or is not MCAP. InvalidParameterError: the
+///     output is the input, a bad option, `"best"`.
 #[pyfunction]
 #[pyo3(signature = (input, output, *, config = None, strut = None, smooth = false,
                     encoder_latency_s = None, estimate_every = 1, estimate_block = None,
@@ -66,12 +80,23 @@ pub fn fuse_file<'py>(
     json_value(py, &report)
 }
 
-/// Tunes the whole model on a calibration run, as `strut tune` does: against the run's laser
-/// reference (minimum forward error, then the noise scale and the model error), else by
-/// innovation likelihood. `run` is a `Run` or an MCAP file's path. Returns the configuration
-/// file as a dict (`save_config` writes it; `fuse(run, config=...)` applies it), with the
-/// tuning's record under `"calibration"`. A search that did not converge raises
-/// `NoConvergenceError` unless `force`.
+/// Calibrates a machine once, as `strut tune`: tunes the whole model (Q, R, the drive's
+/// mode, the encoder latency, the noise scale and the model error) against the run's laser
+/// reference, else by innovation likelihood.
+///
+/// Arguments:
+///     run: the calibration `Run`, or an MCAP file's path (`strut` picks the strut).
+///     encoder_latency_s: known latency, s (then it is not estimated).
+///     max_evaluations: most filter passes of the search.
+///     force: return the configuration even when the search did not converge.
+///
+/// Returns:
+///     the configuration file as a dict (`save_config` writes it; `fuse(run,
+///     config=...)` applies it), with the tuning's record under `"calibration"`.
+///
+/// Raises:
+///     TooShortError: fewer than 100 accelerometer samples or 10 encoder fixes.
+///     NoConvergenceError: the search did not converge (and not `force`).
 #[pyfunction]
 #[pyo3(signature = (run, *, strut = None, encoder_latency_s = None, max_evaluations = 300,
                     force = false))]

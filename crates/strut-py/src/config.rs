@@ -130,8 +130,12 @@ pub fn resolved_file(r: &Resolved) -> ConfigFile {
     f
 }
 
-/// Reads a configuration file (`strut tune -o`, `strut calibrate -o`, `save_config`) as a
-/// dict of its keys.
+/// Reads a configuration file (`strut tune -o`, `strut calibrate -o`,
+/// `save_config`; format versions 1 and 2) as a dict of its keys.
+///
+/// Raises:
+///     RunFileError: missing, empty or unreadable. InvalidParameterError: not the schema
+///     (the message names the key, line and column), another version, an invalid value.
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts the path as an owned PathBuf
 pub fn load_config(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyAny>> {
@@ -139,8 +143,11 @@ pub fn load_config(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyAny>> 
     config_file_dict(py, &f)
 }
 
-/// Writes a configuration (a dict of the file's keys, missing keys taken from the paper's
-/// configuration) as a configuration file that `strut fuse --config` reads.
+/// Writes a configuration (missing keys take the paper's values) as a configuration file
+/// that `strut fuse --config` and `load_config` read.
+///
+/// Raises:
+///     InvalidParameterError: an unknown key (named) or an invalid value. RunFileError.
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts the path as an owned PathBuf
 pub fn save_config(config: &Bound<'_, PyDict>, path: PathBuf) -> PyResult<()> {

@@ -241,6 +241,26 @@ pub fn times_ns(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<u64>> {
     Ok(ro.as_array().iter().copied().collect())
 }
 
+/// Nanosecond timestamps for Python: an `int64` array, so that differences of two stamps are
+/// signed (a `uint64` difference wraps around). A stamp beyond `int64` (after the year 2262
+/// in epoch time) raises `InvalidParameterError` instead of wrapping.
+pub fn times_out<'py>(py: Python<'py>, t_ns: &[u64]) -> PyResult<Bound<'py, numpy::PyArray1<i64>>> {
+    let v = t_ns
+        .iter()
+        .map(|&t| {
+            i64::try_from(t).map_err(|_| {
+                param_err(format!(
+                    "timestamp {t} ns does not fit an int64 (beyond the year 2262 in epoch time)"
+                ))
+            })
+        })
+        .collect::<PyResult<Vec<i64>>>()?;
+    Ok(numpy::IntoPyArray::into_pyarray(
+        numpy::ndarray::Array1::from(v),
+        py,
+    ))
+}
+
 /// A boolean mask of length `n` (`None`: all true). Any numeric array is read as `!= 0`.
 pub fn mask(obj: Option<&Bound<'_, PyAny>>, name: &str, n: usize) -> PyResult<Vec<bool>> {
     match opt_array(obj, name)? {

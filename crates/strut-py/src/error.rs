@@ -123,7 +123,9 @@ fn exception(err: &Error, message: String) -> PyErr {
         Error::NotSymmetric { .. } => NotSymmetricError::new_err(message),
         Error::InvalidTimeStep => InvalidTimeStepError::new_err(message),
         Error::NonMonotonicTime { .. } => NonMonotonicTimeError::new_err(message),
-        Error::InvalidParameter { .. } => InvalidParameterError::new_err(message),
+        Error::InvalidParameter { .. } | Error::ImplausibleTimestamps { .. } => {
+            InvalidParameterError::new_err(message)
+        }
         Error::Gated { nis } => Python::attach(|py| {
             let e = GatedError::new_err(message);
             // The NIS of the rejected measurement, for callers who log it.

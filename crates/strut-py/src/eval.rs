@@ -1,5 +1,5 @@
-//! `paper_table`, `q_sweep`, `twin_best` (`strut_eval`), and the `Run` form
-//! configuration and of `evaluate`. Conversion only.
+//! `paper_table`, `q_sweep`, `twin_best`, `inertial_only`, `precorrect` (`strut_eval`: the
+//! paper's evaluation on the twin). Conversion only.
 
 use std::sync::Mutex;
 
@@ -9,7 +9,6 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use strut_eval::{PaperTable as CorePaperTable, Summary};
 use strut_kf::fusion::FusionConfig;
-use strut_kf::metrics::ErrorStats;
 use strut_sim::SimConfig;
 
 use crate::config::config_dict;
@@ -20,10 +19,12 @@ use crate::run::{Run, sim_config};
 /// calibration seed (tuning takes seconds; the result depends on nothing else).
 static TWIN_BEST: Mutex<Vec<(SimConfig, u64, FusionConfig<f64>)>> = Mutex::new(Vec::new());
 
-/// The simulator-tuned filter of the paper's table (`strut_eval::twin_best`) for a simulated
-/// run: tuned on the twin that made `run` (`simulate`, else the preset its `sim.name`
-/// metadata names), not on the run itself. For runs of a real machine use `tune` (with a
-/// reference) or `fuse`'s default `"auto"`. Returns the configuration as a dict.
+/// The simulator-tuned filter of the paper's table (`strut_eval::twin_best`) for a
+/// simulated run: tuned on the twin that made it, not on the run. For a real machine's runs
+/// use `tune` or `fuse`'s default `"auto"`. Cached per process.
+///
+/// Raises:
+///     InvalidParameterError: the run is not simulated (no `sim.name` metadata).
 #[pyfunction]
 #[pyo3(signature = (run, calibration_seed = 1000))]
 pub fn twin_best<'py>(
@@ -63,68 +64,6 @@ pub fn twin_best<'py>(
     config_dict(py, &best)
 }
 
-/// Error statistics as a dict (`n`, `skipped`, `mean`, `std`, `rms`, `max_abs`).
-pub fn stats_dict<'py>(py: Python<'py>, s: &ErrorStats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("n", s.n)?;
-    d.set_item("skipped", s.skipped)?;
-    d.set_item("mean", s.mean)?;
-    d.set_item("std", s.std)?;
-    d.set_item("rms", s.rms)?;
-    d.set_item("max_abs", s.max_abs)?;
-    Ok(d)
-}
-
-/// The accuracy of a `fuse` result on its run: position against the laser reference,
-/// velocity against the truth when the run has one (`strut_eval::accuracy`).
-pub fn accuracy<'py>(
-    py: Python<'py>,
-    estimates: &Bound<'py, PyDict>,
-    run: &Run,
-    smoothed: bool,
-) -> PyResult<Bound<'py, PyDict>> {
-    let prefix = if smoothed { "smoothed_" } else { "" };
-    let get = |k: &str| -> PyResult<Bound<'py, PyAny>> {
-        estimates.get_item(k)?.ok_or_else(|| {
-            param_err(format!(
-                "estimates has no {k:?} (pass the dict of fuse(){})",
-                if smoothed { " with smooth=True" } else { "" }
-            ))
-        })
-    };
-    let t_ns = crate::convert::times_ns(&get("t_ns")?, "estimates['t_ns']")?;
-    let pos = crate::convert::array(&get(&format!("{prefix}position_m"))?, "position_m")?;
-    let vel = crate::convert::array(&get(&format!("{prefix}velocity_mps"))?, "velocity_mps")?;
-    let trace = strut_eval::Trace {
-        t_ns,
-        position_m: pos.series("position_m")?.to_vec(),
-        velocity_mps: vel.series("velocity_mps")?.to_vec(),
-    };
-    let r = &run.inner;
-    let d = PyDict::new(py);
-    if r.truth.is_some() {
-        let a = strut_eval::accuracy(r, &trace).map_err(PyStrutErr)?;
-        d.set_item("position", stats_dict(py, &a.position)?)?;
-        d.set_item("velocity", stats_dict(py, &a.velocity)?)?;
-    } else {
-        let reference = r.reference.as_ref().ok_or_else(|| {
-            crate::error::NotFoundError::new_err("the run has no laser reference")
-        })?;
-        let s = strut_kf::metrics::compare_to_reference(
-            &trace.t_ns,
-            &trace.position_m,
-            &reference.t_ns,
-            &reference.position_m,
-            Some(&reference.valid),
-            strut_eval::REFERENCE_MAX_GAP_NS,
-        )
-        .map_err(PyStrutErr)?;
-        d.set_item("position", stats_dict(py, &s)?)?;
-        d.set_item("velocity", py.None())?;
-    }
-    Ok(d)
-}
-
 fn summary(py: Python<'_>, s: Summary) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("mean", s.mean)?;
@@ -132,7 +71,8 @@ fn summary(py: Python<'_>, s: Summary) -> PyResult<Bound<'_, PyDict>> {
     Ok(d)
 }
 
-/// The paper's accuracy table on the twin (`strut_eval::paper_table`).
+/// The paper's accuracy table on the twin (`strut_eval::paper_table`); `str()` is the
+/// markdown table (with the paper's published figures for `gao2007`).
 #[pyclass(name = "PaperTable", module = "strut_kf._native", frozen)]
 pub struct PaperTable {
     inner: CorePaperTable,
@@ -155,8 +95,9 @@ impl PaperTable {
     fn calibration_seed(&self) -> u64 {
         self.inner.calibration_seed
     }
-    /// The rows as dicts (`name`, `paper_std_mm`, and `pos_std_mm`, `pos_rms_mm`,
-    /// `pos_max_mm`, `vel_std_mmps`, `vel_rms_mmps`, `vel_max_mmps`, each `{mean, ci95}`).
+    /// One dict a method: `name`, `paper_std_mm` (or None) and `pos_std_mm`,
+    /// `pos_rms_mm`, `pos_max_mm`, `vel_std_mmps`, `vel_rms_mmps`, `vel_max_mmps`,
+    /// each `{"mean", "ci95"}` over the seeds (mm, mm/s).
     #[getter]
     fn rows<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
         self.inner
@@ -176,17 +117,20 @@ impl PaperTable {
             })
             .collect()
     }
-    /// The best forward configuration (a `fuse` config dict).
+    /// The twin-tuned forward configuration (`twin_best`), every field.
     #[getter]
     fn best<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         config_dict(py, &self.inner.best)
     }
-    /// The best smoothing configuration.
+    /// The twin-tuned smoothing configuration of the table's smoothed row.
     #[getter]
     fn best_smooth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         config_dict(py, &self.inner.best_smooth)
     }
-    /// Everything as one dict.
+    /// Everything above as one dict.
+    ///
+    /// Returns:
+    ///     `preset`, `seeds`, `calibration_seed`, `rows`, `best`, `best_smooth`.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("preset", self.preset())?;
@@ -211,7 +155,20 @@ impl PaperTable {
     }
 }
 
-/// The paper's table on the twin over seeds `0..seeds` (or the given list).
+/// The paper's table (Sec. IV) on the twin: raw / pre-corrected inertial, encoder only,
+/// the paper's KF on raw and pre-corrected data, the project's best forward and smoothed
+/// filters, each over many seeds (mean ± 95 % CI). Runs on all cores.
+///
+/// Arguments:
+///     preset: the twin's preset.
+///     seeds: a number `N` (seeds `0..N-1`, default 20) or the list of seeds.
+///     calibration_seed: seed of the run the best filters are tuned on (not evaluated).
+///
+/// Returns:
+///     The table.
+///
+/// Raises:
+///     InvalidParameterError: unknown preset. NotFoundError: no seed.
 #[pyfunction]
 #[pyo3(signature = (preset = "gao2007", seeds = None, *, calibration_seed = 1000))]
 pub fn paper_table(
@@ -234,7 +191,19 @@ pub fn paper_table(
     Ok(PaperTable { inner })
 }
 
-/// The data of the paper's Fig. 7 (`strut_eval::q_sweep`).
+/// The data of the paper's Fig. 7 (`strut_eval::q_sweep`): the paper's filter on the
+/// pre-corrected run for each `Q(0)`.
+///
+/// Arguments:
+///     run: a run with truth.
+///     q0s: the `Q(0)` values, m²/s⁴ (default the paper's 100², 1², 0.01²).
+///
+/// Returns:
+///     dict `q0s` `(k,)`, `t_ns` `(n,)`, `true_velocity_mps` `(n,)` and
+///     `velocity_mps` `(k, n)`.
+///
+/// Raises:
+///     NotFoundError: the run has no truth or no rest segment.
 #[pyfunction]
 #[pyo3(signature = (run, q0s = None))]
 pub fn q_sweep<'py>(
@@ -256,7 +225,7 @@ pub fn q_sweep<'py>(
     }
     let d = PyDict::new(py);
     d.set_item("q0s", Array1::from(sw.q0s).into_pyarray(py))?;
-    d.set_item("t_ns", Array1::from(sw.t_ns).into_pyarray(py))?;
+    d.set_item("t_ns", crate::convert::times_out(py, &sw.t_ns)?)?;
     d.set_item(
         "true_velocity_mps",
         Array1::from(sw.true_velocity_mps).into_pyarray(py),
@@ -265,13 +234,22 @@ pub fn q_sweep<'py>(
     Ok(d)
 }
 
-/// Pure inertial position and velocity of a run (`strut_eval::inertial_only`: trapezoidal
-/// double integration from rest at the first encoder position).
+/// Pure inertial position and velocity (eq. 4–5; `strut_eval::inertial_only`):
+/// trapezoidal double integration from rest at the first valid encoder position.
+///
+/// Arguments:
+///     run: the run.
+///
+/// Returns:
+///     dict `t_ns` (uint64), `position_m`, `velocity_mps`.
+///
+/// Raises:
+///     NotFoundError: no valid accelerometer or encoder sample.
 #[pyfunction]
 pub fn inertial_only<'py>(py: Python<'py>, run: &Run) -> PyResult<Bound<'py, PyDict>> {
     let tr = strut_eval::inertial_only(&run.inner).map_err(PyStrutErr)?;
     let d = PyDict::new(py);
-    d.set_item("t_ns", Array1::from(tr.t_ns).into_pyarray(py))?;
+    d.set_item("t_ns", crate::convert::times_out(py, &tr.t_ns)?)?;
     d.set_item("position_m", Array1::from(tr.position_m).into_pyarray(py))?;
     d.set_item(
         "velocity_mps",
@@ -280,8 +258,17 @@ pub fn inertial_only<'py>(py: Python<'py>, run: &Run) -> PyResult<Bound<'py, PyD
     Ok(d)
 }
 
-/// The run with δa_p of eq. (3) (estimated at rest) removed from the accelerometer
-/// (`strut_eval::precorrect`), and that estimate `(value_mps2, std_unc_mps2)`.
+/// The run with δa_p of eq. (3), estimated from the accelerometer at rest, removed
+/// (`strut_eval::precorrect`).
+///
+/// Arguments:
+///     run: the run.
+///
+/// Returns:
+///     `(corrected_run, (delta_a_p_mps2, std_unc_mps2))`.
+///
+/// Raises:
+///     NotFoundError: the run has no segment at rest.
 #[pyfunction]
 pub fn precorrect(run: &Run) -> PyResult<(Run, (f64, f64))> {
     let (inner, est) = strut_eval::precorrect(&run.inner).map_err(PyStrutErr)?;

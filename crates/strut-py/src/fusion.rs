@@ -13,10 +13,12 @@ use strut_kf::run::{AccelStream, PositionStream, Run};
 use crate::config::{
     choice_from, config_dict, config_file_dict, config_from, json_value, resolved_file, warn_all,
 };
-use crate::convert::{array, mask, times_ns};
+use crate::convert::{array, mask, times_ns, times_out};
 use crate::error::{PyStrutErr, param_err, shape_err};
 
-/// One fused estimate of the strut.
+/// One fused estimate of the strut (SI units): what `StrutFusion.step_accel` and
+/// `estimate()` return. Attributes: `t_ns`, `position_m`, `velocity_mps`, `accel_bias_mps2`,
+/// their σ (`sigma_*`) and `flags` (`FLAG_*` bits).
 #[pyclass(name = "Estimate", module = "strut_kf._native", frozen, get_all)]
 #[derive(Clone, Copy)]
 pub struct Estimate {
@@ -63,7 +65,8 @@ impl Estimate {
     }
 }
 
-/// The outcome of an accepted encoder fix.
+/// The outcome of an applied encoder fix: `innovation_m` (m), `innovation_var_m2` (m²),
+/// `nis` (normalised innovation squared) and `log_likelihood` of the innovation.
 #[pyclass(name = "FixOutcome", module = "strut_kf._native", frozen, get_all)]
 #[derive(Clone, Copy)]
 pub struct FixOutcome {
@@ -87,7 +90,20 @@ impl FixOutcome {
     }
 }
 
-/// The paper's streaming inertial/encoder fusion filter (closed loop).
+/// The paper's streaming inertial/encoder fusion filter (Sec. IV), closed loop, for one
+/// sample at a time (`strut_kf::fusion::StrutFusion`).
+///
+/// Arguments:
+///     config: "paper" or None for the paper's configuration, a configuration file's path
+///         (`strut tune -o`, `save_config`), or a dict of the file's keys overriding the
+///         paper's (e.g. `{"gate_chi2": 9.0}`). "auto" needs a run: use `tune` or `fuse`.
+///
+/// A NaN or infinite input on either stream is a missing sample, never an exception: it is
+/// counted (`counters`), flagged on the estimate and skipped (the core's one NaN policy).
+///
+/// Raises:
+///     InvalidParameterError: an unknown key (named), an invalid value, "auto", "best".
+///     TypeError: not a str, path or dict. RunFileError: the file cannot be read.
 #[pyclass(name = "StrutFusion", module = "strut_kf._native")]
 pub struct StrutFusion {
     inner: fusion::StrutFusion<f64>,
@@ -110,7 +126,16 @@ impl StrutFusion {
         config_dict(py, self.inner.config())
     }
 
-    /// One accelerometer sample (m/s²) at `t_ns`; returns the estimate after it.
+    /// One accelerometer sample at `t_ns` (int ns): `accel_mps2` along the strut, m/s².
+    ///
+    /// A NaN, infinite or beyond-full-scale sample is skipped (the last valid acceleration is
+    /// held), counted in `accel_invalid` and flagged `FLAG_INVALID_INPUT` on the estimate.
+    ///
+    /// Returns:
+    ///     Estimate after the sample.
+    ///
+    /// Raises:
+    ///     NonMonotonicTimeError: time went backwards (nothing changed).
     fn step_accel(&mut self, t_ns: u64, accel_mps2: f64) -> PyResult<Estimate> {
         Ok(self
             .inner
@@ -119,27 +144,43 @@ impl StrutFusion {
             .into())
     }
 
-    /// One encoder fix (m) at `t_ns`.
-    fn fix_encoder(&mut self, t_ns: u64, position_m: f64) -> PyResult<FixOutcome> {
-        let o = self
-            .inner
-            .fix_encoder(t_ns, position_m)
-            .map_err(PyStrutErr)?;
-        Ok(FixOutcome {
-            innovation_m: o.innovation_m,
-            innovation_var_m2: o.innovation_var_m2,
-            nis: o.nis,
-            log_likelihood: o.log_likelihood,
-        })
+    /// One encoder fix: the strut extension `position_m` (m) measured at `t_ns` (int ns).
+    /// A fix earlier than the filter's time by at most `max_latency_s` is applied as a
+    /// delayed fix.
+    ///
+    /// Returns:
+    ///     FixOutcome of the applied fix, or None when `position_m` is NaN or infinite: the
+    ///     fix is skipped, counted in `encoder_invalid` and flagged `FLAG_ENCODER_INVALID`,
+    ///     as `step_accel` skips a non-finite sample (the core's one NaN policy).
+    ///
+    /// Raises:
+    ///     GatedError: rejected by the innovation gate (its `nis` attached; state unchanged).
+    ///     NonMonotonicTimeError: older than the latency limit.
+    fn fix_encoder(&mut self, t_ns: u64, position_m: f64) -> PyResult<Option<FixOutcome>> {
+        match self.inner.fix_encoder(t_ns, position_m) {
+            Ok(o) => Ok(Some(FixOutcome {
+                innovation_m: o.innovation_m,
+                innovation_var_m2: o.innovation_var_m2,
+                nis: o.nis,
+                log_likelihood: o.log_likelihood,
+            })),
+            // Skipped, counted and flagged by the core (its documented policy for NaN).
+            Err(strut_kf::Error::NonFinite { .. }) => Ok(None),
+            Err(e) => Err(PyStrutErr(e).into()),
+        }
     }
 
-    /// Advances the clock to `t_ns` holding the last acceleration.
+    /// Advances the clock to `t_ns` (int ns) without a sample, integrating with the last
+    /// acceleration held.
+    ///
+    /// Raises:
+    ///     NonMonotonicTimeError: time went backwards (nothing changed).
     fn advance_to(&mut self, t_ns: u64) -> PyResult<()> {
         self.inner.advance_to(t_ns).map_err(PyStrutErr)?;
         Ok(())
     }
 
-    /// The current estimate.
+    /// The current estimate (Estimate).
     fn estimate(&self) -> Estimate {
         self.inner.estimate().into()
     }
@@ -156,7 +197,7 @@ impl StrutFusion {
         self.inner.is_initialised()
     }
 
-    /// Filter time, ns (`None` before any sample).
+    /// Filter time, ns (None before any sample).
     #[getter]
     fn time_ns(&self) -> Option<u64> {
         self.inner.time_ns()
@@ -169,7 +210,7 @@ impl StrutFusion {
         Array1::from(self.inner.state().as_slice().to_vec()).into_pyarray(py)
     }
 
-    /// Full-state covariance, `(5, 5)`.
+    /// Full-state covariance, shape (5, 5), in the units of `state`.
     #[getter]
     fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         const N: usize = fusion::STATES;
@@ -180,7 +221,7 @@ impl StrutFusion {
             .map_err(|e| param_err(e.to_string()))
     }
 
-    /// What the filter has seen, as a dict of counts.
+    /// What the filter has seen, as a dict of counts (`COUNTER_NAMES`).
     #[getter]
     fn counters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         counters_dict(py, self.inner.counters())
@@ -274,33 +315,80 @@ fn run_of_arrays(
     })
 }
 
-/// Fuses a `Run` (or the four arrays) in memory through the application layer
-/// (`strut_io::app::resolve_for_run` + `fuse_resolved`): the decisions and the estimates of
-/// `strut fuse` on the same run.
+/// Fuses a whole run in memory with the decisions of `strut fuse` on the same run
+/// (`strut_io::app::resolve_for_run` + `fuse_resolved`): the same configuration, latency and
+/// estimates, bit for bit. One estimate per accelerometer sample, encoder fixes merged in
+/// time order, optionally RTS-smoothed with the same configuration.
+///
+/// Call it as `fuse(run)` with a Run, or `fuse(accel_t_ns, accel_mps2, encoder_t_ns,
+/// encoder_pos_m)` with arrays (positionally, or `accel_t_ns=` by keyword).
+///
+/// Arguments:
+///     run: a Run (its validity masks are used; then no arrays), or, positionally, the
+///         accelerometer times (int ns, non-decreasing).
+///     accel_mps2: accelerometer values, m/s² (array form).
+///     encoder_t_ns, encoder_pos_m: encoder times (int ns) and positions, m (array form).
+///     accel_t_ns: the accelerometer times by keyword (array form, instead of `run`).
+///     config: "auto" (default: the project's model tuned on the run's first 60 s by
+///         innovation likelihood; a run too short is fused with the paper's configuration and
+///         a UserWarning), "paper", a configuration file's path (`tune`, `strut tune -o`), or
+///         a dict of the file's keys.
+///     accel_valid, encoder_valid: masks (nonzero = valid), array form.
+///     encoder_latency_s: known encoder latency, s (default: the configuration file's, else
+///         the run's `encoder.latency_s` metadata, else for "auto" the tuned one, else 0).
+///     smooth: also compute RTS-smoothed estimates (`smoothed_*` columns).
+///     max_gap_ns: longest reference gap the report's accuracy bridges, ns (default 20 ms).
+///
+/// Returns:
+///     FuseResult: `.estimates` (columns), `.report` (the `strut fuse --json` report),
+///     `.to_pandas()`; `result["position_m"]` still works for one release.
+///
+/// Raises:
+///     ShapeError: lengths differ. TypeError: non-integer timestamps, or neither a Run nor
+///     the four arrays. InvalidParameterError: timestamps that cannot be ns (median interval
+///     below 1 µs: the message names the likely unit), an unknown configuration key, "best".
+///     NonMonotonicTimeError, TooShortError, NotFoundError (no valid encoder fix),
+///     RunFileError (a configuration file that cannot be read).
 #[pyfunction]
-#[pyo3(signature = (accel_t_ns, accel_mps2 = None, encoder_t_ns = None, encoder_pos_m = None, *,
-                    config = None, accel_valid = None, encoder_valid = None,
+#[pyo3(signature = (run = None, accel_mps2 = None, encoder_t_ns = None, encoder_pos_m = None, *,
+                    accel_t_ns = None, config = None, accel_valid = None, encoder_valid = None,
                     encoder_latency_s = None, smooth = false, max_gap_ns = None))]
 #[allow(clippy::too_many_arguments)] // two call forms (a Run, or the four arrays)
 pub fn fuse<'py>(
     py: Python<'py>,
-    accel_t_ns: &Bound<'py, PyAny>,
+    run: Option<&Bound<'py, PyAny>>,
     accel_mps2: Option<&Bound<'py, PyAny>>,
     encoder_t_ns: Option<&Bound<'py, PyAny>>,
     encoder_pos_m: Option<&Bound<'py, PyAny>>,
+    accel_t_ns: Option<&Bound<'py, PyAny>>,
     config: Option<&Bound<'py, PyAny>>,
     accel_valid: Option<&Bound<'py, PyAny>>,
     encoder_valid: Option<&Bound<'py, PyAny>>,
     encoder_latency_s: Option<f64>,
     smooth: bool,
     max_gap_ns: Option<u64>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<crate::result::FuseResult> {
+    let first = match (run, accel_t_ns) {
+        (Some(r), None) => r,
+        (None, Some(t)) => t,
+        (Some(_), Some(_)) => {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "fuse() takes a Run or accel_t_ns, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(pyo3::exceptions::PyTypeError::new_err(
+                "fuse() needs a Run or the four arrays (accel_t_ns, accel_mps2, encoder_t_ns, \
+                 encoder_pos_m)",
+            ));
+        }
+    };
     let choice = choice_from(config, ConfigChoice::Auto)?;
     let gap_ns = max_gap_ns.unwrap_or(metrics::DEFAULT_MAX_REFERENCE_GAP_NS);
     // The run is borrowed, not copied (a 10 min, 10 kHz run is ~200 MB).
     let bound;
     let owned;
-    let run: &Run = if let Ok(r) = accel_t_ns.cast::<crate::run::Run>() {
+    let run: &Run = if let Ok(r) = first.cast::<crate::run::Run>() {
         if accel_mps2.is_some() || encoder_t_ns.is_some() || encoder_pos_m.is_some() {
             return Err(param_err(
                 "fuse(run, ...) takes the run alone, no arrays after it".to_owned(),
@@ -310,7 +398,7 @@ pub fn fuse<'py>(
         &bound.get().inner
     } else {
         owned = run_of_arrays(
-            accel_t_ns,
+            first,
             accel_mps2,
             encoder_t_ns,
             encoder_pos_m,
@@ -329,7 +417,7 @@ pub fn fuse<'py>(
     warn_all(py, &resolved.warnings)?;
     let d = PyDict::new(py);
     let t: Vec<u64> = out.estimates.iter().map(|e| e.t_ns).collect();
-    d.set_item("t_ns", Array1::from(t).into_pyarray(py))?;
+    d.set_item("t_ns", times_out(py, &t)?)?;
     estimate_columns(py, &d, "", &out.estimates)?;
     let flags: Vec<u16> = out.estimates.iter().map(|e| e.flags).collect();
     d.set_item("flags", Array1::from(flags).into_pyarray(py))?;
@@ -351,20 +439,39 @@ pub fn fuse<'py>(
     if let Some(s) = &out.smoothed {
         estimate_columns(py, &d, "smoothed_", s)?;
     }
-    d.set_item("log_likelihood", out.log_likelihood)?;
-    d.set_item("mean_nis", out.mean_nis)?;
-    d.set_item("counters", counters_dict(py, &out.counters)?)?;
-    d.set_item("config", config_file_dict(py, &resolved_file(&resolved))?)?;
     let report = report_of_run(run, &out, gap_ns);
-    d.set_item(
-        "report",
+    Ok(crate::result::FuseResult::new(
+        d,
         json_value(py, &report_json(&report, &resolved, smooth))?,
-    )?;
-    Ok(d)
+        config_file_dict(py, &resolved_file(&resolved))?,
+        counters_dict(py, &out.counters)?,
+        (out.log_likelihood, out.mean_nis),
+        run.start_ns(),
+    ))
 }
 
-/// Error statistics of `estimate − reference` (`strut_kf::metrics::compare_to_reference`),
-/// or, given `(estimates, run)`, the accuracy of a `fuse` result on its run.
+/// Error statistics of `est − reference`, the reference linearly interpolated to the
+/// estimate times (`strut_kf::metrics::compare_to_reference`); or, called as
+/// `evaluate(result, run)` with a `fuse` result and its Run, the accuracy of the estimates:
+/// position against the run's laser reference (gaps up to 20 ms bridged), velocity against
+/// its truth when it has one (`strut_eval::accuracy`).
+///
+/// Arguments:
+///     est_t_ns, est: estimate times (int ns) and values; or the `fuse` result and the Run.
+///     ref_t_ns, ref_values: the reference (array form).
+///     ref_valid: the reference's validity mask (array form).
+///     max_gap_ns: longest gap between valid reference samples that is bridged, ns
+///         (default 20 ms).
+///     smoothed: with a Run, evaluate the `smoothed_*` columns (`fuse(smooth=True)`).
+///
+/// Returns:
+///     dict `n`, `skipped`, `mean`, `std` (population, mean removed: the paper's "STD
+///     error"), `rms`, `max_abs` (SI units); with a Run, `{"position": that dict,
+///     "velocity": that dict or None}`.
+///
+/// Raises:
+///     LengthMismatchError, NonMonotonicTimeError, TooShortError (nothing compared),
+///     NotFoundError (the run has no laser reference), TypeError (neither form).
 #[pyfunction]
 #[pyo3(signature = (est_t_ns, est, ref_t_ns = None, ref_values = None, *, ref_valid = None,
                     max_gap_ns = None, smoothed = false))]
@@ -379,8 +486,9 @@ pub fn evaluate<'py>(
     max_gap_ns: Option<u64>,
     smoothed: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if let (Ok(estimates), Ok(run)) = (est_t_ns.cast::<PyDict>(), est.cast::<crate::run::Run>()) {
-        return crate::eval::accuracy(py, estimates, run.get(), smoothed);
+    if let Ok(run) = est.cast::<crate::run::Run>() {
+        let estimates = crate::result::estimates_of(est_t_ns)?;
+        return crate::accuracy::accuracy(py, &estimates, run.get(), smoothed);
     }
     let missing = |name: &str| {
         pyo3::exceptions::PyTypeError::new_err(format!(
@@ -403,13 +511,24 @@ pub fn evaluate<'py>(
         max_gap_ns.unwrap_or(metrics::DEFAULT_MAX_REFERENCE_GAP_NS),
     )
     .map_err(PyStrutErr)?;
-    crate::eval::stats_dict(py, &s)
+    crate::accuracy::stats_dict(py, &s)
 }
 
-/// `estimate − reference` at every estimate time, the reference linearly interpolated by the
-/// one interpolator of every accuracy (`strut_kf::metrics::for_each_reference_error`): NaN
-/// where the reference cannot be resampled (before its first or after its last valid sample,
-/// or across a gap longer than `max_gap_ns`, default 20 ms).
+/// `est − reference` at every estimate time, the reference linearly interpolated by the one
+/// interpolator of every accuracy the project reports (`strut_kf::metrics::
+/// for_each_reference_error`, as `evaluate` and `strut fuse`).
+///
+/// Arguments:
+///     est_t_ns, est: estimate times (int ns) and values.
+///     ref_t_ns, ref_values, ref_valid: the reference's times (int ns), values and mask.
+///     max_gap_ns: longest reference gap bridged, ns (default 20 ms).
+///
+/// Returns:
+///     float64 array like `est`; NaN where the reference cannot be resampled (outside its
+///     valid samples, or across a gap longer than `max_gap_ns`).
+///
+/// Raises:
+///     LengthMismatchError, NonMonotonicTimeError, TypeError (non-integer times).
 #[pyfunction]
 #[pyo3(signature = (est_t_ns, est, ref_t_ns, ref_values, *, ref_valid = None, max_gap_ns = None))]
 pub fn reference_errors<'py>(

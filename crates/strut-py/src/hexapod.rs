@@ -57,13 +57,25 @@ fn joints(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[[f64; 3]; 6]> {
     }))
 }
 
-/// A six-strut (Gough–Stewart) hexapod: kinematics and pose uncertainty.
+/// A six-strut (Gough–Stewart) hexapod: kinematics and pose uncertainty
+/// (`strut_kf::hexapod`).
 ///
-/// Base joints `b_i` are in the base frame, platform joints `a_i` in the platform frame, both
-/// in m; leg `i` joins `b_i` to `a_i`. A pose is the platform origin's position (m, base
-/// frame) and a unit quaternion `[x, y, z, w]` (ROS / Foxglove order) rotating platform
-/// vectors into the base frame. Refuses non-finite or repeated joints, three collinear base
-/// joints, and designs singular at every pose (`ArchitecturallySingularError`).
+/// Frames and units: base joints `b_i` in the base frame, platform joints `a_i` in the
+/// platform frame, both in m; leg `i` joins `b_i` to `a_i`. A pose is the platform
+/// origin's position (m, base frame) and a unit quaternion `[x, y, z, w]` (ROS / Foxglove
+/// order) that rotates platform vectors into the base frame; its norm must be within 1e-5
+/// of one. Leg length `l_i = |t + R a_i - b_i|`.
+///
+/// Arguments:
+///     base_joints_m: `(6, 3)` base joints, m.
+///     platform_joints_m: `(6, 3)` platform joints, m.
+///
+/// Raises:
+///     ShapeError: an argument is not `(6, 3)`.
+///     NonFiniteError: a joint holds NaN or infinity.
+///     InvalidParameterError: two joints of one side coincide, or three base joints are
+///         collinear (coplanar joints are fine).
+///     ArchitecturallySingularError: the design is singular at every probe pose.
 #[pyclass(name = "Hexapod", module = "strut_kf._native", frozen)]
 pub struct Hexapod {
     inner: hexapod::Hexapod<f64>,
@@ -87,7 +99,12 @@ impl Hexapod {
         })
     }
 
-    /// The published or reference design `name` (see `Hexapod.preset_names()`).
+    /// A published or reference design by name (see `preset_names`):
+    /// `"gough_stewart_6_6"` (project-defined 6-6 machine-tool layout), `"rubin_camera"`
+    /// and `"rubin_m2"` (Rubin Observatory hexapods, lsst-ts/ts_mthexapod constants).
+    ///
+    /// Raises:
+    ///     InvalidParameterError: unknown name (the message lists the known ones).
     #[staticmethod]
     #[pyo3(text_signature = "(name)")]
     fn preset(name: &str) -> PyResult<Self> {
@@ -103,7 +120,7 @@ impl Hexapod {
         })
     }
 
-    /// Names accepted by `Hexapod.preset`.
+    /// Names accepted by `preset`.
     #[staticmethod]
     #[pyo3(text_signature = "()")]
     fn preset_names() -> Vec<&'static str> {
@@ -128,7 +145,7 @@ impl Hexapod {
         self.preset.map(|p| p.name)
     }
 
-    /// Where the preset's numbers come from (`None` for a hexapod built from joints).
+    /// Where the preset's numbers come from, or `None`.
     #[getter]
     fn source(&self) -> Option<&'static str> {
         self.preset.map(|p| p.source)
@@ -145,8 +162,8 @@ impl Hexapod {
         })
     }
 
-    /// The preset's allowed length of each leg, `(6, 2)` as `[min, max]` in m (home length
-    /// plus stroke), or `None`.
+    /// The preset's allowed length of each leg, `(6, 2)` as `[min, max]` in m (home
+    /// length plus the strut stroke), or `None`.
     #[getter]
     fn leg_range_m<'py>(&self, py: Python<'py>) -> PyResult<Option<F64Array2<'py>>> {
         let Some(p) = self.preset else {
@@ -156,8 +173,19 @@ impl Hexapod {
         np_rows(py, 2, r.concat()).map(Some)
     }
 
-    /// Leg lengths `(n, 6)`, m, of the poses `positions` `(n, 3)` (m) and `quats` `(n, 4)`
-    /// (`[x, y, z, w]`).
+    /// Inverse kinematics of `n` poses.
+    ///
+    /// Arguments:
+    ///     positions: `(n, 3)` platform-origin positions, m, base frame.
+    ///     quats: `(n, 4)` orientations `[x, y, z, w]`.
+    ///
+    /// Returns:
+    ///     `(n, 6)` leg lengths, m.
+    ///
+    /// Raises:
+    ///     ShapeError: wrong shapes. NonFiniteError / InvalidParameterError: a row holds NaN,
+    ///     a non-unit quaternion or puts a platform joint on its base joint (the message
+    ///     starts with `row k:`).
     #[pyo3(text_signature = "($self, positions, quats)")]
     fn leg_lengths<'py>(
         &self,
@@ -192,8 +220,9 @@ impl Hexapod {
         np_rows(py, 6, out.map_err(|(k, e)| at_row(k, &e))?)
     }
 
-    /// Length rates `(6,)`, m/s, at one pose under the twist `velocity` (m/s, platform
-    /// origin) and `angular_velocity` (rad/s), both in the base frame.
+    /// Leg length rates `(6,)`, m/s, at one pose under a twist: `velocity` (3,) of the
+    /// platform origin, m/s, and `angular_velocity` (3,), rad/s, both in the base frame
+    /// (`l̇_i = u_i · (v + ω × R a_i)`).
     #[pyo3(text_signature = "($self, position, quat, velocity, angular_velocity)")]
     fn length_rates<'py>(
         &self,
@@ -210,10 +239,26 @@ impl Hexapod {
         Ok(Array1::from(r.to_vec()).into_pyarray(py))
     }
 
-    /// Forward kinematics of every row of `lengths` `(n, 6)` (m). Row 0 starts from the
-    /// guess, each later row from the solution of the last row that succeeded. Returns
-    /// `(positions (n, 3), quats (n, 4), iterations (n,))`; a failed row has NaN and
-    /// iteration count −1, or, with `strict=True`, raises naming the row.
+    /// Forward kinematics of `n` rows of leg lengths: damped Newton with the rotation
+    /// updated on SO(3). Row 0 starts from the guess, every later row from the solution of
+    /// the last row that succeeded.
+    ///
+    /// Arguments:
+    ///     lengths: `(n, 6)` leg lengths, m.
+    ///     guess_position: `(3,)` starting position, m.
+    ///     guess_quat: `(4,)` starting orientation `[x, y, z, w]`.
+    ///     strict: raise at the first failed row instead of filling it with NaN.
+    ///     tolerance_m: largest leg residual accepted, m (default 1e-12).
+    ///     max_iterations: iteration limit per row (default 50).
+    ///
+    /// Returns:
+    ///     `(positions (n, 3), quats (n, 4), iterations (n,))`; a failed row holds NaN and
+    ///     iteration count -1.
+    ///
+    /// Raises:
+    ///     ShapeError: wrong shapes. With `strict=True`: `NoConvergenceError`,
+    ///     `SingularJacobianError`, `NonFiniteError`, `InvalidParameterError` whose
+    ///     message starts with `row k:`.
     #[pyo3(signature = (lengths, guess_position, guess_quat, *, strict = false,
                         tolerance_m = None, max_iterations = None),
            text_signature = "($self, lengths, guess_position, guess_quat, *, strict=False, \
@@ -280,8 +325,8 @@ impl Hexapod {
         ))
     }
 
-    /// The Jacobian `(6, 6)` of the leg lengths w.r.t. `[position (m), small rotation (rad)]`,
-    /// both in the base frame; row `i` is `[u_i, (R a_i) × u_i]`.
+    /// The `(6, 6)` Jacobian of the leg lengths w.r.t. `[position (m), small rotation
+    /// (rad)]`, both in the base frame; row `i` is `[u_i, (R a_i) × u_i]`.
     #[pyo3(text_signature = "($self, position, quat)")]
     fn jacobian<'py>(
         &self,
@@ -296,7 +341,8 @@ impl Hexapod {
         np_mat6(py, &j)
     }
 
-    /// Condition number of the Jacobian at a pose (largest over smallest singular value).
+    /// Condition number of the Jacobian at a pose (largest over smallest singular value;
+    /// `inf` when singular).
     #[pyo3(text_signature = "($self, position, quat)")]
     fn condition_number(
         &self,
@@ -309,9 +355,20 @@ impl Hexapod {
             .map_err(PyStrutErr)?)
     }
 
-    /// Pose covariance `(6, 6)` = J⁻¹ Σ_L J⁻ᵀ at a pose from the legs' covariance `leg_cov`
-    /// (m²): `(6,)` variances of independent legs or a full `(6, 6)` matrix. Ordered
-    /// `[x, y, z, θx, θy, θz]`, position in m, rotation vector in rad, both in the base frame.
+    /// Pose covariance `J⁻¹ Σ_L J⁻ᵀ` `(6, 6)` at a pose.
+    ///
+    /// Arguments:
+    ///     position: `(3,)` m. quat: `(4,)` `[x, y, z, w]`.
+    ///     leg_cov: legs' covariance, m²: `(6,)` variances of independent legs or a full
+    ///         symmetric `(6, 6)` matrix.
+    ///
+    /// Returns:
+    ///     `(6, 6)` ordered `[x, y, z, θx, θy, θz]`: position in m, rotation vector in
+    ///     rad, both in the base frame.
+    ///
+    /// Raises:
+    ///     ShapeError, NonFiniteError, NotSymmetricError, NotPositiveDefiniteError (a negative
+    ///     variance), SingularJacobianError.
     #[pyo3(text_signature = "($self, position, quat, leg_cov)")]
     fn pose_covariance<'py>(
         &self,

@@ -154,8 +154,7 @@ fn mat2(py: Python<'_>, v: Vec<f64>, r: usize, c: usize) -> PyResult<Py<PyArray2
         .map_err(|e| param_err(format!("internal shape error: {e}")))
 }
 
-/// The innovation of one update (values of the prior): `y = z − H x⁻`, `S = H P⁻ Hᵀ + R`,
-/// `nis = yᵀ S⁻¹ y`, and the Gaussian log-likelihood of `y`.
+/// The innovation of one update (all values of the prior, before the update).
 #[pyclass(name = "Innovation", module = "strut_kf._native", frozen)]
 pub struct Innovation {
     inner: Innov,
@@ -163,24 +162,24 @@ pub struct Innovation {
 
 #[pymethods]
 impl Innovation {
-    /// Innovation `y`, shape `(M,)` (zero where `z` was missing).
+    /// Innovation `z − H x⁻`, shape `(M,)`; zero where `z` was missing.
     #[getter]
     fn y(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
         vec1(py, &self.inner.y[..self.inner.m])
     }
-    /// Innovation covariance `S`, shape `(M, M)`.
+    /// Innovation covariance `H P⁻ Hᵀ + R`, shape `(M, M)`; unit diagonal where missing.
     #[getter(S)]
     #[allow(non_snake_case)]
     fn S(&self, py: Python<'_>) -> PyResult<Py<PyArray2<f64>>> {
         let m = self.inner.m;
         mat2(py, self.inner.s[..m * m].to_vec(), m, m)
     }
-    /// Normalised innovation squared.
+    /// Normalised innovation squared `yᵀ S⁻¹ y` (χ², one dof per present dimension).
     #[getter]
     fn nis(&self) -> f64 {
         self.inner.nis
     }
-    /// Log-likelihood of the innovation.
+    /// `ln N(y; 0, S)` of the prior innovation (0 when the update was skipped).
     #[getter]
     fn log_likelihood(&self) -> f64 {
         self.inner.log_likelihood
@@ -193,8 +192,22 @@ impl Innovation {
     }
 }
 
-/// Linear Kalman filter with `N` = 1…9 states and `M` = 1…6 measurement dimensions, backed by
-/// the core's const-generic filter (Joseph-form update, exactly symmetric `P`).
+/// Linear Kalman filter with N = 1…9 states and M = 1…6 measurement dimensions.
+///
+/// Backed by the core's const-generic `KalmanFilter<f64, N, M>`: Joseph-form update with a
+/// Cholesky solve, exactly symmetric `P`, optional χ² gate. `N` comes from `x0`. `M`
+/// is fixed by `dim_z` or else by the length of `z` at the first `update`; after
+/// that a `z` of another length raises `ShapeError`.
+///
+/// Arguments:
+///     x0: initial state, shape `(N,)` or `(N, 1)`.
+///     P0: initial covariance, shape `(N, N)`; finite, symmetric, positive semi-definite.
+///     dim_z: measurement dimension M (1…6), or `None` to take it from the first update.
+///
+/// Raises:
+///     InvalidParameterError: N or `dim_z` out of range.
+///     ShapeError: `P0` not `(N, N)`.
+///     NonFiniteError, NotSymmetricError, NotPositiveDefiniteError: bad `x0`/`P0`.
 #[pyclass(name = "KalmanFilter", module = "strut_kf._native")]
 pub struct KalmanFilter {
     kf: Box<dyn Filter>,
@@ -242,13 +255,13 @@ impl KalmanFilter {
         })
     }
 
-    /// Number of states.
+    /// Number of states N.
     #[getter]
     fn dim_x(&self) -> usize {
         self.kf.n()
     }
 
-    /// Measurement dimension (`None` until fixed by `dim_z` or the first update).
+    /// Measurement dimension M, or `None` until fixed.
     #[getter]
     fn dim_z(&self) -> Option<usize> {
         self.m_fixed.then(|| self.kf.m())
@@ -260,7 +273,7 @@ impl KalmanFilter {
         vec1(py, self.kf.x())
     }
 
-    /// State covariance, shape `(N, N)` (a copy).
+    /// State covariance, shape `(N, N)` (a copy, exactly symmetric).
     #[getter(P)]
     #[allow(non_snake_case)]
     fn P(&self, py: Python<'_>) -> PyResult<Py<PyArray2<f64>>> {
@@ -268,14 +281,14 @@ impl KalmanFilter {
         mat2(py, self.kf.p_rows(), n, n)
     }
 
-    /// Gain of the last update, shape `(N, M)`.
+    /// Gain of the last update, shape `(N, M)` (zero before the first).
     #[getter(K)]
     #[allow(non_snake_case)]
     fn K(&self, py: Python<'_>) -> PyResult<Py<PyArray2<f64>>> {
         mat2(py, self.kf.gain_rows(), self.kf.n(), self.kf.m())
     }
 
-    /// χ² gate threshold or `None`.
+    /// χ² gate threshold on the NIS, or `None`. Settable (see `set_gate`).
     #[getter]
     fn gate(&self) -> Option<f64> {
         self.kf.gate()
@@ -286,14 +299,23 @@ impl KalmanFilter {
         self.set_gate(threshold)
     }
 
-    /// Sets (or with `None` removes) the χ² innovation gate.
+    /// Sets (or with `None` removes) the innovation gate.
+    ///
+    /// Arguments:
+    ///     threshold: χ² threshold (finite, > 0), e.g. 6.63 for 1 % false rejections at M = 1.
+    ///
+    /// Raises:
+    ///     InvalidParameterError: threshold not finite and > 0.
     #[pyo3(signature = (threshold))]
     fn set_gate(&mut self, threshold: Option<f64>) -> PyResult<()> {
         self.kf.set_gate(threshold).map_err(PyStrutErr)?;
         Ok(())
     }
 
-    /// Replaces state and covariance.
+    /// Replaces the estimate and its covariance (checked as in the constructor).
+    ///
+    /// Raises:
+    ///     ShapeError, NonFiniteError, NotSymmetricError, NotPositiveDefiniteError.
     #[pyo3(signature = (x, P))]
     #[allow(non_snake_case)]
     fn set_state(&mut self, x: &Bound<'_, PyAny>, P: &Bound<'_, PyAny>) -> PyResult<()> {
@@ -307,6 +329,17 @@ impl KalmanFilter {
     }
 
     /// Time update `x ← F x (+ B u)`, `P ← F P Fᵀ + Q`.
+    ///
+    /// Arguments:
+    ///     F: transition, `(N, N)`, finite.
+    ///     Q: process noise, `(N, N)`, symmetric positive semi-definite.
+    ///     B: control matrix `(N, U)` (U = 1…9), together with `u`.
+    ///     u: control input `(U,)`.
+    ///
+    /// Raises:
+    ///     ShapeError: wrong shapes. NonFiniteError, NotSymmetricError,
+    ///     NotPositiveDefiniteError: bad `F`/`Q`/`B`/`u` (the filter is unchanged).
+    ///     InvalidParameterError: only one of `B` and `u` given.
     #[pyo3(signature = (F, Q, B = None, u = None))]
     #[allow(non_snake_case)]
     fn predict(
@@ -340,7 +373,24 @@ impl KalmanFilter {
         Ok(())
     }
 
-    /// Measurement update (Joseph form); NaN entries of `z` are missing, all-NaN skips.
+    /// Measurement update `z = H x + v`, `v ~ N(0, R)`, in Joseph form.
+    ///
+    /// NaN entries of `z` are missing (exact masked update: their rows of `H` and
+    /// rows/columns of `R` are ignored, NaN allowed there); an all-NaN `z` leaves the
+    /// filter unchanged and returns a zero innovation. `±inf` is an error.
+    ///
+    /// Arguments:
+    ///     z: measurement `(M,)` (or `(M, 1)`; a scalar for M = 1).
+    ///     H: measurement matrix `(M, N)`.
+    ///     R: measurement noise `(M, M)`, symmetric positive definite.
+    ///
+    /// Returns:
+    ///     The prior `Innovation`.
+    ///
+    /// Raises:
+    ///     ShapeError: wrong shapes, or `z` of another length than the fixed M.
+    ///     GatedError: NIS above the gate (filter unchanged).
+    ///     NonFiniteError, NotSymmetricError, NotPositiveDefiniteError: bad inputs.
     #[pyo3(signature = (z, H, R))]
     #[allow(non_snake_case)]
     fn update(
@@ -386,9 +436,39 @@ type BatchOut<'py> = (
     Bound<'py, PyArray1<f64>>,
 );
 
-/// filterpy's `KalmanFilter.batch_filter` semantics (predict, then update, each row of `zs`):
-/// posterior means `(T, N)` and covariances `(T, N, N)`. With `out=(xs, Ps)` (C-contiguous
-/// float64 arrays of those shapes) the results are written there and `out` is returned.
+/// Runs a Kalman filter over all measurements, as filterpy's `KalmanFilter.batch_filter`.
+///
+/// Each step predicts with `F`, `Q` and then updates with the row `zs[k]`; NaN entries
+/// are missing (masked update) and an all-NaN row is no measurement (filterpy's `None`).
+/// Runs in Rust with the GIL released, writing straight into the output arrays.
+///
+/// Arguments:
+///     x0: initial state `(N,)`, N = 1…9.
+///     P0: initial covariance `(N, N)`.
+///     F: transition `(N, N)`.
+///     Q: process noise `(N, N)`.
+///     H: measurement matrix `(M, N)` (M = 1…6; `(N,)` for M = 1).
+///     R: measurement noise `(M, M)`.
+///     zs: measurements `(T, M)` (`(T,)` for M = 1).
+///     out: optional preallocated outputs `(xs, Ps)`: C-contiguous, writeable float64
+///         arrays of shapes `(T, N)` and `(T, N, N)`, sharing no memory with `zs`.
+///         They are filled and returned (no new arrays: for repeated runs of one length,
+///         this saves allocating and first-touching ~100 bytes a step). On an error the
+///         rows before the failing step are written.
+///
+/// Returns:
+///     `(xs, Ps)`: posterior means `(T, N)` and covariances `(T, N, N)` (the arrays
+///     of `out` when given). Without `out`, outputs of at least 1 MiB are views of
+///     buffers of the extension's output pool (`xs.base`; `owndata` is False, the
+///     arrays are writeable, aligned, C-contiguous float64): once every view of a result
+///     is gone, its buffers serve the next call, so a loop that drops each result runs on
+///     pages already mapped, as with `out=`. See `output_pool_info`.
+///
+/// Raises:
+///     ShapeError: wrong shapes (`out` included). InvalidParameterError: sizes out of
+///     range; `out` not C-contiguous, read-only or overlapping another argument.
+///     TypeError: `out` not a tuple of two float64 arrays.
+///     StrutError subclasses: a core error, its message prefixed with the failing step.
 #[pyfunction]
 #[pyo3(signature = (x0, P0, F, Q, H, R, zs, *, out = None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
@@ -407,8 +487,17 @@ pub fn batch_filter<'py>(
     Ok((xs, ps))
 }
 
-/// [`batch_filter`] that also returns each step's log-likelihood `(T,)` (0 where the step had
-/// no measurement); `out=(xs, Ps, log_likelihood)`.
+/// `batch_filter` that also returns each step's log-likelihood.
+///
+/// `out`, when given, is `(xs, Ps, log_likelihood)` (the last `(T,)`), as for
+/// `batch_filter`.
+///
+/// Returns:
+///     `(xs, Ps, log_likelihood)`, the last of shape `(T,)`: `ln N(y; 0, S)` of each
+///     step's prior innovation (over the present dimensions), 0 for a step without one.
+///
+/// Raises:
+///     As `batch_filter`.
 #[pyfunction]
 #[pyo3(signature = (x0, P0, F, Q, H, R, zs, *, out = None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
@@ -650,7 +739,26 @@ fn per_step<const N: usize>(a: &Arr, name: &str, t: usize) -> PyResult<Vec<SMatr
     }
 }
 
-/// filterpy's `rts_smoother` semantics.
+/// Rauch–Tung–Striebel smoothing of filtered estimates, as filterpy's `rts_smoother`.
+///
+/// The priors `F x_k`, `F P_k Fᵀ + Q` are recomputed from the posteriors by the core's
+/// predict step; the backward pass is `strut_kf::smoother::rts_smooth` (Cholesky solve,
+/// no inverse).
+///
+/// Arguments:
+///     xs: filtered means `(T, N)`.
+///     Ps: filtered covariances `(T, N, N)`.
+///     Fs: transition `(N, N)` for every step, or `(T, N, N)` with `Fs[k]` the
+///         transition from step `k` to `k + 1` (filterpy 2.0's indexing; the last one is
+///         unused).
+///     Qs: process noise, `(N, N)` or `(T, N, N)`, indexed as `Fs`.
+///
+/// Returns:
+///     `(xs_smooth, Ps_smooth)` of the shapes of `xs`, `Ps`.
+///
+/// Raises:
+///     ShapeError: wrong shapes. NotPositiveDefiniteError: a prior covariance is singular.
+///     NonFiniteError, NotSymmetricError: bad inputs.
 #[pyfunction]
 #[pyo3(signature = (xs, Ps, Fs, Qs))]
 #[allow(non_snake_case)]
@@ -701,7 +809,21 @@ pub fn rts_smooth<'py>(
 /// Gain `(N, M)` and covariance `(N, N)`.
 type GainCov = (Py<PyArray2<f64>>, Py<PyArray2<f64>>);
 
-/// Steady-state gain and prior covariance by the core's DARE solver.
+/// Steady-state Kalman gain by the core's DARE solver (doubling + Riccati recursion).
+///
+/// Arguments:
+///     F, Q: `(N, N)` transition and process noise.
+///     H, R: `(M, N)` measurement matrix and `(M, M)` noise.
+///     max_iter: recursion-step limit.
+///     tol: relative convergence tolerance (default 100 ε).
+///
+/// Returns:
+///     `(K, P)`: gain `(N, M)` and steady-state prior covariance `(N, N)`.
+///
+/// Raises:
+///     NoConvergenceError: the model is not detectable/stabilisable enough.
+///     ShapeError, NonFiniteError, NotSymmetricError, NotPositiveDefiniteError,
+///     InvalidParameterError.
 #[pyfunction]
 #[pyo3(signature = (F, Q, H, R, max_iter = 100_000, tol = None))]
 #[allow(non_snake_case)]
@@ -748,14 +870,31 @@ pub fn steady_state_gain<'py>(
 /// `(K, N, N)` of [`batch_filter_many`].
 type ManyOut<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>);
 
-/// `K` independent filters of one model (F, Q, a unit-row H) stepped together by the core's
-/// filter bank (`strut_kf::bank`, structure of arrays, vectorised across filters, split over
-/// `threads` threads), with [`batch_filter`]'s semantics for each: predict, then update with
-/// its column of `zs` (NaN = no measurement for that filter at that step).
+/// K independent filters of one model run together by the core's filter bank.
 ///
-/// `x0` is `(K, N)` or `(N,)` (the same for all), `P0` `(K, N, N)` or `(N, N)`, `H` a unit row
-/// `(1, N)`/`(N,)` (the bank's measurement: one state observed directly), `R` a scalar or `(K,)`
-/// variances, `zs` `(T, K)`.
+/// Each filter has `batch_filter`'s semantics (predict, then update with its column
+/// of `zs`); the bank stores them as a structure of arrays, vectorised across filters, and
+/// splits them over `threads` threads with the GIL released (Monte-Carlo runs, the six
+/// struts of a hexapod).
+///
+/// Arguments:
+///     x0: initial means `(K, N)`, or `(N,)` for all.
+///     P0: initial covariances `(K, N, N)`, or `(N, N)` for all.
+///     F: transition `(N, N)`.
+///     Q: process noise `(N, N)`.
+///     H: a unit row `(1, N)` or `(N,)`: the bank measures one state directly.
+///     R: measurement variance, a scalar for all or `(K,)`.
+///     zs: measurements `(T, K)`; NaN = no measurement for that filter at that step.
+///     threads: worker threads (>= 1).
+///
+/// Returns:
+///     `(xs, Ps)`: the means `(T, K, N)` after every step and the final covariances
+///     `(K, N, N)`. `xs`, when at least 1 MiB, is a view of an output-pool buffer, as
+///     for `batch_filter`.
+///
+/// Raises:
+///     ShapeError: wrong shapes. InvalidParameterError: H not a unit row, threads < 1, N
+///     outside 1..9. NonFiniteError, NotPositiveDefiniteError, NotSymmetricError: bad inputs.
 #[pyfunction]
 #[pyo3(signature = (x0, P0, F, Q, H, R, zs, threads = 2))]
 // `float_cmp`: a unit row is exactly ones and zeros, nothing in between.

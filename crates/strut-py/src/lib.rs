@@ -7,6 +7,7 @@
 //! `KalmanFilter` supports `N` = 1…9 states and `M` = 1…6 measurement dimensions, each size
 //! pair a monomorphised core filter chosen at run time (`dispatch`).
 
+mod accuracy;
 mod app;
 mod config;
 mod convert;
@@ -18,6 +19,7 @@ mod hexapod;
 mod kalman;
 mod models;
 mod pool;
+mod result;
 mod run;
 mod sensors;
 
@@ -50,6 +52,8 @@ mod _native {
     };
     #[pymodule_export]
     use crate::pool::{output_pool_info, release_output_pool, set_output_pool};
+    #[pymodule_export]
+    use crate::result::FuseResult;
     #[pymodule_export]
     use crate::run::{Run, presets, read_run, simulate, write_run};
     #[pymodule_export]

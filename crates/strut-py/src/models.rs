@@ -29,13 +29,26 @@ fn pair<const D: usize>(
     Ok((np_mat(py, &fq.0)?, np_mat(py, &fq.1)?))
 }
 
-/// Constant-velocity model, continuous white acceleration of PSD `q` (m²/s³): `(F, Q)`.
+/// Constant-velocity model `[p, v]`, continuous white acceleration of PSD `q` (m²/s³).
+///
+/// Returns:
+///     `(F, Q)`, each `(2, 2)`; `Q = q [[T³/3, T²/2], [T²/2, T]]`.
+///
+/// Raises:
+///     InvalidTimeStepError: `dt` not finite and > 0.
+///     InvalidParameterError: `q` negative or not finite.
 #[pyfunction]
 pub fn constant_velocity(py: Python<'_>, dt: f64, q: f64) -> PyResult<(Mat<'_>, Mat<'_>)> {
     pair(py, models::constant_velocity(dt, q).map_err(PyStrutErr)?)
 }
 
-/// Constant-velocity model, piecewise-constant acceleration of σ `sigma` (m/s²): `(F, Q)`.
+/// Constant-velocity model, piecewise-constant acceleration of σ `sigma` (m/s²).
+///
+/// Returns:
+///     `(F, Q)`, `Q = σ² [[T⁴/4, T³/2], [T³/2, T²]]`.
+///
+/// Raises:
+///     InvalidTimeStepError, InvalidParameterError.
 #[pyfunction]
 pub fn constant_velocity_discrete(
     py: Python<'_>,
@@ -48,7 +61,13 @@ pub fn constant_velocity_discrete(
     )
 }
 
-/// Constant-acceleration model, continuous white jerk of PSD `q` (m²/s⁵): `(F, Q)`.
+/// Constant-acceleration model `[p, v, a]`, continuous white jerk of PSD `q` (m²/s⁵).
+///
+/// Returns:
+///     `(F, Q)`, each `(3, 3)`; exact Van Loan `Q`.
+///
+/// Raises:
+///     InvalidTimeStepError, InvalidParameterError.
 #[pyfunction]
 pub fn constant_acceleration(py: Python<'_>, dt: f64, q: f64) -> PyResult<(Mat<'_>, Mat<'_>)> {
     pair(
@@ -57,7 +76,14 @@ pub fn constant_acceleration(py: Python<'_>, dt: f64, q: f64) -> PyResult<(Mat<'
     )
 }
 
-/// Constant-acceleration model, piecewise-constant jerk of σ `sigma` (m/s²): `(F, Q)`.
+/// Constant-acceleration model, piecewise-constant jerk (filterpy's
+/// `Q_discrete_white_noise(dim=3, dt, var=sigma**2)`).
+///
+/// Returns:
+///     `(F, Q)`, each `(3, 3)`.
+///
+/// Raises:
+///     InvalidTimeStepError, InvalidParameterError.
 #[pyfunction]
 pub fn constant_acceleration_discrete(
     py: Python<'_>,
@@ -70,19 +96,33 @@ pub fn constant_acceleration_discrete(
     )
 }
 
-/// The paper's transition matrix, eq. (7).
+/// The paper's transition matrix, eq. (7), `(3, 3)`.
+///
+/// Raises:
+///     InvalidTimeStepError.
 #[pyfunction]
 pub fn paper_f(py: Python<'_>, dt: f64) -> PyResult<Mat<'_>> {
     np_mat(py, &models::paper_f(dt).map_err(PyStrutErr)?)
 }
 
-/// The paper's process noise, eq. (8) corrected (`dt_s` the step, s; `q0_m2ps4` = Q(0), m²/s⁴).
+/// The paper's process noise, eq. (8) corrected (symmetric), `(3, 3)`.
+///
+/// Arguments:
+///     dt_s: filter step, s.
+///     q0_m2ps4: the paper's `Q(0)`, variance of the acceleration-error increment a step,
+///         m²/s⁴.
+///
+/// Raises:
+///     InvalidTimeStepError, InvalidParameterError.
 #[pyfunction]
 pub fn paper_q(py: Python<'_>, dt_s: f64, q0_m2ps4: f64) -> PyResult<Mat<'_>> {
     np_mat(py, &models::paper_q(dt_s, q0_m2ps4).map_err(PyStrutErr)?)
 }
 
-/// Eq. (8) exactly as printed (asymmetric; not a covariance).
+/// Eq. (8) exactly as printed (asymmetric: not a covariance; `predict` refuses it).
+///
+/// Raises:
+///     InvalidTimeStepError, InvalidParameterError.
 #[pyfunction]
 pub fn paper_q_printed(py: Python<'_>, dt_s: f64, q0_m2ps4: f64) -> PyResult<Mat<'_>> {
     np_mat(
@@ -120,8 +160,21 @@ fn oadev_points(
     pts.map_err(|e| PyStrutErr(e).into())
 }
 
-/// Overlapping Allan deviation (allantools `oadev(data, rate, data_type="freq", taus)`):
-/// `(taus, adev)`.
+/// Overlapping Allan deviation, as allantools `oadev(samples, rate_hz, data_type="freq",
+/// taus=taus)`.
+///
+/// Arguments:
+///     samples: frequency-type series (e.g. acceleration, m/s²), `(n,)`, finite.
+///     rate_hz: sample rate, Hz.
+///     taus: averaging times, s (rounded to whole samples; invalid ones dropped), or
+///         `None` for octaves.
+///
+/// Returns:
+///     `(taus, adev)`, each `(k,)`, in increasing τ.
+///
+/// Raises:
+///     NonFiniteError: NaN/inf samples. TooShortError: fewer than 3 samples.
+///     InvalidParameterError: bad rate or taus.
 #[pyfunction]
 #[pyo3(signature = (samples, rate_hz, taus = None))]
 pub fn allan_deviation<'py>(
@@ -139,10 +192,16 @@ pub fn allan_deviation<'py>(
     ))
 }
 
-/// The full Allan points and the IEEE noise terms read off them: a dict with arrays `taus`,
-/// `m`, `adev`, `adev_err`, `n` and a dict `terms` (`quantisation`, `velocity_random_walk`,
-/// `bias_instability`, `rate_random_walk`: each `None` or a dict with `value`, `ci68`, `ci95`,
-/// `tau_s`, `unit`).
+/// Allan points and the IEEE Std 952 noise terms read off them.
+///
+/// Returns:
+///     dict with arrays `taus`, `adev`, `adev_err`, `m`, `n` and `terms`: a dict
+///     `quantisation`, `velocity_random_walk`, `bias_instability`,
+///     `rate_random_walk`, each `None` or a dict `value`, `ci68`, `ci95`,
+///     `tau_s`, `unit`.
+///
+/// Raises:
+///     As `allan_deviation`; TooShortError when fewer than 2 points result.
 #[pyfunction]
 #[pyo3(signature = (samples, rate_hz, taus = None))]
 pub fn allan_analysis<'py>(

@@ -217,8 +217,13 @@ pub fn init_from_env(py: Python<'_>) -> PyResult<()> {
     Ok(())
 }
 
-/// Forgets every buffer of the pool; returns the bytes of the idle ones, freed now (buffers
-/// still used by results are freed with their last view, as any array).
+/// Forgets every buffer of the output pool.
+///
+/// Idle buffers are freed now; buffers still used by results are freed with their last
+/// view, as any NumPy array. The pool stays on and fills again with later calls.
+///
+/// Returns:
+///     The bytes of the idle buffers freed.
 #[pyfunction]
 pub fn release_output_pool(py: Python<'_>) -> usize {
     let (taken, idle_bytes) = {
@@ -235,8 +240,11 @@ pub fn release_output_pool(py: Python<'_>) -> usize {
     idle_bytes
 }
 
-/// Sets the bound of the output pool in bytes (0 turns it off), releases its buffers and
-/// zeroes its counters.
+/// Sets the bound of the output pool in bytes (0 turns it off), releases its buffers
+/// (`release_output_pool`) and zeroes its counters.
+///
+/// Raises:
+///     OverflowError: `max_bytes` negative.
 #[pyfunction]
 #[pyo3(signature = (max_bytes))]
 pub fn set_output_pool(py: Python<'_>, max_bytes: usize) {
@@ -249,9 +257,25 @@ pub fn set_output_pool(py: Python<'_>, max_bytes: usize) {
     release_output_pool(py);
 }
 
-/// The pool's state: `enabled`, `max_bytes`, `max_buffers`, `min_bytes`, `buffers`, `bytes`,
-/// `idle_buffers`, `idle_bytes`, and since import or the last `set_output_pool`: `reuses`
-/// (outputs served from an idle buffer) and `allocations` (buffers allocated and kept).
+/// The state of the output pool of `batch_filter`, `batch_filter_ll` and
+/// `batch_filter_many`.
+///
+/// Fresh outputs of at least `min_bytes` (1 MiB) are views of buffers the pool keeps:
+/// when every view of a result (slices, `.base`, memoryviews included) is gone, the
+/// buffer is idle and the next output of `len` to `2 len` entries is written into it
+/// instead of into new memory. Pages of new large arrays are zeroed by the kernel on first
+/// touch (≈ 10 ns a sample of `batch_filter`'s ~100 bytes of outputs); reused ones are
+/// not. A buffer still used by a live array is never handed out, from any thread. The pool
+/// keeps at most `max_buffers` (8) buffers and `max_bytes` in all (512 MiB by default,
+/// buffers in use included; idle ones are evicted, least recently used first, to make room,
+/// and outputs that do not fit are not pooled). Set the bound with `set_output_pool`
+/// or, at import, the environment variable `STRUT_KF_OUTPUT_POOL_MB` (MiB; 0 = off).
+///
+/// Returns:
+///     `enabled`, `max_bytes`, `max_buffers`, `min_bytes`, `buffers` and
+///     `bytes` (kept, in use or idle), `idle_buffers`, `idle_bytes`, and since import
+///     or the last `set_output_pool`: `reuses` (outputs written into an idle
+///     buffer) and `allocations` (buffers allocated and kept).
 #[pyfunction]
 pub fn output_pool_info(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);

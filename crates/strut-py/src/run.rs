@@ -10,11 +10,16 @@ use strut_kf::fusion::flags;
 use strut_kf::run::{AccelStream, PositionStream, Run as CoreRun, Truth};
 use strut_sim::SimConfig;
 
-use crate::convert::{array, mask, opt_array, times_ns};
+use crate::convert::{array, mask, opt_array, times_ns, times_out};
 use crate::error::{PyStrutErr, param_err, shape_err};
 
 /// One strut's recorded (or simulated) run: accelerometer, encoder, optional laser reference
-/// and ground truth, and the metadata record.
+/// and ground truth, and the metadata record (SI units; timestamps int64 ns on the run clock).
+///
+/// Made by `simulate`, `read_run`, `Run.from_arrays` or `Run.from_pandas`; `write_run` writes
+/// it, `fuse` fuses it, `to_pandas` gives one DataFrame per stream. `==` compares what a run
+/// file stores (the values of invalid samples are not compared), so
+/// `read_run(write_run(path, run) and path) == run` holds for every preset.
 #[pyclass(name = "Run", module = "strut_kf._native", frozen)]
 #[derive(Clone)]
 pub struct Run {
@@ -25,9 +30,6 @@ pub struct Run {
 }
 
 fn f64s<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
-    Array1::from(v.to_vec()).into_pyarray(py)
-}
-fn u64s<'py>(py: Python<'py>, v: &[u64]) -> Bound<'py, PyArray1<u64>> {
     Array1::from(v.to_vec()).into_pyarray(py)
 }
 fn bools<'py>(py: Python<'py>, v: &[bool]) -> Bound<'py, PyArray1<bool>> {
@@ -47,14 +49,37 @@ fn series(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
 
 #[pymethods]
 impl Run {
-    /// A run from NumPy arrays (see the stub for the arguments).
+    /// A run from NumPy arrays.
+    ///
+    /// Arguments:
+    ///     accel_t_ns, encoder_t_ns: integer timestamps, ns, non-decreasing.
+    ///     accel_mps2: accelerometer output along the strut, m/s².
+    ///     encoder_position_m: encoder positions, m.
+    ///     accel_valid, encoder_valid, reference_valid: masks (nonzero = valid; default all).
+    ///         A NaN or infinite sample is marked invalid whatever its mask says (the core's
+    ///         one NaN policy: a non-finite value is a missing sample).
+    ///     encoder_count: raw encoder counts. reference_t_ns, reference_position_m: the laser
+    ///         reference (together).
+    ///     truth_t_ns, truth_position_m, truth_velocity_mps, truth_accel_mps2: ground truth
+    ///         (all four together; m, m/s, m/s²).
+    ///     accel_temperature_c: sensor temperature, °C.
+    ///     metadata: dict of strings. strut: the strut's name (MCAP topic prefix).
+    ///
+    /// Returns:
+    ///     Run.
+    ///
+    /// Raises:
+    ///     ShapeError: lengths differ. TypeError: non-integer timestamps.
+    ///     NonMonotonicTimeError: time goes back. InvalidParameterError: negative times, or
+    ///     timestamps whose median interval is below 1 µs (milliseconds or seconds passed
+    ///     as nanoseconds; the message names the likely unit).
     #[staticmethod]
     #[pyo3(signature = (accel_t_ns, accel_mps2, encoder_t_ns, encoder_position_m, *,
                         accel_valid = None, encoder_valid = None, encoder_count = None,
                         reference_t_ns = None, reference_position_m = None,
                         reference_valid = None, truth_t_ns = None, truth_position_m = None,
-                        truth_velocity_mps = None, truth_accel_mps2 = None, metadata = None,
-                        strut = "strut"))]
+                        truth_velocity_mps = None, truth_accel_mps2 = None,
+                        accel_temperature_c = None, metadata = None, strut = "strut"))]
     #[allow(clippy::too_many_arguments)]
     fn from_arrays(
         accel_t_ns: &Bound<'_, PyAny>,
@@ -71,6 +96,7 @@ impl Run {
         truth_position_m: Option<&Bound<'_, PyAny>>,
         truth_velocity_mps: Option<&Bound<'_, PyAny>>,
         truth_accel_mps2: Option<&Bound<'_, PyAny>>,
+        accel_temperature_c: Option<&Bound<'_, PyAny>>,
         metadata: Option<&Bound<'_, PyDict>>,
         strut: &str,
     ) -> PyResult<Self> {
@@ -137,6 +163,10 @@ impl Run {
             accel: AccelStream {
                 accel_mps2: series(accel_mps2, "accel_mps2", at.len())?,
                 valid: mask(accel_valid, "accel_valid", at.len())?,
+                temperature_c: match accel_temperature_c {
+                    Some(t) if !t.is_none() => Some(series(t, "accel_temperature_c", at.len())?),
+                    _ => None,
+                },
                 t_ns: at,
                 ..AccelStream::default()
             },
@@ -150,7 +180,10 @@ impl Run {
             truth,
             metadata: meta,
         };
+        let mut inner = inner;
         inner.validate().map_err(PyStrutErr)?;
+        inner.check_time_unit().map_err(PyStrutErr)?;
+        inner.invalidate_non_finite();
         Ok(Run { inner, sim: None })
     }
 
@@ -159,10 +192,10 @@ impl Run {
     fn strut(&self) -> &str {
         &self.inner.strut
     }
-    /// Accelerometer times, ns (uint64).
+    /// Accelerometer times, ns (int64).
     #[getter]
-    fn accel_t_ns<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
-        u64s(py, &self.inner.accel.t_ns)
+    fn accel_t_ns<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        times_out(py, &self.inner.accel.t_ns)
     }
     /// Accelerometer output, m/s².
     #[getter]
@@ -183,10 +216,10 @@ impl Run {
             .as_deref()
             .map(|v| f64s(py, v))
     }
-    /// Encoder times, ns (uint64).
+    /// Encoder times, ns (int64).
     #[getter]
-    fn encoder_t_ns<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
-        u64s(py, &self.inner.encoder.t_ns)
+    fn encoder_t_ns<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        times_out(py, &self.inner.encoder.t_ns)
     }
     /// Encoder positions, m.
     #[getter]
@@ -207,10 +240,14 @@ impl Run {
             .as_ref()
             .map(|c| Array1::from(c.clone()).into_pyarray(py))
     }
-    /// Laser-reference times, ns, or None.
+    /// Laser-reference times, ns (int64), or None.
     #[getter]
-    fn reference_t_ns<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<u64>>> {
-        self.inner.reference.as_ref().map(|r| u64s(py, &r.t_ns))
+    fn reference_t_ns<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<i64>>>> {
+        self.inner
+            .reference
+            .as_ref()
+            .map(|r| times_out(py, &r.t_ns))
+            .transpose()
     }
     /// Laser-reference positions, m, or None.
     #[getter]
@@ -225,10 +262,14 @@ impl Run {
     fn reference_valid<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<bool>>> {
         self.inner.reference.as_ref().map(|r| bools(py, &r.valid))
     }
-    /// Ground-truth times, ns, or None.
+    /// Ground-truth times, ns (int64), or None.
     #[getter]
-    fn truth_t_ns<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<u64>>> {
-        self.inner.truth.as_ref().map(|t| u64s(py, &t.t_ns))
+    fn truth_t_ns<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<i64>>>> {
+        self.inner
+            .truth
+            .as_ref()
+            .map(|t| times_out(py, &t.t_ns))
+            .transpose()
     }
     /// True strut extension, m, or None.
     #[getter]
@@ -255,26 +296,79 @@ impl Run {
         Ok(d)
     }
 
-    /// Equal streams (bit for bit, NaN ≠ NaN as in IEEE) and equal metadata in any order
-    /// (an MCAP metadata record is a map).
+    /// The run's start, ns: the earliest first timestamp of its streams (the origin of the
+    /// `to_pandas` index), or None for an empty run.
+    #[getter]
+    fn start_ns(&self) -> Option<u64> {
+        self.inner.start_ns()
+    }
+
+    /// Equal when a run file would store the same (`strut_kf::run::Run::eq_stored`): strut,
+    /// timestamps, validity, counts, the values of valid samples bit for bit, the truth and
+    /// the metadata in any order. The values of invalid samples are not compared (a file
+    /// stores a non-finite one as 0.0).
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        fn sorted(m: &[(String, String)]) -> Vec<(&str, &str)> {
-            let mut v: Vec<(&str, &str)> =
-                m.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
-            v.sort_unstable();
-            v
-        }
-        let Ok(o) = other.cast::<Run>() else {
-            return false;
-        };
-        let o = &o.get().inner;
-        let i = &self.inner;
-        i.strut == o.strut
-            && i.accel == o.accel
-            && i.encoder == o.encoder
-            && i.reference == o.reference
-            && i.truth == o.truth
-            && sorted(&i.metadata) == sorted(&o.metadata)
+        other
+            .cast::<Run>()
+            .is_ok_and(|o| self.inner.eq_stored(&o.get().inner))
+    }
+    /// The run as pandas DataFrames, one per stream (needs pandas: `strut_kf[pandas]`).
+    ///
+    /// Arguments:
+    ///     absolute: index by `datetime64[ns]` absolute time (for runs stamped in epoch time,
+    ///         e.g. ROS 2 bags) instead of `timedelta64[ns]` since the run's start.
+    ///
+    /// Returns:
+    ///     dict `{"accel", "encoder"[, "reference"][, "truth"]}` of DataFrames. Each keeps
+    ///     its timestamps as an int64 column `t_ns`, its values under their names
+    ///     (`accel_mps2`, `position_m`, `valid`, ...), and `attrs` `start_ns`, `strut` and
+    ///     `metadata`. `Run.from_pandas` reads it back.
+    ///
+    /// Raises:
+    ///     ImportError: pandas is not installed.
+    #[pyo3(signature = (absolute = false))]
+    fn to_pandas<'py>(slf: &Bound<'py, Self>, absolute: bool) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
+        py.import("strut_kf._pandas")?
+            .call_method1("run_to_pandas", (slf, absolute))
+    }
+    /// A run from pandas DataFrames (the inverse of `to_pandas`), through `Run.from_arrays`.
+    ///
+    /// Arguments:
+    ///     accel: the accelerometer DataFrame (columns `accel_mps2`, optional `valid`,
+    ///         `temperature_c`), or the dict that `to_pandas` returns (then nothing else).
+    ///     encoder: columns `position_m`, optional `valid`, `count`.
+    ///     reference: columns `position_m`, optional `valid`.
+    ///     truth: columns `position_m`, `velocity_mps`, `accel_mps2`.
+    ///     metadata: dict of strings (default: `accel.attrs["metadata"]`).
+    ///     strut: the strut's name (default: `accel.attrs["strut"]`, else "strut").
+    ///
+    ///     Times come from an integer `t_ns` column when there is one, else from the index:
+    ///     a `datetime64` index as ns since the epoch, a `timedelta64` index as ns since
+    ///     `attrs["start_ns"]` (0 if absent).
+    ///
+    /// Returns:
+    ///     Run.
+    ///
+    /// Raises:
+    ///     As `Run.from_arrays`; KeyError: a required column is missing; ImportError: no
+    ///     pandas.
+    #[staticmethod]
+    #[pyo3(signature = (accel, encoder = None, reference = None, truth = None, *,
+                        metadata = None, strut = None))]
+    fn from_pandas<'py>(
+        py: Python<'py>,
+        accel: &Bound<'py, PyAny>,
+        encoder: Option<&Bound<'py, PyAny>>,
+        reference: Option<&Bound<'py, PyAny>>,
+        truth: Option<&Bound<'py, PyAny>>,
+        metadata: Option<&Bound<'py, PyAny>>,
+        strut: Option<&str>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        py.import("strut_kf._pandas")?.call_method1(
+            "run_from_pandas",
+            (accel, encoder, reference, truth, metadata, strut),
+        )
     }
 
     fn __repr__(&self) -> String {
@@ -356,17 +450,40 @@ pub fn sim_config(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResu
     }
     Ok(cfg)
 }
-
-/// Runs the digital twin (`strut_sim::simulate`).
+/// Runs the digital twin (`strut_sim::simulate`): one simulated run of a preset's rig.
+///
+/// Arguments:
+///     preset: one of `presets()`.
+///     seed: the run's seed (the same seed gives the same run, bit for bit).
+///     duration_s: length of the run, s: the preset's motion cycle is repeated as many whole
+///         times as fit before its settle time, and the rest is recorded at rest
+///         (`strut_sim::SimConfig::with_duration_s`; `strut simulate --duration-s`). Default:
+///         one cycle and the preset's settle time.
+///     overrides: simulator settings by name (`accel_rate_hz`, `encoder_rate_hz`,
+///         `laser_rate_hz`, `encoder_latency_s`, `accel_dropout_probability`,
+///         `encoder_dropout_probability`, `compliance_hz`, `compliance`, `backlash_m`,
+///         `laser`, `laser_noise_sigma_m`, `accel_bias_mps2`, `accel_white_density`,
+///         `settle_time_s`, `strut`), applied before `duration_s`.
+///
+/// Returns:
+///     Run (with ground truth and, unless `laser=False`, a laser reference).
+///
+/// Raises:
+///     InvalidParameterError: unknown preset or override, an invalid value, a duration
+///     shorter than one cycle and the settle time.
 #[pyfunction]
-#[pyo3(signature = (preset = "gao2007", seed = 0, **overrides))]
+#[pyo3(signature = (preset = "gao2007", seed = 0, *, duration_s = None, **overrides))]
 pub fn simulate(
     py: Python<'_>,
     preset: &str,
     seed: u64,
+    duration_s: Option<f64>,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Run> {
-    let cfg = sim_config(preset, overrides)?;
+    let mut cfg = sim_config(preset, overrides)?;
+    if let Some(d) = duration_s {
+        cfg = cfg.with_duration_s(d).map_err(PyStrutErr)?;
+    }
     let inner = py
         .detach(|| strut_sim::simulate(&cfg, seed))
         .map_err(PyStrutErr)?;
@@ -375,21 +492,58 @@ pub fn simulate(
         sim: Some(cfg),
     })
 }
-
-/// The names of the simulator presets.
+/// The names of the simulator presets (`simulate(preset=...)`).
 #[pyfunction]
 pub fn presets() -> Vec<&'static str> {
     strut_sim::presets::NAMES.to_vec()
 }
-
-/// Reads one strut's run from an MCAP file (`strut_io::read_run`).
+/// Reads one strut's run from an MCAP file (`strut_io::read_run_with`).
+///
+/// What survives a file round trip: timestamps, validity flags, counts and the values of
+/// valid samples bit for bit, the truth and the metadata. An invalid sample keeps its value
+/// if it was finite; a NaN or infinite one comes back as 0.0 (JSON has no NaN), so `Run ==`
+/// does not compare the values of invalid samples.
+///
+/// Arguments:
+///     path: the MCAP file.
+///     strut: which strut of the file.
+///     allow_truncated: for a file that breaks in the middle (a recorder that died), return
+///         the intact part and issue a `UserWarning` that says where the file broke, as
+///         `--allow-truncated` does on the command line. Default: raise.
+///
+/// Returns:
+///     Run.
+///
+/// Raises:
+///     RunFileError: missing, not MCAP, truncated (unless `allow_truncated`), a bad message,
+///     no such strut.
 #[pyfunction]
-#[pyo3(signature = (path, strut = "strut"))]
+#[pyo3(signature = (path, strut = "strut", *, allow_truncated = false))]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts the path as an owned PathBuf
-pub fn read_run(py: Python<'_>, path: std::path::PathBuf, strut: &str) -> PyResult<Run> {
-    let inner = py
-        .detach(|| strut_io::read_run(&path, strut))
+pub fn read_run(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+    strut: &str,
+    allow_truncated: bool,
+) -> PyResult<Run> {
+    let opts = if allow_truncated {
+        strut_io::ReadOptions::allow_truncated()
+    } else {
+        strut_io::ReadOptions::default()
+    };
+    let (inner, truncated) = py
+        .detach(|| strut_io::read_run_with(&path, strut, &opts))
         .map_err(PyStrutErr)?;
+    if let Some(t) = truncated {
+        crate::config::warn_all(
+            py,
+            &[format!(
+                "{t} (the intact part was read: {} accelerometer samples, {} encoder fixes)",
+                inner.accel.len(),
+                inner.encoder.len()
+            )],
+        )?;
+    }
     Ok(Run { inner, sim: None })
 }
 
@@ -442,9 +596,21 @@ fn estimate_samples(d: &Bound<'_, PyDict>) -> PyResult<Vec<(u64, EstimateSample)
         })
         .collect())
 }
-
 /// Writes a run (and optionally the estimates of `fuse`) to a new MCAP file
-/// (`strut_io::write_run` / `write_run_with_estimates`). Returns the number of messages.
+/// (`strut_io::write_run` / `write_run_with_estimates`).
+///
+/// Arguments:
+///     path: the new file. run: the Run.
+///     estimates: a `fuse` result (`FuseResult`, or its `estimates` dict) to write beside the
+///         run (`/S/estimate`).
+///     compression: "zstd", "lz4" or "none".
+///
+/// Returns:
+///     the number of messages written.
+///
+/// Raises:
+///     RunFileError: the file cannot be written. InvalidParameterError: a bad strut name or
+///     compression.
 #[pyfunction]
 #[pyo3(signature = (path, run, estimates = None, compression = "zstd"))]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts the path as an owned PathBuf
@@ -452,11 +618,13 @@ pub fn write_run(
     py: Python<'_>,
     path: std::path::PathBuf,
     run: &Run,
-    estimates: Option<&Bound<'_, PyDict>>,
+    estimates: Option<&Bound<'_, PyAny>>,
     compression: &str,
 ) -> PyResult<u64> {
     let opts = WriterOptions::with_compression(crate::convert::compression(compression)?);
-    let est = estimates.map(estimate_samples).transpose()?;
+    let est = estimates
+        .map(|e| crate::result::estimates_of(e).and_then(|d| estimate_samples(&d)))
+        .transpose()?;
     let stats = py
         .detach(|| match &est {
             None => strut_io::write_run(&path, &run.inner, &opts),

@@ -15,7 +15,10 @@ use crate::error::{PyStrutErr, param_err, shape_err};
 
 type F64Array<'py> = Bound<'py, PyArray1<f64>>;
 
-/// Eq. (1)–(3): the accelerometer's deterministic errors and noise parameters.
+/// The accelerometer error model of eq. (1)–(3). Keywords default to an ideal sensor.
+///
+/// Raises:
+///     InvalidParameterError: a parameter out of range (e.g. `scale_factor <= 0`).
 #[pyclass(name = "AccelErrorModel", module = "strut_kf._native")]
 #[derive(Clone, Copy)]
 pub struct AccelErrorModel {
@@ -88,7 +91,10 @@ impl AccelErrorModel {
         Ok(Self { inner })
     }
 
-    /// The paper's rig: white noise σ = 0.3 m/s² a sample at interval `dt_s`, else ideal.
+    /// The paper's rig: white noise σ = 0.3 m/s² a sample at interval `dt_s`.
+    ///
+    /// Raises:
+    ///     InvalidTimeStepError.
     #[staticmethod]
     fn paper_rig(dt_s: f64) -> PyResult<Self> {
         Ok(Self {
@@ -133,7 +139,7 @@ impl AccelErrorModel {
         self.inner.gravity_error_mps2()
     }
 
-    /// δa_p of eq. (3), m/s².
+    /// The predictable error δa_p of eq. (3), m/s² (`temp_k` default: reference).
     #[pyo3(signature = (accel_true_mps2 = 0.0, temp_k = None))]
     fn delta_a_p_mps2(&self, accel_true_mps2: f64, temp_k: Option<f64>) -> f64 {
         self.inner.delta_a_p_mps2(
@@ -142,7 +148,10 @@ impl AccelErrorModel {
         )
     }
 
-    /// Forward model: measured acceleration at nominal sensitivity, m/s².
+    /// Forward model: the measured acceleration (m/s², nominal sensitivity).
+    ///
+    /// Raises:
+    ///     NonFiniteError, InvalidParameterError.
     #[pyo3(signature = (accel_true_mps2, *, cross_y_mps2 = 0.0, cross_z_mps2 = 0.0,
                         temp_k = None, w_mps2 = 0.0))]
     fn measure(
@@ -160,7 +169,10 @@ impl AccelErrorModel {
             .map_err(PyStrutErr)?)
     }
 
-    /// Inverse model (eq. 2/3): the corrected acceleration, m/s².
+    /// Inverse model (eq. 2/3): the pre-corrected acceleration, m/s².
+    ///
+    /// Raises:
+    ///     NonFiniteError, InvalidParameterError.
     #[pyo3(signature = (accel_meas_mps2, *, cross_y_mps2 = 0.0, cross_z_mps2 = 0.0,
                         temp_k = None, w_mps2 = 0.0))]
     fn correct(
@@ -178,7 +190,10 @@ impl AccelErrorModel {
             .map_err(PyStrutErr)?)
     }
 
-    /// [`correct`] over an array, all samples at the same conditions, `w = 0`.
+    /// `correct` of a whole series at the same conditions (`w = 0`).
+    ///
+    /// Raises:
+    ///     ShapeError, NonFiniteError, InvalidParameterError.
     #[pyo3(signature = (accel_meas_mps2, *, cross_y_mps2 = 0.0, cross_z_mps2 = 0.0,
                         temp_k = None))]
     fn correct_array<'py>(
@@ -200,7 +215,14 @@ impl AccelErrorModel {
     }
 }
 
-/// A bipolar n-bit ADC behind an accelerometer of nominal sensitivity (V per m/s²).
+/// A bipolar n-bit ADC (round to nearest) behind an accelerometer.
+///
+/// Arguments:
+///     bits: 1…31. v_centre_v, v_half_range_v: input range `centre ± half range`, V.
+///     sensitivity_v_per_mps2: sensor sensitivity, V per m/s² (non-zero).
+///
+/// Raises:
+///     InvalidParameterError.
 #[pyclass(name = "Adc", module = "strut_kf._native", frozen)]
 pub struct Adc {
     inner: sensors::Adc<f64>,
@@ -221,7 +243,7 @@ impl Adc {
                 .map_err(PyStrutErr)?,
         })
     }
-    /// The rig's 16-bit ±10 V DAQ behind a sensor of `sensitivity_v_per_mps2`.
+    /// The rig's 16-bit ±10 V DAQ (as assumed).
     #[staticmethod]
     fn paper_rig(sensitivity_v_per_mps2: f64) -> PyResult<Self> {
         Ok(Self {
@@ -243,7 +265,7 @@ impl Adc {
     fn step_v(&self) -> f64 {
         self.inner.step_v()
     }
-    /// σ of the quantisation error, m/s².
+    /// σ of the quantisation error, `step/√12`, m/s².
     #[getter]
     fn quantisation_noise_mps2(&self) -> f64 {
         self.inner.quantisation_noise_mps2()
@@ -253,12 +275,12 @@ impl Adc {
     fn range_mps2(&self) -> (f64, f64) {
         self.inner.range_mps2()
     }
-    /// `(code, saturated)` for an acceleration, m/s².
+    /// `(code, saturated)`. Raises: NonFiniteError.
     fn quantise_mps2(&self, accel_mps2: f64) -> PyResult<(i32, bool)> {
         let s = self.inner.quantise_mps2(accel_mps2).map_err(PyStrutErr)?;
         Ok((s.code, s.saturated))
     }
-    /// `(code, saturated)` for a voltage, V.
+    /// `(code, saturated)`. Raises: NonFiniteError.
     fn quantise_v(&self, volts: f64) -> PyResult<(i32, bool)> {
         let s = self.inner.quantise_v(volts).map_err(PyStrutErr)?;
         Ok((s.code, s.saturated))
@@ -267,13 +289,16 @@ impl Adc {
     fn code_to_mps2(&self, code: i32) -> f64 {
         self.inner.code_to_mps2(code)
     }
-    /// Quantise and reconstruct: `(accel_mps2, saturated)`.
+    /// Quantise and reconstruct: `(accel_mps2, saturated)`. Raises: NonFiniteError.
     fn sample_mps2(&self, accel_mps2: f64) -> PyResult<(f64, bool)> {
         Ok(self.inner.sample_mps2(accel_mps2).map_err(PyStrutErr)?)
     }
 }
 
-/// An incremental encoder on a ball-screw strut drive.
+/// An incremental encoder (round to nearest) on a ball-screw strut drive.
+///
+/// Raises:
+///     InvalidParameterError.
 #[pyclass(name = "Encoder", module = "strut_kf._native", frozen)]
 pub struct Encoder {
     inner: sensors::Encoder<f64>,
@@ -289,7 +314,7 @@ impl Encoder {
                 .map_err(PyStrutErr)?,
         })
     }
-    /// The paper's encoder: 500 ppr, 3:1, 5 mm pitch (3.33 µm a count).
+    /// 500 ppr, 3:1 belt, 5 mm pitch: 3.33 µm a count.
     #[staticmethod]
     fn paper_rig() -> Self {
         Self {
@@ -311,7 +336,7 @@ impl Encoder {
     fn counts_per_rev(&self) -> u64 {
         self.inner.counts_per_rev()
     }
-    /// The count for a position, m.
+    /// `round(position/step)`. Raises: NonFiniteError.
     fn count(&self, position_m: f64) -> PyResult<i64> {
         Ok(self.inner.count(position_m).map_err(PyStrutErr)?)
     }
@@ -319,7 +344,7 @@ impl Encoder {
     fn position_m(&self, count: i64) -> f64 {
         self.inner.position_m(count)
     }
-    /// Quantise and reconstruct a position, m.
+    /// Quantise and reconstruct a position, m. Raises: NonFiniteError.
     fn sample_m(&self, position_m: f64) -> PyResult<f64> {
         Ok(self.inner.sample_m(position_m).map_err(PyStrutErr)?)
     }
@@ -335,7 +360,18 @@ fn rule_of(rule: &str) -> PyResult<Rule> {
     }
 }
 
-/// Double integration (eq. 4–5): acceleration to `(velocity_mps, position_m)`.
+/// Double integration (eq. 4–5) on a uniform (`dt_s`) or timed (`t_s`) grid.
+///
+/// Arguments:
+///     rule: `"trapezoid"` or `"simpson"`.
+///     rest_indices: strictly increasing sample indices where velocity is reset to zero
+///         (zero-velocity updates).
+///
+/// Returns:
+///     `(velocity_mps, position_m)`.
+///
+/// Raises:
+///     InvalidParameterError, InvalidTimeStepError, NonFiniteError, ShapeError.
 #[pyfunction]
 #[pyo3(signature = (accel_mps2, *, dt_s = None, t_s = None, v0_mps = 0.0, p0_m = 0.0,
                     rule = "trapezoid", rest_indices = None))]
@@ -381,13 +417,25 @@ pub fn double_integrate<'py>(
     ))
 }
 
-/// σ of integrated white noise after `t_s`: `(sigma_velocity_mps, sigma_position_m)`.
+/// σ of integrated white noise after `t_s`: `(N·√t, N·√(t³/3))` (Fig. 4).
+///
+/// Arguments:
+///     vrw_mps2_per_rthz: the accelerometer's white-noise density (velocity random walk)
+///         `N`, m/s²/√Hz.
+///     t_s: integration time, s.
+///
+/// Returns:
+///     `(sigma_velocity_mps, sigma_position_m)`: σ of the once-integrated (velocity, m/s)
+///     and twice-integrated (position, m) noise after `t_s`.
 #[pyfunction]
 pub fn random_walk_sigma(vrw_mps2_per_rthz: f64, t_s: f64) -> (f64, f64) {
     integrate::random_walk_sigma_velocity_position(vrw_mps2_per_rthz, t_s)
 }
 
-/// Static segments `[(start, end), …]` by the moving-variance detector.
+/// Static segments `[start, end)` by the moving-variance detector.
+///
+/// Raises:
+///     InvalidParameterError, NotFoundError (no static segment).
 #[pyfunction]
 #[pyo3(signature = (accel_mps2, window, threshold_mps2_sq, min_len))]
 pub fn detect_static(
@@ -415,7 +463,10 @@ fn segments(segs: &[(usize, usize)]) -> Vec<Segment> {
         .collect()
 }
 
-/// Mean acceleration over static segments: `(value_mps2, std_unc_mps2, dof)`.
+/// Mean over static segments: `(value_mps2, std_unc_mps2, dof)`.
+///
+/// Raises:
+///     InvalidParameterError, TooShortError.
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts `segs` as an owned Vec.
 pub fn static_mean(
@@ -429,6 +480,9 @@ pub fn static_mean(
 }
 
 /// δa_p of eq. (3) from static segments: `(value_mps2, std_unc_mps2, dof)`.
+///
+/// Raises:
+///     InvalidParameterError, TooShortError.
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts `segs` as an owned Vec.
 pub fn delta_a_p_from_static(
@@ -447,8 +501,14 @@ fn est_tuple(e: &calibrate::Estimate) -> (f64, f64, usize) {
     (e.value, e.std_unc, e.dof)
 }
 
-/// Tumble calibration: dict of `scale_factor`, `bias_mps2`, `misalignment_rad` (each
-/// `(value, std_unc, dof)`) and `rms_residual_mps2`.
+/// Tumble calibration (≥ 4 positions).
+///
+/// Returns:
+///     dict `scale_factor`, `bias_mps2`, `misalignment_rad` (each
+///     `(value, std_unc, dof)`) and `rms_residual_mps2`.
+///
+/// Raises:
+///     LengthMismatchError, TooShortError, NotPositiveDefiniteError.
 #[pyfunction]
 #[pyo3(signature = (angles_rad, static_means_mps2, gravity_mps2 = 9.806_65))]
 pub fn fit_tumble<'py>(
@@ -473,8 +533,13 @@ pub fn fit_tumble<'py>(
     Ok(d)
 }
 
-/// Scale factor and offset against the encoder: dict of `scale_factor`, `offset_mps2` (each
-/// `(value, std_unc, dof)`) and `windows`.
+/// Scale factor and offset from a moving run against the encoder.
+///
+/// Returns:
+///     dict `scale_factor`, `offset_mps2` (each `(value, std_unc, dof)`), `windows`.
+///
+/// Raises:
+///     LengthMismatchError, InvalidTimeStepError, InvalidParameterError, TooShortError.
 #[pyfunction]
 pub fn fit_against_encoder<'py>(
     py: Python<'py>,
