@@ -39,7 +39,7 @@ def _demo(seeds: int, out: Path, preset: str, seed: int) -> int:
     out.mkdir(parents=True, exist_ok=True)
     run = strut_kf.simulate(preset, seed)
     paper = strut_kf.fuse(run, config="paper")
-    auto = strut_kf.fuse(run)
+    auto = strut_kf.fuse(run, smooth=True)
     print()
     print(strut_kf.format_table(
         {"KF paper": strut_kf.evaluate(paper, run), "auto forward": strut_kf.evaluate(auto, run)},

@@ -40,6 +40,7 @@ from strut_kf._types import (
 
 __all__ = [
     "reference_errors",
+    "rest_segments",
     "COUNTER_NAMES",
     "FLAG_INVALID_INPUT",
     "FLAG_REINITIALISED",
@@ -1580,3 +1581,9 @@ def precorrect(run: Run) -> tuple[Run, tuple[float, float]]:
     Raises:
         NotFoundError: the run has no segment at rest.
     """
+
+def rest_segments(
+    run: Run, window_s: float = 0.05, tolerance_m: float = 1e-6, min_len: int = 100
+) -> list[tuple[int, int]]:
+    """The accelerometer index ranges ``[start, end)`` where the strut stood still (the
+    encoder within ``tolerance_m`` for ``±window_s``), as ``strut calibrate`` finds them."""

@@ -1,13 +1,19 @@
 """Figures of the paper on the digital twin (matplotlib, an optional extra: ``strut-kf[plot]``).
 
-Each function returns the matplotlib ``Figure``; with ``path=`` it also saves it as PNG. The
-non-interactive Agg backend is used, so no display is needed. matplotlib is imported only when
-a function is called; without it the call raises ``ImportError`` saying what to install.
+Each function returns the matplotlib ``Figure``; with ``path=`` it also saves it as PNG, and
+with ``ax=`` it draws into axes you made (a notebook's subplot grid) and returns their figure.
+Without ``ax`` a bare ``Figure`` is drawn on the non-interactive Agg canvas, so no display is
+needed. matplotlib is imported only when a function is called; without it the call raises
+``ImportError`` saying what to install.
 
-- :func:`fig6`: raw inertial position, KF estimate and laser reference against time (Fig. 6).
-- :func:`fig7`: the velocity estimate for Q(0) = 100², 1², 0.01² with the true velocity (Fig. 7).
-- :func:`allan`: Allan deviation of the accelerometer, log-log, with the noise-term lines.
-- :func:`error_histograms`: histograms of the position and velocity errors of the estimate.
+- :func:`fig6`: raw inertial position, KF estimate and laser reference against time, and the
+  error with its ±2σ band (Fig. 6).
+- :func:`fig7`: the velocity estimate for Q(0) = 100², 1², 0.01² m²/s⁴ with the true velocity
+  (Fig. 7).
+- :func:`allan`: Allan deviation of the accelerometer at rest, log-log, with error bars and the
+  noise-term lines.
+- :func:`error_histograms`: histograms of the position and velocity errors of two methods
+  (forward against smoothed, or against the paper's filter), clipped to the bulk.
 """
 
 from __future__ import annotations
@@ -26,9 +32,11 @@ from strut_kf._native import (
     precorrect,
     q_sweep,
     reference_errors,
+    rest_segments,
 )
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 __all__ = ["allan", "error_histograms", "fig6", "fig7"]
@@ -49,6 +57,16 @@ def _figure(nrows: int = 1, ncols: int = 1, **kw: Any) -> tuple[Figure, Any]:
     fig = Figure(figsize=kw.pop("figsize", (8.0, 4.5)), layout="constrained")
     axes = fig.subplots(nrows, ncols, **kw)
     return fig, axes
+
+
+def _axes(ax: Any, n: int, **kw: Any) -> tuple[Figure, list[Any]]:
+    """The figure and ``n`` axes to draw in: the caller's ``ax`` (one Axes, or a sequence of
+    them; fewer than ``n`` leaves the last panels out), else a new figure of ``n`` rows."""
+    if ax is None:
+        fig, axes = _figure(n, 1, **kw)
+        return fig, list(np.atleast_1d(axes))
+    axes = list(np.atleast_1d(np.asarray(ax, dtype=object)))
+    return axes[0].figure, axes[:n]
 
 
 def _save(fig: Figure, path: Optional[_PathLike]) -> Figure:
@@ -86,6 +104,7 @@ def fig6(
     estimates: Optional[_Estimates] = None,
     *,
     raw_inertial: bool = True,
+    ax: Union[Axes, Sequence[Axes], None] = None,
     path: Optional[_PathLike] = None,
 ) -> Figure:
     """Fig. 6: raw inertial position, the KF estimate and the laser reference against time, and
@@ -95,65 +114,85 @@ def fig6(
     ``estimates`` is a :func:`strut_kf.fuse` result (default: ``fuse(run)``, ``auto``); the
     legend names its configuration. The y-limits follow the reference (the raw inertial
     position drifts off the axes rather than flattening the others); ``raw_inertial=False``
-    leaves it out.
+    leaves it out. ``ax``: one Axes (the position panel only) or two (position, error).
     """
     result = fuse(run) if estimates is None else estimates
     est = _cols(result)
     t0 = int(run.accel_t_ns[0]) if run.accel_t_ns.size else 0
-    fig, (ax, ax_err) = _figure(2, 1, sharex=True, figsize=(8.0, 6.0))
+    fig, axes = _axes(ax, 2, sharex=True, figsize=(8.0, 6.0))
+    pos_ax = axes[0]
+    err_ax = axes[1] if len(axes) > 1 else None
     if raw_inertial:
         raw = inertial_only(run)
         raw_mm = np.asarray(raw["position_m"], dtype=np.float64) * 1e3
-        ax.plot(_t_s(raw["t_ns"], t0), raw_mm, label="raw inertial", lw=1)
+        pos_ax.plot(_t_s(raw["t_ns"], t0), raw_mm, label="raw inertial", lw=1, color="tab:gray")
     t = _t_s(est["t_ns"], t0)
-    ax.plot(t, est["position_m"] * 1e3, label=f"KF estimate ({_label(result)})", lw=1)
+    pos_ax.plot(t, est["position_m"] * 1e3, label=f"KF estimate ({_label(result)})", lw=1,
+                color="tab:blue")
     if run.reference_t_ns is not None and run.reference_position_m is not None:
-        ref_t = run.reference_t_ns
         ref_mm = run.reference_position_m * 1e3
-        ax.plot(_t_s(ref_t, t0), ref_mm, "--", label="laser reference", lw=1)
+        pos_ax.plot(_t_s(run.reference_t_ns, t0), ref_mm, "--", label="laser reference", lw=1,
+                    color="black")
         lo, hi = float(np.nanmin(ref_mm)), float(np.nanmax(ref_mm))
         pad = 0.1 * max(hi - lo, 1e-3)
-        ax.set_ylim(lo - pad, hi + pad)
-        err = _errors(run, est, "position_m")
-        ok = np.isfinite(err)
-        ax_err.plot(t, err * 1e6, lw=0.8, label="error")
-        if ok.any():
-            mean = float(np.mean(err[ok]))
-            two_sigma = 2.0 * np.asarray(est["sigma_position_m"])
-            ax_err.fill_between(
-                t, (mean - two_sigma) * 1e6, (mean + two_sigma) * 1e6, where=ok, alpha=0.25,
-                color="tab:orange", label="±2σ reported (about the mean error)",
-            )
-            inside = float(np.mean(np.abs(err[ok] - mean) <= two_sigma[ok]))
-            ax_err.set_title(f"{100.0 * inside:.1f} % of the errors within ±2σ", fontsize="small")
-            ax_err.legend(loc="best", fontsize="small")
-    ax.set_ylabel("strut extension (mm)")
-    ax.set_title("Fig. 6: position — raw inertial, Kalman filter, laser")
-    ax.legend(loc="best")
-    ax_err.set_ylabel("KF − laser (µm)")
-    ax_err.set_xlabel("time (s)")
+        pos_ax.set_ylim(lo - pad, hi + pad)
+        if err_ax is not None:
+            err = _errors(run, est, "position_m")
+            ok = np.isfinite(err)
+            err_ax.plot(t, err * 1e6, lw=0.8, label="KF − laser", color="tab:blue")
+            if ok.any():
+                mean = float(np.mean(err[ok]))
+                two_sigma = 2.0 * np.asarray(est["sigma_position_m"])
+                err_ax.fill_between(
+                    t, (mean - two_sigma) * 1e6, (mean + two_sigma) * 1e6, where=ok,
+                    alpha=0.25, color="tab:orange", label="±2σ reported (about the mean error)",
+                )
+                inside = float(np.mean(np.abs(err[ok] - mean) <= two_sigma[ok]))
+                err_ax.set_title(f"{100.0 * inside:.1f} % of the errors within ±2σ",
+                                 fontsize="small")
+                err_ax.legend(loc="best", fontsize="small")
+    pos_ax.set_ylabel("strut extension (mm)")
+    pos_ax.set_title("Fig. 6: position — raw inertial, Kalman filter, laser")
+    pos_ax.legend(loc="best")
+    if err_ax is not None:
+        err_ax.set_ylabel("KF − laser (µm)")
+        err_ax.set_xlabel("time (s)")
+    else:
+        pos_ax.set_xlabel("time (s)")
     return _save(fig, path)
+
+
+# Line styles that stay apart in colour, in grey print and for colour-blind readers.
+_STYLES = [
+    {"color": "tab:blue", "ls": "-", "lw": 1.6},
+    {"color": "tab:orange", "ls": "--", "lw": 1.4},
+    {"color": "tab:green", "ls": ":", "lw": 1.8},
+    {"color": "tab:purple", "ls": "-.", "lw": 1.4},
+]
 
 
 def fig7(
     run: Run,
     q0s: Sequence[float] = (1e4, 1.0, 1e-4),
     *,
+    ax: Optional[Axes] = None,
     path: Optional[_PathLike] = None,
 ) -> Figure:
     """Fig. 7: the paper's filter's velocity for each ``Q(0)`` of ``q0s`` (m²/s⁴; the paper's
-    100², 1², 0.01² by default), with the true velocity. Needs a run with truth."""
+    100², 1², 0.01² by default), with the true velocity, each curve in its own colour and line
+    style. Needs a run with truth."""
     sw = q_sweep(run, list(q0s))
     t = _t_s(sw["t_ns"], int(sw["t_ns"][0]) if sw["t_ns"].size else 0)
-    fig, ax = _figure()
+    fig, (ax_,) = _axes(ax, 1)
     n = min(t.size, sw["velocity_mps"].shape[1])
-    for q0, v in zip(sw["q0s"], sw["velocity_mps"]):
-        ax.plot(t[:n], v[:n] * 1e3, lw=0.8, label=f"Q(0) = {np.sqrt(q0):g}²")
-    ax.plot(t, sw["true_velocity_mps"] * 1e3, "k--", lw=1, label="truth")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("velocity (mm/s)")
-    ax.set_title("Fig. 7: velocity estimate for different Q")
-    ax.legend(loc="best")
+    ax_.plot(t, sw["true_velocity_mps"] * 1e3, color="black", lw=3.0, alpha=0.3, label="truth")
+    for k, (q0, v) in enumerate(zip(sw["q0s"], sw["velocity_mps"])):
+        style = _STYLES[k % len(_STYLES)]
+        ax_.plot(t[:n], v[:n] * 1e3, label=f"Q(0) = {np.sqrt(q0):g}² = {q0:g} m²/s⁴", **style)
+    ax_.set_xlabel("time (s)")
+    ax_.set_ylabel("velocity (mm/s)")
+    ax_.set_title("Fig. 7: velocity estimate of the paper's filter for different Q(0)")
+    ax_.legend(loc="best")
     return _save(fig, path)
 
 
@@ -161,77 +200,137 @@ def allan(
     samples: Union[Run, np.ndarray],
     rate_hz: Optional[float] = None,
     *,
+    ax: Optional[Axes] = None,
     path: Optional[_PathLike] = None,
 ) -> Figure:
-    """Overlapping Allan deviation, log-log, with the IEEE Std 952 noise-term lines
-    (velocity random walk slope −½ through τ = 1 s, bias instability flat at 0.664·B,
-    rate random walk slope +½ through τ = 3 s) of :func:`strut_kf.allan_analysis`.
+    """Overlapping Allan deviation, log-log, with its 1-σ error bars (``adev_err``) and the
+    IEEE Std 952 noise-term lines (velocity random walk slope −½ through τ = 1 s, bias
+    instability flat at 0.664·B, rate random walk slope +½ through τ = 3 s) of
+    :func:`strut_kf.allan_analysis`.
 
-    ``samples`` is an accelerometer series (m/s²) with its ``rate_hz``, or a ``Run`` (its
-    valid samples; the rate from the median sample interval).
+    ``samples`` is an accelerometer series (m/s²) with its ``rate_hz``, or a ``Run``: then only
+    its longest segment at rest (:func:`strut_kf.rest_segments`, the encoder still) is used, so
+    the motion does not bend the curve, and the rate is the median sample interval's.
+
+    Raises:
+        TypeError: an array without ``rate_hz``. ValueError: a run that never rests.
     """
+    where = ""
     if isinstance(samples, Run):
-        ok = samples.accel_valid
-        x = samples.accel_mps2[ok]
+        segs = rest_segments(samples)
+        if not segs:
+            raise ValueError("allan(run): the run never rests (encoder still within 1 µm for "
+                             "±50 ms); record the rig standing still (simulate --static-s)")
+        lo, hi = max(segs, key=lambda s: s[1] - s[0])
+        x = samples.accel_mps2[lo:hi]
         if rate_hz is None:
-            rate_hz = 1e9 / float(np.median(np.diff(samples.accel_t_ns.astype(np.int64))))
+            rate_hz = 1e9 / float(np.median(np.diff(samples.accel_t_ns)))
+        where = f" at rest ({hi - lo} samples, {(hi - lo) / rate_hz:.1f} s)"
     else:
         x = np.asarray(samples, dtype=float)
     if rate_hz is None:
         raise TypeError("allan() needs rate_hz with a sample array")
     res = allan_analysis(x, rate_hz)
     taus, adev = np.asarray(res["taus"]), np.asarray(res["adev"])
-    fig, ax = _figure()
-    ax.loglog(taus, adev, "o-", ms=3, label="Allan deviation")
+    err = np.asarray(res["adev_err"])
+    fig, (ax_,) = _axes(ax, 1)
+    ax_.errorbar(taus, adev, yerr=err, fmt="o-", ms=3, capsize=2, lw=1, color="tab:blue",
+                 label="Allan deviation (±1σ)")
+    ax_.set_xscale("log")
+    ax_.set_yscale("log")
     terms: dict[str, Any] = res["terms"]  # type: ignore[assignment]
-    line: dict[str, Callable[[float], Any]] = {
-        "velocity_random_walk": lambda v: v / np.sqrt(taus),
-        "bias_instability": lambda v: np.full_like(taus, 0.664 * v),
-        "rate_random_walk": lambda v: v * np.sqrt(taus / 3.0),
+    line: dict[str, tuple[Callable[[float], Any], str]] = {
+        "velocity_random_walk": (lambda v: v / np.sqrt(taus), "tab:orange"),
+        "bias_instability": (lambda v: np.full_like(taus, 0.664 * v), "tab:green"),
+        "rate_random_walk": (lambda v: v * np.sqrt(taus / 3.0), "tab:red"),
     }
-    for name, f in line.items():
+    for name, (f, colour) in line.items():
         term = terms.get(name)
         if term is not None:
-            ax.loglog(taus, f(term["value"]), "--", lw=1,
-                      label=f"{name.replace('_', ' ')} {term['value']:.3g} {term['unit']}")
-    ax.set_xlabel("τ (s)")
-    ax.set_ylabel("σ(τ) (m/s²)")
-    ax.set_title("Allan deviation of the accelerometer")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+            ax_.plot(taus, f(term["value"]), "--", lw=1, color=colour,
+                     label=f"{name.replace('_', ' ')} {term['value']:.3g} {term['unit']}")
+    ax_.set_xlabel("τ (s)")
+    ax_.set_ylabel("σ(τ) (m/s²)")
+    ax_.set_title(f"Allan deviation of the accelerometer{where}")
+    ax_.grid(True, which="both", alpha=0.3)
+    ax_.legend(loc="best", fontsize="small")
     return _save(fig, path)
+
+
+def _clipped_hist(ax: Any, series: list[tuple[str, np.ndarray, str]], bins: int,
+                  bulk: float, unit: str) -> None:
+    """Histograms of ``series`` (label, values, colour) on one axis clipped to the central
+    ``bulk`` fraction of all values; each label counts the values beyond the axis."""
+    finite = [v[np.isfinite(v)] for _, v, _ in series]
+    everything = np.concatenate(finite) if finite else np.zeros(0)
+    if everything.size == 0:
+        return
+    tail = 50.0 * (1.0 - bulk)
+    lo, hi = np.percentile(everything, [tail, 100.0 - tail])
+    if not hi > lo:
+        lo, hi = lo - 1.0, hi + 1.0
+    edges = np.linspace(lo, hi, bins + 1)
+    for (name, _, colour), v in zip(series, finite):
+        out = int(np.sum((v < lo) | (v > hi)))
+        label = (f"{name}: σ {np.std(v):.3g} {unit}"
+                 + (f", {out} of {v.size} beyond the axis" if out else ""))
+        inside = v[(v >= lo) & (v <= hi)]
+        ax.hist(inside, bins=edges, histtype="stepfilled", alpha=0.35, color=colour)
+        ax.hist(inside, bins=edges, histtype="step", lw=1.5, color=colour, label=label)
+    ax.set_xlim(lo, hi)
+    ax.legend(loc="upper right", fontsize="small")
 
 
 def error_histograms(
     run: Run,
     estimates: Optional[_Estimates] = None,
     *,
+    compare: str = "smoothed",
     bins: int = 60,
+    bulk: float = 0.99,
+    ax: Optional[Sequence[Axes]] = None,
     path: Optional[_PathLike] = None,
 ) -> Figure:
     """Histograms of the position error against the laser reference (µm) and of the velocity
-    error against the truth (mm/s) of ``estimates`` (default ``fuse(run)``, ``auto``); the
-    pre-corrected paper filter's errors are drawn beside them for comparison."""
-    result = fuse(run) if estimates is None else estimates
-    est = _cols(result)
-    pre = fuse(precorrect(run)[0], config="paper").estimates
-    fig, (ax_p, ax_v) = _figure(1, 2, figsize=(9.0, 4.0))
-    t = est["t_ns"].astype(float)
+    error against the truth (mm/s) of two methods, both through the project's one reference
+    interpolator (:func:`strut_kf.reference_errors`).
+
+    ``compare="smoothed"`` (default) draws the forward filter against its RTS smoothing, both
+    from ``estimates`` (default ``fuse(run, smooth=True)``, ``auto``; a result without
+    ``smoothed_*`` columns raises ``ValueError``); ``compare="paper"`` draws ``estimates`` against
+    the paper's filter on the pre-corrected run. The legend names each method and its
+    configuration, with its σ. The axes show the central ``bulk`` fraction of the errors (99 %),
+    and each label counts the errors beyond them. ``ax``: two Axes (position, velocity).
+    """
+    if compare not in ("smoothed", "paper"):
+        raise ValueError(f"compare must be 'smoothed' or 'paper', got {compare!r}")
+    if estimates is None:
+        estimates = fuse(run, smooth=compare == "smoothed")
+    est = _cols(estimates)
+    name = _label(estimates)
+    if compare == "smoothed":
+        if "smoothed_position_m" not in est:
+            raise ValueError("error_histograms(compare='smoothed') needs a result of "
+                             "fuse(run, smooth=True), or compare='paper'")
+        methods = [(f"forward ({name})", est, "", "tab:blue"),
+                   (f"RTS-smoothed ({name})", est, "smoothed_", "tab:orange")]
+    else:
+        pre = fuse(precorrect(run)[0], config="paper").estimates
+        methods = [(f"forward ({name})", est, "", "tab:blue"),
+                   ("paper's filter, pre-corrected", pre, "", "tab:red")]
+    if ax is None:
+        fig, (ax_p, ax_v) = _figure(1, 2, figsize=(10.0, 4.0))
+    else:
+        fig, (ax_p, ax_v) = _axes(ax, 2)
     if run.reference_t_ns is not None:
-        e_est, e_pre = _errors(run, est, "position_m"), _errors(run, pre, "position_m")
-        ax_p.hist(e_est[np.isfinite(e_est)] * 1e6, bins=bins, alpha=0.6, label=_label(result))
-        ax_p.hist(e_pre[np.isfinite(e_pre)] * 1e6, bins=bins, alpha=0.6,
-                  label="paper, pre-corrected")
-        ax_p.legend(loc="best")
-    ax_p.set_xlabel("position error (µm)")
-    ax_p.set_ylabel("samples")
+        _clipped_hist(ax_p, [(m, _errors(run, e, p + "position_m") * 1e6, c)
+                             for m, e, p, c in methods], bins, bulk, "µm")
+    ax_p.set_xlabel("position error against the laser (µm)")
+    ax_p.set_ylabel("estimates")
     if run.truth_t_ns is not None and run.truth_velocity_mps is not None:
-        tv = np.interp(np.asarray(t, dtype=np.float64), run.truth_t_ns.astype(float),
-                       run.truth_velocity_mps)
-        ax_v.hist((est["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6, label=_label(result))
-        ax_v.hist((pre["velocity_mps"] - tv) * 1e3, bins=bins, alpha=0.6,
-                  label="paper, pre-corrected")
-        ax_v.legend(loc="best")
-    ax_v.set_xlabel("velocity error (mm/s)")
-    fig.suptitle("Error histograms")
+        tt, tv = run.truth_t_ns, run.truth_velocity_mps
+        _clipped_hist(ax_v, [(m, reference_errors(e["t_ns"], e[p + "velocity_mps"], tt, tv)
+                              * 1e3, c) for m, e, p, c in methods], bins, bulk, "mm/s")
+    ax_v.set_xlabel("velocity error against the truth (mm/s)")
+    fig.suptitle(f"Error histograms: {methods[0][0]} against {methods[1][0]}")
     return _save(fig, path)

@@ -280,3 +280,30 @@ pub fn precorrect(run: &Run) -> PyResult<(Run, (f64, f64))> {
         (est.value, est.std_unc),
     ))
 }
+
+/// The accelerometer samples taken while the strut stood still (`strut_eval::rest_segments`,
+/// what `strut calibrate` and the pre-correction use): the encoder moved by at most
+/// `tolerance_m` within `±window_s` of the sample, and the sample is valid.
+///
+/// Arguments:
+///     run: the Run.
+///     window_s: half-width of the window the encoder must be still in, s.
+///     tolerance_m: most encoder movement that counts as still, m.
+///     min_len: fewest accelerometer samples a segment must hold.
+///
+/// Returns:
+///     list of `(start, end)` index ranges `[start, end)` of the accelerometer stream, in
+///     time order (empty when the run never rests).
+#[pyfunction]
+#[pyo3(signature = (run, window_s = 0.05, tolerance_m = 1e-6, min_len = 100))]
+pub fn rest_segments(
+    run: &Run,
+    window_s: f64,
+    tolerance_m: f64,
+    min_len: usize,
+) -> Vec<(usize, usize)> {
+    strut_eval::rest_segments(&run.inner, window_s, tolerance_m, min_len)
+        .into_iter()
+        .map(|s| (s.start, s.end))
+        .collect()
+}

@@ -35,7 +35,9 @@ mod _native {
     #[pymodule_export]
     use crate::config::{load_config, save_config};
     #[pymodule_export]
-    use crate::eval::{PaperTable, inertial_only, paper_table, precorrect, q_sweep, twin_best};
+    use crate::eval::{
+        PaperTable, inertial_only, paper_table, precorrect, q_sweep, rest_segments, twin_best,
+    };
     #[pymodule_export]
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse, reference_errors};
     #[pymodule_export]
