@@ -55,3 +55,31 @@ def test_allan_errors(rng):
         strut_kf.allan_deviation(rng.standard_normal(10), 1.0, taus=[-1.0])
     with pytest.raises(strut_kf.ShapeError):
         strut_kf.allan_deviation(np.zeros((3, 3)), 1.0)
+
+
+def test_allan_analysis_reads_no_term_off_a_few_scattered_clusters():
+    """White noise has one term, N. Reading every point (min_clusters=1) the longest τ, with two
+    or three clusters, could show a spurious slope; with the default (10 clusters) no term is
+    read there, and the analysis says which τ it left out."""
+    rate = 1000.0
+    spurious = 0
+    for seed in range(8):
+        y = 0.3 * np.random.default_rng(seed).standard_normal(20_000)
+        strict = strut_kf.allan_analysis(y, rate)
+        loose = strut_kf.allan_analysis(y, rate, min_clusters=1)
+        np.testing.assert_array_equal(strict["adev"], loose["adev"])  # same points
+        clusters = np.asarray(strict["clusters"])
+        dropped = np.asarray(strict["dropped_taus"])
+        np.testing.assert_array_equal(dropped, np.asarray(strict["taus"])[clusters < 10])
+        assert dropped.size > 0 and np.asarray(loose["dropped_taus"]).size == 0
+        for name, term in strict["terms"].items():
+            if term is not None:
+                assert term["tau_s"] < dropped.min(), name
+        assert strict["terms"]["velocity_random_walk"] is not None
+        spurious += loose["terms"]["quantisation"] is not None
+        assert [k for k, t in strict["terms"].items() if t is not None] == ["velocity_random_walk"]
+    assert spurious > 0  # reading every point finds a 'quantisation' term in white noise
+    # Requested taus longer than the record are named, not dropped silently.
+    res = strut_kf.allan_analysis(0.3 * np.random.default_rng(0).standard_normal(2000), rate,
+                                  taus=[0.001, 0.01, 0.1, 5.0])
+    np.testing.assert_array_equal(res["unused_taus"], [5.0])

@@ -738,18 +738,24 @@ def allan_deviation(
     """
 
 def allan_analysis(
-    samples: ArrayLike, rate_hz: float, taus: Optional[ArrayLike] = None
+    samples: ArrayLike,
+    rate_hz: float,
+    taus: Optional[ArrayLike] = None,
+    *,
+    min_clusters: int = 10,
 ) -> dict[str, object]:
-    """Allan points and the IEEE Std 952 noise terms read off them.
+    """Allan points and the IEEE Std 952 noise terms read off them; a term is read only off
+    points with at least ``min_clusters`` independent clusters ``n // m``.
 
     Returns:
-        dict with arrays ``taus``, ``adev``, ``adev_err``, ``m``, ``n`` and ``terms``: a dict
-        ``quantisation``, ``velocity_random_walk``, ``bias_instability``,
-        ``rate_random_walk``, each ``None`` or a dict ``value``, ``ci68``, ``ci95``,
-        ``tau_s``, ``unit``.
+        dict with arrays ``taus``, ``adev``, ``adev_err``, ``m``, ``n``, ``clusters``,
+        ``dropped_taus`` (too few clusters: not used for the terms), ``unused_taus``
+        (requested τ the record cannot hold) and ``terms``: a dict ``quantisation``,
+        ``velocity_random_walk``, ``bias_instability``, ``rate_random_walk``, each ``None``
+        or a dict ``value``, ``ci68``, ``ci95``, ``tau_s``, ``unit``.
 
     Raises:
-        As :func:`allan_deviation`; TooShortError when fewer than 2 points result.
+        As :func:`allan_deviation`.
     """
 
 @final

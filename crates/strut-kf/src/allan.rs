@@ -467,6 +467,40 @@ pub fn fit_noise_terms(points: &[AdevPoint], n_samples: usize) -> Result<NoiseTe
     })
 }
 
+/// The fewest independent clusters `⌊n_samples / m⌋` an Allan point needs before
+/// [`fit_noise_terms_min_clusters`] reads a term off it, by default (Python's
+/// `allan_analysis`): with fewer, a point's σ is scattered by tens of percent (its 1-σ
+/// interval widens as `1/√clusters`), and a slope between two such points is noise.
+pub const MIN_INDEPENDENT_CLUSTERS: usize = 10;
+
+/// [`fit_noise_terms`] on the points (a prefix of `points`, in increasing τ) that hold at least
+/// `min_clusters` independent clusters `⌊n_samples / m⌋`; a term is never read off a point
+/// with fewer. Returns the terms and how many points were used: the points from that index
+/// on were dropped. With fewer than two points left every term is `None`.
+///
+/// # Errors
+/// As [`fit_noise_terms`] for the points it uses.
+pub fn fit_noise_terms_min_clusters(
+    points: &[AdevPoint],
+    n_samples: usize,
+    min_clusters: usize,
+) -> Result<(NoiseTerms, usize)> {
+    let used = points
+        .iter()
+        .take_while(|p| n_samples / p.m.max(1) >= min_clusters)
+        .count();
+    if used < 2 {
+        let none = NoiseTerms {
+            quantisation: None,
+            velocity_random_walk: None,
+            bias_instability: None,
+            rate_random_walk: None,
+        };
+        return Ok((none, used));
+    }
+    fit_noise_terms(&points[..used], n_samples).map(|t| (t, used))
+}
+
 #[cfg(test)]
 #[allow(clippy::float_cmp)] // rounding results are exact integers
 mod tests {

@@ -192,25 +192,51 @@ pub fn allan_deviation<'py>(
     ))
 }
 
+const _: () = assert!(strut_kf::allan::MIN_INDEPENDENT_CLUSTERS == 10);
+
 /// Allan points and the IEEE Std 952 noise terms read off them.
 ///
+/// A term is read only off points with at least `min_clusters` independent clusters
+/// (`⌊n / m⌋`; `strut_kf::allan::fit_noise_terms_min_clusters`): at longer τ the curve
+/// scatters and a "slope" there is noise. Those points stay in `taus`/`adev` but are listed
+/// under `dropped_taus`; requested τ that the record cannot hold (longer than half the
+/// record, or rounding to the same m) are listed under `unused_taus`.
+///
+/// Arguments:
+///     samples: frequency-type series (e.g. acceleration, m/s²), `(n,)`, finite.
+///     rate_hz: sample rate, Hz.
+///     taus: averaging times, s, or None for octaves.
+///     min_clusters: fewest independent clusters a point needs to read a term off it
+///         (default `strut_kf::allan::MIN_INDEPENDENT_CLUSTERS`, 10; 1 uses every point).
+///
 /// Returns:
-///     dict with arrays `taus`, `adev`, `adev_err`, `m`, `n` and `terms`: a dict
-///     `quantisation`, `velocity_random_walk`, `bias_instability`,
-///     `rate_random_walk`, each `None` or a dict `value`, `ci68`, `ci95`,
+///     dict with arrays `taus`, `adev`, `adev_err`, `m`, `n`, `clusters`, `dropped_taus`
+///     (points with too few clusters, not used for the terms), `unused_taus` (requested τ
+///     with no point) and `terms`: a dict `quantisation`, `velocity_random_walk`,
+///     `bias_instability`, `rate_random_walk`, each None or a dict `value`, `ci68`, `ci95`,
 ///     `tau_s`, `unit`.
 ///
 /// Raises:
-///     As `allan_deviation`; TooShortError when fewer than 2 points result.
+///     As `allan_deviation`.
 #[pyfunction]
-#[pyo3(signature = (samples, rate_hz, taus = None))]
+// A literal, so that `help()` shows the default (pyo3 shows `...` for a path); the core's
+// constant is checked against it at compile time below.
+#[pyo3(signature = (samples, rate_hz, taus = None, *, min_clusters = 10))]
 pub fn allan_analysis<'py>(
     py: Python<'py>,
     samples: &Bound<'py, PyAny>,
     rate_hz: f64,
     taus: Option<&Bound<'py, PyAny>>,
+    min_clusters: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let n_samples = array(samples, "samples")?.series("samples")?.len();
+    let requested: Option<Vec<f64>> = match taus {
+        Some(t) if !t.is_none() => {
+            let a = array(t, "taus")?;
+            Some(a.data)
+        }
+        _ => None,
+    };
     let pts = oadev_points(py, samples, rate_hz, taus)?;
     let d = PyDict::new(py);
     let col = |f: fn(&allan::AdevPoint) -> f64| -> Vec<f64> { pts.iter().map(f).collect() };
@@ -224,7 +250,27 @@ pub fn allan_analysis<'py>(
     let n: Vec<u64> = pts.iter().map(|p| p.n as u64).collect();
     d.set_item("m", Array1::from(m).into_pyarray(py))?;
     d.set_item("n", Array1::from(n).into_pyarray(py))?;
-    let terms = allan::fit_noise_terms(&pts, n_samples).map_err(PyStrutErr)?;
+    let clusters: Vec<u64> = pts
+        .iter()
+        .map(|p| (n_samples / p.m.max(1)) as u64)
+        .collect();
+    d.set_item("clusters", Array1::from(clusters).into_pyarray(py))?;
+    let (terms, used) =
+        allan::fit_noise_terms_min_clusters(&pts, n_samples, min_clusters).map_err(PyStrutErr)?;
+    d.set_item(
+        "dropped_taus",
+        Array1::from(pts[used..].iter().map(|p| p.tau_s).collect::<Vec<f64>>()).into_pyarray(py),
+    )?;
+    // A requested τ has a point when it rounds to that point's m (as the core rounds it).
+    let unused: Vec<f64> = requested
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|t| {
+            !pts.iter()
+                .any(|p| ((t * rate_hz).round_ties_even() - p.m as f64).abs() < 0.5)
+        })
+        .collect();
+    d.set_item("unused_taus", Array1::from(unused).into_pyarray(py))?;
     let td = PyDict::new(py);
     for (name, term) in [
         ("quantisation", terms.quantisation),

@@ -12,8 +12,8 @@
 
 use strut_kf::Error;
 use strut_kf::allan::{
-    AdevPoint, BIAS_INSTABILITY_FACTOR, Taus, fit_noise_terms, oadev, oadev_freq_into,
-    oadev_phase_m,
+    AdevPoint, BIAS_INSTABILITY_FACTOR, MIN_INDEPENDENT_CLUSTERS, Taus, fit_noise_terms,
+    fit_noise_terms_min_clusters, oadev, oadev_freq_into, oadev_phase_m,
 };
 
 const SEEDS: u64 = 100;
@@ -188,4 +188,35 @@ fn bad_input_is_an_error() {
     assert!(r.iter().all(|p| p.adev == 0.0));
     assert!(fit_noise_terms(&r, y.len()).is_err());
     assert!(fit_noise_terms(&r[..1], y.len()).is_err());
+}
+
+#[test]
+fn min_clusters_drops_the_scattered_long_tau_points() {
+    let y: Vec<f64> = (0..20_000u64)
+        .map(|i| {
+            // A deterministic white-ish sequence (xorshift), zero mean.
+            let mut x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0xD1B5_4A32_D192_ED03;
+            x ^= x >> 33;
+            x = x.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+            x ^= x >> 33;
+            (x as f64 / u64::MAX as f64) - 0.5
+        })
+        .collect();
+    let pts = oadev(&y, 1000.0, Taus::Octave).unwrap();
+    let (_, used) = fit_noise_terms_min_clusters(&pts, y.len(), MIN_INDEPENDENT_CLUSTERS).unwrap();
+    assert!(used < pts.len());
+    assert!(
+        pts[..used]
+            .iter()
+            .all(|p| y.len() / p.m >= MIN_INDEPENDENT_CLUSTERS)
+    );
+    assert!(y.len() / pts[used].m < MIN_INDEPENDENT_CLUSTERS);
+    // One cluster a point: every point, as fit_noise_terms.
+    let (all, used_all) = fit_noise_terms_min_clusters(&pts, y.len(), 1).unwrap();
+    assert_eq!(used_all, pts.len());
+    assert_eq!(all, fit_noise_terms(&pts, y.len()).unwrap());
+    // Too few points left: no term, no error.
+    let (none, k) = fit_noise_terms_min_clusters(&pts, y.len(), y.len() + 1).unwrap();
+    assert_eq!(k, 0);
+    assert!(none.velocity_random_walk.is_none() && none.quantisation.is_none());
 }
