@@ -244,3 +244,17 @@ def test_fuse_json_report_of_the_cli_still_matches(tmp_path):
                            "paper", "--json").stdout)
     res = strut_kf.fuse(strut_kf.read_run(path), config="paper")
     assert res.report["counters"] == out["counters"]
+
+
+# -- progress on long work ---------------------------------------------------------------------
+
+def test_paper_table_reports_progress_to_a_callback_and_a_bar(capsys):
+    seen: list[tuple[int, int]] = []
+    table = strut_kf.paper_table("gao2007", 3,
+                                 progress=lambda done, total: seen.append((done, total)))
+    assert sorted(seen) == [(1, 3), (2, 3), (3, 3)]
+    quiet = strut_kf.paper_table("gao2007", 3)
+    assert str(quiet) == str(table)  # progress changes nothing computed
+    pytest.importorskip("tqdm")
+    strut_kf.paper_table("gao2007", 2, progress=True)
+    assert "2/2" in capsys.readouterr().err

@@ -21,7 +21,7 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
 """
 
 import os
-from typing import Any, Iterator, Optional, Sequence, Union, overload
+from typing import Any, Callable, Iterator, Optional, Sequence, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -1527,6 +1527,7 @@ def paper_table(
     seeds: Union[int, Sequence[int], None] = None,
     *,
     calibration_seed: int = 1000,
+    progress: Union[bool, Callable[[int, int], object], None] = None,
 ) -> PaperTable:
     """The paper's table (Sec. IV) on the twin: raw / pre-corrected inertial, encoder only,
     the paper's KF on raw and pre-corrected data, the project's best forward and smoothed
@@ -1536,6 +1537,8 @@ def paper_table(
         preset: the twin's preset.
         seeds: a number ``N`` (seeds ``0..N-1``, default 20) or the list of seeds.
         calibration_seed: seed of the run the best filters are tuned on (not evaluated).
+        progress: ``True`` for a bar over the seeds (tqdm when installed, else stderr lines),
+            or a callable ``progress(done, total)`` (called from worker threads).
 
     Returns:
         The table.

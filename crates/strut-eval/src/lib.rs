@@ -587,21 +587,40 @@ pub struct PaperTable {
 /// # Errors
 /// As the steps; [`EvalError::Missing`] for an empty seed list.
 pub fn paper_table(sim: &SimConfig, seeds: &[u64], calibration_seed: u64) -> Result<PaperTable> {
+    paper_table_with_progress(sim, seeds, calibration_seed, &|_, _| {})
+}
+
+/// [`paper_table`], calling `progress(done, total)` from the worker threads after each seed is
+/// evaluated (`total = seeds.len()`; the tuning of the best filters before them is not counted).
+///
+/// # Errors
+/// As [`paper_table`].
+pub fn paper_table_with_progress(
+    sim: &SimConfig,
+    seeds: &[u64],
+    calibration_seed: u64,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<PaperTable> {
     if seeds.is_empty() {
         return Err(EvalError::Missing("seed to evaluate"));
     }
     let (best, best_smooth) = twin_best(sim, calibration_seed)?;
     let threads = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
     let chunk = seeds.len().div_ceil(threads);
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<Result<[Accuracy; 7]>> = std::thread::scope(|s| {
         let handles: Vec<_> = seeds
             .chunks(chunk)
             .map(|part| {
+                let done = &done;
                 s.spawn(move || {
                     part.iter()
                         .map(|&seed| {
                             let run = strut_sim::simulate(sim, seed)?;
-                            evaluate_run(&run, &best, &best_smooth)
+                            let acc = evaluate_run(&run, &best, &best_smooth);
+                            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                            progress(n, seeds.len());
+                            acc
                         })
                         .collect::<Vec<_>>()
                 })

@@ -163,6 +163,9 @@ impl PaperTable {
 ///     preset: the twin's preset.
 ///     seeds: a number `N` (seeds `0..N-1`, default 20) or the list of seeds.
 ///     calibration_seed: seed of the run the best filters are tuned on (not evaluated).
+///     progress: True for a progress bar over the seeds (tqdm when it is installed, else a
+///         line on stderr every second), or a callable `progress(done, total)` called after
+///         each seed (from worker threads); None or False for silence.
 ///
 /// Returns:
 ///     The table.
@@ -170,12 +173,14 @@ impl PaperTable {
 /// Raises:
 ///     InvalidParameterError: unknown preset. NotFoundError: no seed.
 #[pyfunction]
-#[pyo3(signature = (preset = "gao2007", seeds = None, *, calibration_seed = 1000))]
+#[pyo3(signature = (preset = "gao2007", seeds = None, *, calibration_seed = 1000,
+                    progress = None))]
 pub fn paper_table(
     py: Python<'_>,
     preset: &str,
     seeds: Option<&Bound<'_, PyAny>>,
     calibration_seed: u64,
+    progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PaperTable> {
     let seeds: Vec<u64> = match seeds {
         None => (0..20).collect(),
@@ -185,10 +190,31 @@ pub fn paper_table(
         },
     };
     let sim = sim_config(preset, None)?;
-    let inner = py
-        .detach(|| strut_eval::paper_table(&sim, &seeds, calibration_seed))
-        .map_err(PyStrutErr)?;
-    Ok(PaperTable { inner })
+    // The bar or callback lives in Python (`strut_kf._progress`); the workers call it with
+    // the GIL taken for the call only.
+    let reporter = py
+        .import("strut_kf._progress")?
+        .getattr("Reporter")?
+        .call1((
+            progress.map_or_else(|| py.None().into_bound(py), Clone::clone),
+            seeds.len(),
+            "paper table",
+        ))?;
+    let update = reporter.getattr("update")?.unbind();
+    let report = |done: usize, total: usize| {
+        Python::attach(|py| {
+            // A failing callback must not stop the evaluation; it is printed, not raised.
+            if let Err(e) = update.call1(py, (done, total)) {
+                e.print(py);
+            }
+        });
+    };
+    let result = py
+        .detach(|| strut_eval::paper_table_with_progress(&sim, &seeds, calibration_seed, &report));
+    reporter.call_method0("close")?;
+    Ok(PaperTable {
+        inner: result.map_err(PyStrutErr)?,
+    })
 }
 
 /// The data of the paper's Fig. 7 (`strut_eval::q_sweep`): the paper's filter on the
