@@ -47,6 +47,13 @@ def test_fig6_labels_the_configuration_and_follows_the_reference(run, tmp_path):
     ref_mm = run.reference_position_m * 1e3
     lo, hi = pos.get_ylim()
     assert lo < ref_mm.min() and hi > ref_mm.max() and hi - lo < 1.5 * np.ptp(ref_mm)
+    # The error panel's scale is the errors' (a wide ±2σ band must not flatten them), and the
+    # title gives the band's size.
+    ok = np.isfinite(err_um := strut_kf.reference_errors(
+        res.estimates["t_ns"], res.estimates["position_m"], run.reference_t_ns,
+        run.reference_position_m) * 1e6)
+    lo, hi = err.get_ylim()
+    assert hi - lo < 4 * np.ptp(err_um[ok]) and "median reported 2σ" in err.get_title()
     no_raw = plot.fig6(run, res, raw_inertial=False)
     assert "raw inertial" not in legend_texts(no_raw.axes[0])
 

@@ -148,8 +148,15 @@ def fig6(
                     alpha=0.25, color="tab:orange", label="±2σ reported (about the mean error)",
                 )
                 inside = float(np.mean(np.abs(err[ok] - mean) <= two_sigma[ok]))
-                err_ax.set_title(f"{100.0 * inside:.1f} % of the errors within ±2σ",
-                                 fontsize="small")
+                spread = float(np.max(np.abs(err[ok] - mean)))
+                err_ax.set_title(
+                    f"{100.0 * inside:.1f} % of the errors within ±2σ; error std "
+                    f"{np.std(err[ok]) * 1e6:.3g} µm, median reported 2σ "
+                    f"{np.median(two_sigma[ok]) * 1e6:.3g} µm", fontsize="small")
+                # The errors set the scale (a band much wider than them fills the panel, and
+                # the title gives its size), so the error curve is never flattened.
+                half = 1.2 * max(spread, 1e-9) * 1e6
+                err_ax.set_ylim(mean * 1e6 - half, mean * 1e6 + half)
                 err_ax.legend(loc="best", fontsize="small")
     pos_ax.set_ylabel("strut extension (mm)")
     pos_ax.set_title("Fig. 6: position — raw inertial, Kalman filter, laser")
