@@ -343,9 +343,9 @@ impl Run {
     ///     metadata: dict of strings (default: `accel.attrs["metadata"]`).
     ///     strut: the strut's name (default: `accel.attrs["strut"]`, else "strut").
     ///
-    ///     Times come from an integer `t_ns` column when there is one, else from the index:
-    ///     a `datetime64` index as ns since the epoch, a `timedelta64` index as ns since
-    ///     `attrs["start_ns"]` (0 if absent).
+    /// Times come from an integer `t_ns` column when there is one, else from the index: a
+    /// `datetime64` index as ns since the epoch, a `timedelta64` index as ns since
+    /// `attrs["start_ns"]` (0 if absent).
     ///
     /// Returns:
     ///     Run.
