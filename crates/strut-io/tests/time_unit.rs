@@ -49,6 +49,10 @@ fn milliseconds_are_refused_in_memory_and_from_a_file() {
     req.config = ConfigChoice::Auto;
     let m = message(fuse_path(&req, &mut |_| {}));
     assert!(m.contains("milliseconds"), "{m}");
+    // Nothing tuned: the window read for the rates and metadata is checked all the same.
+    req.config = ConfigChoice::Paper;
+    let m = message(fuse_path(&req, &mut |_| {}));
+    assert!(m.contains("milliseconds"), "{m}");
     std::fs::remove_dir_all(&dir).ok();
 
     // Integer seconds: every stamp of a short run the same.
