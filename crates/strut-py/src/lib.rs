@@ -7,6 +7,7 @@
 //! `KalmanFilter` supports `N` = 1…9 states and `M` = 1…6 measurement dimensions, each size
 //! pair a monomorphised core filter chosen at run time (`dispatch`).
 
+mod accuracy;
 mod app;
 mod config;
 mod convert;
@@ -18,6 +19,7 @@ mod hexapod;
 mod kalman;
 mod models;
 mod pool;
+mod result;
 mod run;
 mod sensors;
 
@@ -33,7 +35,9 @@ mod _native {
     #[pymodule_export]
     use crate::config::{load_config, save_config};
     #[pymodule_export]
-    use crate::eval::{PaperTable, inertial_only, paper_table, precorrect, q_sweep, twin_best};
+    use crate::eval::{
+        PaperTable, inertial_only, paper_table, precorrect, q_sweep, rest_segments, twin_best,
+    };
     #[pymodule_export]
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse, reference_errors};
     #[pymodule_export]
@@ -50,6 +54,8 @@ mod _native {
     };
     #[pymodule_export]
     use crate::pool::{output_pool_info, release_output_pool, set_output_pool};
+    #[pymodule_export]
+    use crate::result::FuseResult;
     #[pymodule_export]
     use crate::run::{Run, presets, read_run, simulate, write_run};
     #[pymodule_export]
