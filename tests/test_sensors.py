@@ -19,8 +19,8 @@ def test_error_model_round_trip():
         temp_bias_coeff_mps2_per_k=1e-3,
     )
     for a in (-3.0, 0.0, 0.7):
-        meas = m.measure(a, cross_y_mps2=0.4, temp_k=300.0)
-        assert m.correct(meas, cross_y_mps2=0.4, temp_k=300.0) == pytest.approx(a, abs=1e-12)
+        meas = m.measure(a, cross_y_mps2=0.4, temperature_k=300.0)
+        assert m.correct(meas, cross_y_mps2=0.4, temperature_k=300.0) == pytest.approx(a, abs=1e-12)
     meas = np.array([m.measure(a) for a in np.linspace(-1, 1, 11)])
     np.testing.assert_allclose(m.correct_array(meas), np.linspace(-1, 1, 11), atol=1e-12)
     assert m.gravity_error_mps2 == pytest.approx(9.80665 * np.sin(0.002))

@@ -1121,7 +1121,7 @@ class AccelErrorModel:
         cross_coupling_z: float = 0.0,
         temp_scale_coeff_per_k: float = 0.0,
         temp_bias_coeff_mps2_per_k: float = 0.0,
-        reference_temp_k: float = 293.15,
+        reference_temperature_k: float = 293.15,
         inclination_rad: float = 0.0,
         gravity_mps2: float = 9.80665,
         white_density_mps2_per_rthz: float = 0.0,
@@ -1141,15 +1141,15 @@ class AccelErrorModel:
     @property
     def gravity_error_mps2(self) -> float:
         """Misalignment error ``g·sin θ``, m/s²."""
-    def delta_a_p_mps2(self, accel_true_mps2: float = 0.0, temp_k: Optional[float] = None) -> float:
-        """The predictable error δa_p of eq. (3), m/s² (``temp_k`` default: reference)."""
+    def delta_a_p_mps2(self, accel_true_mps2: float = 0.0, temperature_k: Optional[float] = None) -> float:
+        """The predictable error δa_p of eq. (3), m/s² (``temperature_k`` default: reference)."""
     def measure(
         self,
         accel_true_mps2: float,
         *,
         cross_y_mps2: float = 0.0,
         cross_z_mps2: float = 0.0,
-        temp_k: Optional[float] = None,
+        temperature_k: Optional[float] = None,
         w_mps2: float = 0.0,
     ) -> float:
         """Forward model: the measured acceleration (m/s², nominal sensitivity).
@@ -1163,7 +1163,7 @@ class AccelErrorModel:
         *,
         cross_y_mps2: float = 0.0,
         cross_z_mps2: float = 0.0,
-        temp_k: Optional[float] = None,
+        temperature_k: Optional[float] = None,
         w_mps2: float = 0.0,
     ) -> float:
         """Inverse model (eq. 2/3): the pre-corrected acceleration, m/s².
@@ -1177,7 +1177,7 @@ class AccelErrorModel:
         *,
         cross_y_mps2: float = 0.0,
         cross_z_mps2: float = 0.0,
-        temp_k: Optional[float] = None,
+        temperature_k: Optional[float] = None,
     ) -> _F64:
         """:meth:`correct` of a whole series at the same conditions (``w = 0``).
 

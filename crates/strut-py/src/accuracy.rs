@@ -1,6 +1,7 @@
 //! The accuracy of estimates as Python dicts (`evaluate`'s two forms): error statistics
 //! (`strut_kf::metrics::ErrorStats`) and the accuracy of a `fuse` result on its run
-//! (`strut_eval::accuracy`). Conversion only. A module of its own so that `fusion.rs`
+//! (`strut_kf::strut::analysis::run_accuracy`, the one accuracy of every front end).
+//! Conversion only. A module of its own so that `fusion.rs`
 //! (`evaluate`) and the evaluation on the twin (`eval.rs`) share it without importing each
 //! other.
 
@@ -8,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use strut_kf::metrics::ErrorStats;
 
-use crate::error::{PyStrutErr, param_err};
+use crate::error::param_err;
 use crate::run::Run;
 
 /// Error statistics as a dict (`n`, `skipped`, `mean`, `std`, `rms`, `max_abs`).
@@ -24,7 +25,7 @@ pub fn stats_dict<'py>(py: Python<'py>, s: &ErrorStats) -> PyResult<Bound<'py, P
 }
 
 /// The accuracy of a `fuse` result on its run: position against the laser reference,
-/// velocity against the truth when the run has one (`strut_eval::accuracy`).
+/// velocity against the truth when the run has one (`run_accuracy`).
 pub fn accuracy<'py>(
     py: Python<'py>,
     estimates: &Bound<'py, PyDict>,
@@ -43,32 +44,24 @@ pub fn accuracy<'py>(
     let t_ns = crate::convert::times_ns(&get("t_ns")?, "estimates['t_ns']")?;
     let pos = crate::convert::array(&get(&format!("{prefix}position_m"))?, "position_m")?;
     let vel = crate::convert::array(&get(&format!("{prefix}velocity_mps"))?, "velocity_mps")?;
-    let trace = strut_eval::Trace {
-        t_ns,
-        position_m: pos.series("position_m")?.to_vec(),
-        velocity_mps: vel.series("velocity_mps")?.to_vec(),
-    };
-    let r = &run.inner;
-    let d = PyDict::new(py);
-    if r.truth.is_some() {
-        let a = strut_eval::accuracy(r, &trace).map_err(PyStrutErr)?;
-        d.set_item("position", stats_dict(py, &a.position)?)?;
-        d.set_item("velocity", stats_dict(py, &a.velocity)?)?;
-    } else {
-        let reference = r.reference.as_ref().ok_or_else(|| {
-            crate::error::NotFoundError::new_err("the run has no laser reference")
-        })?;
-        let s = strut_kf::metrics::compare_to_reference(
-            &trace.t_ns,
-            &trace.position_m,
-            &reference.t_ns,
-            &reference.position_m,
-            Some(&reference.valid),
-            strut_eval::REFERENCE_MAX_GAP_NS,
+    let (pos, vel) = (pos.series("position_m")?, vel.series("velocity_mps")?);
+    let a = strut_kf::strut::analysis::run_accuracy(
+        &run.inner,
+        &t_ns,
+        pos,
+        vel,
+        strut_kf::metrics::DEFAULT_MAX_REFERENCE_GAP_NS,
+    );
+    let position = a.position.ok_or_else(|| {
+        crate::error::NotFoundError::new_err(
+            "the run has no laser reference over the estimates' time span",
         )
-        .map_err(PyStrutErr)?;
-        d.set_item("position", stats_dict(py, &s)?)?;
-        d.set_item("velocity", py.None())?;
+    })?;
+    let d = PyDict::new(py);
+    d.set_item("position", stats_dict(py, &position)?)?;
+    match &a.velocity {
+        Some(v) => d.set_item("velocity", stats_dict(py, v)?)?,
+        None => d.set_item("velocity", py.None())?,
     }
     Ok(d)
 }

@@ -328,7 +328,12 @@ pub fn rest_segments(
     tolerance_m: f64,
     min_len: usize,
 ) -> Vec<(usize, usize)> {
-    strut_eval::rest_segments(&run.inner, window_s, tolerance_m, min_len)
+    let opts = strut_kf::strut::analysis::RestOptions {
+        window_s,
+        tolerance_m,
+        min_samples: min_len,
+    };
+    strut_kf::strut::analysis::rest_segments(&run.inner, &opts)
         .into_iter()
         .map(|s| (s.start, s.end))
         .collect()

@@ -30,12 +30,12 @@ impl AccelErrorModel {
         &self,
         cross_y_mps2: f64,
         cross_z_mps2: f64,
-        temp_k: Option<f64>,
+        temperature_k: Option<f64>,
     ) -> AxisConditions<f64> {
         AxisConditions {
             cross_y_mps2,
             cross_z_mps2,
-            temp_k: temp_k.unwrap_or(self.inner.reference_temp_k),
+            temperature_k: temperature_k.unwrap_or(self.inner.reference_temperature_k),
         }
     }
 }
@@ -46,7 +46,7 @@ impl AccelErrorModel {
     #[pyo3(signature = (*, scale_factor = 1.0, sensitivity_nominal_v_per_mps2 = None,
                         bias_mps2 = 0.0, cross_coupling_y = 0.0, cross_coupling_z = 0.0,
                         temp_scale_coeff_per_k = 0.0, temp_bias_coeff_mps2_per_k = 0.0,
-                        reference_temp_k = 293.15, inclination_rad = 0.0,
+                        reference_temperature_k = 293.15, inclination_rad = 0.0,
                         gravity_mps2 = 9.806_65,
                         white_density_mps2_per_rthz = 0.0, bias_gm_sigma_mps2 = 0.0,
                         bias_gm_corr_time_s = 1.0, bias_random_walk_mps2_per_rts = 0.0))]
@@ -59,7 +59,7 @@ impl AccelErrorModel {
         cross_coupling_z: f64,
         temp_scale_coeff_per_k: f64,
         temp_bias_coeff_mps2_per_k: f64,
-        reference_temp_k: f64,
+        reference_temperature_k: f64,
         inclination_rad: f64,
         gravity_mps2: f64,
         white_density_mps2_per_rthz: f64,
@@ -77,7 +77,7 @@ impl AccelErrorModel {
             cross_coupling_z,
             temp_scale_coeff_per_k,
             temp_bias_coeff_mps2_per_k,
-            reference_temp_k,
+            reference_temperature_k,
             inclination_rad,
             gravity_mps2,
             noise: AccelNoise {
@@ -117,7 +117,7 @@ impl AccelErrorModel {
         d.set_item("cross_coupling_z", m.cross_coupling_z)?;
         d.set_item("temp_scale_coeff_per_k", m.temp_scale_coeff_per_k)?;
         d.set_item("temp_bias_coeff_mps2_per_k", m.temp_bias_coeff_mps2_per_k)?;
-        d.set_item("reference_temp_k", m.reference_temp_k)?;
+        d.set_item("reference_temperature_k", m.reference_temperature_k)?;
         d.set_item("inclination_rad", m.inclination_rad)?;
         d.set_item("gravity_mps2", m.gravity_mps2)?;
         d.set_item(
@@ -139,12 +139,12 @@ impl AccelErrorModel {
         self.inner.gravity_error_mps2()
     }
 
-    /// The predictable error δa_p of eq. (3), m/s² (`temp_k` default: reference).
-    #[pyo3(signature = (accel_true_mps2 = 0.0, temp_k = None))]
-    fn delta_a_p_mps2(&self, accel_true_mps2: f64, temp_k: Option<f64>) -> f64 {
+    /// The predictable error δa_p of eq. (3), m/s² (`temperature_k` default: reference).
+    #[pyo3(signature = (accel_true_mps2 = 0.0, temperature_k = None))]
+    fn delta_a_p_mps2(&self, accel_true_mps2: f64, temperature_k: Option<f64>) -> f64 {
         self.inner.delta_a_p_mps2(
             accel_true_mps2,
-            temp_k.unwrap_or(self.inner.reference_temp_k),
+            temperature_k.unwrap_or(self.inner.reference_temperature_k),
         )
     }
 
@@ -153,16 +153,16 @@ impl AccelErrorModel {
     /// Raises:
     ///     NonFiniteError, InvalidParameterError.
     #[pyo3(signature = (accel_true_mps2, *, cross_y_mps2 = 0.0, cross_z_mps2 = 0.0,
-                        temp_k = None, w_mps2 = 0.0))]
+                        temperature_k = None, w_mps2 = 0.0))]
     fn measure(
         &self,
         accel_true_mps2: f64,
         cross_y_mps2: f64,
         cross_z_mps2: f64,
-        temp_k: Option<f64>,
+        temperature_k: Option<f64>,
         w_mps2: f64,
     ) -> PyResult<f64> {
-        let c = self.cond(cross_y_mps2, cross_z_mps2, temp_k);
+        let c = self.cond(cross_y_mps2, cross_z_mps2, temperature_k);
         Ok(self
             .inner
             .measure(accel_true_mps2, &c, w_mps2)
@@ -174,16 +174,16 @@ impl AccelErrorModel {
     /// Raises:
     ///     NonFiniteError, InvalidParameterError.
     #[pyo3(signature = (accel_meas_mps2, *, cross_y_mps2 = 0.0, cross_z_mps2 = 0.0,
-                        temp_k = None, w_mps2 = 0.0))]
+                        temperature_k = None, w_mps2 = 0.0))]
     fn correct(
         &self,
         accel_meas_mps2: f64,
         cross_y_mps2: f64,
         cross_z_mps2: f64,
-        temp_k: Option<f64>,
+        temperature_k: Option<f64>,
         w_mps2: f64,
     ) -> PyResult<f64> {
-        let c = self.cond(cross_y_mps2, cross_z_mps2, temp_k);
+        let c = self.cond(cross_y_mps2, cross_z_mps2, temperature_k);
         Ok(self
             .inner
             .correct(accel_meas_mps2, &c, w_mps2)
@@ -195,18 +195,18 @@ impl AccelErrorModel {
     /// Raises:
     ///     ShapeError, NonFiniteError, InvalidParameterError.
     #[pyo3(signature = (accel_meas_mps2, *, cross_y_mps2 = 0.0, cross_z_mps2 = 0.0,
-                        temp_k = None))]
+                        temperature_k = None))]
     fn correct_array<'py>(
         &self,
         py: Python<'py>,
         accel_meas_mps2: &Bound<'py, PyAny>,
         cross_y_mps2: f64,
         cross_z_mps2: f64,
-        temp_k: Option<f64>,
+        temperature_k: Option<f64>,
     ) -> PyResult<F64Array<'py>> {
         let a = array(accel_meas_mps2, "accel_meas_mps2")?;
         let meas = a.series("accel_meas_mps2")?;
-        let c = self.cond(cross_y_mps2, cross_z_mps2, temp_k);
+        let c = self.cond(cross_y_mps2, cross_z_mps2, temperature_k);
         let mut out = vec![0.0; meas.len()];
         self.inner
             .correct_slice(meas, &c, &mut out)

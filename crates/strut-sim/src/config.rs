@@ -271,7 +271,10 @@ fn model_meta(m: &mut Meta, model: &AccelErrorModel<f64>) {
         "accel.model.temp_bias_coeff_mps2_per_k",
         model.temp_bias_coeff_mps2_per_k,
     );
-    m.f("accel.model.reference_temp_k", model.reference_temp_k);
+    m.f(
+        "accel.model.reference_temperature_k",
+        model.reference_temperature_k,
+    );
     m.f("accel.model.inclination_rad", model.inclination_rad);
     m.f("accel.model.gravity_mps2", model.gravity_mps2);
     let n = &model.noise;

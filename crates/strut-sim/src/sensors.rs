@@ -289,7 +289,7 @@ pub(crate) fn conditions(sensor: &AccelSensor, temp_c: f64) -> AxisConditions<f6
     AxisConditions {
         cross_y_mps2: 0.0,
         cross_z_mps2: sensor.cross_z_mps2(),
-        temp_k: temp_c + ZERO_CELSIUS_K,
+        temperature_k: temp_c + ZERO_CELSIUS_K,
     }
 }
 

@@ -311,7 +311,7 @@ fn gao_drift(seed: u64) -> ((f64, f64), (f64, f64)) {
             let cond = AxisConditions {
                 cross_y_mps2: 0.0,
                 cross_z_mps2: c.accel.cross_z_mps2(),
-                temp_k: c.environment.temp_c(ns_to_s(t)) + ZERO_CELSIUS_K,
+                temperature_k: c.environment.temp_c(ns_to_s(t)) + ZERO_CELSIUS_K,
             };
             model.correct(a, &cond, 0.0).unwrap()
         })
@@ -456,7 +456,7 @@ fn inclined_preset_has_gravity_and_slow_encoder() {
     let cond = AxisConditions {
         cross_y_mps2: 0.0,
         cross_z_mps2: c.accel.cross_z_mps2(),
-        temp_k: c.environment.start_temp_c + ZERO_CELSIUS_K,
+        temperature_k: c.environment.start_temp_c + ZERO_CELSIUS_K,
     };
     let offset = c.accel.model.measure(0.0, &cond, 0.0).unwrap();
     assert!(offset > 4.9 && offset < 5.2, "{offset}");

@@ -148,7 +148,7 @@ fn exercise_sensors<T: RealField + Copy>(z: T) -> Result<T> {
     let dt: T = c(1e-3);
     let model = AccelErrorModel::<T>::paper_rig(dt)?;
     model.validate()?;
-    let cond = AxisConditions::at_temp(c(293.15));
+    let cond = AxisConditions::at_temperature(c(293.15));
     let noise = AccelNoise::<T>::white_from_sample_sigma(c(0.3), dt)?;
     let mut drift = BiasDrift::stationary(&noise, z)?;
     drift.step(&noise, dt, z, -z)?;

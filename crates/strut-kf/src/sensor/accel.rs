@@ -224,23 +224,23 @@ pub struct AxisConditions<T> {
     /// Acceleration applied along the second cross axis `a_z`, m/s².
     pub cross_z_mps2: T,
     /// Sensor temperature, K.
-    pub temp_k: T,
+    pub temperature_k: T,
 }
 
 impl<T: RealField + Copy> AxisConditions<T> {
-    /// No cross-axis acceleration, at temperature `temp_k` (K).
-    pub fn at_temp(temp_k: T) -> Self {
+    /// No cross-axis acceleration, at temperature `temperature_k` (K).
+    pub fn at_temperature(temperature_k: T) -> Self {
         Self {
             cross_y_mps2: T::zero(),
             cross_z_mps2: T::zero(),
-            temp_k,
+            temperature_k,
         }
     }
 
     fn check(&self) -> Result<()> {
         finite(self.cross_y_mps2, "cross_y_mps2")?;
         finite(self.cross_z_mps2, "cross_z_mps2")?;
-        finite(self.temp_k, "temp_k")?;
+        finite(self.temperature_k, "temperature_k")?;
         Ok(())
     }
 }
@@ -263,7 +263,7 @@ pub struct AccelErrorModel<T> {
     /// Bias temperature coefficient `κ_b`, m/s² per K (true units).
     pub temp_bias_coeff_mps2_per_k: T,
     /// Reference temperature `T_ref` at which `e_SF = 0`, K.
-    pub reference_temp_k: T,
+    pub reference_temperature_k: T,
     /// Inclination θ of the sensing axis from the horizontal, rad (`e_gx = g·sin θ`).
     pub inclination_rad: T,
     /// Local gravity `g`, m/s² (default [`STANDARD_GRAVITY_MPS2`]).
@@ -290,7 +290,7 @@ impl<T: RealField + Copy> AccelErrorModel<T> {
             cross_coupling_z: T::zero(),
             temp_scale_coeff_per_k: T::zero(),
             temp_bias_coeff_mps2_per_k: T::zero(),
-            reference_temp_k: c(293.15),
+            reference_temperature_k: c(293.15),
             inclination_rad: T::zero(),
             gravity_mps2: c(STANDARD_GRAVITY_MPS2),
             noise: AccelNoise::zero(),
@@ -338,7 +338,7 @@ impl<T: RealField + Copy> AccelErrorModel<T> {
                 self.temp_bias_coeff_mps2_per_k,
                 "temp_bias_coeff_mps2_per_k",
             ),
-            (self.reference_temp_k, "reference_temp_k"),
+            (self.reference_temperature_k, "reference_temperature_k"),
             (self.inclination_rad, "inclination_rad"),
         ] {
             finite(v, what)?;
@@ -351,31 +351,32 @@ impl<T: RealField + Copy> AccelErrorModel<T> {
         self.gravity_mps2 * self.inclination_rad.sin()
     }
 
-    /// Relative scale-factor change `1 + κ_SF·ΔT` at `temp_k`; error unless > 0.
-    fn temp_scale(&self, temp_k: T) -> Result<T> {
-        let s = T::one() + self.temp_scale_coeff_per_k * (temp_k - self.reference_temp_k);
+    /// Relative scale-factor change `1 + κ_SF·ΔT` at `temperature_k`; error unless > 0.
+    fn temp_scale(&self, temperature_k: T) -> Result<T> {
+        let s =
+            T::one() + self.temp_scale_coeff_per_k * (temperature_k - self.reference_temperature_k);
         if s > T::zero() && s.is_finite() {
             Ok(s)
         } else {
             Err(Error::InvalidParameter {
-                what: "1 + temp_scale_coeff_per_k * (temp_k - reference_temp_k) must be > 0",
+                what: "1 + temp_scale_coeff_per_k * (temperature_k - reference_temperature_k) must be > 0",
             })
         }
     }
 
     /// Temperature scale-factor error `e_SF = κ_SF·ΔT·a_Rx + κ_b·ΔT`, m/s², for applied
-    /// acceleration `accel_true_mps2` at `temp_k` (eq. (1)).
-    pub fn temp_error_mps2(&self, accel_true_mps2: T, temp_k: T) -> T {
-        let dt = temp_k - self.reference_temp_k;
+    /// acceleration `accel_true_mps2` at `temperature_k` (eq. (1)).
+    pub fn temp_error_mps2(&self, accel_true_mps2: T, temperature_k: T) -> T {
+        let dt = temperature_k - self.reference_temperature_k;
         self.temp_scale_coeff_per_k * dt * accel_true_mps2 + self.temp_bias_coeff_mps2_per_k * dt
     }
 
     /// The predictable error of eq. (3), `δa_p = b_a/K_sf + e_SF + e_gx`, m/s² (true units),
-    /// at applied acceleration `accel_true_mps2` and `temp_k`. At rest and `T = T_ref` it is
+    /// at applied acceleration `accel_true_mps2` and `temperature_k`. At rest and `T = T_ref` it is
     /// `b_a/K_sf + g·sin θ`, the constant that drifts as `δa_p·t` and `½·δa_p·t²` (eq. (4)–(5)).
-    pub fn delta_a_p_mps2(&self, accel_true_mps2: T, temp_k: T) -> T {
+    pub fn delta_a_p_mps2(&self, accel_true_mps2: T, temperature_k: T) -> T {
         self.bias_mps2 / self.scale_factor
-            + self.temp_error_mps2(accel_true_mps2, temp_k)
+            + self.temp_error_mps2(accel_true_mps2, temperature_k)
             + self.gravity_error_mps2()
     }
 
@@ -393,7 +394,7 @@ impl<T: RealField + Copy> AccelErrorModel<T> {
         let inner = a
             + self.cross_coupling_y * cond.cross_y_mps2
             + self.cross_coupling_z * cond.cross_z_mps2
-            + self.temp_error_mps2(a, cond.temp_k)
+            + self.temp_error_mps2(a, cond.temperature_k)
             + self.gravity_error_mps2();
         Ok(self.scale_factor * inner + self.bias_mps2 + w) // eq. (1)
     }
@@ -430,8 +431,8 @@ impl<T: RealField + Copy> AccelErrorModel<T> {
         cond.check()?;
         let w = finite(w_mps2, "w_mps2")?;
         self.validate()?;
-        let scale = self.temp_scale(cond.temp_k)?;
-        let dtemp = cond.temp_k - self.reference_temp_k;
+        let scale = self.temp_scale(cond.temperature_k)?;
+        let dtemp = cond.temperature_k - self.reference_temperature_k;
         let num = (m - self.bias_mps2 - w) / self.scale_factor // eq. (2)
             - self.cross_coupling_y * cond.cross_y_mps2
             - self.cross_coupling_z * cond.cross_z_mps2
@@ -501,7 +502,7 @@ mod tests {
         let cond = AxisConditions {
             cross_y_mps2: 0.3,
             cross_z_mps2: -1.1,
-            temp_k: 300.0,
+            temperature_k: 300.0,
         };
         for a in [-20.0, -1.0, 0.0, 0.5, 3.0, 19.6] {
             let meas = m.measure(a, &cond, 0.01).unwrap();
@@ -513,7 +514,7 @@ mod tests {
     #[test]
     fn delta_a_p_matches_eq3() {
         let m = model();
-        let cond = AxisConditions::at_temp(305.0);
+        let cond = AxisConditions::at_temperature(305.0);
         let a = 2.0;
         let meas = m.measure(a, &cond, 0.0).unwrap();
         // eq. (3): a_R = a_M/K − δa_p (no cross-axis accel, w = 0)
@@ -524,7 +525,7 @@ mod tests {
     #[test]
     fn rejects_bad_input() {
         let m = model();
-        let cond = AxisConditions::at_temp(293.15);
+        let cond = AxisConditions::at_temperature(293.15);
         assert!(m.measure(f64::NAN, &cond, 0.0).is_err());
         assert!(m.correct(f64::INFINITY, &cond, 0.0).is_err());
         let bad = AccelErrorModel {

@@ -27,13 +27,13 @@ fn skewed() -> AccelErrorModel<f64> {
 #[test]
 fn forward_then_inverse_is_identity_f64() {
     let m = skewed();
-    for &temp_k in &[283.15, 293.15, 313.15] {
+    for &temperature_k in &[283.15, 293.15, 313.15] {
         for i in -40..=40 {
             let a = f64::from(i) * 0.49;
             let cond = AxisConditions {
                 cross_y_mps2: 0.1 * f64::from(i),
                 cross_z_mps2: -0.05 * f64::from(i),
-                temp_k,
+                temperature_k,
             };
             let w = 1e-3 * f64::from(i % 7);
             let meas = m.measure(a, &cond, w).unwrap();
@@ -55,7 +55,7 @@ fn forward_then_inverse_is_identity_f32() {
         temp_scale_coeff_per_k: 1e-4,
         ..AccelErrorModel::ideal()
     };
-    let cond = AxisConditions::at_temp(300.0_f32);
+    let cond = AxisConditions::at_temperature(300.0_f32);
     for i in -20..=20 {
         let a = i as f32 * 0.7;
         let back = m
@@ -68,7 +68,7 @@ fn forward_then_inverse_is_identity_f32() {
 #[test]
 fn ideal_sensor_is_transparent() {
     let m = AccelErrorModel::<f64>::ideal();
-    let cond = AxisConditions::at_temp(350.0);
+    let cond = AxisConditions::at_temperature(350.0);
     assert_eq!(m.measure(1.25, &cond, 0.0).unwrap(), 1.25);
     assert_eq!(m.correct(1.25, &cond, 0.0).unwrap(), 1.25);
     assert_eq!(m.delta_a_p_mps2(3.0, 350.0), 0.0);
@@ -77,12 +77,12 @@ fn ideal_sensor_is_transparent() {
 #[test]
 fn delta_a_p_at_rest_is_bias_plus_gravity() {
     let m = skewed();
-    let t_ref = m.reference_temp_k;
+    let t_ref = m.reference_temperature_k;
     let expect = m.bias_mps2 / m.scale_factor + 9.80665 * 0.02_f64.sin();
     assert!((m.delta_a_p_mps2(0.0, t_ref) - expect).abs() < 1e-15);
     // eq. (3) with the static reading: a_R = a_M/K − δa_p = 0
     let meas = m
-        .measure(0.0, &AxisConditions::at_temp(t_ref), 0.0)
+        .measure(0.0, &AxisConditions::at_temperature(t_ref), 0.0)
         .unwrap();
     assert!((meas / m.scale_factor - m.delta_a_p_mps2(0.0, t_ref)).abs() < 1e-15);
 }
@@ -150,7 +150,7 @@ fn measure_noisy_composes_white_and_drift() {
         },
         ..skewed()
     };
-    let cond = AxisConditions::at_temp(293.15);
+    let cond = AxisConditions::at_temperature(293.15);
     let dt = 0.01;
     let mut drift = BiasDrift::new();
     let got = m
@@ -171,7 +171,7 @@ fn measure_noisy_composes_white_and_drift() {
 #[test]
 fn bad_input_is_an_error_not_a_panic() {
     let m = skewed();
-    let cond = AxisConditions::at_temp(293.15);
+    let cond = AxisConditions::at_temperature(293.15);
     assert_eq!(
         m.measure(f64::NAN, &cond, 0.0),
         Err(Error::NonFinite {
@@ -179,7 +179,7 @@ fn bad_input_is_an_error_not_a_panic() {
         })
     );
     assert!(
-        m.measure(1.0, &AxisConditions::at_temp(f64::INFINITY), 0.0)
+        m.measure(1.0, &AxisConditions::at_temperature(f64::INFINITY), 0.0)
             .is_err()
     );
     assert!(m.correct(1.0, &cond, f64::NAN).is_err());
@@ -205,7 +205,7 @@ fn bad_input_is_an_error_not_a_panic() {
         ..skewed()
     };
     assert!(
-        hot.correct(1.0, &AxisConditions::at_temp(400.0), 0.0)
+        hot.correct(1.0, &AxisConditions::at_temperature(400.0), 0.0)
             .is_err()
     );
     let mut out = [0.0; 2];

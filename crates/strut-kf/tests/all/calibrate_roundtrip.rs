@@ -49,7 +49,7 @@ fn within(est: f64, unc: f64, truth: f64) -> bool {
 #[test]
 fn tumble_recovers_scale_bias_misalignment() {
     let t = truth();
-    let cond = AxisConditions::at_temp(t.reference_temp_k);
+    let cond = AxisConditions::at_temperature(t.reference_temperature_k);
     let samples = 500;
     let (mut hk, mut hb, mut hd) = (0, 0, 0);
     for seed in 0..SEEDS {
@@ -99,7 +99,7 @@ fn tumble_recovers_scale_bias_misalignment() {
 fn moving_run(rng: &mut Rng, t: &AccelErrorModel<f64>) -> (Vec<f64>, Vec<f64>) {
     let dt = 1e-3;
     let enc = Encoder::<f64>::paper_rig();
-    let cond = AxisConditions::at_temp(t.reference_temp_k);
+    let cond = AxisConditions::at_temperature(t.reference_temperature_k);
     let (n_rest, n_move) = (2000_usize, 8000_usize);
     let w = std::f64::consts::TAU * 2.0; // 2 Hz, 16 full cycles
     let amp = 0.02; // m (40 mm stroke), peak acceleration 3.2 m/s²

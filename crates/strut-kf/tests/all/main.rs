@@ -17,5 +17,6 @@ mod kalman_fixed;
 mod kalman_golden;
 mod kalman_models;
 mod kalman_props;
+mod old_paths;
 mod sensors_quantise;
 mod soak_fusion;
