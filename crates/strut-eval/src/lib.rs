@@ -143,8 +143,9 @@ pub fn process_noise_from_static(
     cfg.settle_time_s = 0.0;
     let run = strut_sim::simulate(&cfg, seed)?;
     let allan = analysis::allan_of(&run, None).map_err(core("Allan deviation"))?;
-    let (noise, _) = analysis::process_noise_from_allan(&allan.points, &allan.terms)
-        .map_err(core("Q from Allan terms"))?;
+    let (noise, _) =
+        analysis::process_noise_from_allan(&allan.points[..allan.points_used], &allan.terms)
+            .map_err(core("Q from Allan terms"))?;
     Ok(noise)
 }
 

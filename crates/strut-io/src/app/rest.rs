@@ -79,6 +79,7 @@ pub fn allan_json(source: &str, strut: &str, a: &AllanSummary, truncated: Option
             "tau_s": p.tau_s, "m": p.m, "adev_mps2": p.adev, "adev_err_mps2": p.adev_err, "n": p.n,
         })).collect::<Vec<_>>(),
         "terms": terms,
+        "terms_from_points": a.points_used,
         "truncated": truncated,
     })
 }

@@ -317,8 +317,12 @@ pub struct AllanSummary {
     pub samples: usize,
     /// The curve.
     pub points: Vec<AdevPoint>,
-    /// The IEEE noise terms read off it.
+    /// The IEEE noise terms read off it, from its first `points_used` points: those with at
+    /// least [`allan::MIN_INDEPENDENT_CLUSTERS`] independent clusters (Python's
+    /// `allan_analysis` applies the same rule).
     pub terms: NoiseTerms,
+    /// The points the terms were read from (a prefix of `points`).
+    pub points_used: usize,
 }
 
 /// The Allan deviation of the accelerometer over `segment` (the whole run with `None`), with
@@ -338,12 +342,14 @@ pub fn allan_of(run: &Run, segment: Option<Segment>) -> Result<AllanSummary> {
         what: "valid accelerometer sample",
     })?;
     let points = allan::oadev(&a, rate_hz, Taus::Octave)?;
-    let terms = allan::fit_noise_terms(&points, a.len())?;
+    let (terms, points_used) =
+        allan::fit_noise_terms_min_clusters(&points, a.len(), allan::MIN_INDEPENDENT_CLUSTERS)?;
     Ok(AllanSummary {
         rate_hz,
         samples: a.len(),
         points,
         terms,
+        points_used,
     })
 }
 
@@ -426,7 +432,8 @@ pub fn calibrate_at_rest(run: &Run) -> Result<RestCalibration> {
     let offset = offset_at_rest(run, &segments)?;
     let longest = segments.iter().copied().max_by_key(Segment::len);
     let allan = allan_of(run, longest)?;
-    let (process_noise, noise_source) = process_noise_from_allan(&allan.points, &allan.terms)?;
+    let (process_noise, noise_source) =
+        process_noise_from_allan(&allan.points[..allan.points_used], &allan.terms)?;
     let encoder_step_m = run.encoder_step_m();
     let step_from_metadata = run.meta("encoder.step_m").is_some();
     let mut config = FusionConfig::<f64>::paper();
@@ -544,7 +551,7 @@ mod tests {
         // fallback bounds K by the last point.
         let r = run(20_000, 30.0, 0.0);
         let cal = calibrate_at_rest(&r).unwrap();
-        let last = cal.allan.points.last().unwrap();
+        let last = &cal.allan.points[cal.allan.points_used - 1];
         match cal.noise_source {
             NoiseSource::BoundedByLastPoint { tau_s } => assert_eq!(tau_s, last.tau_s),
             NoiseSource::AllanTerms => {
