@@ -159,11 +159,22 @@ fn with_run<T: Send>(
     Ok(out)
 }
 
-/// Calibration at rest, as `strut calibrate`: δa_p (the mean output at rest), the physical `Q`
-/// from the Allan deviation of the longest segment at rest, and `R = step²/12` from the
-/// encoder's step. `run` is a `Run` or an MCAP file's path. Returns `{"config": ...,
-/// "report": ...}`: the configuration file as a dict (`save_config` writes the file that
-/// `strut calibrate -o` writes) and the report of `strut calibrate --json`.
+/// Calibration at rest, as `strut calibrate`: δa_p (the mean output at rest, m/s²), the
+/// physical Q from the Allan deviation of the longest segment at rest (K bounded by the last
+/// Allan point when white noise hides the drift), and R = step²/12 from the encoder's step.
+///
+/// Arguments:
+///     run: a `Run`, or an MCAP file's path (a truncated file's intact part is used, with a
+///         warning).
+///     strut: the strut (default `strut`, or the file's only strut).
+///
+/// Returns:
+///     `{"config": ..., "report": ...}`: the configuration file as a dict (`save_config`
+///     writes the file `strut calibrate -o` writes) and the report of `strut calibrate --json`.
+///
+/// Raises:
+///     TooShortError: no segment at rest (encoder still within 1 µm for ±50 ms, ≥ 100
+///     samples). RunFileError: the file cannot be read.
 #[pyfunction]
 #[pyo3(signature = (run, *, strut = None))]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts the strut as an owned String
