@@ -6,7 +6,7 @@ use std::io::IsTerminal;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// A failed command: the message for stderr and the process exit code (1 data/runtime error,
-/// 2 usage error).
+/// 2 usage error, 4 some runs of a batch failed).
 #[derive(Debug)]
 pub struct CliError {
     /// Exit code.
@@ -61,6 +61,18 @@ impl From<strut_io::app::AppError> for CliError {
         match e {
             strut_io::app::AppError::Usage(m) => CliError::usage(m),
             e => CliError::data(e),
+        }
+    }
+}
+
+impl From<strut_io::fleet::FleetError> for CliError {
+    fn from(e: strut_io::fleet::FleetError) -> Self {
+        if let strut_io::fleet::FleetError::Request(e) = e {
+            CliError::from(*e)
+        } else if e.is_usage() {
+            CliError::usage(e)
+        } else {
+            CliError::data(e)
         }
     }
 }

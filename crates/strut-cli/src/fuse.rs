@@ -1,10 +1,11 @@
 //! `strut fuse`: a run through the fusion filter, streaming (bounded memory) or, with
 //! `--smooth`, whole in memory with RTS smoothing.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
-use strut_io::app::{ConfigChoice, FuseOutcome, FuseRequest, fuse_input, method_text, report_json};
+use strut_io::app::{ConfigChoice, FuseOutcome, FuseRequest, fuse_input, method_text};
+use strut_io::fleet;
 use strut_io::pipeline::COMPARATOR_PENDING;
 use strut_kf::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::metrics::ErrorStats;
@@ -15,13 +16,25 @@ use crate::input_args::{RosArgs, print_notes};
 
 /// Arguments of `strut fuse`.
 #[derive(Debug, Args)]
+#[allow(clippy::struct_excessive_bools)] // independent command-line switches
 pub struct FuseArgs {
-    /// The run to fuse (MCAP).
-    pub input: PathBuf,
+    /// The run to fuse (MCAP); or, for a batch, run files, directories (walked recursively for
+    /// `*.mcap`) and patterns (`'runs/**/*.mcap'`, expanded here when quoted).
+    #[arg(required = true, num_args = 1.., value_name = "INPUT")]
+    pub inputs: Vec<PathBuf>,
     /// Output MCAP: the input's streams of the strut plus `/S/estimate` (never the input
-    /// itself).
-    #[arg(short, long, value_name = "OUT.mcap")]
+    /// itself). For a batch (several inputs, a directory or a pattern, or an output ending in
+    /// `/`): the output directory, which gets `<name>.fused.mcap` and `<name>.report.json` for
+    /// each run (its path relative to the directory or pattern given) and `summary.csv`.
+    #[arg(short, long, value_name = "OUT.mcap|OUTDIR/")]
     pub output: PathBuf,
+    /// Batch: runs fused at once, on threads (default: the available cores).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub jobs: Option<u64>,
+    /// Batch: show progress on stderr even when it is not a terminal (one line a finished
+    /// run); on a terminal a bar is shown anyway.
+    #[arg(long)]
+    pub progress: bool,
     /// Strut to fuse (default: `strut`, or the file's only strut).
     #[arg(long, value_name = "S")]
     pub strut: Option<String>,
@@ -86,9 +99,9 @@ fn describe(c: &FusionConfig<f64>) -> String {
     )
 }
 
-/// Runs `fuse`: the decisions are [`strut_io::app::fuse_path`]'s; this parses and prints.
-pub fn run(a: &FuseArgs) -> CmdResult {
-    let mut req = FuseRequest::new(&a.input, &a.output);
+/// The request every input gets (its paths are the caller's to set).
+fn request(a: &FuseArgs, input: &Path, output: &Path) -> Result<FuseRequest, CliError> {
+    let mut req = FuseRequest::new(input, output);
     req.strut.clone_from(&a.strut);
     req.config = ConfigChoice::parse(&a.config)?;
     req.smooth = a.smooth;
@@ -97,16 +110,27 @@ pub fn run(a: &FuseArgs) -> CmdResult {
     req.estimate_block = a.estimate_block;
     req.accel_block = a.write.block;
     req.compression = a.write.compression.into();
-    let input = a.ros.open(&a.input, a.strut.as_deref())?;
-    let pb = progress(&format!("fusing {}", a.input.display()));
+    Ok(req)
+}
+
+/// Runs `fuse`: the decisions are [`strut_io::app::fuse_path`]'s (one run) and
+/// [`strut_io::fleet`]'s (a batch); this parses and prints.
+pub fn run(a: &FuseArgs) -> CmdResult {
+    if fleet::is_batch(&a.inputs, &a.output) {
+        return crate::fuse_batch::run(a, request(a, Path::new(""), Path::new(""))?);
+    }
+    let path = &a.inputs[0];
+    let req = request(a, path, &a.output)?;
+    let input = a.ros.open(path, a.strut.as_deref())?;
+    let pb = progress(&format!("fusing {}", path.display()));
     let out = fuse_input(&input, &req, &mut |n| pb.set_position(n));
     pb.finish_and_clear();
     let out = out?;
     print_notes(&input);
     for w in &out.resolved.warnings {
-        eprintln!("strut: warning: {}: {w}", a.input.display());
+        eprintln!("strut: warning: {}: {w}", path.display());
     }
-    print_report(a, &out);
+    print_report(a, path, &out);
     if let Some(e) = &out.error {
         return Err(CliError::data(format!(
             "{e}\n(the {} samples before it were fused and written to {})",
@@ -117,8 +141,8 @@ pub fn run(a: &FuseArgs) -> CmdResult {
     Ok(truncation(out.report.truncated.clone(), a.allow_truncated))
 }
 
-#[allow(clippy::too_many_lines)] // the JSON object and the text report
-fn print_report(a: &FuseArgs, out: &FuseOutcome) {
+#[allow(clippy::too_many_lines)] // the text report
+fn print_report(a: &FuseArgs, input: &Path, out: &FuseOutcome) {
     let (r, resolved, elapsed_s) = (&out.report, &out.resolved, out.elapsed_s);
     let (cfg, label, offset) = (
         &resolved.config,
@@ -128,22 +152,12 @@ fn print_report(a: &FuseArgs, out: &FuseOutcome) {
     let rate = r.accel as f64 / elapsed_s.max(1e-9);
     let c = &r.counters;
     if a.json {
-        let mut obj = report_json(r, resolved, a.smooth);
-        if let Some(o) = obj.as_object_mut() {
-            o.insert("input".into(), a.input.display().to_string().into());
-            o.insert("output".into(), a.output.display().to_string().into());
-            o.insert("messages_written".into(), r.messages.into());
-            o.insert("error".into(), out.error.clone().into());
-            o.insert("tuning_elapsed_s".into(), resolved.tuning_s.into());
-            o.insert("elapsed_s".into(), elapsed_s.into());
-            o.insert("accel_samples_per_s".into(), rate.into());
-        }
-        println!("{obj}");
+        println!("{}", fleet::outcome_json(out, input, &a.output, a.smooth));
         return;
     }
     println!(
         "{} → {} (strut {}, {})",
-        a.input.display(),
+        input.display(),
         a.output.display(),
         r.strut,
         if a.smooth {

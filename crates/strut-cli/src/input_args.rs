@@ -67,9 +67,14 @@ impl RosArgs {
     /// `strut`, or the mapping file's).
     pub fn open(&self, path: &Path, strut: Option<&str>) -> Result<Input, CliError> {
         let mapping = self.mapping(strut)?;
+        Ok(Input::open(path, mapping, self.options())?)
+    }
+
+    /// The reading options of a bag these flags give.
+    pub fn options(&self) -> Ros2Options {
         let mut opts = Ros2Options::default();
         opts.strict = self.strict;
-        Ok(Input::open(path, mapping, opts)?)
+        opts
     }
 
     /// The ROS 2 mapping these options give (`None` without any ROS 2 option).

@@ -9,6 +9,7 @@ mod common;
 mod demo;
 mod eval_family;
 mod fuse;
+mod fuse_batch;
 mod import_cmd;
 mod info;
 mod input_args;
@@ -36,7 +37,9 @@ foreign MCAP without strut topics, a message that does not match its schema, tim
 backwards, a bad configuration file, a filter failure
   2  usage error: unknown command or flag, bad flag value (e.g. an unknown preset)
   3  the input file was truncated or corrupt at its end: its intact part was read and used \
-(outputs were written) and the message says where it broke; --allow-truncated makes this 0";
+(outputs were written) and the message says where it broke; --allow-truncated makes this 0
+  4  `fuse` of a batch (several inputs, a directory or a pattern): some run did not fuse whole \
+(each is listed with its error, and in summary.csv); the others were fused";
 
 /// The command line.
 #[derive(Debug, Parser)]
@@ -46,7 +49,7 @@ backwards, a bad configuration file, a filter failure
     about = "Strut length from accelerometer + encoder fusion (Kalman filter)",
     long_about = LONG_ABOUT,
     after_long_help = EXIT_CODES,
-    after_help = "Exit codes: 0 ok, 1 runtime/data error, 2 usage error, 3 truncated input (see --help)"
+    after_help = "Exit codes: 0 ok, 1 runtime/data error, 2 usage error, 3 truncated input, 4 some runs of a batch failed (see --help)"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -93,7 +96,8 @@ enum Command {
     #[command(after_long_help = EXIT_CODES)]
     Simulate(simulate::SimulateArgs),
     /// Fuse a run's accelerometer with its encoder; writes the input's streams plus
-    /// `/S/estimate`, prints the accuracy against the reference when the file has one.
+    /// `/S/estimate`, prints the accuracy against the reference when the file has one. Many
+    /// runs: `strut fuse DIR_OR_GLOB... -o OUTDIR/ [--jobs N]`.
     #[command(after_long_help = EXIT_CODES)]
     Fuse(fuse::FuseArgs),
     /// Calibrate a machine once: tune the whole model (noise, drive compliance, latency, the

@@ -3,57 +3,15 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn strut(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_strut"))
-        .args(args)
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("run strut")
-}
-
-fn code(o: &Output) -> i32 {
-    o.status.code().unwrap_or(-1)
-}
-
-fn text(o: &Output) -> (String, String) {
-    (
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
-
-/// A fresh folder for one test.
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("strut-cli-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{code, dir, fails, s, strut, text};
 
 fn simulated(d: &Path) -> PathBuf {
     let run = d.join("run.mcap");
     let o = strut(&["simulate", "--seed", "3", "-o", s(&run)]);
     assert_eq!(code(&o), 0, "{:?}", text(&o));
     run
-}
-
-/// Asserts the exit code and that stderr contains every needle; no Rust panic or backtrace.
-fn fails(o: &Output, exit: i32, needles: &[&str]) {
-    let (out, err) = text(o);
-    assert_eq!(code(o), exit, "stdout:\n{out}\nstderr:\n{err}");
-    for n in needles {
-        assert!(err.contains(n), "stderr lacks {n:?}:\n{err}");
-    }
-    assert!(
-        !err.contains("panicked") && !err.contains("stack backtrace"),
-        "{err}"
-    );
 }
 
 /// One channel of a hand-made MCAP: topic, schema name, schema, `(log_time, json)` messages.

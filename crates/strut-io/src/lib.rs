@@ -42,6 +42,7 @@ pub mod config;
 pub mod csv_import;
 mod error;
 mod fastjson;
+pub mod fleet;
 mod input;
 mod inspect;
 pub mod pipeline;

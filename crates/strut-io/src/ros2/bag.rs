@@ -58,7 +58,8 @@ pub fn recording_files(path: &Path) -> Result<Vec<PathBuf>, IoError> {
             format!(
                 "a directory, not a regular file: without {METADATA_FILE} it is not one \
                  recording (a `ros2 bag record` directory has one); name a run's .mcap file or a \
-                 bag directory (folders of runs are not read as a batch yet)"
+                 bag directory, or fuse every run in it as a batch into an output directory \
+                 (`strut fuse DIR -o OUTDIR/`)"
             ),
         ));
     }
