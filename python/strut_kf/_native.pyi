@@ -16,7 +16,7 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
 """
 
 import os
-from typing import Optional, Sequence, Union, overload
+from typing import Any, Optional, Sequence, Union, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +35,9 @@ __all__ = [
     "FLAG_INVALID_INPUT",
     "FLAG_REINITIALISED",
     "fuse_file",
+    "fleet_fuse",
+    "fleet_plan",
+    "fleet_summary",
     "load_config",
     "save_config",
     "tune",
@@ -926,6 +929,69 @@ def fuse_file(
     Raises:
         RunFileError: the input cannot be opened or is not MCAP. InvalidParameterError: the
         output is the input, a bad option, ``"best"``.
+    """
+
+def fleet_plan(
+    inputs: Sequence[Union[str, "os.PathLike[str]"]],
+    out_dir: Union[str, "os.PathLike[str]"],
+) -> list[dict[str, str]]:
+    """The runs of a batch, by the rules of ``strut fuse INPUTS... -o OUT_DIR/`` (the native
+    half of :func:`strut_kf.fleet.plan`).
+
+    Arguments:
+        inputs: run files, directories (walked for ``*.mcap``) and patterns.
+        out_dir: the output directory.
+
+    Returns:
+        one dict a run: ``name`` (the input's path relative to the directory or pattern it
+        came from, less ``.mcap``), ``input``, ``output`` (``OUT_DIR/<name>.fused.mcap``) and
+        ``report`` (``OUT_DIR/<name>.report.json``).
+
+    Raises:
+        RunFileError: a missing path, a pattern matching nothing, a directory without a
+        ``.mcap`` file, an output directory that is a file. InvalidParameterError: two inputs
+        that would write the same output, an output that is an input, no input.
+    """
+
+def fleet_fuse(
+    name: Union[str, "os.PathLike[str]"],
+    input: Union[str, "os.PathLike[str]"],
+    output: Union[str, "os.PathLike[str]"],
+    report: Union[str, "os.PathLike[str]"],
+    *,
+    config: _ConfigLike = None,
+    strut: Optional[str] = None,
+    smooth: bool = False,
+    encoder_latency_s: Optional[float] = None,
+    estimate_every: int = 1,
+    compression: str = "zstd",
+) -> dict[str, Any]:
+    """One run of a batch (a dict of :func:`fleet_plan`): fused as :func:`fuse_file` does,
+    its report written to ``report``. The GIL is released while it runs.
+
+    Returns:
+        the report: :func:`fuse_file`'s with ``run`` (the name), ``status`` (``"ok"``,
+        ``"truncated"``, ``"partial"`` or ``"failed"``), ``report`` and ``notes``; a failed
+        run has ``input``, ``output`` (``None``) and ``error``.
+
+    Raises:
+        InvalidParameterError, RunFileError: only for a request every run would fail the same
+        (a bad option, a configuration that cannot be read); a run's own failure is its
+        report.
+    """
+
+def fleet_summary(
+    out_dir: Union[str, "os.PathLike[str]"],
+    reports: Sequence[dict[str, Any]],
+) -> tuple[list[str], list[list[Any]]]:
+    """Writes ``OUT_DIR/summary.csv`` of the reports of :func:`fleet_fuse`.
+
+    Returns:
+        the columns (docs/cli.md, "summary.csv") and one row of values a report (``None``
+        where the CSV field is empty).
+
+    Raises:
+        RunFileError: the file could not be written.
     """
 
 def tune(

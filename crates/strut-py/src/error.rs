@@ -208,6 +208,16 @@ impl From<PyStrutErr<strut_io::app::AppError>> for PyErr {
     }
 }
 
+impl From<PyStrutErr<strut_io::fleet::FleetError>> for PyErr {
+    fn from(e: PyStrutErr<strut_io::fleet::FleetError>) -> Self {
+        match e.0 {
+            strut_io::fleet::FleetError::Request(app) => PyStrutErr(*app).into(),
+            other if other.is_usage() => InvalidParameterError::new_err(other.to_string()),
+            other => RunFileError::new_err(other.to_string()),
+        }
+    }
+}
+
 impl From<PyStrutErr<strut_eval::EvalError>> for PyErr {
     fn from(e: PyStrutErr<strut_eval::EvalError>) -> Self {
         let message = e.0.to_string();

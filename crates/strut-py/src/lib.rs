@@ -13,6 +13,7 @@ mod convert;
 mod dispatch;
 pub mod error;
 mod eval;
+mod fleet;
 mod fusion;
 mod hexapod;
 mod kalman;
@@ -34,6 +35,8 @@ mod _native {
     use crate::config::{load_config, save_config};
     #[pymodule_export]
     use crate::eval::{PaperTable, inertial_only, paper_table, precorrect, q_sweep, twin_best};
+    #[pymodule_export]
+    use crate::fleet::{fleet_fuse, fleet_plan, fleet_summary};
     #[pymodule_export]
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse, reference_errors};
     #[pymodule_export]
