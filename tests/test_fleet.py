@@ -115,6 +115,9 @@ def test_the_cli_writes_the_same_summary(runs, serial, tmp_path):
     py = pd.read_csv(serial[1] / "summary.csv")
     pd.testing.assert_frame_equal(cli.drop(columns=NOT_COMPARED),
                                   py.drop(columns=NOT_COMPARED))
+    for name in GOOD:
+        got = (tmp_path / f"{name}.fused.mcap").read_bytes()
+        assert got == (serial[1] / f"{name}.fused.mcap").read_bytes(), name
 
 
 def test_bad_requests_are_refused_before_anything_runs(runs, tmp_path):

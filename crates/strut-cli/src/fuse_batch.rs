@@ -88,7 +88,7 @@ pub fn run(a: &FuseArgs, req: FuseRequest) -> CmdResult {
     let progress = Progress::new(plan.runs.len(), a.progress);
     let mut failed = 0;
     let batch = fleet::run_batch(&plan, &opts, &mut |done, r| {
-        if !fused(r, a.allow_truncated) {
+        if !r.fused(a.allow_truncated) {
             failed += 1;
         }
         progress.done(done, failed, r);
@@ -106,11 +106,7 @@ pub fn run(a: &FuseArgs, req: FuseRequest) -> CmdResult {
         print_table(&batch, opts.jobs);
     }
     let failed = batch.failed(a.allow_truncated);
-    for r in batch
-        .results
-        .iter()
-        .filter(|r| !fused(r, a.allow_truncated))
-    {
+    for r in batch.results.iter().filter(|r| !r.fused(a.allow_truncated)) {
         let input = r.run.input.display().to_string();
         let msg = r.message.as_deref().unwrap_or("");
         let at = if msg.contains(&input) {
@@ -131,11 +127,6 @@ pub fn run(a: &FuseArgs, req: FuseRequest) -> CmdResult {
             batch.summary_csv.display()
         ),
     })
-}
-
-/// Whether a run counts as fused for the exit code.
-fn fused(r: &RunResult, allow_truncated: bool) -> bool {
-    r.status == RunStatus::Ok || (allow_truncated && r.status == RunStatus::Truncated)
 }
 
 fn print_json(a: &FuseArgs, b: &Batch, jobs: usize) {

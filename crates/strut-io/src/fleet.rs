@@ -702,6 +702,13 @@ fn panicked(run: &PlannedRun, payload: &(dyn std::any::Any + Send)) -> RunResult
     }
 }
 
+impl RunResult {
+    /// Whether the run counts as fused (`allow_truncated`: a run cut at its end does).
+    pub fn fused(&self, allow_truncated: bool) -> bool {
+        self.status == RunStatus::Ok || (allow_truncated && self.status == RunStatus::Truncated)
+    }
+}
+
 /// A finished batch.
 #[derive(Debug, Clone)]
 pub struct Batch {
@@ -718,9 +725,7 @@ impl Batch {
     pub fn failed(&self, allow_truncated: bool) -> usize {
         self.results
             .iter()
-            .filter(|r| {
-                !(r.status == RunStatus::Ok || allow_truncated && r.status == RunStatus::Truncated)
-            })
+            .filter(|r| !r.fused(allow_truncated))
             .count()
     }
 }
