@@ -31,7 +31,7 @@ impl Progress {
             );
             pb.set_style(
                 ProgressStyle::with_template(
-                    "{bar:30} {pos}/{len} runs {msg} ({elapsed}, about {eta} left)",
+                    "{bar:30} {pos}/{len} runs ({elapsed}, about {eta} left) {msg}",
                 )
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
             );
