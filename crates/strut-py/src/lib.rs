@@ -14,6 +14,7 @@ mod convert;
 mod dispatch;
 pub mod error;
 mod eval;
+mod fleet;
 mod fusion;
 mod hexapod;
 mod kalman;
@@ -38,6 +39,8 @@ mod _native {
     use crate::eval::{
         PaperTable, inertial_only, paper_table, precorrect, q_sweep, rest_segments, twin_best,
     };
+    #[pymodule_export]
+    use crate::fleet::{fleet_fuse, fleet_plan, fleet_summary};
     #[pymodule_export]
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse, reference_errors};
     #[pymodule_export]
