@@ -96,7 +96,9 @@ def test_local_threads_give_the_serial_results(runs, serial, tmp_path):
                   "host": "127.0.0.1"}, id="processes"),
 ])
 def test_a_dask_cluster_gives_the_serial_results(runs, serial, tmp_path, cluster_kwargs):
-    with distributed.LocalCluster(**cluster_kwargs, dashboard_address=None) as cluster, \
+    # ":0": a free port for the dashboard (None falls back to the configured :8787, which may
+    # be taken on a shared machine).
+    with distributed.LocalCluster(**cluster_kwargs, dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client:
         df = fleet.fuse_many(runs, "auto", tmp_path, client)
     assert_same(df, tmp_path, serial)
