@@ -8,8 +8,8 @@
 //! offline driver. No benchmark here asserts a time.
 
 use nalgebra::{RealField, SMatrix, SVector};
-use strut_kf::models;
-use strut_kf::run::{AccelStream, PositionStream, Run};
+use strut_kf::filter::models;
+use strut_kf::strut::run::{AccelStream, PositionStream, Run};
 
 /// Filter step of the paper's rig, s (1 kHz).
 pub const DT_S: f64 = 1e-3;

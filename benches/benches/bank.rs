@@ -1,4 +1,4 @@
-//! Throughput of the filter bank (`strut_kf::bank::FilterBank`, K filters of the paper's
+//! Throughput of the filter bank (`strut_kf::filter::bank::FilterBank`, K filters of the paper's
 //! 3-state model stepped together, vectorised across filters) in filter-steps per second, on
 //! one thread and on two, against the anchor of K separate core `KalmanFilter`s stepped in a
 //! loop (`predict_update_unit`), all in the same run.
@@ -14,8 +14,8 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{RealField, SVector};
 use strut_benches::{lcg_uniform, paper_model, paper_p0};
-use strut_kf::bank::FilterBank;
-use strut_kf::kalman::KalmanFilter;
+use strut_kf::filter::bank::FilterBank;
+use strut_kf::filter::kalman::KalmanFilter;
 
 const KS: [usize; 4] = [6, 64, 1024, 65536];
 /// Rows of precomputed measurements the per-step benches cycle through.

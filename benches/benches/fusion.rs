@@ -8,8 +8,8 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use strut_benches::{Z_LEN, lcg_uniform, synthetic_run, z_stream};
-use strut_kf::fusion::{FusionConfig, StrutFusion};
-use strut_kf::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::fusion::{FusionConfig, StrutFusion};
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
 
 const MASK: usize = Z_LEN - 1;
 

@@ -26,7 +26,7 @@ use strut_io::Input;
 use strut_io::csv_import::{CsvImport, import_csv};
 use strut_io::pipeline::{PipelineOptions, fuse_input_with_progress};
 use strut_io::ros2::{Ros2Mapping, Ros2Options, read_ros2};
-use strut_kf::fusion::FusionConfig;
+use strut_kf::strut::fusion::FusionConfig;
 
 const IMU_HZ: u64 = 10_000;
 const JOINT_HZ: u64 = 1_000;

@@ -14,8 +14,8 @@ use nalgebra::{RealField, SMatrix, SVector};
 use strut_benches::{
     NaiveKf, Z_LEN, multi_axis_model, multi_axis_p0, paper_model, paper_p0, z_stream,
 };
-use strut_kf::kalman::{FixedModel, KalmanFilter};
-use strut_kf::steady_state::SteadyStateFilter;
+use strut_kf::filter::kalman::{FixedModel, KalmanFilter};
+use strut_kf::filter::steady_state::SteadyStateFilter;
 
 const MASK: usize = Z_LEN - 1;
 

@@ -18,7 +18,7 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use strut_io::pipeline::{PipelineOptions, fuse_file};
 use strut_io::synthetic::{SyntheticRun, write_synthetic};
-use strut_kf::fusion::FusionConfig;
+use strut_kf::strut::fusion::FusionConfig;
 
 /// Length of the synthetic runs, s (100 k accelerometer samples: ~50 ms a pass).
 const DURATION_S: f64 = 10.0;

@@ -18,9 +18,9 @@ use std::time::Instant;
 
 use nalgebra::{Matrix3, SVector, Vector3};
 use strut_benches::{Q0_M2PS4, R_M2, lcg_uniform};
-use strut_kf::bank::FilterBank;
-use strut_kf::fusion::{FusionConfig, StrutFusion};
-use strut_kf::models;
+use strut_kf::filter::bank::FilterBank;
+use strut_kf::filter::models;
+use strut_kf::strut::fusion::{FusionConfig, StrutFusion};
 
 struct Counting;
 

@@ -17,9 +17,9 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 /// Prints every operation and the state after it (the `replay` binary sets it).
 pub static TRACE: AtomicBool = AtomicBool::new(false);
-use strut_kf::driver::RunDriver;
-use strut_kf::fusion::{FusionConfig, ProcessNoise, StrutFusion};
-use strut_kf::kalman::{FixedModel, KalmanFilter};
+use strut_kf::strut::driver::RunDriver;
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise, StrutFusion};
+use strut_kf::filter::kalman::{FixedModel, KalmanFilter};
 
 fn f64_at(b: &[u8], i: usize) -> f64 {
     let mut a = [0u8; 8];

@@ -11,10 +11,10 @@ Every function is implemented in Rust (crate ``strut-py``) as a thin call into t
 - Errors of the core raise a subclass of :class:`StrutError` (itself a ``ValueError``).
 - Timestamps are integer nanoseconds (int64/uint64 arrays in, int64 arrays out); float arrays
   raise ``TypeError``. Timestamps whose median interval is below 1 µs are refused with
-  ``InvalidParameterError`` naming the unit they look like (``strut_kf::run::Run::
+  ``InvalidParameterError`` naming the unit they look like (``strut_kf::strut::run::Run::
   check_time_unit``, the check ``strut fuse`` makes too).
 - A NaN or infinite sample in recorded data is a missing sample, never an exception: it is
-  counted, flagged and skipped (the core's one NaN policy, ``strut_kf::fusion``).
+  counted, flagged and skipped (the core's one NaN policy, ``strut_kf::strut::fusion``).
 - Batch functions copy their inputs, release the GIL while they run, and return new arrays
   (``batch_filter``/``batch_filter_ll`` read a C-contiguous float64 ``zs`` in place and can
   write into preallocated arrays given as ``out=``).
@@ -610,7 +610,7 @@ def rts_smooth(xs: ArrayLike, Ps: ArrayLike, Fs: ArrayLike, Qs: ArrayLike) -> tu
     """Rauch–Tung–Striebel smoothing of filtered estimates, as filterpy's ``rts_smoother``.
 
     The priors ``F x_k``, ``F P_k Fᵀ + Q`` are recomputed from the posteriors by the core's
-    predict step; the backward pass is ``strut_kf::smoother::rts_smooth`` (Cholesky solve,
+    predict step; the backward pass is ``strut_kf::filter::smoother::rts_smooth`` (Cholesky solve,
     no inverse).
 
     Arguments:
@@ -1146,7 +1146,7 @@ def evaluate(
     max_gap_ns: Optional[int] = None,
 ) -> dict[str, Union[int, float]]:
     """Error statistics of ``est − reference`` with the reference linearly interpolated to the
-    estimate times (``strut_kf::metrics::compare_to_reference``).
+    estimate times (``strut_kf::strut::metrics::compare_to_reference``).
 
     Called as ``evaluate(estimates, run)`` with a :func:`fuse` result and its :class:`Run`:
     the accuracy of the estimate (``strut_eval::accuracy``), position against the run's laser
@@ -1397,7 +1397,7 @@ _Bool = NDArray[np.bool_]
 
 @final
 class Run:
-    """One strut's run (``strut_kf::run::Run``): accelerometer, encoder, optional laser
+    """One strut's run (``strut_kf::strut::run::Run``): accelerometer, encoder, optional laser
     reference and ground truth, metadata. Made by :func:`simulate`, :func:`read_run` or
     :meth:`from_arrays` / :meth:`from_pandas`. Every property returns a new NumPy copy;
     timestamps are int64 ns. Two runs compare equal when a run file would store the same:

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use strut_io::app::read_command_run;
 use strut_io::app::rest::{allan_json, allan_run, named_terms};
-use strut_kf::allan::NoiseTerms;
-use strut_kf::run::Run;
+use strut_kf::sensor::allan::NoiseTerms;
+use strut_kf::strut::run::Run;
 
 use crate::common::{CliError, CmdResult, truncation};
 use crate::input_args::{RosArgs, print_notes};

@@ -7,10 +7,10 @@ use std::time::Instant;
 use clap::Args;
 use plotters::style::RGBColor;
 use strut_eval::{PaperTable, Summary, Trace};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, for_each_reference_error};
-use strut_kf::offline::{FuseOptions, fuse_run};
-use strut_kf::run::{PositionStream, Run};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, for_each_reference_error};
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::run::{PositionStream, Run};
 use strut_sim::SimConfig;
 
 use crate::common::{CliError, CmdResult, Outcome, core, io, num, preset_parser};

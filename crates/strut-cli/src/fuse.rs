@@ -7,8 +7,8 @@ use clap::Args;
 use strut_io::app::{ConfigChoice, FuseOutcome, FuseRequest, fuse_input, method_text};
 use strut_io::fleet;
 use strut_io::pipeline::COMPARATOR_PENDING;
-use strut_kf::fusion::{FusionConfig, ProcessNoise};
-use strut_kf::metrics::ErrorStats;
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
+use strut_kf::strut::metrics::ErrorStats;
 
 use crate::WriteArgs;
 use crate::common::{CliError, CmdResult, progress, truncation};

@@ -71,7 +71,7 @@ pub fn run(a: &SimulateArgs) -> CmdResult {
         run.encoder.len(),
         run.reference
             .as_ref()
-            .map_or(0, strut_kf::run::PositionStream::len),
+            .map_or(0, strut_kf::strut::run::PositionStream::len),
         stats.messages,
         t0.elapsed().as_secs_f64()
     );

@@ -173,7 +173,7 @@ fn simulate_fuse_round_trip_and_json_report() {
     let r = input.reference.as_ref().unwrap();
     let t: Vec<u64> = est.iter().map(|e| e.0).collect();
     let p: Vec<f64> = est.iter().map(|e| e.1.position_m).collect();
-    let batch = strut_kf::metrics::compare_to_reference(
+    let batch = strut_kf::strut::metrics::compare_to_reference(
         &t,
         &p,
         &r.t_ns,
@@ -197,7 +197,7 @@ fn simulate_fuse_round_trip_and_json_report() {
     assert_eq!(strut_io::read_run(&run, "strut").unwrap(), input);
 }
 
-use strut_kf::run::Run;
+use strut_kf::strut::run::Run;
 
 #[test]
 fn calibrate_writes_a_config_that_fuse_reads() {

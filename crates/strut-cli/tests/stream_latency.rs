@@ -4,8 +4,8 @@
 //! fixes through the delayed-fix approximation).
 
 use strut_io::pipeline::{PipelineOptions, fuse_file};
-use strut_kf::calibration::{CalibrateOptions, calibrate};
-use strut_kf::offline::fuse_run;
+use strut_kf::strut::calibration::{CalibrateOptions, calibrate};
+use strut_kf::strut::offline::fuse_run;
 use strut_sim::SimConfig;
 
 #[test]

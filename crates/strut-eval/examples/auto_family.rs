@@ -5,9 +5,9 @@
 //! (defaults 2 0 8 20; evaluation runs 0 and 1 of each machine). Environment: `NOMETA=1`
 //! strips the encoder-latency metadata (auto then tunes the latency).
 use strut_eval::family::score;
-use strut_kf::calibration::{AutoOptions, auto};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::calibration::{AutoOptions, auto};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
 use strut_sim::family::Family;
 
 fn main() {

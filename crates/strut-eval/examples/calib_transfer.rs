@@ -3,9 +3,9 @@
 //!
 //! `cargo run --release -p strut-eval --example calib_transfer -- FAMILY_SEED M1 [M2 ...]`
 use strut_eval::family::{score, truth_as_reference};
-use strut_kf::calibration::{AutoOptions, CalibrateOptions, auto, calibrate};
-use strut_kf::fusion::{FusionConfig, ProcessNoise};
-use strut_kf::offline::fuse_run;
+use strut_kf::strut::calibration::{AutoOptions, CalibrateOptions, auto, calibrate};
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
+use strut_kf::strut::offline::fuse_run;
 use strut_sim::family::Family;
 
 fn show(tag: &str, c: &FusionConfig<f64>, lat: f64) -> String {

@@ -1,9 +1,9 @@
 //! Scratch: calibrate on one seed of a machine, score on held-out seeds against the truth.
 //! `cargo run --release -p strut-eval --example holdout`
-use strut_kf::calibration::{AutoOptions, CalibrateOptions, auto, calibrate};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
-use strut_kf::run::Run;
+use strut_kf::strut::calibration::{AutoOptions, CalibrateOptions, auto, calibrate};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::strut::run::Run;
 use strut_sim::SimConfig;
 
 fn score(run: &Run, f: &FusedRun, smoothed: bool) -> (f64, f64) {
@@ -16,7 +16,7 @@ fn score(run: &Run, f: &FusedRun, smoothed: bool) -> (f64, f64) {
     let mut errs = Vec::new();
     let mut j = 0;
     for e in es {
-        if e.flags & strut_kf::fusion::flags::UNINITIALISED != 0 {
+        if e.flags & strut_kf::strut::fusion::flags::UNINITIALISED != 0 {
             continue;
         }
         while j + 1 < t.t_ns.len() && t.t_ns[j] < e.t_ns {

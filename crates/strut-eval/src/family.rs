@@ -9,7 +9,7 @@
 //!   model) on a 6 × 6 log grid of `Q(0)` and `R` (each axis includes the paper's value), with the
 //!   encoder latency from the run's metadata;
 //! * the **family oracle**: the project's model family (the measurement form with the drive's
-//!   deflection state) tuned against the truth by [`strut_kf::calibration::calibrate`], or the
+//!   deflection state) tuned against the truth by [`strut_kf::strut::calibration::calibrate`], or the
 //!   calibrated configuration when it scores better on that truth.
 //!
 //! The workflows scored are in [`workflows`]. Metrics per evaluation run: position error STD
@@ -22,11 +22,11 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use strut_kf::fusion::{Estimate, FusionConfig, ProcessNoise, flags};
-use strut_kf::metrics::ErrorAccumulator;
-use strut_kf::offline::FusedRun;
-use strut_kf::run::{PositionStream, Run};
-use strut_kf::tune::{Objective, TuneOptions, TuneParams, grid_search};
+use strut_kf::strut::fusion::{Estimate, FusionConfig, ProcessNoise, flags};
+use strut_kf::strut::metrics::ErrorAccumulator;
+use strut_kf::strut::offline::FusedRun;
+use strut_kf::strut::run::{PositionStream, Run};
+use strut_kf::strut::tune::{Objective, TuneOptions, TuneParams, grid_search};
 use strut_sim::family::{Family, FamilyRun, Machine, MachineParams, RunSeed, check_disjoint};
 use strut_sim::sensors::Outage;
 
@@ -107,7 +107,7 @@ pub fn paper_oracle(truth_run: &Run) -> Result<Calibrated> {
 }
 
 /// The family oracle: the project's model family tuned against the truth of a run from
-/// [`truth_as_reference`] — [`strut_kf::calibration::calibrate`] with the truth as its
+/// [`truth_as_reference`] — [`strut_kf::strut::calibration::calibrate`] with the truth as its
 /// reference and at most `max_evaluations` passes — or, when it scores better on that truth,
 /// the configuration of one of `also_from` (the calibrated workflow: Nelder–Mead is a local
 /// search, and the oracle must not lose to a workflow of its own family on the truth it is
@@ -120,11 +120,11 @@ pub fn family_oracle(
     max_evaluations: usize,
     also_from: &[Calibrated],
 ) -> Result<Calibrated> {
-    let cal = strut_kf::calibration::calibrate(
+    let cal = strut_kf::strut::calibration::calibrate(
         truth_run,
-        &strut_kf::calibration::CalibrateOptions {
+        &strut_kf::strut::calibration::CalibrateOptions {
             max_evaluations: max_evaluations.max(10),
-            ..strut_kf::calibration::CalibrateOptions::default()
+            ..strut_kf::strut::calibration::CalibrateOptions::default()
         },
     )
     .map_err(crate::core("family oracle tuning"))?;
@@ -135,7 +135,7 @@ pub fn family_oracle(
     let score = |c: &Calibrated| -> f64 {
         workflows::fuse(truth_run, c, false)
             .ok()
-            .and_then(|f| strut_kf::tune::reference_error(truth_run, &f, MAX_GAP_S).ok())
+            .and_then(|f| strut_kf::strut::tune::reference_error(truth_run, &f, MAX_GAP_S).ok())
             .map_or(f64::INFINITY, |e| e.std)
     };
     let mut best_score = score(&best);

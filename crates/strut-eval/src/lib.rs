@@ -26,12 +26,12 @@
 
 use std::fmt;
 
-use strut_kf::fusion::{FusionConfig, ProcessNoise};
-use strut_kf::metrics::ErrorStats;
-use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
-use strut_kf::run::Run;
 use strut_kf::strut::analysis;
-use strut_kf::tune::{Objective, TuneOptions, TuneParams, tune};
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
+use strut_kf::strut::metrics::ErrorStats;
+use strut_kf::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::strut::run::Run;
+use strut_kf::strut::tune::{Objective, TuneOptions, TuneParams, tune};
 use strut_sim::SimConfig;
 use strut_sim::motion::{Segment as MotionSegment, Trajectory};
 
@@ -92,8 +92,8 @@ fn core(during: &'static str) -> impl FnOnce(strut_kf::Error) -> EvalError {
 pub type Result<T> = std::result::Result<T, EvalError>;
 
 /// Largest gap of the laser reference that is interpolated across, ns (20 ms): the core's
-/// [`strut_kf::metrics::DEFAULT_MAX_REFERENCE_GAP_NS`].
-pub const REFERENCE_MAX_GAP_NS: u64 = strut_kf::metrics::DEFAULT_MAX_REFERENCE_GAP_NS;
+/// [`strut_kf::strut::metrics::DEFAULT_MAX_REFERENCE_GAP_NS`].
+pub const REFERENCE_MAX_GAP_NS: u64 = strut_kf::strut::metrics::DEFAULT_MAX_REFERENCE_GAP_NS;
 
 /// Position and velocity accuracy of one estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -163,7 +163,7 @@ pub fn twin_best(
     let noise = process_noise_from_static(sim, 600.0, calibration_seed)?;
     let run = strut_sim::simulate(sim, calibration_seed)?;
     let (run, _) = precorrect(&run).map_err(core("pre-correction"))?;
-    let step_m = strut_kf::sensors::Encoder::<f64>::new(
+    let step_m = strut_kf::sensor::quantisers::Encoder::<f64>::new(
         sim.encoder.lines_per_rev,
         sim.encoder.quadrature_x4,
         sim.encoder.belt_ratio,

@@ -4,9 +4,9 @@
 //! reference stripped (not timed).
 
 use strut_eval::family::score;
-use strut_kf::calibration::{AutoOptions, auto};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::calibration::{AutoOptions, auto};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
 use strut_sim::family::Family;
 
 const FAMILY_SEED: u64 = 3;

@@ -1,14 +1,14 @@
-//! Calibrate once, fuse every run after (`strut_kf::calibration`), on the twin: a calibration
+//! Calibrate once, fuse every run after (`strut_kf::strut::calibration`), on the twin: a calibration
 //! run of a machine tunes the configuration, a held-out run of the same machine is scored
 //! against its truth. Not timed (the test profile is optimised); the search budget is cut to
 //! keep it short.
 
-use strut_kf::calibration::{
+use strut_kf::strut::calibration::{
     AutoOptions, CalibrateOptions, Method, auto, calibrate, coverage, scale_noise,
 };
-use strut_kf::fusion::{FusionConfig, flags};
-use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
-use strut_kf::run::Run;
+use strut_kf::strut::fusion::{FusionConfig, flags};
+use strut_kf::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::strut::run::Run;
 use strut_sim::SimConfig;
 
 /// Position error STD (m) and 2σ coverage of the error less its mean, against the truth.
@@ -153,7 +153,9 @@ fn without_a_reference_tuning_says_so_and_auto_ignores_a_reference() {
     assert_eq!(with_ref.config, without.config);
     assert_eq!(without.method, Method::Likelihood);
     // The uncalibrated σ errs on the safe side: it carries at least the prior.
-    assert!(without.config.model_error_m >= strut_kf::calibration::UNCALIBRATED_MODEL_ERROR_M);
+    assert!(
+        without.config.model_error_m >= strut_kf::strut::calibration::UNCALIBRATED_MODEL_ERROR_M
+    );
     let c = calibrate(
         &run,
         &CalibrateOptions {

@@ -10,10 +10,10 @@
 //! figure), not as a pass.
 
 use strut_eval::{Trace, accuracy, precorrect};
-use strut_kf::driver::{Output, RunDriver};
-use strut_kf::fusion::{Estimate, FusionConfig, ProcessNoise, flags};
-use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
-use strut_kf::run::Run;
+use strut_kf::strut::driver::{Output, RunDriver};
+use strut_kf::strut::fusion::{Estimate, FusionConfig, ProcessNoise, flags};
+use strut_kf::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::strut::run::Run;
 use strut_sim::{SimConfig, simulate};
 
 const MS: u64 = 1_000_000;
@@ -37,7 +37,7 @@ struct Case {
 
 /// Encoder step of the paper's encoder (both presets), m.
 fn step_m(sim: &SimConfig) -> f64 {
-    strut_kf::sensors::Encoder::<f64>::new(
+    strut_kf::sensor::quantisers::Encoder::<f64>::new(
         sim.encoder.lines_per_rev,
         sim.encoder.quadrature_x4,
         sim.encoder.belt_ratio,

@@ -4,8 +4,8 @@
 
 use strut_eval::Trace;
 use strut_eval::accuracy;
-use strut_kf::fusion::{FusionConfig, ProcessNoise, flags};
-use strut_kf::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise, flags};
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
 use strut_sim::SimConfig;
 
 /// The encoder step of the paper's rig: 5 mm / (500 · 3).

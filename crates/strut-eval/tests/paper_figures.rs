@@ -1,8 +1,8 @@
 //! The figures the fusion issue asks for, on the twin's `gao2007` preset (not timed).
 
 use strut_eval::{ROWS, paper_table, precorrect};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::tune::{Objective, TuneOptions, TuneParams, grid_search, tune};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::tune::{Objective, TuneOptions, TuneParams, grid_search, tune};
 use strut_sim::SimConfig;
 
 fn row(t: &strut_eval::PaperTable, name: &str) -> strut_eval::Row {
@@ -49,7 +49,7 @@ fn auto_tuning_is_within_ten_percent_of_the_best_grid_point() {
     let run = strut_sim::simulate(&sim, 1000).unwrap();
     let (run, _) = precorrect(&run).unwrap();
     let mut base = FusionConfig::paper();
-    base.process_noise = strut_kf::fusion::ProcessNoise::Physical {
+    base.process_noise = strut_kf::strut::fusion::ProcessNoise::Physical {
         accel_white_psd_m2ps3: 9e-5,
         bias_rw_psd_m2ps5: 3e-9,
     };

@@ -1,9 +1,9 @@
 //! Scratch: on a run file with a reference, the held-out encoder error and the true error of
 //! auto's configuration against the paper's.
 //! `cargo run --release -p strut-io --example auto_guard -- RUN.mcap`
-use strut_kf::calibration::{AutoOptions, auto, holdout_rms_m};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::calibration::{AutoOptions, auto, holdout_rms_m};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
 
 fn main() {
     let path = std::env::args().nth(1).expect("RUN.mcap");
@@ -27,7 +27,7 @@ fn main() {
         let r = run.reference.as_ref().unwrap();
         let t: Vec<u64> = f.estimates.iter().map(|e| e.t_ns).collect();
         let p: Vec<f64> = f.estimates.iter().map(|e| e.position_m).collect();
-        let s = strut_kf::metrics::compare_to_reference(
+        let s = strut_kf::strut::metrics::compare_to_reference(
             &t,
             &p,
             &r.t_ns,

@@ -34,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         + run
             .reference
             .as_ref()
-            .map_or(0, strut_kf::run::PositionStream::len)
+            .map_or(0, strut_kf::strut::run::PositionStream::len)
         + run.truth.as_ref().map_or(0, |t| t.t_ns.len());
     let dir = std::env::temp_dir().join(format!("strut-io-tp-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;

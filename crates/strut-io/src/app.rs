@@ -5,7 +5,7 @@
 //!
 //! - **Which configuration** ([`ConfigChoice`], [`resolve_for_run`], [`resolve_for_file`]):
 //!   `auto` tunes the project's model on the run's first ≤ 60 s by innovation likelihood
-//!   ([`strut_kf::calibration::auto`]); when too little precedes the end (or a broken
+//!   ([`strut_kf::strut::calibration::auto`]); when too little precedes the end (or a broken
 //!   message) to tune on, the paper's configuration runs instead, with a warning, so that
 //!   nothing intact is lost. `paper` is the paper's filter; a file is read with
 //!   [`crate::config::read_config_file`]. The name `best` is refused: it was renamed `auto`.
@@ -22,14 +22,14 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use strut_kf::calibration::{
+use strut_kf::strut::analysis::run_accuracy;
+use strut_kf::strut::calibration::{
     AutoOptions, CalibrateOptions, Calibration, DefaultConfig, Method, auto_or_paper, calibrate,
 };
-use strut_kf::fusion::{FusionConfig, FusionCounters};
-use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats};
-use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
-use strut_kf::run::Run;
-use strut_kf::strut::analysis::run_accuracy;
+use strut_kf::strut::fusion::{FusionConfig, FusionCounters};
+use strut_kf::strut::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats};
+use strut_kf::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::strut::run::Run;
 
 use crate::config::{
     CalibrationRecord, ConfigError, ConfigFile, config_file_to_value, config_to_json,
@@ -286,7 +286,7 @@ fn resolve(
             } else {
                 None
             };
-            // The library's one decision (strut_kf::calibration::auto_or_paper): auto, or the
+            // The library's one decision (strut_kf::strut::calibration::auto_or_paper): auto, or the
             // paper's filter where auto cannot tune — too little to tune on (a short run, or a
             // broken message early on) — so that the run is still fused and nothing intact is
             // lost; a stream then reports any read error itself.
@@ -661,7 +661,7 @@ impl Tuned {
     }
 }
 
-/// Tunes the whole model on a calibration run ([`strut_kf::calibration::calibrate`]: against
+/// Tunes the whole model on a calibration run ([`strut_kf::strut::calibration::calibrate`]: against
 /// its reference, else by innovation likelihood) and builds the configuration file, its
 /// `calibration` record naming `source`.
 pub fn tune_run(run: &Run, source: &str, opts: &TuneOptions) -> Result<Tuned, AppError> {

@@ -47,7 +47,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use strut_kf::fusion::{FusionConfig, ProcessNoise};
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
 
 use crate::error::IoError;
 
@@ -273,7 +273,7 @@ struct ConfigJson {
 
 /// The default of the optional `accel_full_scale_mps2` key (±16 g).
 fn default_full_scale() -> f64 {
-    strut_kf::fusion::DEFAULT_ACCEL_FULL_SCALE_MPS2
+    strut_kf::strut::fusion::DEFAULT_ACCEL_FULL_SCALE_MPS2
 }
 
 /// The default of the optional `max_gap_s` key: that of [`FusionConfig::paper`].

@@ -27,8 +27,8 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use serde_json::Value;
-use strut_kf::fusion::FusionCounters;
-use strut_kf::metrics::ErrorStats;
+use strut_kf::strut::fusion::FusionCounters;
+use strut_kf::strut::metrics::ErrorStats;
 
 use crate::app::{
     AppError, FuseOutcome, FuseRequest, counters_json, fuse_input, report_json, stats_json,

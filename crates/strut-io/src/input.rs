@@ -13,7 +13,7 @@ use std::cell::OnceCell;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use strut_kf::run::Run;
+use strut_kf::strut::run::Run;
 
 use crate::error::IoError;
 use crate::inspect::{Inspection, inspect};

@@ -6,7 +6,7 @@
 //! contract is `docs/mcap-schema.md`; Foxglove, the Python `mcap` package and `@mcap/core` open
 //! these files with nothing else installed.
 //!
-//! The in-memory form is the core's run model ([`strut_kf::run::Run`]). [`pipeline`] is the
+//! The in-memory form is the core's run model ([`strut_kf::strut::run::Run`]). [`pipeline`] is the
 //! streaming read → fuse → write pass of `strut fuse`; [`synthetic`] writes the long synthetic
 //! runs its throughput is measured on.
 //!
@@ -16,7 +16,7 @@
 //!
 //! ```
 //! use strut_io::{read_run, write_run, WriterOptions};
-//! use strut_kf::run::{PositionStream, Run};
+//! use strut_kf::strut::run::{PositionStream, Run};
 //!
 //! let dir = std::env::temp_dir().join(format!("strut-io-doc-{}", std::process::id()));
 //! std::fs::create_dir_all(&dir).unwrap();

@@ -13,8 +13,8 @@
 //! returns a [`PipelineReport`]: sample counts, the filter's counters, NIS, log-likelihood and the
 //! accuracy against the file's reference (`/S/reference`, interpolated across gaps up to
 //! [`PipelineOptions::max_reference_gap_ns`]) and truth (`/S/truth`), computed on every estimate
-//! by [`strut_kf::metrics::ReferenceComparator`] (the numbers of
-//! [`strut_kf::metrics::compare_to_reference`] on the whole run).
+//! by [`strut_kf::strut::metrics::ReferenceComparator`] (the numbers of
+//! [`strut_kf::strut::metrics::compare_to_reference`] on the whole run).
 //!
 //! Errors are a [`PipelineError`]. An input that breaks in the middle (a message that does not
 //! match its schema, time going backwards, a foreign or corrupt record) is
@@ -26,7 +26,7 @@
 //! ```
 //! use strut_io::pipeline::{PipelineOptions, fuse_file};
 //! use strut_io::synthetic::{SyntheticRun, write_synthetic};
-//! use strut_kf::fusion::FusionConfig;
+//! use strut_kf::strut::fusion::FusionConfig;
 //!
 //! let dir = std::env::temp_dir().join(format!("strut-io-pipeline-doc-{}", std::process::id()));
 //! std::fs::create_dir_all(&dir).unwrap();
@@ -45,10 +45,10 @@ use std::collections::{HashMap, HashSet, VecDeque};
 use std::fmt;
 use std::path::Path;
 
-use strut_kf::driver::{Output, RunDriver};
-use strut_kf::fusion::{Estimate, FixOutcome, FusionConfig, FusionCounters, flags};
-use strut_kf::metrics::{ErrorStats, ReferenceComparator};
-use strut_kf::run::{PositionStream, Run};
+use strut_kf::strut::driver::{Output, RunDriver};
+use strut_kf::strut::fusion::{Estimate, FixOutcome, FusionConfig, FusionCounters, flags};
+use strut_kf::strut::metrics::{ErrorStats, ReferenceComparator};
+use strut_kf::strut::run::{PositionStream, Run};
 
 use crate::config::config_to_json;
 use crate::{

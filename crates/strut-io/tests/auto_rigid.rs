@@ -2,15 +2,15 @@
 //! no latency, one slow sinusoid, a noisy accelerometer). Without a reference a quasi-static
 //! deflection or a latency cannot be told from the filter's own lag there, and a drive or a
 //! latency tuned anyway puts `k·a` or `v·latency` into the estimate: before the Occam step of
-//! `strut_kf::calibration::auto`, auto's error was 57.6 µm against the paper configuration's
+//! `strut_kf::strut::calibration::auto`, auto's error was 57.6 µm against the paper configuration's
 //! 1.5 µm on this run. It must stay within 1.5× of the paper's.
 
 use strut_io::synthetic::{SyntheticRun, write_synthetic};
-use strut_kf::calibration::{AutoOptions, auto};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, compare_to_reference};
-use strut_kf::offline::{FuseOptions, fuse_run};
-use strut_kf::run::Run;
+use strut_kf::strut::calibration::{AutoOptions, auto};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, compare_to_reference};
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::run::Run;
 
 fn std_m(run: &Run, cfg: &FusionConfig<f64>, latency_s: f64) -> f64 {
     let opts = FuseOptions {

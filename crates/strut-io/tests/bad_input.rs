@@ -11,7 +11,7 @@ use strut_io::{
     AccelLayout, AccelSample, Compression, DuplicatePolicy, IoError, ReadOptions, RunWriter,
     WriterOptions, events, inspect, read_recording, read_run, read_run_with, write_run,
 };
-use strut_kf::run::Run;
+use strut_kf::strut::run::Run;
 
 fn tmp(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("strut-io-bad-{}", std::process::id()));

@@ -15,9 +15,9 @@ use strut_io::{
     AccelSample, EncoderSample, IoError, ReferenceSample, RunWriter, TopicKind, WriterOptions,
     read_estimates, read_run, read_run_with,
 };
-use strut_kf::fusion::FusionConfig;
-use strut_kf::metrics::compare_to_reference;
-use strut_kf::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::metrics::compare_to_reference;
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
 
 const GAP_NS: u64 = 20_000_000;
 const MS: u64 = 1_000_000;

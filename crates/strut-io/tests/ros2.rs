@@ -438,7 +438,7 @@ fn input_events_of_a_bag_are_merged_in_time_order() {
 #[test]
 fn the_streaming_fuse_reads_a_bag() {
     use strut_io::pipeline::{PipelineOptions, fuse_input_with_progress};
-    use strut_kf::fusion::FusionConfig;
+    use strut_kf::strut::fusion::FusionConfig;
     let d = scratch("fuse");
     let out = d.join("fused.mcap");
     let input = Input::open(

@@ -4,7 +4,7 @@
 
 use strut_io::app::{AppError, ConfigChoice, FuseRequest, fuse_path, resolve_for_run};
 use strut_io::{WriterOptions, write_run};
-use strut_kf::run::{AccelStream, PositionStream, Run};
+use strut_kf::strut::run::{AccelStream, PositionStream, Run};
 
 /// A 1 kHz run of `n` samples stamped every `step` units.
 fn run_stamped(n: u64, step: u64) -> Run {

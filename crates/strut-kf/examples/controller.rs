@@ -6,7 +6,7 @@
 //! `step_accel` and, when the encoder has a reading, one `fix_encoder`. Nothing in the loop
 //! allocates or panics: every call returns a `Result`, and a refused sample (non-finite, out
 //! of order, gated) leaves the filter usable and is counted and flagged.
-use strut_kf::fusion::{FusionConfig, StrutFusion, flags};
+use strut_kf::strut::fusion::{FusionConfig, StrutFusion, flags};
 
 /// The strut's true extension at `t_s`: a 40 mm move with a 1 s period, m.
 fn truth_m(t_s: f64) -> f64 {

@@ -1,14 +1,14 @@
 //! Offline smoothing of a recorded run: the whole run through the forward filter and the RTS
-//! smoother (`strut_kf::offline::fuse_run`), which `strut fuse --smooth` and
+//! smoother (`strut_kf::strut::offline::fuse_run`), which `strut fuse --smooth` and
 //! `strut_kf.fuse(run, smooth=True)` call.
 //!
 //! `cargo run --release -p strut-kf --example smooth_run`
 //!
 //! A recording would come from `strut_io::read_run`; here the run is built in memory (a
 //! 300 mm move, 1 kHz accelerometer with a bias, 100 Hz encoder with 1 µm steps).
-use strut_kf::fusion::{FusionConfig, ProcessNoise};
-use strut_kf::offline::{FuseOptions, fuse_run};
-use strut_kf::run::{AccelStream, PositionStream, Run};
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::run::{AccelStream, PositionStream, Run};
 
 fn main() -> Result<(), strut_kf::Error> {
     let seconds = 3.0;
@@ -53,7 +53,7 @@ fn main() -> Result<(), strut_kf::Error> {
             ..FuseOptions::default()
         },
     )?;
-    let rms = |es: &[strut_kf::fusion::Estimate<f64>]| {
+    let rms = |es: &[strut_kf::strut::fusion::Estimate<f64>]| {
         let s: f64 = es
             .iter()
             .skip(200)

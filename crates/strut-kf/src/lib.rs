@@ -12,7 +12,7 @@
 //! smooths a recorded run offline):
 //!
 //! ```
-//! use strut_kf::fusion::{FusionConfig, StrutFusion, flags};
+//! use strut_kf::strut::fusion::{FusionConfig, StrutFusion, flags};
 //!
 //! let mut f = StrutFusion::<f64>::new(FusionConfig::paper())?;
 //! for i in 0..1000u64 {

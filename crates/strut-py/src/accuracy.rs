@@ -1,5 +1,5 @@
 //! The accuracy of estimates as Python dicts (`evaluate`'s two forms): error statistics
-//! (`strut_kf::metrics::ErrorStats`) and the accuracy of a `fuse` result on its run
+//! (`strut_kf::strut::metrics::ErrorStats`) and the accuracy of a `fuse` result on its run
 //! (`strut_kf::strut::analysis::run_accuracy`, the one accuracy of every front end).
 //! Conversion only. A module of its own so that `fusion.rs`
 //! (`evaluate`) and the evaluation on the twin (`eval.rs`) share it without importing each
@@ -7,7 +7,7 @@
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use strut_kf::metrics::ErrorStats;
+use strut_kf::strut::metrics::ErrorStats;
 
 use crate::error::param_err;
 use crate::run::Run;
@@ -50,7 +50,7 @@ pub fn accuracy<'py>(
         &t_ns,
         pos,
         vel,
-        strut_kf::metrics::DEFAULT_MAX_REFERENCE_GAP_NS,
+        strut_kf::strut::metrics::DEFAULT_MAX_REFERENCE_GAP_NS,
     );
     let position = a.position.ok_or_else(|| {
         crate::error::NotFoundError::new_err(

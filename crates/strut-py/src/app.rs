@@ -132,7 +132,7 @@ fn with_run<T: Send>(
     run: &Bound<'_, PyAny>,
     strut: Option<&str>,
     what: &str,
-    f: impl FnOnce(&strut_kf::run::Run, &str) -> Result<T, AppError> + Send,
+    f: impl FnOnce(&strut_kf::strut::run::Run, &str) -> Result<T, AppError> + Send,
 ) -> PyResult<T> {
     if let Ok(r) = run.cast::<crate::run::Run>() {
         let r = r.get();

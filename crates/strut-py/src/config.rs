@@ -12,7 +12,7 @@ use strut_io::config::{
     ConfigFile, config_file_to_json, config_file_with_overrides, read_config_file,
     write_config_file,
 };
-use strut_kf::fusion::FusionConfig;
+use strut_kf::strut::fusion::FusionConfig;
 
 use crate::error::{PyStrutErr, param_err};
 

@@ -8,7 +8,7 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use strut_kf::Error;
-use strut_kf::batch::StepError;
+use strut_kf::filter::batch::StepError;
 
 create_exception!(
     strut_kf._native,

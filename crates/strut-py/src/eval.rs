@@ -8,7 +8,7 @@ use numpy::ndarray::{Array1, Array2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use strut_eval::{PaperTable as CorePaperTable, Summary};
-use strut_kf::fusion::FusionConfig;
+use strut_kf::strut::fusion::FusionConfig;
 use strut_sim::SimConfig;
 
 use crate::config::config_dict;

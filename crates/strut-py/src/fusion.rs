@@ -1,14 +1,14 @@
-//! `StrutFusion` (streaming), `fuse` (`strut_kf::offline::fuse_run`) and `evaluate`
-//! (`strut_kf::metrics::compare_to_reference`).
+//! `StrutFusion` (streaming), `fuse` (`strut_kf::strut::offline::fuse_run`) and `evaluate`
+//! (`strut_kf::strut::metrics::compare_to_reference`).
 
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use strut_io::app::{ConfigChoice, fuse_resolved, report_json, report_of_run};
-use strut_kf::fusion;
-use strut_kf::metrics;
-use strut_kf::run::{AccelStream, PositionStream, Run};
+use strut_kf::strut::fusion;
+use strut_kf::strut::metrics;
+use strut_kf::strut::run::{AccelStream, PositionStream, Run};
 
 use crate::config::{
     choice_from, config_dict, config_file_dict, config_from, json_value, resolved_file, warn_all,
@@ -91,7 +91,7 @@ impl FixOutcome {
 }
 
 /// The paper's streaming inertial/encoder fusion filter (Sec. IV), closed loop, for one
-/// sample at a time (`strut_kf::fusion::StrutFusion`).
+/// sample at a time (`strut_kf::strut::fusion::StrutFusion`).
 ///
 /// Arguments:
 ///     config: "paper" or None for the paper's configuration, a configuration file's path
@@ -451,7 +451,7 @@ pub fn fuse<'py>(
 }
 
 /// Error statistics of `est − reference`, the reference linearly interpolated to the
-/// estimate times (`strut_kf::metrics::compare_to_reference`); or, called as
+/// estimate times (`strut_kf::strut::metrics::compare_to_reference`); or, called as
 /// `evaluate(result, run)` with a `fuse` result and its Run, the accuracy of the estimates:
 /// position against the run's laser reference (gaps up to 20 ms bridged), velocity against
 /// its truth when it has one (`strut_eval::accuracy`).
@@ -515,7 +515,7 @@ pub fn evaluate<'py>(
 }
 
 /// `est − reference` at every estimate time, the reference linearly interpolated by the one
-/// interpolator of every accuracy the project reports (`strut_kf::metrics::
+/// interpolator of every accuracy the project reports (`strut_kf::strut::metrics::
 /// for_each_reference_error`, as `evaluate` and `strut fuse`).
 ///
 /// Arguments:

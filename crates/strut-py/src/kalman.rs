@@ -1,7 +1,7 @@
 //! `KalmanFilter`, `Innovation`, `batch_filter`, `rts_smooth`, `steady_state_gain`.
 //!
 //! The Python `KalmanFilter` holds a `Box<dyn Filter>`: a core
-//! `strut_kf::kalman::KalmanFilter<f64, N, M>` of the sizes fixed at construction
+//! `strut_kf::filter::kalman::KalmanFilter<f64, N, M>` of the sizes fixed at construction
 //! (`N` from `x0`) and at the first update (`M` from `z`, or from `dim_z`), chosen by
 //! [`with_nm!`](crate::dispatch::with_nm).
 
@@ -11,8 +11,8 @@ use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use strut_kf::batch::{self, BatchOutput, StepError};
-use strut_kf::kalman::KalmanFilter as CoreKf;
+use strut_kf::filter::batch::{self, BatchOutput, StepError};
+use strut_kf::filter::kalman::KalmanFilter as CoreKf;
 use strut_kf::{Error, steady_state};
 
 use crate::convert::{Arr, MAX_M, array, check_m, check_n, opt_array, rows_of, smat, svec};
@@ -742,7 +742,7 @@ fn per_step<const N: usize>(a: &Arr, name: &str, t: usize) -> PyResult<Vec<SMatr
 /// Rauch–Tung–Striebel smoothing of filtered estimates, as filterpy's `rts_smoother`.
 ///
 /// The priors `F x_k`, `F P_k Fᵀ + Q` are recomputed from the posteriors by the core's
-/// predict step; the backward pass is `strut_kf::smoother::rts_smooth` (Cholesky solve,
+/// predict step; the backward pass is `strut_kf::filter::smoother::rts_smooth` (Cholesky solve,
 /// no inverse).
 ///
 /// Arguments:
@@ -983,7 +983,7 @@ pub fn batch_filter_many<'py>(
             with_n!(n, |N| {
                 let x0s: Vec<SVector<f64, N>> = x.chunks_exact(N).map(svec).collect();
                 let p0s: Vec<SMatrix<f64, N, N>> = p.chunks_exact(N * N).map(smat).collect();
-                let mut bank = strut_kf::bank::FilterBank::<f64, N>::new(k, &x0s, &p0s)?;
+                let mut bank = strut_kf::filter::bank::FilterBank::<f64, N>::new(k, &x0s, &p0s)?;
                 bank.run_parallel(&smat(&f), &smat(&q), index, zdata, &r, xo, threads)?;
                 for (j, out) in po.chunks_exact_mut(N * N).enumerate() {
                     if let Some(pk) = bank.p(j) {

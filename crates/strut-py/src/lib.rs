@@ -2,7 +2,7 @@
 //!
 //! Bindings only — argument conversion (`convert`), GIL release, error mapping ([`error`]).
 //! Every function calls the Rust API of `strut_kf` (the batch loops are
-//! `strut_kf::batch`); the binding holds no logic of its own.
+//! `strut_kf::filter::batch`); the binding holds no logic of its own.
 //!
 //! `KalmanFilter` supports `N` = 1…9 states and `M` = 1…6 measurement dimensions, each size
 //! pair a monomorphised core filter chosen at run time (`dispatch`).
@@ -81,7 +81,7 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
         NotFoundError, NotPositiveDefiniteError, NotSymmetricError, RunFileError, ShapeError,
         SingularJacobianError, StrutError, TooShortError,
     };
-    use strut_kf::fusion::flags;
+    use strut_kf::strut::fusion::flags;
     let py = m.py();
     m.add("StrutError", py.get_type::<StrutError>())?;
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
@@ -126,7 +126,7 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FLAG_ACCEL_INVALID", flags::ACCEL_INVALID)?;
     m.add(
         "COUNTER_NAMES",
-        strut_kf::fusion::FusionCounters::NAMES.to_vec(),
+        strut_kf::strut::fusion::FusionCounters::NAMES.to_vec(),
     )?;
     m.add("FLAG_NAMES", flags::NAMES.to_vec())?;
     m.add("MAX_STATES", convert::MAX_N)?;

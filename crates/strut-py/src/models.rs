@@ -1,4 +1,4 @@
-//! Model helpers (`strut_kf::models`) and the Allan deviation (`strut_kf::allan`).
+//! Model helpers (`strut_kf::filter::models`) and the Allan deviation (`strut_kf::sensor::allan`).
 
 use nalgebra::SMatrix;
 use numpy::ndarray::{Array1, Array2};
@@ -192,12 +192,12 @@ pub fn allan_deviation<'py>(
     ))
 }
 
-const _: () = assert!(strut_kf::allan::MIN_INDEPENDENT_CLUSTERS == 10);
+const _: () = assert!(strut_kf::sensor::allan::MIN_INDEPENDENT_CLUSTERS == 10);
 
 /// Allan points and the IEEE Std 952 noise terms read off them.
 ///
 /// A term is read only off points with at least `min_clusters` independent clusters
-/// (`⌊n / m⌋`; `strut_kf::allan::fit_noise_terms_min_clusters`): at longer τ the curve
+/// (`⌊n / m⌋`; `strut_kf::sensor::allan::fit_noise_terms_min_clusters`): at longer τ the curve
 /// scatters and a "slope" there is noise. Those points stay in `taus`/`adev` but are listed
 /// under `dropped_taus`; requested τ that the record cannot hold (longer than half the
 /// record, or rounding to the same m) are listed under `unused_taus`.
@@ -207,7 +207,7 @@ const _: () = assert!(strut_kf::allan::MIN_INDEPENDENT_CLUSTERS == 10);
 ///     rate_hz: sample rate, Hz.
 ///     taus: averaging times, s, or None for octaves.
 ///     min_clusters: fewest independent clusters a point needs to read a term off it
-///         (default `strut_kf::allan::MIN_INDEPENDENT_CLUSTERS`, 10; 1 uses every point).
+///         (default `strut_kf::sensor::allan::MIN_INDEPENDENT_CLUSTERS`, 10; 1 uses every point).
 ///
 /// Returns:
 ///     dict with arrays `taus`, `adev`, `adev_err`, `m`, `n`, `clusters`, `dropped_taus`

@@ -1,4 +1,4 @@
-//! `Run` (the core's run model, `strut_kf::run::Run`), `simulate` (`strut_sim`), `read_run` /
+//! `Run` (the core's run model, `strut_kf::strut::run::Run`), `simulate` (`strut_sim`), `read_run` /
 //! `write_run` (`strut_io`). Conversion only: every stream is copied to and from NumPy.
 
 use numpy::ndarray::Array1;
@@ -6,8 +6,8 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use strut_io::{EstimateSample, WriterOptions};
-use strut_kf::fusion::flags;
-use strut_kf::run::{AccelStream, PositionStream, Run as CoreRun, Truth};
+use strut_kf::strut::fusion::flags;
+use strut_kf::strut::run::{AccelStream, PositionStream, Run as CoreRun, Truth};
 use strut_sim::SimConfig;
 
 use crate::convert::{array, mask, opt_array, times_ns, times_out};
@@ -303,7 +303,7 @@ impl Run {
         self.inner.start_ns()
     }
 
-    /// Equal when a run file would store the same (`strut_kf::run::Run::eq_stored`): strut,
+    /// Equal when a run file would store the same (`strut_kf::strut::run::Run::eq_stored`): strut,
     /// timestamps, validity, counts, the values of valid samples bit for bit, the truth and
     /// the metadata in any order. The values of invalid samples are not compared (a file
     /// stores a non-finite one as 0.0).

@@ -1,14 +1,14 @@
-//! The accelerometer error model (`strut_kf::accel`), the quantisers (`strut_kf::sensors`),
-//! integration (`strut_kf::integrate`) and calibration (`strut_kf::calibrate`).
+//! The accelerometer error model (`strut_kf::sensor::accel`), the quantisers (`strut_kf::sensor::quantisers`),
+//! integration (`strut_kf::sensor::integrate`) and calibration (`strut_kf::sensor::calibrate`).
 
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use strut_kf::accel::{self, AccelNoise, AxisConditions};
-use strut_kf::calibrate::{self, Segment, StaticDetector};
-use strut_kf::integrate::{self, Grid, Rule};
-use strut_kf::sensors;
+use strut_kf::sensor::accel::{self, AccelNoise, AxisConditions};
+use strut_kf::sensor::calibrate::{self, Segment, StaticDetector};
+use strut_kf::sensor::integrate::{self, Grid, Rule};
+use strut_kf::sensor::quantisers;
 
 use crate::convert::{array, opt_array};
 use crate::error::{PyStrutErr, param_err, shape_err};
@@ -225,7 +225,7 @@ impl AccelErrorModel {
 ///     InvalidParameterError.
 #[pyclass(name = "Adc", module = "strut_kf._native", frozen)]
 pub struct Adc {
-    inner: sensors::Adc<f64>,
+    inner: quantisers::Adc<f64>,
 }
 
 #[pymethods]
@@ -239,7 +239,7 @@ impl Adc {
         sensitivity_v_per_mps2: f64,
     ) -> PyResult<Self> {
         Ok(Self {
-            inner: sensors::Adc::new(bits, v_centre_v, v_half_range_v, sensitivity_v_per_mps2)
+            inner: quantisers::Adc::new(bits, v_centre_v, v_half_range_v, sensitivity_v_per_mps2)
                 .map_err(PyStrutErr)?,
         })
     }
@@ -247,7 +247,7 @@ impl Adc {
     #[staticmethod]
     fn paper_rig(sensitivity_v_per_mps2: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: sensors::Adc::paper_rig(sensitivity_v_per_mps2).map_err(PyStrutErr)?,
+            inner: quantisers::Adc::paper_rig(sensitivity_v_per_mps2).map_err(PyStrutErr)?,
         })
     }
     /// Number of bits.
@@ -301,7 +301,7 @@ impl Adc {
 ///     InvalidParameterError.
 #[pyclass(name = "Encoder", module = "strut_kf._native", frozen)]
 pub struct Encoder {
-    inner: sensors::Encoder<f64>,
+    inner: quantisers::Encoder<f64>,
 }
 
 #[pymethods]
@@ -310,7 +310,7 @@ impl Encoder {
     #[pyo3(signature = (lines_per_rev, quadrature_x4, ratio, pitch_m))]
     fn new(lines_per_rev: u32, quadrature_x4: bool, ratio: f64, pitch_m: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: sensors::Encoder::new(lines_per_rev, quadrature_x4, ratio, pitch_m)
+            inner: quantisers::Encoder::new(lines_per_rev, quadrature_x4, ratio, pitch_m)
                 .map_err(PyStrutErr)?,
         })
     }
@@ -318,7 +318,7 @@ impl Encoder {
     #[staticmethod]
     fn paper_rig() -> Self {
         Self {
-            inner: sensors::Encoder::paper_rig(),
+            inner: quantisers::Encoder::paper_rig(),
         }
     }
     /// Metres a count.

@@ -1,6 +1,6 @@
 //! The complete configuration of one simulated run, and its record as run metadata.
 
-use strut_kf::accel::AccelErrorModel;
+use strut_kf::sensor::accel::AccelErrorModel;
 
 use crate::SimError;
 use crate::motion::{Move, Plan, ProfileKind, Segment, Trajectory};

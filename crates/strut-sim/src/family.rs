@@ -21,8 +21,8 @@ use core::ops::Range as SeedRange;
 
 use rand::Rng;
 use rand::rngs::StdRng;
-use strut_kf::accel::{AccelErrorModel, AccelNoise, STANDARD_GRAVITY_MPS2};
-use strut_kf::run::Run;
+use strut_kf::sensor::accel::{AccelErrorModel, AccelNoise, STANDARD_GRAVITY_MPS2};
+use strut_kf::strut::run::Run;
 
 use crate::motion::{Move, ProfileKind, Segment, SineSweep, Trajectory};
 use crate::sensors::{AccelSensor, EncoderSensor, Outage, Timing};

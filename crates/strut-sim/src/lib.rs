@@ -6,7 +6,7 @@
 //! backlash, pitch error, thermal growth); the strut-end accelerometer (the core's error model
 //! of eq. (1), an anti-alias filter, the core's 16-bit DAQ quantiser), the motor-side encoder
 //! (the core's encoder quantiser) and a laser interferometer on the true length record it
-//! ([`sensors`]). The result is the core's run model, [`strut_kf::run::Run`].
+//! ([`sensors`]). The result is the core's run model, [`strut_kf::strut::run::Run`].
 //!
 //! ```
 //! use strut_sim::{SimConfig, simulate};
@@ -35,8 +35,8 @@
 
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use strut_kf::accel::BiasDrift;
-use strut_kf::run::{AccelStream, PositionStream, Run, Truth};
+use strut_kf::sensor::accel::BiasDrift;
+use strut_kf::strut::run::{AccelStream, PositionStream, Run, Truth};
 
 pub mod config;
 mod error;
@@ -78,7 +78,7 @@ fn rng_for(seed: u64, stream: u64) -> StdRng {
 }
 
 fn s_of(ns: u64) -> f64 {
-    strut_kf::run::ns_to_s(ns)
+    strut_kf::strut::run::ns_to_s(ns)
 }
 
 /// Simulates one run of the configured rig with the given seed.

@@ -12,7 +12,7 @@
 //! * [`Preset::Ideal`] (`ideal`) — every error off (rigid strut, ideal noise-free accelerometer,
 //!   noise-free laser); only the quantisers remain. For tests and demonstrations.
 
-use strut_kf::accel::{AccelErrorModel, AccelNoise, STANDARD_GRAVITY_MPS2};
+use strut_kf::sensor::accel::{AccelErrorModel, AccelNoise, STANDARD_GRAVITY_MPS2};
 
 use crate::SimError;
 use crate::config::SimConfig;

@@ -3,9 +3,9 @@
 //! encoder (the core's encoder quantiser) and the laser interferometer reference.
 //!
 //! No sensor math is duplicated here: the accelerometer output is
-//! [`AccelErrorModel::measure`](strut_kf::accel::AccelErrorModel::measure) of the (filtered)
+//! [`AccelErrorModel::measure`](strut_kf::sensor::accel::AccelErrorModel::measure) of the (filtered)
 //! true acceleration with the random error `w` built by the core from this crate's draws
-//! ([`AccelNoise::white_mps2`](strut_kf::accel::AccelNoise::white_mps2),
+//! ([`AccelNoise::white_mps2`](strut_kf::sensor::accel::AccelNoise::white_mps2),
 //! [`BiasDrift`]), then [`Adc::sample_mps2`]; the encoder is [`Encoder::count`] /
 //! [`Encoder::position_m`].
 //!
@@ -26,7 +26,7 @@
 //! ODE) acts on the true strut-end acceleration, the deterministic part of the signal. Its DC
 //! gain is 1 and the error model is affine in the acceleration, so filtering before the model
 //! equals filtering the sensor's deterministic output. The random error `w` is drawn per sample
-//! with the statistics the core's [`AccelNoise`](strut_kf::accel::AccelNoise) defines for
+//! with the statistics the core's [`AccelNoise`](strut_kf::sensor::accel::AccelNoise) defines for
 //! *samples* (white σ = `N/√dt` at the nominal interval, Gauss–Markov and random-walk drift
 //! propagated over the actual interval), so the recorded noise has exactly the configured σ
 //! and Allan deviation. The filter's group delay at low frequency is `√2/ω_c` (1.1 ms at
@@ -35,8 +35,8 @@
 use rand::Rng;
 use rand::rngs::StdRng;
 use rand_distr::StandardNormal;
-use strut_kf::accel::{AccelErrorModel, AxisConditions, BiasDrift};
-use strut_kf::sensors::{Adc, Encoder};
+use strut_kf::sensor::accel::{AccelErrorModel, AxisConditions, BiasDrift};
+use strut_kf::sensor::quantisers::{Adc, Encoder};
 
 use crate::SimError;
 use crate::structure::{nonneg, pos};

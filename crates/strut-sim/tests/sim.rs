@@ -1,10 +1,10 @@
 //! Integration tests of the simulator: noise statistics, structural errors, raw-integration
 //! drift, determinism, configuration errors.
 
-use strut_kf::accel::{AccelErrorModel, AccelNoise, AxisConditions};
-use strut_kf::allan::{Taus, oadev};
-use strut_kf::integrate::{Grid, Rule, double_integrate};
-use strut_kf::run::{Run, ns_to_s};
+use strut_kf::sensor::accel::{AccelErrorModel, AccelNoise, AxisConditions};
+use strut_kf::sensor::allan::{Taus, oadev};
+use strut_kf::sensor::integrate::{Grid, Rule, double_integrate};
+use strut_kf::strut::run::{Run, ns_to_s};
 use strut_sim::motion::{Move, ProfileKind, Segment, Trajectory};
 use strut_sim::sensors::ZERO_CELSIUS_K;
 use strut_sim::structure::{Backlash, Compliance, PitchError, Structure, ThermalGrowth};

@@ -10,7 +10,7 @@ use strut_io::{
     AccelLayout, Compression, EstimateSample, TopicKind, WriterOptions, write_run,
     write_run_with_estimates, write_runs,
 };
-use strut_kf::run::{AccelStream, PositionStream, Run, Truth};
+use strut_kf::strut::run::{AccelStream, PositionStream, Run, Truth};
 
 const CUT_NS: u64 = 20_000_000;
 

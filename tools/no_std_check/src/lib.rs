@@ -19,16 +19,16 @@
 use core::hint::black_box;
 
 use nalgebra::{RealField, SMatrix, SVector};
-use strut_kf::accel::{AccelErrorModel, AccelNoise, AxisConditions, BiasDrift};
-use strut_kf::allan::{self, AdevPoint, NoiseType};
-use strut_kf::calibrate::{self, Segment, StaticDetector};
-use strut_kf::fusion::{FusionConfig, StrutFusion};
+use strut_kf::sensor::accel::{AccelErrorModel, AccelNoise, AxisConditions, BiasDrift};
+use strut_kf::sensor::allan::{self, AdevPoint, NoiseType};
+use strut_kf::sensor::calibrate::{self, Segment, StaticDetector};
+use strut_kf::strut::fusion::{FusionConfig, StrutFusion};
 use strut_kf::hexapod::{self, FkOptions, FkSolution, Hexapod, Legs, Pose};
-use strut_kf::integrate::{self, Grid, Rule, StreamingIntegrator};
-use strut_kf::kalman::{FixedModel, KalmanFilter};
-use strut_kf::metrics;
-use strut_kf::sensors::{Adc, Encoder};
-use strut_kf::steady_state::{SteadyStateFilter, solve_dare};
+use strut_kf::sensor::integrate::{self, Grid, Rule, StreamingIntegrator};
+use strut_kf::filter::kalman::{FixedModel, KalmanFilter};
+use strut_kf::strut::metrics;
+use strut_kf::sensor::quantisers::{Adc, Encoder};
+use strut_kf::filter::steady_state::{SteadyStateFilter, solve_dare};
 use strut_kf::{Result, models, smoother};
 
 /// `f64` constant in the scalar of the filter.

@@ -2,14 +2,14 @@
 //! library calls: each is one call into `strut_kf` with the project's starting point.
 //!
 //! They are the library calls behind the command line: calibration is
-//! [`strut_kf::calibration::calibrate`] against the laser of one calibration run (`strut tune`),
-//! the default is [`strut_kf::calibration::auto`] on the run itself (plain `strut fuse`), the
+//! [`strut_kf::strut::calibration::calibrate`] against the laser of one calibration run (`strut tune`),
+//! the default is [`strut_kf::strut::calibration::auto`] on the run itself (plain `strut fuse`), the
 //! paper's is the paper's filter (`strut fuse --config paper`).
 
-use strut_kf::calibration::{AutoOptions, CalibrateOptions};
-use strut_kf::fusion::FusionConfig;
-use strut_kf::offline::{FuseOptions, FusedRun, fuse_run};
-use strut_kf::run::Run;
+use strut_kf::strut::calibration::{AutoOptions, CalibrateOptions};
+use strut_kf::strut::fusion::FusionConfig;
+use strut_kf::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use strut_kf::strut::run::Run;
 
 /// A filter configuration and the options to run it with.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,7 +20,7 @@ pub struct Calibrated {
     pub options: FuseOptions,
 }
 
-fn from(c: &strut_kf::calibration::Calibration) -> Calibrated {
+fn from(c: &strut_kf::strut::calibration::Calibration) -> Calibrated {
     Calibrated {
         config: c.config,
         options: c.fuse_options(false),
@@ -29,7 +29,7 @@ fn from(c: &strut_kf::calibration::Calibration) -> Calibrated {
 
 /// Calibrates on a run with a laser reference (`strut tune`).
 pub fn calibrate(cal_run: &Run) -> Result<Calibrated, String> {
-    strut_kf::calibration::calibrate(cal_run, &CalibrateOptions::default())
+    strut_kf::strut::calibration::calibrate(cal_run, &CalibrateOptions::default())
         .map(|c| from(&c))
         .map_err(|e| format!("calibrate: {e}"))
 }
@@ -37,7 +37,7 @@ pub fn calibrate(cal_run: &Run) -> Result<Calibrated, String> {
 /// The configuration without any reference (plain `strut fuse`, `--config auto`): the
 /// library's decision, auto or the paper's filter where auto cannot tune.
 pub fn default_config(run: &Run) -> Result<Calibrated, String> {
-    let d = strut_kf::calibration::auto_or_paper(run, &AutoOptions::default());
+    let d = strut_kf::strut::calibration::auto_or_paper(run, &AutoOptions::default());
     Ok(Calibrated {
         config: d.config,
         options: d.fuse_options(false),

@@ -5,12 +5,12 @@
 //! report, once for both front ends.
 
 use serde_json::{Value, json};
-use strut_kf::allan::{NoiseTerm, NoiseTerms};
-use strut_kf::fusion::ProcessNoise;
-use strut_kf::run::Run;
+use strut_kf::sensor::allan::{NoiseTerm, NoiseTerms};
 use strut_kf::strut::analysis::{
     AllanSummary, NoiseSource, RestCalibration, allan_of, calibrate_at_rest,
 };
+use strut_kf::strut::fusion::ProcessNoise;
+use strut_kf::strut::run::Run;
 
 use super::{AppError, json_num};
 use crate::config::ConfigFile;

@@ -9,10 +9,10 @@ use crate::schema::EstimateSample;
 use crate::schema::TopicKind;
 use std::collections::HashMap;
 use std::path::Path;
-use strut_kf::run::AccelStream;
-use strut_kf::run::PositionStream;
-use strut_kf::run::Run;
-use strut_kf::run::Truth;
+use strut_kf::strut::run::AccelStream;
+use strut_kf::strut::run::PositionStream;
+use strut_kf::strut::run::Run;
+use strut_kf::strut::run::Truth;
 
 /// Everything a file holds for its struts, read into memory.
 #[derive(Debug, Default)]

@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use strut_kf::run::{AccelStream, PositionStream, Run};
+use strut_kf::strut::run::{AccelStream, PositionStream, Run};
 
 use super::bag::recording_files;
 use super::mapping::{PositionMapping, Ros2Mapping, Stamping};

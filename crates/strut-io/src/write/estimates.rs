@@ -16,7 +16,7 @@ use crate::schema::ReferenceSample;
 use crate::schema::Timestamp;
 use crate::schema::TopicKind;
 use crate::schema::TruthSample;
-use strut_kf::run::Run;
+use strut_kf::strut::run::Run;
 
 impl RunWriter {
     /// Writes one fusion estimate. Non-finite numbers are written as 0.0 and the flag
@@ -210,9 +210,9 @@ impl RunWriter {
         self.strut_index(s)?;
         let a = &run.accel;
         let e = &run.encoder;
-        let empty = strut_kf::run::PositionStream::default();
+        let empty = strut_kf::strut::run::PositionStream::default();
         let r = run.reference.as_ref().unwrap_or(&empty);
-        let empty_truth = strut_kf::run::Truth::default();
+        let empty_truth = strut_kf::strut::run::Truth::default();
         let tr = run.truth.as_ref().unwrap_or(&empty_truth);
         let mut idx = [0usize; 5];
         let lens = [a.len(), e.len(), r.len(), tr.t_ns.len(), estimates.len()];

@@ -6,7 +6,7 @@ use super::writer::RunWriter;
 use crate::error::IoError;
 use crate::schema::EstimateSample;
 use std::path::Path;
-use strut_kf::run::Run;
+use strut_kf::strut::run::Run;
 
 /// Writes one run to a new file at `path` (strut `run.strut`; its metadata goes into the
 /// `strut_kf.run` record).

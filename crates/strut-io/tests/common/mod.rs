@@ -3,7 +3,7 @@
 #![allow(dead_code, clippy::ref_option)]
 
 use strut_io::EstimateSample;
-use strut_kf::run::{AccelStream, PositionStream, Run, Truth};
+use strut_kf::strut::run::{AccelStream, PositionStream, Run, Truth};
 
 /// xorshift64*.
 pub struct Rng(u64);

@@ -13,9 +13,9 @@
 //!
 //! ```
 //! use nalgebra::{Matrix3, RowVector3, Vector3};
-//! use strut_kf::batch::{BatchOutput, batch_filter_scalar};
-//! use strut_kf::kalman::KalmanFilter;
-//! use strut_kf::models;
+//! use strut_kf::filter::batch::{BatchOutput, batch_filter_scalar};
+//! use strut_kf::filter::kalman::KalmanFilter;
+//! use strut_kf::filter::models;
 //!
 //! let dt_s = 1e-3;
 //! let (f, q) = (models::paper_f(dt_s)?, models::paper_q(dt_s, 0.09)?); // eq. (7), (8)

@@ -354,8 +354,8 @@ pub struct Innovation<T, const M: usize> {
 ///
 /// ```
 /// use nalgebra::{Matrix3, Vector3};
-/// use strut_kf::kalman::KalmanFilter;
-/// use strut_kf::models;
+/// use strut_kf::filter::kalman::KalmanFilter;
+/// use strut_kf::filter::models;
 ///
 /// let dt_s = 1e-3;
 /// let f = models::paper_f(dt_s)?; // eq. (7)

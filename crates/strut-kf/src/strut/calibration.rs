@@ -934,6 +934,7 @@ fn from_vec(base: &Point, v: &[f64], with_latency: bool) -> Point {
 }
 
 /// Stage 1 of the module docs: coarse scan, then Nelder–Mead.
+#[allow(clippy::too_many_arguments, clippy::too_many_lines)] // scan, starts, refinement
 fn search(
     run: &Run,
     latency: Option<f64>,

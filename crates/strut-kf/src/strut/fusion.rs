@@ -411,7 +411,7 @@ fn measurement_model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Res
 /// the configuration); accelerometer samples before that only set the clock.
 ///
 /// ```
-/// use strut_kf::fusion::{FusionConfig, StrutFusion};
+/// use strut_kf::strut::fusion::{FusionConfig, StrutFusion};
 ///
 /// let mut f = StrutFusion::<f64>::new(FusionConfig::paper())?;
 /// let mut t_ns = 0u64;

@@ -236,7 +236,7 @@ pub fn for_each_reference_error(
 /// the same data (see the tests).
 ///
 /// ```
-/// use strut_kf::metrics::ReferenceComparator;
+/// use strut_kf::strut::metrics::ReferenceComparator;
 ///
 /// let mut c = ReferenceComparator::<16>::new(10);
 /// c.push_reference(0, 0.0, true);

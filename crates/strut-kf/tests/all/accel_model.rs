@@ -4,7 +4,7 @@
 #![allow(clippy::float_cmp)]
 
 use strut_kf::Error;
-use strut_kf::accel::{AccelErrorModel, AccelNoise, AxisConditions, BiasDrift};
+use strut_kf::sensor::accel::{AccelErrorModel, AccelNoise, AxisConditions, BiasDrift};
 
 /// Relative tolerance of forward-then-inverse for f64 ("identity to rounding").
 const ROUND_TRIP_TOL_F64: f64 = 1e-13;

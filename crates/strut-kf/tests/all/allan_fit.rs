@@ -11,7 +11,7 @@
 //! at least `MIN_COVERAGE` of them, for VRW, B and K.
 
 use strut_kf::Error;
-use strut_kf::allan::{
+use strut_kf::sensor::allan::{
     AdevPoint, BIAS_INSTABILITY_FACTOR, MIN_INDEPENDENT_CLUSTERS, Taus, fit_noise_terms,
     fit_noise_terms_min_clusters, oadev, oadev_freq_into, oadev_phase_m,
 };

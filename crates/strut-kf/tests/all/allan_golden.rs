@@ -3,7 +3,7 @@
 //! series and a real Xsens accelerometer log (see tests/data/allan/README.md).
 
 use serde_json::Value;
-use strut_kf::allan::{AdevPoint, Taus, oadev, oadev_freq_into, octave_taus};
+use strut_kf::sensor::allan::{AdevPoint, Taus, oadev, oadev_freq_into, octave_taus};
 
 /// Maximum relative difference allowed against allantools.
 const REL_TOL: f64 = 1e-9;

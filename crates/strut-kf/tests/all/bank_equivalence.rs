@@ -4,8 +4,8 @@
 //! drivers give the numbers of its single step bit for bit; a failing call changes nothing.
 
 use nalgebra::{RealField, SMatrix, SVector};
-use strut_kf::bank::FilterBank;
-use strut_kf::kalman::KalmanFilter;
+use strut_kf::filter::bank::FilterBank;
+use strut_kf::filter::kalman::KalmanFilter;
 use strut_kf::{Error, models};
 
 /// Largest relative difference accepted between the bank and the core in `f64`.

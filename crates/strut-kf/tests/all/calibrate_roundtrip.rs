@@ -4,12 +4,12 @@
 //! a normal estimate; the criterion leaves room for t-quantiles and the finite seed count).
 
 use strut_kf::Error;
-use strut_kf::accel::{AccelErrorModel, AxisConditions};
-use strut_kf::calibrate::{
+use strut_kf::sensor::accel::{AccelErrorModel, AxisConditions};
+use strut_kf::sensor::calibrate::{
     Segment, StaticDetector, delta_a_p_from_static, detect_static, fit_against_encoder, fit_tumble,
     static_mean,
 };
-use strut_kf::sensors::Encoder;
+use strut_kf::sensor::quantisers::Encoder;
 
 const SEEDS: u64 = 200;
 const MIN_COVERAGE: f64 = 0.90;

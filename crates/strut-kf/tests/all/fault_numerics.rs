@@ -1,7 +1,7 @@
 //! Regression tests from the fuzzer (`fuzz/`, target `fusion_ops`): extreme but finite inputs
 //! through `StrutFusion`.
 
-use strut_kf::fusion::{FusionConfig, StrutFusion};
+use strut_kf::strut::fusion::{FusionConfig, StrutFusion};
 
 const S: u64 = 1_000_000_000;
 

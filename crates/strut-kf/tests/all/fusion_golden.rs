@@ -3,9 +3,9 @@
 //! (`tools/golden/filterpy_fusion.py` wrote `tests/data/fusion/*.json`).
 
 use serde_json::Value;
-use strut_kf::fusion::{FusionConfig, ProcessNoise};
-use strut_kf::offline::{FuseOptions, fuse_run};
-use strut_kf::run::{AccelStream, PositionStream, Run};
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
+use strut_kf::strut::offline::{FuseOptions, fuse_run};
+use strut_kf::strut::run::{AccelStream, PositionStream, Run};
 
 /// Largest relative difference allowed (of the state's largest magnitude, per component).
 const TOL: f64 = 1e-9;

@@ -4,7 +4,7 @@
 #![allow(clippy::float_cmp)]
 
 use strut_kf::Error;
-use strut_kf::integrate::{
+use strut_kf::sensor::integrate::{
     Grid, Rule, StreamingIntegrator, cumulative, double_integrate, double_integrate_segments,
     position_spread, random_walk_sigma_velocity_position,
 };

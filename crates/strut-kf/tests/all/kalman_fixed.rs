@@ -4,9 +4,9 @@
 
 use nalgebra::{Matrix1, Matrix1x3, SMatrix, SVector, Vector1, Vector3};
 use strut_kf::Error;
-use strut_kf::kalman::{FixedModel, KalmanFilter};
-use strut_kf::models;
-use strut_kf::steady_state::SteadyStateFilter;
+use strut_kf::filter::kalman::{FixedModel, KalmanFilter};
+use strut_kf::filter::models;
+use strut_kf::filter::steady_state::SteadyStateFilter;
 
 fn p0() -> SMatrix<f64, 3, 3> {
     SMatrix::from_diagonal(&Vector3::new(1e-6, 4e-5, 3e-4))

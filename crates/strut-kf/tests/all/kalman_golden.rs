@@ -3,7 +3,7 @@
 
 use nalgebra::{SMatrix, SVector};
 use serde_json::Value;
-use strut_kf::kalman::KalmanFilter;
+use strut_kf::filter::kalman::KalmanFilter;
 
 /// Largest accepted normwise relative difference (per step: max |Δ| / max |reference|).
 const MAX_REL: f64 = 1e-10;

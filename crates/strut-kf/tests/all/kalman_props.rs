@@ -192,15 +192,16 @@ fn dare_rejects_bad_input_and_reports_no_convergence() {
     let (f, q) = models::constant_acceleration(1e-2, 1.0).unwrap();
     let h = Matrix1x3::new(1.0, 0.0, 0.0);
     let r = Matrix1::new(1e-4);
-    assert!(strut_kf::steady_state::solve_dare(&f, &q, &h, &r, 0, 1e-12).is_err());
-    assert!(strut_kf::steady_state::solve_dare(&f, &q, &h, &r, 10, -1.0).is_err());
+    assert!(strut_kf::filter::steady_state::solve_dare(&f, &q, &h, &r, 0, 1e-12).is_err());
+    assert!(strut_kf::filter::steady_state::solve_dare(&f, &q, &h, &r, 10, -1.0).is_err());
     assert!(
-        strut_kf::steady_state::solve_dare(&f, &q, &h, &Matrix1::new(-1.0), 10, 1e-12).is_err()
+        strut_kf::filter::steady_state::solve_dare(&f, &q, &h, &Matrix1::new(-1.0), 10, 1e-12)
+            .is_err()
     );
     // Unobservable unstable mode (H sees only position, F doubles an unseen state): no solution.
     let f_bad = Matrix2::new(1.0, 0.0, 0.0, 2.0);
     let h_bad = nalgebra::Matrix1x2::new(1.0, 0.0);
-    let res = strut_kf::steady_state::solve_dare(
+    let res = strut_kf::filter::steady_state::solve_dare(
         &f_bad,
         &Matrix2::identity(),
         &h_bad,

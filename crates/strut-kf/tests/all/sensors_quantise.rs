@@ -1,7 +1,7 @@
 //! DAQ and encoder quantisers: exact count round trips, saturation, step/√12, presets.
 
 use strut_kf::Error;
-use strut_kf::sensors::{Adc, Encoder};
+use strut_kf::sensor::quantisers::{Adc, Encoder};
 
 #[test]
 fn adc_counts_round_trip_exactly() {

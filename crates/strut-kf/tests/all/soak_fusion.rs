@@ -18,7 +18,7 @@
 //! 10⁸ steps per case and prints the figures recorded in `docs/reliability.md`.
 
 use nalgebra::{Matrix3, RealField, SymmetricEigen};
-use strut_kf::fusion::{FusionConfig, ProcessNoise, StrutFusion};
+use strut_kf::strut::fusion::{FusionConfig, ProcessNoise, StrutFusion};
 
 /// Accelerometer period, ns (10 kHz).
 const DT_NS: u64 = 100_000;
@@ -164,7 +164,11 @@ struct Figures {
 }
 
 fn p_f64<T: RealField + Copy>(
-    p: &nalgebra::SMatrix<T, { strut_kf::fusion::STATES }, { strut_kf::fusion::STATES }>,
+    p: &nalgebra::SMatrix<
+        T,
+        { strut_kf::strut::fusion::STATES },
+        { strut_kf::strut::fusion::STATES },
+    >,
 ) -> Matrix3<f64> {
     // The position, velocity and bias block (the deflection and acceleration states are
     // checked through the estimate).

@@ -55,8 +55,8 @@ use crate::error::{Error, Result};
 ///
 /// ```
 /// use nalgebra::{Matrix3, Vector3};
-/// use strut_kf::kalman::{FixedModel, KalmanFilter};
-/// use strut_kf::models;
+/// use strut_kf::filter::kalman::{FixedModel, KalmanFilter};
+/// use strut_kf::filter::models;
 ///
 /// let dt_s = 1e-4; // 10 kHz
 /// let model = FixedModel::new(models::paper_f(dt_s)?, models::paper_q(dt_s, 0.09)?)?;
