@@ -169,3 +169,22 @@ def test_strut_kf_imports_without_the_fleet_extra():
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "strut-kf[fleet]" in proc.stdout
+
+
+def test_progress_reports_every_run_and_keeps_the_results(runs, serial, tmp_path):
+    """`progress=` (issue 21): a callback sees each run end, on threads and on Dask, and the
+    rows stay in the plan's order."""
+    n = len(fleet.plan([runs], tmp_path / "plan"))
+    seen: list[tuple[int, int]] = []
+    df = fleet.fuse_many([runs], "auto", tmp_path / "threads", jobs=2,
+                         progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(k, n) for k in range(1, n + 1)]
+    assert_same(df, tmp_path / "threads", serial)
+    seen.clear()
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=":0") as cluster, \
+            distributed.Client(cluster) as client:
+        df = fleet.fuse_many(runs, "auto", tmp_path / "dask", client,
+                             progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(k, n) for k in range(1, n + 1)]
+    assert_same(df, tmp_path / "dask", serial)

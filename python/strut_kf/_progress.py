@@ -1,5 +1,6 @@
-"""Progress of long work (``progress=`` of :func:`strut_kf.paper_table`): a tqdm bar when tqdm
-is installed, else a line on stderr now and then, or the caller's own callback."""
+"""Progress of long work (``progress=`` of :func:`strut_kf.paper_table` and
+:func:`strut_kf.fleet.fuse_many`): a tqdm bar when tqdm is installed, else a line on stderr now
+and then, or the caller's own callback."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ ProgressArg = Union[bool, Callable[[int, int], object], None]
 class Reporter:
     """``update(done, total)`` from any thread; ``close()`` once at the end."""
 
-    def __init__(self, progress: ProgressArg, total: int, desc: str) -> None:
+    def __init__(self, progress: ProgressArg, total: int, desc: str, unit: str = "seed") -> None:
         self._lock = threading.Lock()
         self._callback: Callable[[int, int], object] | None = None
         self._bar: Any = None
@@ -27,7 +28,7 @@ class Reporter:
         elif progress:
             try:
                 tqdm = importlib.import_module("tqdm")
-                self._bar = tqdm.tqdm(total=total, desc=desc, unit="seed")
+                self._bar = tqdm.tqdm(total=total, desc=desc, unit=unit)
             except ImportError:
                 self._text = True
 

@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from typing import TYPE_CHECKING, Any, Optional, Protocol, Union
 
 from strut_kf import _native
+from strut_kf._progress import ProgressArg, Reporter
 
 if TYPE_CHECKING:
     import pandas
@@ -91,6 +92,7 @@ def fuse_many(
     encoder_latency_s: Optional[float] = None,
     estimate_every: int = 1,
     compression: str = "zstd",
+    progress: ProgressArg = None,
 ) -> "pandas.DataFrame":
     """Fuses every run ``paths`` names into ``out_dir`` and returns one row a run.
 
@@ -103,6 +105,8 @@ def fuse_many(
             local thread pool of ``jobs`` threads (default: the available cores).
         strut, smooth, encoder_latency_s, estimate_every, compression: as
             :func:`strut_kf.fuse_file`, for every run.
+        progress: ``True`` for a bar over the runs (tqdm when installed, else stderr lines),
+            or a callable ``progress(done, total)``, called as each run ends.
 
     Returns:
         a DataFrame with the columns of ``summary.csv`` (docs/cli.md), in the plan's order:
@@ -128,14 +132,28 @@ def fuse_many(
         "estimate_every": estimate_every,
         "compression": compression,
     }
-    reports: list[dict[str, Any]]
-    if client is not None:
-        futures = client.map(_fuse_task, runs, options=options, pure=False)
-        reports = list(client.gather(futures))
-    else:
-        workers = jobs or os.cpu_count() or 1
-        with ThreadPoolExecutor(max_workers=min(workers, max(len(runs), 1))) as pool:
-            reports = list(pool.map(lambda run: _fuse_task(run, options), runs))
+    reports: list[dict[str, Any]] = [{} for _ in runs]
+    bar = Reporter(progress, len(runs), "fuse_many", unit="run")
+    try:
+        if client is not None:
+            futures = client.map(_fuse_task, runs, options=options, pure=False)
+            if progress:
+                import distributed
+
+                # distributed's as_completed is untyped; the futures come back as they end.
+                dask_completed: Any = distributed.as_completed
+                for done, _ in enumerate(dask_completed(futures), start=1):
+                    bar.update(done, len(runs))
+            reports = list(client.gather(futures))
+        else:
+            workers = jobs or os.cpu_count() or 1
+            with ThreadPoolExecutor(max_workers=min(workers, max(len(runs), 1))) as pool:
+                index = {pool.submit(_fuse_task, run, options): i for i, run in enumerate(runs)}
+                for done, fut in enumerate(as_completed(index), start=1):
+                    reports[index[fut]] = fut.result()
+                    bar.update(done, len(runs))
+    finally:
+        bar.close()
     columns, rows = _native.fleet_summary(os.fspath(out_dir), reports)
     df: pandas.DataFrame = pd.DataFrame(rows, columns=columns)
     return df

@@ -247,11 +247,7 @@ pub fn accel_dt_s(run: &Run) -> Option<f64> {
 /// `encoder.latency_s` (written by the simulator and carried by the MCAP `strut_kf.run`
 /// record) when present and valid, else none.
 pub fn fuse_options(run: &Run, smooth: bool) -> FuseOptions {
-    let encoder_latency_s = run
-        .meta("encoder.latency_s")
-        .and_then(|v| v.parse::<f64>().ok())
-        .filter(|v| v.is_finite() && *v >= 0.0)
-        .unwrap_or(0.0);
+    let encoder_latency_s = run.encoder_latency_s(None, None);
     FuseOptions {
         smooth,
         encoder_latency_s,

@@ -13,8 +13,19 @@ use strut_io::fleet::{self, FleetError, FleetOptions, PlannedRun};
 use crate::config::{choice_from, json_value};
 use crate::error::PyStrutErr;
 
-/// The runs of a batch (`strut fuse INPUTS... -o OUT_DIR/`'s rules): one dict a run with
-/// `name`, `input`, `output` and `report` (paths as strings).
+/// The runs of a batch (`strut fuse INPUTS... -o OUT_DIR/`'s rules), without fusing any.
+///
+/// Arguments:
+///     inputs: run files, directories (walked for `*.mcap`) and patterns.
+///     out_dir: the batch's output directory.
+///
+/// Returns:
+///     one dict a run with `name`, `input`, `output` and `report` (paths as strings).
+///
+/// Raises:
+///     RunFileError: a missing path, a pattern that matches nothing, a directory without a
+///     `.mcap` file, an output directory that is a file. InvalidParameterError: two inputs
+///     that would write the same output, an output that is an input.
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts owned paths
 pub fn fleet_plan(
@@ -38,10 +49,19 @@ pub fn fleet_plan(
         .collect()
 }
 
-/// Fuses one run of a batch, writes its report file and returns the report (a dict: the
-/// report of `fuse_file` with the run's `run`, `status`, `report` and `notes`). A run that
-/// cannot be fused is a report with `status` `"failed"` and its `error`; only a request that
-/// every run would fail (a bad option or configuration) raises. The GIL is released.
+/// Fuses one run of a batch and writes its report file, without the GIL.
+///
+/// Arguments:
+///     name, input, output, report: one run of `fleet_plan`.
+///     config, strut, smooth, encoder_latency_s, estimate_every, compression: as `fuse_file`.
+///
+/// Returns:
+///     the report of `fuse_file` with the run's `run`, `status`, `report` and `notes`. A run
+///     that cannot be fused is a report with `status` `"failed"` and its `error`.
+///
+/// Raises:
+///     InvalidParameterError: only a request that every run would fail (a bad option or
+///     configuration).
 #[pyfunction]
 #[pyo3(signature = (name, input, output, report, *, config = None, strut = None,
                     smooth = false, encoder_latency_s = None, estimate_every = 1,
@@ -80,8 +100,17 @@ pub fn fleet_fuse<'py>(
     json_value(py, &result.json)
 }
 
-/// Writes `OUT_DIR/summary.csv` of the reports `fleet_fuse` returned and returns its columns
-/// and rows (the values of the CSV, `None` where empty).
+/// Writes `OUT_DIR/summary.csv` of the reports `fleet_fuse` returned.
+///
+/// Arguments:
+///     out_dir: the batch's output directory.
+///     reports: the reports of `fleet_fuse`, in the plan's order.
+///
+/// Returns:
+///     `(columns, rows)`: the values of the CSV, `None` where empty.
+///
+/// Raises:
+///     RunFileError: the file cannot be written. ValueError: a report is not JSON.
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts owned values
 pub fn fleet_summary<'py>(
