@@ -261,15 +261,7 @@ pub fn allan_analysis<'py>(
         "dropped_taus",
         Array1::from(pts[used..].iter().map(|p| p.tau_s).collect::<Vec<f64>>()).into_pyarray(py),
     )?;
-    // A requested τ has a point when it rounds to that point's m (as the core rounds it).
-    let unused: Vec<f64> = requested
-        .unwrap_or_default()
-        .into_iter()
-        .filter(|t| {
-            !pts.iter()
-                .any(|p| ((t * rate_hz).round_ties_even() - p.m as f64).abs() < 0.5)
-        })
-        .collect();
+    let unused = allan::unused_taus(&requested.unwrap_or_default(), rate_hz, &pts);
     d.set_item("unused_taus", Array1::from(unused).into_pyarray(py))?;
     let td = PyDict::new(py);
     for (name, term) in [

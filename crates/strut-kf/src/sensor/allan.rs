@@ -471,6 +471,26 @@ pub fn fit_noise_terms(points: &[AdevPoint], n_samples: usize) -> Result<NoiseTe
 /// interval widens as `1/√clusters`), and a slope between two such points is noise.
 pub const MIN_INDEPENDENT_CLUSTERS: usize = 10;
 
+/// The requested averaging times (s) that gave no point: a τ has a point when it rounds to
+/// that point's cluster size `m` at `rate_hz`, as [`oadev`] rounds it (half to even); the
+/// others were invalid or too long for the record and were dropped.
+#[cfg(feature = "alloc")]
+pub fn unused_taus(
+    requested_s: &[f64],
+    rate_hz: f64,
+    points: &[AdevPoint],
+) -> alloc::vec::Vec<f64> {
+    requested_s
+        .iter()
+        .copied()
+        .filter(|t| {
+            !points
+                .iter()
+                .any(|p| (round_half_even(t * rate_hz) - p.m as f64).abs() < 0.5)
+        })
+        .collect()
+}
+
 /// [`fit_noise_terms`] on the points (a prefix of `points`, in increasing τ) that hold at least
 /// `min_clusters` independent clusters `⌊n_samples / m⌋`; a term is never read off a point
 /// with fewer. Returns the terms and how many points were used: the points from that index

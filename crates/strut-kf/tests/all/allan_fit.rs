@@ -220,3 +220,15 @@ fn min_clusters_drops_the_scattered_long_tau_points() {
     assert_eq!(k, 0);
     assert!(none.velocity_random_walk.is_none() && none.quantisation.is_none());
 }
+
+#[test]
+fn unused_taus_are_the_requested_ones_without_a_point() {
+    use strut_kf::sensor::allan::unused_taus;
+    let y: Vec<f64> = (0..400).map(|i| f64::from((i * 7919) % 13) - 6.0).collect();
+    let rate = 100.0;
+    // 2.5 samples rounds half to even (2), as oadev rounds it; 1000 s is longer than the record.
+    let req = [0.01, 0.025, 0.04, 1000.0];
+    let pts = oadev(&y, rate, Taus::Given(&req)).unwrap();
+    assert_eq!(pts.iter().map(|p| p.m).collect::<Vec<_>>(), [1, 2, 4]);
+    assert_eq!(unused_taus(&req, rate, &pts), [1000.0]);
+}
