@@ -258,3 +258,47 @@ def test_paper_table_reports_progress_to_a_callback_and_a_bar(capsys):
     pytest.importorskip("tqdm")
     strut_kf.paper_table("gao2007", 2, progress=True)
     assert "2/2" in capsys.readouterr().err
+
+
+def _passes(seen: list[tuple[int, int]]) -> None:
+    """A tuning's updates: planned total > 0, `done` non-decreasing and below the total until
+    the one last update, `(total, total)`."""
+    assert len(seen) > 10, seen
+    total = seen[-1][1]
+    assert total > 0 and seen[-1] == (total, total)
+    assert all(t == total for _, t in seen)
+    dones = [d for d, _ in seen[:-1]]
+    assert dones == sorted(dones) and max(dones) < total
+
+
+def test_tuning_reports_progress_and_changes_nothing(tmp_path, capsys):
+    """`progress=` of `tune`, `fuse(config="auto")` and `fuse_file` (issue 21: the first auto
+    fuse of a long run took minutes with no output)."""
+    run = strut_kf.simulate("inclined_compliant", 3)
+    seen: list[tuple[int, int]] = []
+    cfg = strut_kf.tune(run, max_evaluations=40, force=True,
+                        progress=lambda d, t: seen.append((d, t)))
+    _passes(seen)
+    assert cfg == strut_kf.tune(run, max_evaluations=40, force=True)  # changes nothing computed
+
+    seen.clear()
+    res = strut_kf.fuse(run, progress=lambda d, t: seen.append((d, t)))
+    _passes(seen)
+    np.testing.assert_array_equal(res.estimates["position_m"],
+                                  strut_kf.fuse(run).estimates["position_m"])
+    seen.clear()
+    strut_kf.fuse(run, config="paper", progress=lambda d, t: seen.append((d, t)))
+    assert seen == []  # nothing to tune
+
+    path = tmp_path / "run.mcap"
+    strut_kf.write_run(path, run)
+    seen.clear()
+    rep = strut_kf.fuse_file(path, tmp_path / "o.mcap",
+                             progress=lambda d, t: seen.append((d, t)))
+    _passes(seen)
+    assert rep["config"] == "auto"
+
+    pytest.importorskip("tqdm")
+    strut_kf.tune(run, max_evaluations=20, force=True, progress=True)
+    err = capsys.readouterr().err
+    assert "tune" in err and "pass" in err

@@ -917,12 +917,19 @@ def fuse(
     encoder_latency_s: Optional[float] = None,
     smooth: bool = False,
     max_gap_ns: Optional[int] = None,
+    progress: Union[bool, Callable[[int, int], object], None] = None,
 ) -> FuseResult:
     """Fuses a whole run in memory, making the decisions of ``strut fuse`` on the same run
     (``strut_io::app``): the same configuration, latency and estimates, bit for bit.
 
     Called as ``fuse(run)`` with a :class:`Run`, or ``fuse(accel_t_ns, accel_mps2,
     encoder_t_ns, encoder_pos_m)`` with arrays (the first positionally or as ``accel_t_ns=``).
+
+    Arguments:
+        progress: ``True`` for a bar over ``auto``'s tuning (tqdm when installed, else a line
+            on stderr every second), or a callable ``progress(done, total)`` called after each
+            of its filter passes (``total`` is the planned passes; ``done == total`` once at
+            the end). Nothing is reported for a configuration that needs no tuning.
 
     Returns:
         :class:`FuseResult`.
@@ -945,6 +952,7 @@ def fuse_file(
     accel_block: Optional[int] = None,
     compression: str = "zstd",
     max_gap_ns: Optional[int] = None,
+    progress: Union[bool, Callable[[int, int], object], None] = None,
 ) -> FuseReport:
     """``strut fuse INPUT -o OUTPUT`` as a function: the same decisions and the same output
     file (streaming with bounded memory; ``smooth`` reads the run into memory).
@@ -956,6 +964,8 @@ def fuse_file(
         estimate_every: write every N-th estimate (streaming).
         estimate_block, accel_block: samples per block message (``None``: blocks above 2 kHz).
         compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
+        progress: as :func:`fuse`, over ``auto``'s tuning (the streaming pass that follows,
+            over a million samples a second, is not counted).
 
     Returns:
         the report (:class:`FuseReport`), with ``messages_written`` and ``error`` (why the
@@ -1036,6 +1046,7 @@ def tune(
     encoder_latency_s: Optional[float] = None,
     max_evaluations: int = 300,
     force: bool = False,
+    progress: Union[bool, Callable[[int, int], object], None] = None,
 ) -> ConfigDict:
     """Calibrates a machine once, as ``strut tune``: tunes the whole model (Q, R, the drive's
     mode, the encoder latency, the noise scale and the model error) against the run's laser
@@ -1046,6 +1057,10 @@ def tune(
         encoder_latency_s: known latency, s (then it is not estimated).
         max_evaluations: most filter passes of the search.
         force: return the configuration even when the search did not converge.
+        progress: ``True`` for a bar over the tuning's filter passes (tqdm when installed,
+            else a line on stderr every second), or a callable ``progress(done, total)``
+            called after each pass (``total`` is the planned passes; ``done == total`` once at
+            the end).
 
     Returns:
         the configuration file as a dict (:func:`save_config` writes it; ``fuse(run,

@@ -1,6 +1,8 @@
-"""Progress of long work (``progress=`` of :func:`strut_kf.paper_table` and
-:func:`strut_kf.fleet.fuse_many`): a tqdm bar when tqdm is installed, else a line on stderr now
-and then, or the caller's own callback."""
+"""Progress of long work (``progress=`` of :func:`strut_kf.paper_table`, :func:`strut_kf.tune`,
+:func:`strut_kf.fuse`, :func:`strut_kf.fuse_file` and :func:`strut_kf.fleet.fuse_many`): a tqdm
+bar when tqdm is installed, else a line on stderr now and then, or the caller's own callback.
+A tuning's total (its planned filter passes) comes with every update, so the bar takes it from
+there."""
 
 from __future__ import annotations
 
@@ -37,6 +39,8 @@ class Reporter:
             if self._callback is not None:
                 self._callback(done, total)
             elif self._bar is not None:
+                if total and self._bar.total != total:
+                    self._bar.total = total
                 self._bar.update(done - self._bar.n)
             elif self._text and (time.monotonic() - self._last > 1.0 or done == total):
                 self._last = time.monotonic()

@@ -23,8 +23,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use strut_kf::strut::analysis::run_accuracy;
+pub use strut_kf::strut::calibration::Progress;
 use strut_kf::strut::calibration::{
-    AutoOptions, CalibrateOptions, Calibration, DefaultConfig, Method, auto_or_paper, calibrate,
+    AutoOptions, CalibrateOptions, Calibration, DefaultConfig, Method, auto_or_paper_with_progress,
+    calibrate_with_progress,
 };
 use strut_kf::strut::fusion::{FusionConfig, FusionCounters};
 use strut_kf::strut::metrics::{DEFAULT_MAX_REFERENCE_GAP_NS, ErrorStats};
@@ -231,7 +233,18 @@ pub fn resolve_for_run(
     choice: &ConfigChoice,
     latency_s: Option<f64>,
 ) -> Result<Resolved, AppError> {
-    resolve(run, choice, latency_s, None)
+    resolve(run, choice, latency_s, None, &|_, _| {})
+}
+
+/// [`resolve_for_run`], reporting `auto`'s tuning to `tuning` (filter passes done and
+/// planned, [`Progress`]; nothing is reported for a configuration that needs no tuning).
+pub fn resolve_for_run_with_progress(
+    run: &Run,
+    choice: &ConfigChoice,
+    latency_s: Option<f64>,
+    tuning: Progress<'_>,
+) -> Result<Resolved, AppError> {
+    resolve(run, choice, latency_s, None, tuning)
 }
 
 /// Refuses a run whose timestamps cannot be nanoseconds (`Run::check_time_unit`): every
@@ -248,6 +261,7 @@ fn resolve(
     choice: &ConfigChoice,
     latency_s: Option<f64>,
     read_error: Option<&str>,
+    tuning: Progress<'_>,
 ) -> Result<Resolved, AppError> {
     check_latency(latency_s)?;
     check_time_unit(run)?;
@@ -297,7 +311,7 @@ fn resolve(
                     tuning: None,
                     fallback: Some(strut_kf::Error::TooShort { needed, got }),
                 },
-                None => auto_or_paper(run, &opts),
+                None => auto_or_paper_with_progress(run, &opts, tuning),
             };
             let warnings = d.fallback.as_ref().map_or_else(Vec::new, |e| {
                 let why = read_error.map_or_else(|| e.to_string(), str::to_owned);
@@ -342,9 +356,20 @@ pub fn resolve_for_input(
     choice: &ConfigChoice,
     latency_s: Option<f64>,
 ) -> Result<Resolved, AppError> {
+    resolve_for_input_with_progress(input, strut, choice, latency_s, &|_, _| {})
+}
+
+/// [`resolve_for_input`], reporting `auto`'s tuning as [`resolve_for_run_with_progress`].
+pub fn resolve_for_input_with_progress(
+    input: &Input,
+    strut: &str,
+    choice: &ConfigChoice,
+    latency_s: Option<f64>,
+    tuning: Progress<'_>,
+) -> Result<Resolved, AppError> {
     check_latency(latency_s)?;
     let (window, read_error) = input.read_window(strut, choice.window_s())?;
-    resolve(&window, choice, latency_s, read_error.as_deref())
+    resolve(&window, choice, latency_s, read_error.as_deref(), tuning)
 }
 
 /// A request to fuse one strut of a file (`strut fuse`, `strut_kf.fuse_file`).
@@ -433,11 +458,31 @@ pub fn fuse_path(
     fuse_input(&Input::run_file(&req.input), req, progress)
 }
 
+/// [`fuse_path`], reporting `auto`'s tuning to `tuning` as well ([`Progress`]: filter passes
+/// done and planned, before the first sample is streamed).
+pub fn fuse_path_with_tuning(
+    req: &FuseRequest,
+    tuning: Progress<'_>,
+    progress: &mut dyn FnMut(u64),
+) -> Result<FuseOutcome, AppError> {
+    fuse_input_with_tuning(&Input::run_file(&req.input), req, tuning, progress)
+}
+
 /// [`fuse_path`] of an opened [`Input`] (a strut run file, or a ROS 2 bag with its mapping);
 /// `req.input` is then only the name the output's metadata and the messages give it.
 pub fn fuse_input(
     input: &Input,
     req: &FuseRequest,
+    progress: &mut dyn FnMut(u64),
+) -> Result<FuseOutcome, AppError> {
+    fuse_input_with_tuning(input, req, &|_, _| {}, progress)
+}
+
+/// [`fuse_input`], reporting `auto`'s tuning as [`fuse_path_with_tuning`].
+pub fn fuse_input_with_tuning(
+    input: &Input,
+    req: &FuseRequest,
+    tuning: Progress<'_>,
     progress: &mut dyn FnMut(u64),
 ) -> Result<FuseOutcome, AppError> {
     check_latency(req.encoder_latency_s)?;
@@ -458,7 +503,8 @@ pub fn fuse_input(
     };
     if req.smooth {
         let (run, truncated) = input.read_run_with(&strut, &ReadOptions::allow_truncated())?;
-        let resolved = resolve_for_run(&run, &req.config, req.encoder_latency_s)?;
+        let resolved =
+            resolve_for_run_with_progress(&run, &req.config, req.encoder_latency_s, tuning)?;
         let t0 = Instant::now();
         let fused = fuse_resolved(&run, &resolved, true)?;
         let mut report = report_of_run(&run, &fused, req.max_reference_gap_ns);
@@ -471,7 +517,8 @@ pub fn fuse_input(
             elapsed_s: t0.elapsed().as_secs_f64(),
         });
     }
-    let resolved = resolve_for_input(input, &strut, &req.config, req.encoder_latency_s)?;
+    let resolved =
+        resolve_for_input_with_progress(input, &strut, &req.config, req.encoder_latency_s, tuning)?;
     let mut opts = PipelineOptions::new(strut, resolved.config, req.max_reference_gap_ns);
     opts.accel_offset_mps2 = resolved.accel_offset_mps2;
     opts.encoder_latency_s = resolved.encoder_latency_s;
@@ -665,6 +712,17 @@ impl Tuned {
 /// its reference, else by innovation likelihood) and builds the configuration file, its
 /// `calibration` record naming `source`.
 pub fn tune_run(run: &Run, source: &str, opts: &TuneOptions) -> Result<Tuned, AppError> {
+    tune_run_with_progress(run, source, opts, &|_, _| {})
+}
+
+/// [`tune_run`], reporting the tuning to `progress` ([`Progress`]: filter passes done and
+/// planned).
+pub fn tune_run_with_progress(
+    run: &Run,
+    source: &str,
+    opts: &TuneOptions,
+    progress: Progress<'_>,
+) -> Result<Tuned, AppError> {
     check_latency(opts.encoder_latency_s)?;
     check_time_unit(run)?;
     let (min_accel, min_fixes) = TUNE_MIN_SAMPLES;
@@ -683,7 +741,7 @@ pub fn tune_run(run: &Run, source: &str, opts: &TuneOptions) -> Result<Tuned, Ap
         max_evaluations: opts.max_evaluations.max(10),
         ..CalibrateOptions::default()
     };
-    let cal = calibrate(run, &copts).map_err(|error| AppError::Core {
+    let cal = calibrate_with_progress(run, &copts, progress).map_err(|error| AppError::Core {
         during: "tuning",
         error,
     })?;

@@ -8,8 +8,8 @@ use pyo3::prelude::*;
 use strut_io::Input;
 use strut_io::app::rest::calibrate_run;
 use strut_io::app::{
-    AppError, ConfigChoice, FuseRequest, TuneOptions, fuse_path, read_command_run, report_json,
-    run_source_label, tune_run,
+    AppError, ConfigChoice, FuseRequest, TuneOptions, fuse_path_with_tuning, read_command_run,
+    report_json, run_source_label, tune_run_with_progress,
 };
 
 use crate::config::{choice_from, json_value, warn_all};
@@ -25,6 +25,11 @@ use crate::error::PyStrutErr;
 ///     estimate_every: write every N-th estimate (streaming).
 ///     estimate_block, accel_block: samples per block message (`None`: blocks above 2 kHz).
 ///     compression: `"zstd"`, `"lz4"` or `"none"`.
+///     progress: True for a bar over `auto`'s tuning (tqdm when it is installed, else a line
+///         on stderr every second), or a callable `progress(done, total)` called after each
+///         filter pass of it (`total` is the planned passes; `done == total` once at the
+///         end). The streaming pass that follows is not counted (it runs at over a million
+///         samples a second). None or False: silence.
 ///
 /// Returns:
 ///     the report (`FuseReport`), with `messages_written` and `error` (why the
@@ -36,7 +41,8 @@ use crate::error::PyStrutErr;
 #[pyfunction]
 #[pyo3(signature = (input, output, *, config = None, strut = None, smooth = false,
                     encoder_latency_s = None, estimate_every = 1, estimate_block = None,
-                    accel_block = None, compression = "zstd", max_gap_ns = None))]
+                    accel_block = None, compression = "zstd", max_gap_ns = None,
+                    progress = None))]
 #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)] // `strut fuse`'s options
 pub fn fuse_file<'py>(
     py: Python<'py>,
@@ -51,6 +57,7 @@ pub fn fuse_file<'py>(
     accel_block: Option<usize>,
     compression: &str,
     max_gap_ns: Option<u64>,
+    progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut req = FuseRequest::new(input, output);
     req.config = choice_from(config, ConfigChoice::Auto)?;
@@ -64,9 +71,10 @@ pub fn fuse_file<'py>(
     if let Some(g) = max_gap_ns {
         req.max_reference_gap_ns = g;
     }
-    let out = py
-        .detach(|| fuse_path(&req, &mut |_| {}))
-        .map_err(PyStrutErr)?;
+    let bar = tuning_bar(py, progress, "fuse_file")?;
+    let out = py.detach(|| fuse_path_with_tuning(&req, &|d, t| bar.report(d, t), &mut |_| {}));
+    bar.close(py)?;
+    let out = out.map_err(PyStrutErr)?;
     warn_all(py, &out.resolved.warnings)?;
     let mut report = report_json(&out.report, &out.resolved, smooth);
     if let Some(o) = report.as_object_mut() {
@@ -94,6 +102,10 @@ pub fn fuse_file<'py>(
 ///     encoder_latency_s: known latency, s (then it is not estimated).
 ///     max_evaluations: most filter passes of the search.
 ///     force: return the configuration even when the search did not converge.
+///     progress: True for a bar over the tuning's filter passes (tqdm when it is installed,
+///         else a line on stderr every second), or a callable `progress(done, total)` called
+///         after each pass (`total` is the planned passes; `done == total` once at the end).
+///         None or False: silence.
 ///
 /// Returns:
 ///     the configuration file as a dict (`save_config` writes it; `fuse(run,
@@ -104,7 +116,7 @@ pub fn fuse_file<'py>(
 ///     NoConvergenceError: the search did not converge (and not `force`).
 #[pyfunction]
 #[pyo3(signature = (run, *, strut = None, encoder_latency_s = None, max_evaluations = 300,
-                    force = false))]
+                    force = false, progress = None))]
 #[allow(clippy::needless_pass_by_value)] // pyo3 extracts the strut as an owned String
 pub fn tune<'py>(
     py: Python<'py>,
@@ -113,15 +125,29 @@ pub fn tune<'py>(
     encoder_latency_s: Option<f64>,
     max_evaluations: usize,
     force: bool,
+    progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut opts = TuneOptions::default();
     opts.encoder_latency_s = encoder_latency_s;
     opts.max_evaluations = max_evaluations;
+    let bar = tuning_bar(py, progress, "tune")?;
     let tuned = with_run(py, run, strut.as_deref(), "tune", |r, source| {
-        tune_run(r, source, &opts)
-    })?;
+        tune_run_with_progress(r, source, &opts, &|d, t| bar.report(d, t))
+    });
+    bar.close(py)?;
+    let tuned = tuned?;
     tuned.check_writable(force).map_err(PyStrutErr)?;
     json_value(py, &tuned.to_json()["config"])
+}
+
+/// The bar of a tuning's `progress=`, over filter passes (the total is the library's plan,
+/// sent with every update).
+pub fn tuning_bar(
+    py: Python<'_>,
+    progress: Option<&Bound<'_, PyAny>>,
+    desc: &str,
+) -> PyResult<crate::progress::Bar> {
+    crate::progress::Bar::new(py, progress, 0, desc, "pass")
 }
 
 /// `f(run, source)` on a `Run` (named by [`run_source_label`]) or on an MCAP file's path (read

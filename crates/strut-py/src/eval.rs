@@ -190,28 +190,11 @@ pub fn paper_table(
         },
     };
     let sim = sim_config(preset, None)?;
-    // The bar or callback lives in Python (`strut_kf._progress`); the workers call it with
-    // the GIL taken for the call only.
-    let reporter = py
-        .import("strut_kf._progress")?
-        .getattr("Reporter")?
-        .call1((
-            progress.map_or_else(|| py.None().into_bound(py), Clone::clone),
-            seeds.len(),
-            "paper table",
-        ))?;
-    let update = reporter.getattr("update")?.unbind();
-    let report = |done: usize, total: usize| {
-        Python::attach(|py| {
-            // A failing callback must not stop the evaluation; it is printed, not raised.
-            if let Err(e) = update.call1(py, (done, total)) {
-                e.print(py);
-            }
-        });
-    };
+    let bar = crate::progress::Bar::new(py, progress, seeds.len(), "paper table", "seed")?;
+    let report = |done: usize, total: usize| bar.report(done, total);
     let result = py
         .detach(|| strut_eval::paper_table_with_progress(&sim, &seeds, calibration_seed, &report));
-    reporter.call_method0("close")?;
+    bar.close(py)?;
     Ok(PaperTable {
         inner: result.map_err(PyStrutErr)?,
     })

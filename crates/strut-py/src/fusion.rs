@@ -338,6 +338,11 @@ fn run_of_arrays(
 ///         the run's `encoder.latency_s` metadata, else for "auto" the tuned one, else 0).
 ///     smooth: also compute RTS-smoothed estimates (`smoothed_*` columns).
 ///     max_gap_ns: longest reference gap the report's accuracy bridges, ns (default 20 ms).
+///     progress: True for a bar over `auto`'s tuning (tqdm when it is installed, else a line
+///         on stderr every second), or a callable `progress(done, total)` called after each
+///         filter pass of it (`total` is the planned passes; `done == total` once at the
+///         end). Nothing is reported for a configuration that needs no tuning. None or
+///         False: silence.
 ///
 /// Returns:
 ///     FuseResult: `.estimates` (columns), `.report` (the `strut fuse --json` report),
@@ -352,7 +357,8 @@ fn run_of_arrays(
 #[pyfunction]
 #[pyo3(signature = (run = None, accel_mps2 = None, encoder_t_ns = None, encoder_pos_m = None, *,
                     accel_t_ns = None, config = None, accel_valid = None, encoder_valid = None,
-                    encoder_latency_s = None, smooth = false, max_gap_ns = None))]
+                    encoder_latency_s = None, smooth = false, max_gap_ns = None,
+                    progress = None))]
 #[allow(clippy::too_many_arguments)] // two call forms (a Run, or the four arrays)
 pub fn fuse<'py>(
     py: Python<'py>,
@@ -367,6 +373,7 @@ pub fn fuse<'py>(
     encoder_latency_s: Option<f64>,
     smooth: bool,
     max_gap_ns: Option<u64>,
+    progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<crate::result::FuseResult> {
     let first = match (run, accel_t_ns) {
         (Some(r), None) => r,
@@ -407,13 +414,19 @@ pub fn fuse<'py>(
         )?;
         &owned
     };
-    let (resolved, out) = py
-        .detach(|| {
-            let resolved = strut_io::app::resolve_for_run(run, &choice, encoder_latency_s)?;
-            let out = fuse_resolved(run, &resolved, smooth)?;
-            Ok::<_, strut_io::app::AppError>((resolved, out))
-        })
-        .map_err(PyStrutErr)?;
+    let bar = crate::app::tuning_bar(py, progress, "fuse")?;
+    let done = py.detach(|| {
+        let resolved = strut_io::app::resolve_for_run_with_progress(
+            run,
+            &choice,
+            encoder_latency_s,
+            &|d, t| bar.report(d, t),
+        )?;
+        let out = fuse_resolved(run, &resolved, smooth)?;
+        Ok::<_, strut_io::app::AppError>((resolved, out))
+    });
+    bar.close(py)?;
+    let (resolved, out) = done.map_err(PyStrutErr)?;
     warn_all(py, &resolved.warnings)?;
     let d = PyDict::new(py);
     let t: Vec<u64> = out.estimates.iter().map(|e| e.t_ns).collect();

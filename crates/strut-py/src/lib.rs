@@ -20,6 +20,7 @@ mod hexapod;
 mod kalman;
 mod models;
 mod pool;
+mod progress;
 mod result;
 mod run;
 mod sensors;

@@ -36,6 +36,7 @@
 //!    run's NIS locked a held-out run's encoder out after a dropout; see `finish`).
 
 use alloc::vec::Vec;
+use core::cell::Cell;
 
 use nalgebra::ComplexField;
 
@@ -217,6 +218,43 @@ impl Calibration {
 /// [`Error::TooShort`] or [`Error::NotFound`] for a run that cannot be fused (no
 /// accelerometer samples, no valid fix); [`Error::InvalidParameter`] for bad options.
 pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
+    calibrate_with_progress(run, opts, &|_, _| {})
+}
+
+/// A caller's view of a long tuning: called after every filter pass with `(passes done,
+/// passes planned)`, and once more with `done == planned` when the tuning ends (on success
+/// and on error alike). `done` stays below `planned` until then, even where a search takes a
+/// few passes more than planned. Python's `progress=` (a tqdm bar) is one such caller.
+pub type Progress<'a> = &'a dyn Fn(usize, usize);
+
+/// [`calibrate`], reporting its progress to `progress` ([`Progress`]).
+///
+/// # Errors
+/// As [`calibrate`].
+pub fn calibrate_with_progress(
+    run: &Run,
+    opts: &CalibrateOptions,
+    progress: Progress<'_>,
+) -> Result<Calibration> {
+    let scan = SCAN_FREQ_HZ.len()
+        * REFERENCE_BOUNDS.scan_damping.len()
+        * if opts.encoder_latency_s.is_some() {
+            1
+        } else {
+            SCAN_LATENCY_S.len()
+        };
+    // The scan, the search's budget, the starts' selection, the start's check and `finish`'s
+    // passes, and the model error's.
+    let m = Meter::new(
+        progress,
+        scan.max(opts.max_evaluations) + REFERENCE_STARTS + 4,
+    );
+    let out = calibrate_metered(run, opts, &m);
+    m.end();
+    out
+}
+
+fn calibrate_metered(run: &Run, opts: &CalibrateOptions, m: &Meter<'_>) -> Result<Calibration> {
     let gap_ok = opts.max_gap_s.is_finite() && opts.max_gap_s > 0.0;
     let coverage_ok = opts.target_coverage > 0.5 && opts.target_coverage < 1.0;
     if !gap_ok || !coverage_ok || opts.max_evaluations < 10 {
@@ -237,7 +275,7 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
             max_evaluations: opts.max_evaluations,
             encoder_latency_s: opts.encoder_latency_s,
         };
-        return auto(run, &auto_opts);
+        return auto_metered(run, &auto_opts, m);
     }
     let max_gap_ns = (opts.max_gap_s * 1e9) as u64;
     let objective_w = |w: &Run, gap: u64| {
@@ -262,11 +300,12 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
         REFERENCE_TOL,
         ALL_FREE,
         Some((run, Objective::Fused(&whole))),
+        m,
     )?;
     let span_s = span_s(&w);
-    let mut cal = finish(run, search, Method::Reference, span_s)?;
+    let mut cal = finish(run, search, Method::Reference, span_s, m)?;
     // Model error: the smallest term whose 2σ band covers the target share of the errors.
-    let fused = fuse_run(run, &cal.config, &cal.fuse_options(false))?;
+    let fused = m.pass(|| fuse_run(run, &cal.config, &cal.fuse_options(false)))?;
     let errs = centred_errors(run, &fused, max_gap_ns, 0.0);
     let m = model_error_for_coverage(&errs, opts.target_coverage);
     cal.config.model_error_m = m;
@@ -283,6 +322,46 @@ pub fn calibrate(run: &Run, opts: &CalibrateOptions) -> Result<Calibration> {
 /// # Errors
 /// As [`calibrate`].
 pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
+    auto_with_progress(run, opts, &|_, _| {})
+}
+
+/// [`auto`], reporting its progress to `progress` ([`Progress`]).
+///
+/// # Errors
+/// As [`auto`].
+pub fn auto_with_progress(
+    run: &Run,
+    opts: &AutoOptions,
+    progress: Progress<'_>,
+) -> Result<Calibration> {
+    let m = Meter::new(progress, auto_passes(opts));
+    let out = auto_metered(run, opts, &m);
+    m.end();
+    out
+}
+
+/// The filter passes [`auto`] plans: the scan and search within `max_evaluations`, the
+/// start's check, two noise stages, four comparisons, the Occam step's candidates, `finish`'s
+/// two passes and the structure spread's.
+fn auto_passes(opts: &AutoOptions) -> usize {
+    let scan = SCAN_FREQ_HZ.len()
+        * HOLDOUT_SCAN_DAMPING.len()
+        * if opts.encoder_latency_s.is_some() {
+            1
+        } else {
+            SCAN_LATENCY_S.len()
+        };
+    scan.max(opts.max_evaluations)
+        + 1
+        + 2 * NOISE_EVALUATIONS
+        + 4
+        + 4
+        + 2
+        + 2
+        + 2 * ALTERNATIVE_FREQ_HZ.len()
+}
+
+fn auto_metered(run: &Run, opts: &AutoOptions, m: &Meter<'_>) -> Result<Calibration> {
     let positive = |v: f64| v > 0.0; // false for NaN
     if !positive(opts.window_s) || !positive(opts.budget_samples) || opts.max_evaluations < 10 {
         return Err(Error::InvalidParameter {
@@ -316,13 +395,14 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
         HOLDOUT_TOL,
         HOLDOUT_FREE,
         None,
+        m,
     )?;
     // The noise of the motion model and of the encoder (jerk PSD, R), the drive and the
     // latency now fixed: by innovation likelihood, which measures them (one-step prediction
     // is what they govern) where it cannot measure the drive.
     let objective = |fused: &FusedRun| -fused.log_likelihood;
     let o = Objective::Fused(&objective);
-    let v0 = eval(&w, &search.point, o);
+    let v0 = eval(&w, &search.point, o, m);
     let noise = refine(
         &w,
         (v0, search.point),
@@ -331,12 +411,13 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
         o,
         LIKELIHOOD_TOL,
         NOISE_FREE,
+        m,
     );
     // The held-out error has the last word: the likelihood's choice stands only where it
     // predicts the held-out fixes about as well (it may trade the drive's τ against the
     // noise, as it traded the drive against the bias).
-    let h0 = eval(&w, &search.point, Objective::HoldOut(&held));
-    let h1 = eval(&w, &noise.point, Objective::HoldOut(&held));
+    let h0 = eval(&w, &search.point, Objective::HoldOut(&held), m);
+    let h1 = eval(&w, &noise.point, Objective::HoldOut(&held), m);
     let mut evaluations = search.evaluations + noise.evaluations + 4;
     let point = if h1 <= h0 * HOLDOUT_SLACK {
         // The drive again, by the held-out error, with the new noise: the best τ moves with
@@ -349,13 +430,14 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
             Objective::HoldOut(&held),
             HOLDOUT_TOL,
             HOLDOUT_FREE,
+            m,
         );
         evaluations += again.evaluations;
         again.point
     } else {
         search.point
     };
-    let (point, tried) = simplest_within(&w, point, &held, search.latency_tuned);
+    let (point, tried) = simplest_within(&w, point, &held, search.latency_tuned, m);
     evaluations += tried;
     let search = Searched {
         point,
@@ -369,9 +451,9 @@ pub fn auto(run: &Run, opts: &AutoOptions) -> Result<Calibration> {
     let end = w.accel.t_ns.last().map_or(0, |t| t + 1);
     let mut full = run.window(end);
     full.reference = None;
-    let mut cal = finish(&full, search, Method::Likelihood, span)?;
+    let mut cal = finish(&full, search, Method::Likelihood, span, m)?;
     let defl = UNCALIBRATED_DEFLECTION_SHARE * rms_deflection(&w, &cal.config);
-    let (spread, passes) = structure_spread(&w, &cal, &held)?;
+    let (spread, passes) = structure_spread(&w, &cal, &held, m)?;
     cal.evaluations += passes;
     cal.config.model_error_m = ComplexField::sqrt(
         UNCALIBRATED_MODEL_ERROR_M * UNCALIBRATED_MODEL_ERROR_M + defl * defl + spread * spread,
@@ -412,7 +494,16 @@ impl DefaultConfig {
 /// the run's metadata, else 0 ([`Run::encoder_latency_s`]). The one place that decides, so
 /// that every front end decides alike.
 pub fn auto_or_paper(run: &Run, opts: &AutoOptions) -> DefaultConfig {
-    match auto(run, opts) {
+    auto_or_paper_with_progress(run, opts, &|_, _| {})
+}
+
+/// [`auto_or_paper`], reporting the tuning's progress to `progress` ([`Progress`]).
+pub fn auto_or_paper_with_progress(
+    run: &Run,
+    opts: &AutoOptions,
+    progress: Progress<'_>,
+) -> DefaultConfig {
+    match auto_with_progress(run, opts, progress) {
         Ok(cal) => DefaultConfig {
             config: cal.config,
             encoder_latency_s: cal.encoder_latency_s,
@@ -430,7 +521,13 @@ pub fn auto_or_paper(run: &Run, opts: &AutoOptions) -> DefaultConfig {
 
 /// The Occam step of [`auto`]: the simplest of the tuned `point`'s simpler variants whose
 /// held-out error is within [`RIGID_PREFERENCE`] of its own, and the filter passes it took.
-fn simplest_within(w: &Run, point: Point, held: &[bool], latency_tuned: bool) -> (Point, usize) {
+fn simplest_within(
+    w: &Run,
+    point: Point,
+    held: &[bool],
+    latency_tuned: bool,
+    m: &Meter<'_>,
+) -> (Point, usize) {
     // Occam: a drive and a latency are believed only where they predict the held-out fixes
     // clearly better than the simpler model without them. A quasi-static deflection `k·a` is
     // not identifiable from the encoder and the accelerometer alone (at low frequency the end
@@ -441,7 +538,7 @@ fn simplest_within(w: &Run, point: Point, held: &[bool], latency_tuned: bool) ->
     // latency during moves, lower the held-out error by much more than [`RIGID_PREFERENCE`]
     // on the twin's machines. The candidates, simplest first: rigid without latency, rigid,
     // without latency, the tuned point; a given or recorded latency is never dropped.
-    let h_final = eval(w, &point, Objective::HoldOut(held));
+    let h_final = eval(w, &point, Objective::HoldOut(held), m);
     let simpler = |rigid: bool, no_latency: bool| {
         let mut p = point;
         if rigid {
@@ -464,7 +561,7 @@ fn simplest_within(w: &Run, point: Point, held: &[bool], latency_tuned: bool) ->
     let mut tried = 1;
     for c in candidates {
         tried += 1;
-        if eval(w, &c, Objective::HoldOut(held)) <= RIGID_PREFERENCE * h_final {
+        if eval(w, &c, Objective::HoldOut(held), m) <= RIGID_PREFERENCE * h_final {
             chosen = c;
             break;
         }
@@ -597,11 +694,16 @@ const ALTERNATIVE_FREQ_HZ: [f64; 4] = [6.5, 10.0, 16.0, 25.0];
 /// nothing: counting every alternative made `auto`'s σ 1.2–1.6 mm on family 1's 6.3 Hz machine,
 /// whose error is 15–30 µm (100 % coverage, σ 50× the error). Returns the spread and the filter
 /// passes spent.
-fn structure_spread(run: &Run, cal: &Calibration, held: &[bool]) -> Result<(f64, usize)> {
+fn structure_spread(
+    run: &Run,
+    cal: &Calibration,
+    held: &[bool],
+    m: &Meter<'_>,
+) -> Result<(f64, usize)> {
     let opts = cal.fuse_options(false);
-    let base = fuse_run(run, &cal.config, &opts)?;
+    let base = m.pass(|| fuse_run(run, &cal.config, &opts))?;
     let lat = cal.encoder_latency_s;
-    let h_chosen = holdout_mse(run, &cal.config, lat, held);
+    let h_chosen = m.pass(|| holdout_mse(run, &cal.config, lat, held));
     let mut passes = 2;
     let mut worst = 0.0_f64;
     for &f in &ALTERNATIVE_FREQ_HZ {
@@ -609,13 +711,13 @@ fn structure_spread(run: &Run, cal: &Calibration, held: &[bool]) -> Result<(f64,
         alt.compliance_s2 = k_of_hz(f);
         alt.compliance_tau_s = 0.2 / (2.0 * core::f64::consts::PI * f);
         passes += 1;
-        let h_alt = holdout_mse(run, &alt, lat, held);
+        let h_alt = m.pass(|| holdout_mse(run, &alt, lat, held));
         // NaN or ∞ on either side: not known to be ruled out, so counted.
         if h_alt > RIGID_PREFERENCE * h_chosen {
             continue;
         }
         passes += 1;
-        let Ok(o) = fuse_run(run, &alt, &opts) else {
+        let Ok(o) = m.pass(|| fuse_run(run, &alt, &opts)) else {
             continue;
         };
         let (mut s, mut n) = (0.0, 0usize);
@@ -746,6 +848,41 @@ fn k_of_hz(f: f64) -> f64 {
     1.0 / (w * w)
 }
 
+/// Counts a tuning's filter passes for its [`Progress`].
+struct Meter<'a> {
+    done: Cell<usize>,
+    planned: usize,
+    report: Progress<'a>,
+}
+
+impl<'a> Meter<'a> {
+    fn new(report: Progress<'a>, planned: usize) -> Self {
+        Meter {
+            done: Cell::new(0),
+            planned: planned.max(1),
+            report,
+        }
+    }
+
+    /// One filter pass begun.
+    fn tick(&self) {
+        let done = self.done.get() + 1;
+        self.done.set(done);
+        (self.report)(done.min(self.planned - 1), self.planned);
+    }
+
+    /// `f`, a filter pass, counted.
+    fn pass<T>(&self, f: impl FnOnce() -> T) -> T {
+        self.tick();
+        f()
+    }
+
+    /// The tuning has ended.
+    fn end(&self) {
+        (self.report)(self.planned, self.planned);
+    }
+}
+
 /// What a search minimises.
 #[derive(Clone, Copy)]
 enum Objective<'a> {
@@ -757,10 +894,11 @@ enum Objective<'a> {
 }
 
 /// Evaluates one point: the objective, ∞ where the filter fails.
-fn eval(run: &Run, p: &Point, objective: Objective<'_>) -> f64 {
+fn eval(run: &Run, p: &Point, objective: Objective<'_>, m: &Meter<'_>) -> f64 {
     if p.cfg.validate().is_err() {
         return f64::INFINITY;
     }
+    m.tick();
     let v = match objective {
         Objective::Fused(f) => {
             let opts = FuseOptions {
@@ -944,17 +1082,20 @@ fn search(
     (f_abs_tol, f_rel_tol): (f64, f64),
     free: [bool; N_LOG],
     select: Option<(&Run, Objective<'_>)>,
+    m: &Meter<'_>,
 ) -> Result<Searched> {
     let start = start_config(run)?;
     // The run must fuse at all with the start point (a clear error instead of ∞ everywhere).
-    fuse_run(
-        run,
-        &start,
-        &FuseOptions {
-            smooth: false,
-            encoder_latency_s: latency.unwrap_or(0.0),
-        },
-    )?;
+    m.pass(|| {
+        fuse_run(
+            run,
+            &start,
+            &FuseOptions {
+                smooth: false,
+                encoder_latency_s: latency.unwrap_or(0.0),
+            },
+        )
+    })?;
     let lat_scan: &[f64] = match latency {
         Some(_) => &[0.0],
         None => &SCAN_LATENCY_S,
@@ -982,7 +1123,7 @@ fn search(
                     latency_s: latency.unwrap_or(l),
                     bounds,
                 };
-                let v = eval(run, &p, objective);
+                let v = eval(run, &p, objective, m);
                 evals += 1;
                 if v < best_f.0 {
                     best_f = (v, p);
@@ -1013,13 +1154,14 @@ fn search(
                 objective,
                 (f_abs_tol, f_rel_tol),
                 free,
+                m,
             );
             spent += r.evaluations;
             // The score that picks the winner: `select`'s (another run) where given.
             let score = match select {
                 Some((sel_run, sel_obj)) => {
                     spent += 1;
-                    eval(sel_run, &r.point, sel_obj)
+                    eval(sel_run, &r.point, sel_obj, m)
                 }
                 None => r.value,
             };
@@ -1038,6 +1180,7 @@ fn search(
             objective,
             (f_abs_tol, f_rel_tol),
             free,
+            m,
         );
         r.evaluations += spent;
         r
@@ -1050,6 +1193,7 @@ fn search(
             objective,
             (f_abs_tol, f_rel_tol),
             free,
+            m,
         )
     };
     s.evaluations += evals;
@@ -1058,6 +1202,7 @@ fn search(
 
 /// Nelder–Mead from `(value, base)` over the coordinates `free` (and the latency, in ms, when
 /// `with_latency`), within `budget` passes.
+#[allow(clippy::too_many_arguments)] // the search's state, passed down
 fn refine(
     run: &Run,
     (base_value, base): (f64, Point),
@@ -1066,6 +1211,7 @@ fn refine(
     objective: Objective<'_>,
     (f_abs_tol, f_rel_tol): (f64, f64),
     free: [bool; N_LOG],
+    m: &Meter<'_>,
 ) -> Searched {
     let full = to_vec(&base, with_latency);
     // The coordinates searched (the others stay at the start's values).
@@ -1082,7 +1228,14 @@ fn refine(
         }
         v
     };
-    let f = |x: &[f64]| eval(run, &from_vec(&base, &expand(x), with_latency), objective);
+    let f = |x: &[f64]| {
+        eval(
+            run,
+            &from_vec(&base, &expand(x), with_latency),
+            objective,
+            m,
+        )
+    };
     let budget = budget.max(x0.len() + 2);
     let tol = Tolerance {
         x: 2e-3,
@@ -1106,13 +1259,19 @@ fn refine(
 
 /// Stages 2 and 4: the noise scale from the mean NIS, then no gate.
 #[allow(clippy::needless_pass_by_value)] // consumes the search's outcome
-fn finish(run: &Run, s: Searched, method: Method, window_s: f64) -> Result<Calibration> {
+fn finish(
+    run: &Run,
+    s: Searched,
+    method: Method,
+    window_s: f64,
+    m: &Meter<'_>,
+) -> Result<Calibration> {
     let mut cfg = s.point.cfg;
     let opts = FuseOptions {
         smooth: false,
         encoder_latency_s: s.point.latency_s,
     };
-    let fused = fuse_run(run, &cfg, &opts)?;
+    let fused = m.pass(|| fuse_run(run, &cfg, &opts))?;
     let scale = if fused.mean_nis.is_finite() && fused.mean_nis > 0.0 {
         fused.mean_nis
     } else {
@@ -1126,7 +1285,7 @@ fn finish(run: &Run, s: Searched, method: Method, window_s: f64) -> Result<Calib
     // full scale instead, and an ungated filter always re-converges on the encoder.
     cfg.gate_chi2 = None;
     cfg.reacquire_after = 0;
-    let fused = fuse_run(run, &cfg, &opts)?;
+    let fused = m.pass(|| fuse_run(run, &cfg, &opts))?;
     Ok(Calibration {
         config: cfg,
         encoder_latency_s: s.point.latency_s,
