@@ -1,0 +1,68 @@
+//! Scratch: a calibration's transfer in one line a machine: its accelerometer noise against
+//! the twin's, its error on its own calibration run and on the two evaluation runs (blind),
+//! with their 2σ coverage.
+//!
+//! `cargo run --release -p strut-eval --example calib_check -- FAMILY_SEED M1 [M2 ...]`
+use strut_eval::family::score;
+use strut_kf::strut::calibration::{CalibrateOptions, calibrate};
+use strut_kf::strut::fusion::ProcessNoise;
+use strut_kf::strut::offline::fuse_run;
+use strut_sim::family::Family;
+
+fn main() {
+    let a: Vec<u64> = std::env::args()
+        .skip(1)
+        .filter_map(|s| s.parse().ok())
+        .collect();
+    let fam = Family::new(a[0]);
+    let mut evals = Vec::new();
+    for &i in &a[1..] {
+        let m = fam.machine(i as usize);
+        let p = m.params;
+        let cal_run = m.calibration_run(0).unwrap();
+        let cal = calibrate(&cal_run.run, &CalibrateOptions::default()).unwrap();
+        let (w, k) = match cal.config.process_noise {
+            ProcessNoise::Physical {
+                accel_white_psd_m2ps3,
+                bias_rw_psd_m2ps5,
+            } => (accel_white_psd_m2ps3, bias_rw_psd_m2ps5),
+            ProcessNoise::Paper { q0_m2ps4 } => (q0_m2ps4, f64::NAN),
+        };
+        let f = fuse_run(&cal_run.run, &cal.config, &cal.fuse_options(false)).unwrap();
+        let s = score(&cal_run.run, &cal_run.config.encoder_outages, &f, false).unwrap();
+        let mut line = format!(
+            "m{i:<2} W/N² {:8.2e} K/Krw² {:8.2e} scale {:6.2} f {:5.1}/{:5.1} Hz | cal {:6.1}",
+            w / (p.white_density * p.white_density),
+            k / (p.bias_random_walk * p.bias_random_walk).max(1e-30),
+            cal.noise_scale,
+            if cal.config.compliance_s2 > 0.0 {
+                1.0 / (2.0 * std::f64::consts::PI * cal.config.compliance_s2.sqrt())
+            } else {
+                f64::INFINITY
+            },
+            p.drive_hz,
+            s.std_m * 1e6
+        );
+        for k in 0..2 {
+            let ev = m.evaluation_run(k).unwrap();
+            let mut blind = ev.run.clone();
+            blind.reference = None;
+            let fc = fuse_run(&blind, &cal.config, &cal.fuse_options(false)).unwrap();
+            let sc = score(&blind, &ev.config.encoder_outages, &fc, false).unwrap();
+            evals.push(sc.std_m);
+            line += &format!(
+                " | ev{k} {:6.1} cov {:.2} nis {:.2}",
+                sc.std_m * 1e6,
+                sc.covered as f64 / sc.compared.max(1) as f64,
+                fc.mean_nis
+            );
+        }
+        println!("{line}");
+    }
+    evals.sort_by(f64::total_cmp);
+    println!(
+        "median eval STD {:.1} um, max {:.1} um",
+        evals[evals.len() / 2] * 1e6,
+        evals.last().unwrap() * 1e6
+    );
+}
