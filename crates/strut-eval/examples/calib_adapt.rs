@@ -40,7 +40,7 @@ fn main() {
                 let h = holdout_rms_m(&blind, &c, cal.encoder_latency_s);
                 rows.push((f, s.std_m, fused.log_likelihood, h, fused.mean_nis));
             }
-            let base = rows.iter().find(|r| r.0 == 1.0).unwrap().1;
+            let base = rows.iter().find(|r| (r.0 - 1.0).abs() < 1e-12).unwrap().1;
             let by_ll = rows.iter().max_by(|x, y| x.2.total_cmp(&y.2)).unwrap();
             let by_h = rows.iter().min_by(|x, y| x.3.total_cmp(&y.3)).unwrap();
             let best = rows.iter().min_by(|x, y| x.1.total_cmp(&y.1)).unwrap();

@@ -3,6 +3,8 @@
 //! with their 2σ coverage.
 //!
 //! `cargo run --release -p strut-eval --example calib_check -- FAMILY_SEED M1 [M2 ...]`
+use std::fmt::Write as _;
+
 use strut_eval::family::score;
 use strut_kf::strut::calibration::{CalibrateOptions, calibrate};
 use strut_kf::strut::fusion::ProcessNoise;
@@ -50,7 +52,8 @@ fn main() {
             let fc = fuse_run(&blind, &cal.config, &cal.fuse_options(false)).unwrap();
             let sc = score(&blind, &ev.config.encoder_outages, &fc, false).unwrap();
             evals.push(sc.std_m);
-            line += &format!(
+            let _ = write!(
+                line,
                 " | ev{k} {:6.1} cov {:.2} nis {:.2}",
                 sc.std_m * 1e6,
                 sc.covered as f64 / sc.compared.max(1) as f64,
