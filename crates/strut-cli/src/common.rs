@@ -139,6 +139,22 @@ pub fn progress(what: &str) -> ProgressBar {
     pb
 }
 
+/// A bar on stderr over a tuning's filter passes (`done` of the library's planned `total`,
+/// [`strut_io::app::Progress`]), hidden when stderr is not a terminal.
+pub fn tuning_progress(what: &str) -> ProgressBar {
+    let pb = if std::io::stderr().is_terminal() {
+        ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr_with_hz(4))
+    } else {
+        ProgressBar::hidden()
+    };
+    pb.set_style(
+        ProgressStyle::with_template("{msg} {bar:30} {pos}/{len} filter passes ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb.set_message(what.to_owned());
+    pb
+}
+
 /// The preset names, for clap.
 pub fn preset_parser() -> clap::builder::PossibleValuesParser {
     clap::builder::PossibleValuesParser::new(strut_sim::presets::NAMES)

@@ -5,10 +5,10 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use strut_io::app::{TuneOptions, read_command_run, tune_run};
+use strut_io::app::{TuneOptions, read_command_run, tune_run_with_progress};
 use strut_io::config::{config_file_to_json, write_config_file};
 
-use crate::common::{CliError, CmdResult, truncation};
+use crate::common::{CliError, CmdResult, truncation, tuning_progress};
 use crate::input_args::{RosArgs, print_notes};
 
 /// Arguments of `strut tune`.
@@ -58,7 +58,13 @@ pub fn run(a: &TuneArgs) -> CmdResult {
     let mut opts = TuneOptions::default();
     opts.encoder_latency_s = a.latency_s;
     opts.max_evaluations = a.max_evaluations;
-    let tuned = tune_run(&run, &a.input.display().to_string(), &opts)?;
+    let pb = tuning_progress(&format!("tuning {}", a.input.display()));
+    let tuned = tune_run_with_progress(&run, &a.input.display().to_string(), &opts, &|d, t| {
+        pb.set_length(t as u64);
+        pb.set_position(d as u64);
+    });
+    pb.finish_and_clear();
+    let tuned = tuned?;
     let cal = &tuned.calibration;
     if a.json {
         let mut obj = tuned.to_json();
