@@ -2,6 +2,10 @@
 """Writes the ROS 2 test bags of strut-io with two independent writers of the format.
 
     .venv/bin/python tools/ros2_fixtures/generate.py [OUT_DIR]
+    .venv/bin/python tools/ros2_fixtures/generate.py --long SECONDS OUT.mcap
+
+The second form writes one long bag like imu_joint.mcap (1 kHz /imu, 100 Hz /joint_states, no
+laser), not committed, for measuring the reader's memory on a long recording (docs/ros2.md).
 
 OUT_DIR defaults to crates/strut-io/tests/data/ros2/. The files (a few kB each):
 
@@ -295,6 +299,11 @@ def write_split_bag(path: Path, imu, joints, laser) -> None:
 
 def main() -> None:
     root = Path(__file__).resolve().parents[2]
+    if len(sys.argv) == 4 and sys.argv[1] == "--long":
+        imu, joints, laser = motion(random.Random(18), float(sys.argv[2]), 1000.0, 100.0, 0.0)
+        write_ros2_mcap(Path(sys.argv[3]), imu, joints, laser)
+        print(f"{sys.argv[3]}: {len(imu)} Imu, {len(joints)} JointState messages")
+        return
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else root / "crates/strut-io/tests/data/ros2"
     out.mkdir(parents=True, exist_ok=True)
     for d in ["rosbags_bag", "split_bag"]:

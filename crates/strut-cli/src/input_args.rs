@@ -66,8 +66,12 @@ impl RosArgs {
     /// The command's input at `path`; `strut` names the run's strut for a bag (default
     /// `strut`, or the mapping file's).
     pub fn open(&self, path: &Path, strut: Option<&str>) -> Result<Input, CliError> {
-        let mapping = self.mapping(strut)?;
-        Ok(Input::open(path, mapping, self.options())?)
+        Ok(Input::open_with(
+            path,
+            self.ros2_map.as_deref(),
+            &self.overrides(strut),
+            self.strict,
+        )?)
     }
 
     /// The reading options of a bag these flags give.
@@ -77,8 +81,8 @@ impl RosArgs {
         opts
     }
 
-    /// The ROS 2 mapping these options give (`None` without any ROS 2 option).
-    pub fn mapping(&self, strut: Option<&str>) -> Result<Option<Ros2Mapping>, CliError> {
+    /// The mapping fields these flags give.
+    fn overrides(&self, strut: Option<&str>) -> MappingOverrides {
         let mut o = MappingOverrides::default();
         o.strut = strut.map(str::to_owned);
         o.stamp = self.stamp;
@@ -92,14 +96,13 @@ impl RosArgs {
         o.reference_joint.clone_from(&self.reference_joint);
         o.reference_index = self.reference_index;
         o.reference_scale_m_per_unit = self.reference_scale;
-        let mapping =
-            Ros2Mapping::resolve(self.ros2_map.as_deref(), &o).map_err(CliError::usage)?;
-        if mapping.is_none() && self.strict {
-            return Err(CliError::usage(
-                "--strict applies to ROS 2 bags: give a mapping (--accel-topic …, or --ros2-map)",
-            ));
-        }
-        Ok(mapping)
+        o
+    }
+
+    /// The ROS 2 mapping these options give (`None` without any ROS 2 option).
+    pub fn mapping(&self, strut: Option<&str>) -> Result<Option<Ros2Mapping>, CliError> {
+        Ros2Mapping::resolve(self.ros2_map.as_deref(), &self.overrides(strut))
+            .map_err(CliError::usage)
     }
 }
 

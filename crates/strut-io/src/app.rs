@@ -462,6 +462,8 @@ pub fn fuse_input(
         let t0 = Instant::now();
         let fused = fuse_resolved(&run, &resolved, true)?;
         let mut report = report_of_run(&run, &fused, req.max_reference_gap_ns);
+        // A bag's samples whose stamp went backwards, dropped by its reader (docs/ros2.md).
+        report.counters.out_of_order += input.out_of_order();
         report.truncated = truncated;
         report.messages = write_smoothed(req, run, &fused, &resolved)?;
         return Ok(FuseOutcome {
@@ -482,12 +484,13 @@ pub fn fuse_input(
     opts.input_label = Some(req.input.display().to_string());
     opts.config_label.clone_from(&resolved.label);
     let t0 = Instant::now();
-    let (report, error) =
+    let (mut report, error) =
         match crate::pipeline::fuse_input_with_progress(input, &req.output, &opts, progress) {
             Ok(rep) => (rep, None),
             Err(PipelineError::Input { error, report }) => (*report, Some(error.to_string())),
             Err(e) => return Err(AppError::Pipeline(Box::new(e))),
         };
+    report.counters.out_of_order += input.out_of_order();
     Ok(FuseOutcome {
         report,
         resolved,

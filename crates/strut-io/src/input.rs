@@ -4,25 +4,27 @@
 //! `allan`, `info`) asks it for the run, a window of it or its merged events, so every command
 //! reads every kind of recording.
 //!
-//! A strut run file streams ([`crate::events`]). A ROS 2 bag is read whole into memory once
-//! ([`crate::ros2::read_ros2`]) and its events are merged from that run ([`RunEvents`]): a
-//! streaming `fuse` of a bag therefore holds the bag's samples in memory (about 17 bytes an
-//! accelerometer sample), unlike a strut run file.
+//! Both stream with bounded memory: a strut run file through [`crate::events`], a ROS 2 bag
+//! through [`Ros2Events`] (file after file of a bag directory), each decoding on the reading
+//! thread of `crate::read::feed` when asked to ([`ReadOptions::background`]). The commands that
+//! need a run whole (`tune`, `calibrate`, `allan`, `info`, `fuse --smooth`) read it whole
+//! ([`crate::ros2::read_ros2`]); `fuse`'s `auto` configuration reads only its window.
 
 use std::cell::OnceCell;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::Mutex;
 
 use strut_kf::strut::run::Run;
 
+use crate::app::AppError;
 use crate::error::IoError;
 use crate::inspect::{Inspection, inspect};
 use crate::read::{ReadOptions, StrutEvents, events, read_run_with};
 use crate::ros2::{
-    Ros2Mapping, Ros2Options, Ros2Report, Ros2Run, is_bag_dir, is_ros2_file, read_ros2,
-    recording_files,
+    MappingOverrides, ReportSlot, Ros2Events, Ros2Mapping, Ros2Options, Ros2Report, Ros2Run,
+    is_bag_dir, is_ros2_file, read_bag, read_ros2, recording_files,
 };
-use crate::schema::{AccelSample, EncoderSample, ReferenceSample};
 use crate::{Event, pipeline};
 
 /// What an input is.
@@ -40,8 +42,10 @@ pub enum InputKind {
 pub struct Input {
     path: PathBuf,
     ros2: Option<(Ros2Mapping, Ros2Options)>,
-    /// The bag, read once.
-    bag: OnceCell<Arc<Ros2Run>>,
+    /// The bag's run, read whole once (for the commands that need it whole).
+    bag: OnceCell<Ros2Run>,
+    /// The report of the last reading of the bag that came to its end.
+    report: ReportSlot,
 }
 
 /// The hint of every error about an unmapped bag.
@@ -55,6 +59,7 @@ impl Input {
             path: path.into(),
             ros2: None,
             bag: OnceCell::new(),
+            report: Arc::new(Mutex::new(None)),
         }
     }
 
@@ -83,7 +88,32 @@ impl Input {
             path,
             ros2: mapping.map(|m| (m, opts)),
             bag: OnceCell::new(),
+            report: Arc::new(Mutex::new(None)),
         })
+    }
+
+    /// Opens `path` as a reading command's ROS 2 options say (`docs/ros2.md`): the mapping
+    /// file `map_file` with the fields of `overrides` over it ([`Ros2Mapping::resolve`]), and
+    /// `strict` ([`Ros2Options::strict`]); without any ROS 2 option, a strut run file, and
+    /// `strict` is refused (it applies to bags). The CLI's flags and Python's keyword
+    /// arguments both come here.
+    pub fn open_with(
+        path: impl Into<PathBuf>,
+        map_file: Option<&Path>,
+        overrides: &MappingOverrides,
+        strict: bool,
+    ) -> Result<Input, AppError> {
+        let mapping = Ros2Mapping::resolve(map_file, overrides).map_err(AppError::Usage)?;
+        if mapping.is_none() && strict {
+            return Err(AppError::Usage(
+                "strict applies to ROS 2 bags: give a mapping (an accelerometer topic and axis and an encoder topic, or a mapping file)".to_owned(),
+            ));
+        }
+        let opts = Ros2Options {
+            strict,
+            ..Ros2Options::default()
+        };
+        Ok(Input::open(path, mapping, opts)?)
     }
 
     /// The path as given.
@@ -105,7 +135,7 @@ impl Input {
         self.ros2.as_ref().map(|(m, _)| m)
     }
 
-    fn bag(&self) -> Result<Option<&Arc<Ros2Run>>, IoError> {
+    fn bag(&self) -> Result<Option<&Ros2Run>, IoError> {
         let Some((m, o)) = &self.ros2 else {
             return Ok(None);
         };
@@ -117,31 +147,71 @@ impl Input {
             ..*o
         };
         let run = read_ros2(&self.path, m, &opts)?;
-        Ok(Some(self.bag.get_or_init(|| Arc::new(run))))
+        self.set_report(run.report.clone());
+        Ok(Some(self.bag.get_or_init(|| run)))
     }
 
-    /// A ROS 2 bag's reading report (reads the bag if it was not read yet); `None` for a strut
-    /// run file.
-    pub fn ros2_report(&self) -> Result<Option<&Ros2Report>, IoError> {
-        Ok(self.bag()?.map(|b| &b.report))
+    fn set_report(&self, r: Ros2Report) {
+        if let Ok(mut s) = self.report.lock() {
+            *s = Some(r);
+        }
+    }
+
+    fn last_report(&self) -> Option<Ros2Report> {
+        self.report.lock().ok().and_then(|r| r.clone())
+    }
+
+    /// A ROS 2 bag's reading report: that of the last reading that came to the bag's end (a
+    /// fuse pass, a whole read), else the bag is read whole for it; `None` for a strut run
+    /// file.
+    pub fn ros2_report(&self) -> Result<Option<Ros2Report>, IoError> {
+        if self.ros2.is_none() {
+            return Ok(None);
+        }
+        if let Some(r) = self.last_report() {
+            return Ok(Some(r));
+        }
+        Ok(self.bag()?.map(|b| b.report.clone()))
     }
 
     /// The notes a command prints about the reading (a bag's dropped or invalid samples);
-    /// empty for a strut run file or a bag not read yet.
+    /// empty for a strut run file or a bag not read to its end yet.
     pub fn notes(&self) -> Vec<String> {
-        self.bag.get().map(|b| b.report.notes()).unwrap_or_default()
+        self.last_report().map(|r| r.notes()).unwrap_or_default()
     }
 
-    fn strut_check(&self, b: &Ros2Run, strut: &str) -> Result<(), IoError> {
-        if b.run.strut == strut {
-            Ok(())
-        } else {
-            Err(IoError::StrutNotFound {
+    /// Samples the last reading of a bag dropped because their stamp went backwards (every
+    /// stream): the reader's share of a fused report's `out_of_order` (0 for a run file).
+    pub fn out_of_order(&self) -> u64 {
+        self.last_report().map_or(0, |r| r.backwards.iter().sum())
+    }
+
+    /// The strut name of a bag is its mapping's.
+    fn ros2_strut_check(&self, strut: &str) -> Result<(), IoError> {
+        match &self.ros2 {
+            Some((m, _)) if m.strut != strut => Err(IoError::StrutNotFound {
                 path: self.path.clone(),
                 strut: strut.to_owned(),
-                available: vec![b.run.strut.clone()],
-            })
+                available: vec![m.strut.clone()],
+            }),
+            _ => Ok(()),
         }
+    }
+
+    /// The bag's merged events, streamed.
+    fn ros2_events(
+        &self,
+        (m, o): &(Ros2Mapping, Ros2Options),
+        strut: &str,
+        opts: &ReadOptions,
+    ) -> Result<Ros2Events, IoError> {
+        self.ros2_strut_check(strut)?;
+        let ro = Ros2Options {
+            allow_truncated: opts.allow_truncated,
+            ..*o
+        };
+        Ok(Ros2Events::open(&self.path, m, &ro, opts.background)?
+            .report_to(Arc::clone(&self.report)))
     }
 
     fn cut(&self, b: &Ros2Run, allow_truncated: bool) -> Result<Option<String>, IoError> {
@@ -173,7 +243,7 @@ impl Input {
     ) -> Result<(Run, Option<String>), IoError> {
         match self.bag()? {
             Some(b) => {
-                self.strut_check(b, strut)?;
+                self.ros2_strut_check(strut)?;
                 let cut = self.cut(b, opts.allow_truncated)?;
                 Ok((b.run.clone(), cut))
             }
@@ -190,36 +260,35 @@ impl Input {
         strut: &str,
         window_s: f64,
     ) -> Result<(Run, Option<String>), IoError> {
-        match self.bag()? {
-            Some(b) => {
-                self.strut_check(b, strut)?;
-                let run = &b.run;
-                let end = match run.accel.t_ns.first() {
-                    Some(&t0) if window_s.is_finite() && window_s >= 0.0 => {
-                        t0.saturating_add((window_s * 1e9) as u64)
-                    }
-                    _ => u64::MAX,
-                };
-                Ok((run.window(end), None))
-            }
-            None => pipeline::read_window(&self.path, strut, window_s)
-                .map(|(r, e)| (r, e.map(|e| e.to_string())))
-                .map_err(hint),
+        if let Some((m, o)) = &self.ros2 {
+            self.ros2_strut_check(strut)?;
+            let window_ns = if window_s.is_finite() && window_s >= 0.0 {
+                (window_s * 1e9) as u64
+            } else {
+                u64::MAX
+            };
+            let opts = Ros2Options {
+                allow_truncated: true,
+                ..*o
+            };
+            let b = read_bag(&self.path, m, opts, Some(window_ns))?;
+            return Ok((b.run, None));
         }
+        pipeline::read_window(&self.path, strut, window_s)
+            .map(|(r, e)| (r, e.map(|e| e.to_string())))
+            .map_err(hint)
     }
 
     /// The merged events of `strut`, as [`crate::events`] yields them.
     pub fn events(&self, strut: &str, opts: &ReadOptions) -> Result<InputEvents, IoError> {
-        match self.bag()? {
-            Some(b) => {
-                self.strut_check(b, strut)?;
-                let cut = self.cut(b, opts.allow_truncated)?;
-                Ok(InputEvents::Memory(RunEvents::new(Arc::clone(b), cut)))
-            }
-            None => events(&self.path, strut, opts)
-                .map(|e| InputEvents::File(Box::new(e)))
-                .map_err(hint),
+        if let Some(bag) = &self.ros2 {
+            return Ok(InputEvents::Ros2(Box::new(
+                self.ros2_events(bag, strut, opts)?,
+            )));
         }
+        events(&self.path, strut, opts)
+            .map(|e| InputEvents::File(Box::new(e)))
+            .map_err(hint)
     }
 
     /// [`inspect`] of every MCAP file of the input ([`inspect_recording`]).
@@ -266,20 +335,20 @@ fn topics_of(file: &Path) -> String {
     }
 }
 
-/// A strut's events from an input: streamed from a run file, or merged from a run in memory.
+/// A strut's events from an input, streamed: a strut run file's or a ROS 2 bag's.
 pub enum InputEvents {
-    /// A strut run file, streamed.
+    /// A strut run file.
     File(Box<StrutEvents>),
-    /// A run in memory (a ROS 2 bag).
-    Memory(RunEvents),
+    /// A ROS 2 bag.
+    Ros2(Box<Ros2Events>),
 }
 
 impl InputEvents {
-    /// The strut's user metadata ([`StrutEvents::metadata`]).
+    /// The strut's user metadata ([`StrutEvents::metadata`], [`Ros2Events::metadata`]).
     pub fn metadata(&self) -> Vec<(String, String)> {
         match self {
             InputEvents::File(e) => e.metadata(),
-            InputEvents::Memory(e) => e.run.run.metadata.clone(),
+            InputEvents::Ros2(e) => e.metadata(),
         }
     }
 
@@ -287,7 +356,7 @@ impl InputEvents {
     pub fn truncated(&self) -> Option<String> {
         match self {
             InputEvents::File(e) => e.truncated().map(ToString::to_string),
-            InputEvents::Memory(e) => e.cut.clone(),
+            InputEvents::Ros2(e) => e.truncated().map(ToString::to_string),
         }
     }
 }
@@ -297,84 +366,10 @@ impl Iterator for InputEvents {
     fn next(&mut self) -> Option<Self::Item> {
         match self {
             InputEvents::File(e) => e.next(),
-            InputEvents::Memory(e) => e.next().map(Ok),
+            InputEvents::Ros2(e) => e.next(),
         }
     }
 }
-
-/// The accelerometer, encoder and reference samples of a run in memory, merged in time order
-/// as [`StrutEvents`] merges a file's (equal times: accelerometer, encoder, reference).
-pub struct RunEvents {
-    run: Arc<Ros2Run>,
-    next: [usize; 3],
-    cut: Option<String>,
-}
-
-impl RunEvents {
-    fn new(run: Arc<Ros2Run>, cut: Option<String>) -> RunEvents {
-        RunEvents {
-            run,
-            next: [0; 3],
-            cut,
-        }
-    }
-}
-
-impl Iterator for RunEvents {
-    type Item = Event;
-    fn next(&mut self) -> Option<Event> {
-        let run = &self.run.run;
-        let streams = [
-            &run.accel.t_ns,
-            &run.encoder.t_ns,
-            run.reference.as_ref().map_or(&NO_TIMES, |r| &r.t_ns),
-        ];
-        let mut best: Option<(u64, usize)> = None;
-        for (k, t) in streams.iter().enumerate() {
-            if let Some(&tk) = t.get(self.next[k])
-                && best.is_none_or(|(bt, _)| tk < bt)
-            {
-                best = Some((tk, k));
-            }
-        }
-        let (t_ns, k) = best?;
-        let i = self.next[k];
-        self.next[k] += 1;
-        Some(match k {
-            0 => Event::Accel {
-                t_ns,
-                sample: AccelSample {
-                    accel_mps2: run.accel.accel_mps2[i],
-                    cross_y_mps2: None,
-                    cross_z_mps2: None,
-                    temperature_c: None,
-                    valid: run.accel.valid[i],
-                },
-            },
-            1 => Event::Encoder {
-                t_ns,
-                sample: EncoderSample {
-                    position_m: run.encoder.position_m[i],
-                    count: None,
-                    valid: run.encoder.valid[i],
-                },
-            },
-            _ => {
-                let r = run.reference.as_ref()?;
-                Event::Reference {
-                    t_ns,
-                    sample: ReferenceSample {
-                        position_m: r.position_m[i],
-                        valid: r.valid[i],
-                    },
-                }
-            }
-        })
-    }
-}
-
-/// The times of a stream the run does not have.
-static NO_TIMES: Vec<u64> = Vec::new();
 
 /// Whether `path` is a ROS 2 bag: a bag directory, or an MCAP file with CDR/`ros2msg`
 /// channels.

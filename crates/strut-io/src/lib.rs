@@ -54,7 +54,7 @@ pub mod synthetic;
 mod write;
 
 pub use error::{IoError, Location};
-pub use input::{Input, InputEvents, InputKind, RunEvents, inspect_recording, is_ros2};
+pub use input::{Input, InputEvents, InputKind, inspect_recording, is_ros2};
 pub use inspect::{Inspection, TopicInfo, inspect};
 pub use read::{
     DuplicatePolicy, Event, ReadOptions, Recording, StrutEvents, events, read_estimates,

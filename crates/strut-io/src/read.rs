@@ -74,6 +74,7 @@ mod records;
 mod whole;
 
 pub(crate) use decoding::*;
+pub(crate) use feed::{Batches, Produce, spawn};
 pub use merged::*;
 pub(crate) use records::*;
 pub use whole::*;

@@ -1,12 +1,18 @@
 //! ROS 2 bags written by independent tools (`tools/ros2_fixtures/generate.py`: the Python
 //! `mcap-ros2-support` and `rosbags` packages) read as runs, against the values the generator
-//! wrote (`tests/data/ros2/expected.json`).
+//! wrote (`tests/data/ros2/expected.json`). And: a bag streams (bounded look-ahead, file after
+//! file of a bag directory), its backwards stamps reach the fused report's `out_of_order`, and
+//! a ROS topic named like a strut topic stays a ROS topic; the long bags for those are written
+//! here with the `mcap` crate and the `cdr` crate's serialiser (the reader only deserialises).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
 use serde_json::Value;
-use strut_io::ros2::{MappingOverrides, Ros2Mapping, Ros2Options, Stamping, read_ros2};
-use strut_io::{Event, Input, IoError, ReadOptions};
+use strut_io::app::{ConfigChoice, FuseRequest, fuse_input};
+use strut_io::ros2::{MappingOverrides, Ros2Events, Ros2Mapping, Ros2Options, Stamping, read_ros2};
+use strut_io::{Event, Input, IoError, ReadOptions, inspect};
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -464,5 +470,297 @@ fn the_streaming_fuse_reads_a_bag() {
     );
     let est = strut_io::read_estimates(&out, "strut").unwrap();
     assert_eq!(est.len(), 50);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+// The ROS 2 types as the `cdr` crate serialises them (field order is the wire order).
+#[derive(Serialize)]
+struct Stamp(i32, u32);
+#[derive(Serialize)]
+struct Hdr(Stamp, String);
+#[derive(Serialize)]
+struct ImuMsg(
+    Hdr,
+    [f64; 4],
+    [f64; 9],
+    [f64; 3],
+    [f64; 9],
+    [f64; 3],
+    [f64; 9],
+);
+#[derive(Serialize)]
+struct JointMsg(Hdr, Vec<String>, Vec<f64>, Vec<f64>, Vec<f64>);
+
+const DEPS: &str = "\n================================================================================\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
+const IMU_DEF: &str = "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance";
+const JOINT_DEF: &str = "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort";
+
+fn hdr(t_ns: u64) -> Hdr {
+    Hdr(
+        Stamp(
+            i32::try_from(t_ns / 1_000_000_000).unwrap(),
+            u32::try_from(t_ns % 1_000_000_000).unwrap(),
+        ),
+        "base".into(),
+    )
+}
+
+const T0: u64 = 1_700_000_000_000_000_000;
+
+/// A bag of `n` IMU messages at 1 kHz on `imu_topic` and a JointState (joint `strut1`) every
+/// 10th, whose header stamp lags its log_time by 3 ms (the file is in log_time order).
+fn write_bag(path: &Path, imu_topic: &str, n: u64) {
+    let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(file)
+        .unwrap();
+    let s_imu = w
+        .add_schema(
+            "sensor_msgs/msg/Imu",
+            "ros2msg",
+            format!("{IMU_DEF}{DEPS}").as_bytes(),
+        )
+        .unwrap();
+    let s_js = w
+        .add_schema(
+            "sensor_msgs/msg/JointState",
+            "ros2msg",
+            format!("{JOINT_DEF}{DEPS}").as_bytes(),
+        )
+        .unwrap();
+    let c_imu = w
+        .add_channel(s_imu, imu_topic, "cdr", &BTreeMap::new())
+        .unwrap();
+    let c_js = w
+        .add_channel(s_js, "/joint_states", "cdr", &BTreeMap::new())
+        .unwrap();
+    for i in 0..n {
+        let t = T0 + i * 1_000_000;
+        let a = (i as f64 * 1e-3).sin();
+        let msg = ImuMsg(
+            hdr(t),
+            [0.0, 0.0, 0.0, 1.0],
+            [0.0; 9],
+            [0.0; 3],
+            [0.0; 9],
+            [a, 0.0, 9.81],
+            [0.0; 9],
+        );
+        let data = cdr::serialize::<_, _, cdr::CdrLe>(&msg, cdr::Infinite).unwrap();
+        let h = mcap::records::MessageHeader {
+            channel_id: c_imu,
+            sequence: u32::try_from(i).unwrap(),
+            log_time: t,
+            publish_time: t,
+        };
+        w.write_to_known_channel(&h, &data).unwrap();
+        if i % 10 == 0 {
+            let js = JointMsg(
+                hdr(t.saturating_sub(3_000_000)),
+                vec!["strut1".into()],
+                vec![1e-3 * a],
+                vec![],
+                vec![],
+            );
+            let data = cdr::serialize::<_, _, cdr::CdrLe>(&js, cdr::Infinite).unwrap();
+            let h = mcap::records::MessageHeader {
+                channel_id: c_js,
+                sequence: u32::try_from(i / 10).unwrap(),
+                log_time: t,
+                publish_time: t,
+            };
+            w.write_to_known_channel(&h, &data).unwrap();
+        }
+    }
+    w.finish().unwrap();
+}
+
+fn joint_mapping() -> Ros2Mapping {
+    mapping(
+        r#"{"accel": {"topic": "/imu", "axis": "x"},
+            "encoder": {"topic": "/joint_states", "joint": "strut1"}}"#,
+    )
+}
+
+/// Streams the bag through [`Ros2Events`]: (events, largest look-ahead).
+fn stream(path: &Path, m: &Ros2Mapping, background: bool) -> (Vec<Event>, usize) {
+    let mut ev = Ros2Events::open(path, m, &Ros2Options::default(), background).unwrap();
+    let mut out = Vec::new();
+    let mut most = 0;
+    while let Some(e) = ev.next() {
+        out.push(e.unwrap());
+        most = most.max(ev.buffered());
+    }
+    (out, most)
+}
+
+#[test]
+fn a_bag_streams_with_a_look_ahead_that_does_not_grow_with_its_length() {
+    let d = scratch("bounded");
+    let (short, long) = (d.join("short.mcap"), d.join("long.mcap"));
+    write_bag(&short, "/imu", 2_000);
+    write_bag(&long, "/imu", 20_000);
+    let m = joint_mapping();
+    let (es, most_short) = stream(&short, &m, true);
+    let (el, most_long) = stream(&long, &m, true);
+    assert_eq!(es.len(), 2_000 + 200);
+    assert_eq!(el.len(), 20_000 + 2_000);
+    for ev in [&es, &el] {
+        assert!(ev.windows(2).all(|w| w[0].t_ns() <= w[1].t_ns()));
+        // The run clock starts at the earliest stamp: the first joint's, 3 ms before the IMU's.
+        assert_eq!(ev[0].t_ns(), 0);
+        assert!(matches!(ev[0], Event::Encoder { .. }));
+    }
+    // The joint lags by 3 ms = 3 IMU messages of file order: that, not the length, is what
+    // waits in memory.
+    assert!(most_short <= 16, "{most_short}");
+    assert_eq!(most_short, most_long);
+    // The same events with or without the reading thread.
+    assert_eq!(stream(&short, &m, false).0, es);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_bag_directory_streams_file_after_file_as_the_single_file() {
+    let m = imu_joint_mapping();
+    let (whole, _) = stream(&data("imu_joint.mcap"), &m, true);
+    let (split, _) = stream(&data("split_bag"), &m, true);
+    assert!(!whole.is_empty());
+    assert_eq!(split, whole);
+    // And as the whole read of it.
+    let input = Input::open(data("split_bag"), Some(m), Ros2Options::default()).unwrap();
+    let (run, _) = input
+        .read_run_with("strut", &ReadOptions::default())
+        .unwrap();
+    let accel: Vec<u64> = split
+        .iter()
+        .filter(|e| matches!(e, Event::Accel { .. }))
+        .map(Event::t_ns)
+        .collect();
+    assert_eq!(accel, run.accel.t_ns);
+    assert_eq!(
+        input.ros2_report().unwrap().unwrap().files.len(),
+        2,
+        "both files were read"
+    );
+}
+
+fn expected_backwards() -> u64 {
+    expected()["odd"]["backwards"].as_u64().unwrap()
+}
+
+fn fuse_odd(m: Ros2Mapping, smooth: bool, out: &Path) -> strut_io::pipeline::PipelineReport {
+    let input = Input::open(data("odd.mcap"), Some(m), Ros2Options::default()).unwrap();
+    let mut req = FuseRequest::new(data("odd.mcap"), out);
+    req.config = ConfigChoice::Paper;
+    req.smooth = smooth;
+    let o = fuse_input(&input, &req, &mut |_| {}).unwrap();
+    assert!(o.error.is_none(), "{:?}", o.error);
+    o.report
+}
+
+#[test]
+fn backwards_stamps_are_counted_in_the_fused_report_out_of_order() {
+    let d = scratch("out-of-order");
+    let backwards = expected_backwards();
+    assert!(backwards > 0);
+    // On the recorder's clock (log_time) nothing goes back: the filter's own count.
+    let mut log = imu_joint_mapping();
+    log.stamp = Stamping::LogTime;
+    let base = fuse_odd(log, false, &d.join("log.mcap"))
+        .counters
+        .out_of_order;
+    for smooth in [false, true] {
+        let rep = fuse_odd(imu_joint_mapping(), smooth, &d.join("hdr.mcap"));
+        assert_eq!(
+            rep.counters.out_of_order,
+            base + backwards,
+            "smooth {smooth}"
+        );
+        // The samples dropped are not fused.
+        assert_eq!(
+            rep.counters.accel_samples + backwards,
+            50,
+            "smooth {smooth}"
+        );
+    }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn strict_ends_a_streaming_fuse_at_the_first_backwards_stamp_with_what_came_before() {
+    use strut_io::pipeline::{PipelineError, PipelineOptions, fuse_input_with_progress};
+    use strut_kf::strut::fusion::FusionConfig;
+    let d = scratch("strict");
+    let out = d.join("o.mcap");
+    let mut strict = Ros2Options::default();
+    strict.strict = true;
+    let input = Input::open(data("odd.mcap"), Some(imu_joint_mapping()), strict).unwrap();
+    let opts = PipelineOptions::new("strut", FusionConfig::paper(), 20_000_000);
+    let err = fuse_input_with_progress(&input, &out, &opts, &mut |_| {}).unwrap_err();
+    let PipelineError::Input { error, report } = err else {
+        panic!("{err}");
+    };
+    assert!(
+        matches!(*error, IoError::TimeWentBack { ref topic, .. } if topic == "/imu"),
+        "{error}"
+    );
+    assert!(report.accel > 0 && report.accel < 50, "{}", report.accel);
+    let fused = strut_io::read_run(&out, "strut").unwrap();
+    assert_eq!(fused.accel.len() as u64, report.accel);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn mapping_errors_come_before_any_event() {
+    // A joint no message carries: the error, not the accelerometer samples that waited.
+    let m = mapping(
+        r#"{"accel": {"topic": "/imu", "axis": "x"},
+            "encoder": {"topic": "/joint_states", "joint": "strut7"}}"#,
+    );
+    let mut ev =
+        Ros2Events::open(&data("imu_joint.mcap"), &m, &Ros2Options::default(), true).unwrap();
+    let first = ev.next().unwrap().unwrap_err().to_string();
+    assert!(
+        first.contains("strut7") && first.contains("base, strut1"),
+        "{first}"
+    );
+    assert!(ev.next().is_none());
+    // A topic the bag lacks: when the file opens (its summary lists the channels).
+    let mut m = joint_mapping();
+    m.accel.topic = "/imu2".into();
+    assert!(Ros2Events::open(&data("imu_joint.mcap"), &m, &Ros2Options::default(), true).is_err());
+}
+
+#[test]
+fn a_ros_topic_named_like_a_strut_topic_is_a_ros_topic() {
+    let d = scratch("strut-named");
+    let bag = d.join("bag.mcap");
+    write_bag(&bag, "/strut/accel", 100);
+    let ins = inspect(&bag).unwrap();
+    assert!(ins.complete(), "{:?}", ins.problem);
+    let t = ins.topic("/strut/accel").unwrap();
+    assert_eq!(t.role, None);
+    assert_eq!(t.schema_name, "sensor_msgs/msg/Imu");
+    assert_eq!(t.messages, 100);
+    assert!(ins.struts.is_empty(), "{:?}", ins.struts);
+    // Without a mapping, a command says it is a bag and how to map it.
+    let input = Input::open(&bag, None, Ros2Options::default()).unwrap();
+    let err = input
+        .read_run_with("strut", &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("ROS 2 bag") && err.contains("/strut/accel (sensor_msgs/msg/Imu)"),
+        "{err}"
+    );
+    // With one, it is read as the accelerometer.
+    let m = mapping(
+        r#"{"accel": {"topic": "/strut/accel", "axis": "x"},
+            "encoder": {"topic": "/joint_states", "joint": "strut1"}}"#,
+    );
+    let (ev, _) = stream(&bag, &m, false);
+    assert_eq!(ev.len(), 110);
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -21,38 +21,28 @@ pub(super) enum Fed {
 
 /// Decoded messages per batch at most, and samples per batch at most (a block counts its
 /// samples), so that the queue holds a bounded number of samples.
-pub(super) const FEED_ITEMS: usize = 256;
-pub(super) const FEED_SAMPLES: usize = 8192;
+pub(crate) const FEED_ITEMS: usize = 256;
+pub(crate) const FEED_SAMPLES: usize = 8192;
 /// Batches in flight.
-pub(super) const FEED_QUEUE: usize = 4;
+pub(crate) const FEED_QUEUE: usize = 4;
 
-pub(super) fn feed(mut dec: Decoder, tx: &std::sync::mpsc::SyncSender<Vec<Fed>>) {
+/// What a decoding thread runs: each call appends what comes next, in order, and says how
+/// many samples that held (a block counts its samples) and whether it was the end.
+pub(crate) trait Produce: Send + 'static {
+    /// What it hands over.
+    type Out: Send + 'static;
+    /// Appends the next records to `out`: `(samples appended, done)`.
+    fn produce(&mut self, out: &mut Vec<Self::Out>) -> (usize, bool);
+}
+
+/// Runs `p` to its end, sending its output in batches of at most [`FEED_ITEMS`] records and
+/// [`FEED_SAMPLES`] samples; stops when the receiver has gone.
+pub(crate) fn feed<P: Produce>(mut p: P, tx: &std::sync::mpsc::SyncSender<Vec<P::Out>>) {
     let mut batch = Vec::with_capacity(FEED_ITEMS);
     let mut samples = 0usize;
-    let (mut n_meta, mut n_seen) = (0usize, 0usize);
     loop {
-        let r = dec.next();
-        // Records read before this message go first.
-        batch.extend(dec.metadata[n_meta..].iter().cloned().map(Fed::Metadata));
-        n_meta = dec.metadata.len();
-        batch.extend(dec.raw.seen[n_seen..].iter().cloned().map(Fed::Channel));
-        n_seen = dec.raw.seen.len();
-        let end = match r {
-            None => true,
-            Some(Err(e)) => {
-                batch.push(Fed::Err(e));
-                true
-            }
-            Some(Ok((chan, item))) => {
-                samples += match &item {
-                    Item::Block(b) => b.len(),
-                    Item::EstimateBlock(v) => v.len(),
-                    _ => 1,
-                };
-                batch.push(Fed::Item(chan, item));
-                false
-            }
-        };
+        let (n, end) = p.produce(&mut batch);
+        samples += n;
         if end || batch.len() >= FEED_ITEMS || samples >= FEED_SAMPLES {
             let full = std::mem::replace(&mut batch, Vec::with_capacity(FEED_ITEMS));
             samples = 0;
@@ -67,11 +57,92 @@ pub(super) fn feed(mut dec: Decoder, tx: &std::sync::mpsc::SyncSender<Vec<Fed>>)
     }
 }
 
+/// The receiving side of [`feed`] on its own thread: the records one by one.
+pub(crate) struct Batches<T> {
+    rx: std::sync::mpsc::Receiver<Vec<T>>,
+    batch: std::vec::IntoIter<T>,
+}
+
+impl<T> Batches<T> {
+    /// The next record; `None` once the thread is done.
+    pub(crate) fn next(&mut self) -> Option<T> {
+        loop {
+            if let Some(x) = self.batch.next() {
+                return Some(x);
+            }
+            self.batch = self.rx.recv().ok()?.into_iter();
+        }
+    }
+}
+
+/// Starts [`feed`] of `p` on a thread (at most [`FEED_QUEUE`] batches in flight); `path`
+/// names the input in an error.
+pub(crate) fn spawn<P: Produce>(p: P, path: &Path) -> Result<Batches<P::Out>, IoError> {
+    let (tx, rx) = std::sync::mpsc::sync_channel(FEED_QUEUE);
+    std::thread::Builder::new()
+        .name("strut-io reader".into())
+        .spawn(move || feed(p, &tx))
+        .map_err(|source| IoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    Ok(Batches {
+        rx,
+        batch: Vec::new().into_iter(),
+    })
+}
+
+/// The strut decoder as a [`Produce`]r: its metadata and channel records go before the
+/// message that followed them.
+struct StrutFeed {
+    dec: Decoder,
+    n_meta: usize,
+    n_seen: usize,
+}
+
+impl Produce for StrutFeed {
+    type Out = Fed;
+    fn produce(&mut self, batch: &mut Vec<Fed>) -> (usize, bool) {
+        let dec = &mut self.dec;
+        let r = dec.next();
+        // Records read before this message go first.
+        batch.extend(
+            dec.metadata[self.n_meta..]
+                .iter()
+                .cloned()
+                .map(Fed::Metadata),
+        );
+        self.n_meta = dec.metadata.len();
+        batch.extend(
+            dec.raw.seen[self.n_seen..]
+                .iter()
+                .cloned()
+                .map(Fed::Channel),
+        );
+        self.n_seen = dec.raw.seen.len();
+        match r {
+            None => (0, true),
+            Some(Err(e)) => {
+                batch.push(Fed::Err(e));
+                (0, true)
+            }
+            Some(Ok((chan, item))) => {
+                let samples = match &item {
+                    Item::Block(b) => b.len(),
+                    Item::EstimateBlock(v) => v.len(),
+                    _ => 1,
+                };
+                batch.push(Fed::Item(chan, item));
+                (samples, false)
+            }
+        }
+    }
+}
+
 /// The caller's side of a decoder on its own thread.
 pub(super) struct Feed {
     path: PathBuf,
-    rx: std::sync::mpsc::Receiver<Vec<Fed>>,
-    batch: std::vec::IntoIter<Fed>,
+    rx: Batches<Fed>,
     metadata: Vec<Metadata>,
     seen: Vec<Arc<ChannelInfo>>,
 }
@@ -79,15 +150,11 @@ pub(super) struct Feed {
 impl Feed {
     pub(super) fn next(&mut self) -> Option<Result<(Arc<ChannelInfo>, Item), IoError>> {
         loop {
-            match self.batch.next() {
-                Some(Fed::Item(c, i)) => return Some(Ok((c, i))),
-                Some(Fed::Err(e)) => return Some(Err(e)),
-                Some(Fed::Metadata(m)) => self.metadata.push(m),
-                Some(Fed::Channel(c)) => self.seen.push(c),
-                None => match self.rx.recv() {
-                    Ok(b) => self.batch = b.into_iter(),
-                    Err(_) => return None,
-                },
+            match self.rx.next()? {
+                Fed::Item(c, i) => return Some(Ok((c, i))),
+                Fed::Err(e) => return Some(Err(e)),
+                Fed::Metadata(m) => self.metadata.push(m),
+                Fed::Channel(c) => self.seen.push(c),
             }
         }
     }
@@ -105,18 +172,17 @@ impl Source {
             return Ok(Source::Direct(Box::new(dec)));
         }
         let path = dec.raw.path.clone();
-        let (tx, rx) = std::sync::mpsc::sync_channel(FEED_QUEUE);
-        std::thread::Builder::new()
-            .name("strut-io reader".into())
-            .spawn(move || feed(dec, &tx))
-            .map_err(|source| IoError::Io {
-                path: path.clone(),
-                source,
-            })?;
+        let rx = spawn(
+            StrutFeed {
+                dec,
+                n_meta: 0,
+                n_seen: 0,
+            },
+            &path,
+        )?;
         Ok(Source::Thread(Feed {
             path,
             rx,
-            batch: Vec::new().into_iter(),
             metadata: Vec::new(),
             seen: Vec::new(),
         }))

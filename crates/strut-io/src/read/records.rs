@@ -204,7 +204,11 @@ impl RawReader {
             }
         };
         let _ = id;
-        let role = schema::parse_topic(topic).filter(|_| !self.foreign);
+        // A ROS 2 channel (CDR messages or a `ros2msg` schema) is never a strut topic, whatever
+        // its name: a bag may have a topic `/strut/accel` of type `sensor_msgs/msg/Imu`.
+        let ros2 = message_encoding == crate::ros2::ROS2_MESSAGE_ENCODING
+            || schema_encoding == crate::ros2::ROS2_SCHEMA_ENCODING;
+        let role = schema::parse_topic(topic).filter(|_| !self.foreign && !ros2);
         let mut info = ChannelInfo {
             topic: topic.to_owned(),
             schema_name,

@@ -13,6 +13,7 @@ mod mapping;
 mod msgdef;
 pub mod msgs;
 mod reader;
+mod stream;
 
 pub use bag::{METADATA_FILE, is_bag_dir, recording_files};
 pub use mapping::{
@@ -20,7 +21,10 @@ pub use mapping::{
     Ros2Mapping, Stamping,
 };
 pub use msgdef::check as check_schema;
+pub(crate) use reader::read_bag;
 pub use reader::{
     ROS2_MESSAGE_ENCODING, ROS2_SCHEMA_ENCODING, Ros2Options, Ros2Report, Ros2Run, STREAM_NAMES,
     is_ros2_file, read_ros2,
 };
+pub(crate) use stream::ReportSlot;
+pub use stream::Ros2Events;

@@ -1,18 +1,17 @@
 //! [`read_ros2`]: a ROS 2 bag (one `.mcap` file or a `ros2 bag record` directory) read into the
 //! core's run model through a [`Ros2Mapping`].
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use strut_kf::strut::run::{AccelStream, PositionStream, Run};
 
-use super::bag::recording_files;
-use super::mapping::{PositionMapping, Ros2Mapping, Stamping};
+use super::mapping::{PositionMapping, Ros2Mapping};
 use super::msgdef;
-use super::msgs::{self, Float64, Float64MultiArray, Imu, JointState, MsgType};
+use super::msgs::MsgType;
+use super::stream::{BagDecoder, Decoded};
 use crate::error::IoError;
-use crate::read::{ChannelInfo, Raw, RawReader, ReadOptions};
+use crate::read::{ChannelInfo, Produce, Raw, RawReader, ReadOptions};
 
 /// The schema encoding of ROS 2 message definitions.
 pub const ROS2_SCHEMA_ENCODING: &str = "ros2msg";
@@ -97,11 +96,11 @@ pub struct Ros2Run {
 
 /// A channel checked against the mapping: its type and the streams it feeds (accelerometer,
 /// encoder, reference; one topic may feed the encoder and the reference with two joints).
-struct Plan {
-    ty: MsgType,
-    roles: [bool; 3],
+pub(super) struct Plan {
+    pub ty: MsgType,
+    pub roles: [bool; 3],
     /// Last index of the joint of each position role in `name[]`.
-    joint_at: [Option<usize>; 3],
+    pub joint_at: [Option<usize>; 3],
 }
 
 struct Streams {
@@ -110,7 +109,13 @@ struct Streams {
     ok: [Vec<bool>; 3],
 }
 
-fn decode_err(path: &Path, chan: &ChannelInfo, sequence: u32, log_time: u64, d: String) -> IoError {
+pub(super) fn decode_err(
+    path: &Path,
+    chan: &ChannelInfo,
+    sequence: u32,
+    log_time: u64,
+    d: String,
+) -> IoError {
     IoError::Decode {
         path: path.to_path_buf(),
         topic: chan.topic.clone(),
@@ -120,12 +125,16 @@ fn decode_err(path: &Path, chan: &ChannelInfo, sequence: u32, log_time: u64, d: 
     }
 }
 
-fn position_mappings(m: &Ros2Mapping) -> [Option<&PositionMapping>; 3] {
+pub(super) fn position_mappings(m: &Ros2Mapping) -> [Option<&PositionMapping>; 3] {
     [None, Some(&m.encoder), m.reference.as_ref()]
 }
 
 /// Checks a channel that the mapping names against what its role needs.
-fn plan(path: &Path, m: &Ros2Mapping, chan: &ChannelInfo) -> Result<Option<Plan>, IoError> {
+pub(super) fn plan(
+    path: &Path,
+    m: &Ros2Mapping,
+    chan: &ChannelInfo,
+) -> Result<Option<Plan>, IoError> {
     let mut roles = [chan.topic == m.accel.topic, false, false];
     for (k, p) in position_mappings(m).iter().enumerate() {
         if p.is_some_and(|p| p.topic == chan.topic) {
@@ -218,7 +227,7 @@ fn plan(path: &Path, m: &Ros2Mapping, chan: &ChannelInfo) -> Result<Option<Plan>
 }
 
 /// Topics of a bag as `topic (type)`, for an error.
-fn topic_list(seen: &[Arc<ChannelInfo>]) -> String {
+pub(super) fn topic_list(seen: &[Arc<ChannelInfo>]) -> String {
     if seen.is_empty() {
         return "no topics".to_owned();
     }
@@ -226,201 +235,6 @@ fn topic_list(seen: &[Arc<ChannelInfo>]) -> String {
         .map(|c| format!("{} ({})", c.topic, c.schema_name))
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-struct Reading<'a> {
-    m: &'a Ros2Mapping,
-    opts: Ros2Options,
-    plans: HashMap<usize, Option<Plan>>,
-    s: Streams,
-    rep: Ros2Report,
-    /// Joint names seen on each position stream's topic (for the error when the joint is
-    /// never there).
-    joints_seen: [Vec<String>; 3],
-    seen_topics: Vec<Arc<ChannelInfo>>,
-}
-
-impl Reading<'_> {
-    fn push(
-        &mut self,
-        k: usize,
-        t: u64,
-        value: f64,
-        at: (&Path, &ChannelInfo, u32),
-    ) -> Result<(), IoError> {
-        if let Some(&prev) = self.s.t[k].last()
-            && t < prev
-        {
-            if self.opts.strict {
-                return Err(IoError::TimeWentBack {
-                    path: at.0.to_path_buf(),
-                    topic: at.1.topic.clone(),
-                    sequence: at.2,
-                    previous_ns: prev,
-                    t_ns: t,
-                });
-            }
-            self.rep.backwards[k] += 1;
-            return Ok(());
-        }
-        let ok = value.is_finite();
-        if !ok {
-            self.rep.non_finite[k] += 1;
-        }
-        self.rep.messages[k] += 1;
-        self.s.t[k].push(t);
-        self.s.v[k].push(value);
-        self.s.ok[k].push(ok);
-        Ok(())
-    }
-
-    fn stamp(
-        &self,
-        header: Option<&msgs::Header>,
-        log_time: u64,
-        at: (&Path, &ChannelInfo, u32),
-    ) -> Result<u64, IoError> {
-        match (self.m.stamp, header) {
-            (Stamping::Header, Some(h)) => h.stamp.to_ns().ok_or_else(|| {
-                decode_err(
-                    at.0,
-                    at.1,
-                    at.2,
-                    log_time,
-                    format!(
-                        "header stamp {{sec: {}, nanosec: {}}} is before the epoch or not a time",
-                        h.stamp.sec, h.stamp.nanosec
-                    ),
-                )
-            }),
-            _ => Ok(log_time),
-        }
-    }
-
-    /// One message of a mapped channel.
-    fn message(
-        &mut self,
-        path: &Path,
-        chan: &Arc<ChannelInfo>,
-        sequence: u32,
-        log_time: u64,
-        data: &[u8],
-    ) -> Result<(), IoError> {
-        let key = Arc::as_ptr(chan).addr();
-        if !self.plans.contains_key(&key) {
-            let p = plan(path, self.m, chan)?;
-            self.plans.insert(key, p);
-        }
-        let Some(plan) = self.plans.get(&key).and_then(Option::as_ref) else {
-            return Ok(());
-        };
-        let (ty, roles) = (plan.ty, plan.roles);
-        let at = (path, &**chan, sequence);
-        let derr = |d: String| decode_err(path, chan, sequence, log_time, d);
-        match ty {
-            MsgType::Imu => {
-                let msg: Imu = msgs::decode(data).map_err(derr)?;
-                let t = self.stamp(Some(&msg.header), log_time, at)?;
-                let la = msg.linear_acceleration;
-                let a = self.m.accel.axis.project(la.x, la.y, la.z);
-                self.push(0, t, a, at)?;
-            }
-            MsgType::JointState => {
-                let msg: JointState = msgs::decode(data).map_err(derr)?;
-                let t = self.stamp(Some(&msg.header), log_time, at)?;
-                for k in (1..3).filter(|&k| roles[k]) {
-                    let Some(p) = position_mappings(self.m)[k] else {
-                        continue;
-                    };
-                    let joint = p.joint.as_deref().unwrap_or_default();
-                    let cached = self.plans.get(&key).and_then(|p| p.as_ref()?.joint_at[k]);
-                    let i = match cached {
-                        Some(i) if msg.name.get(i).is_some_and(|n| n.0 == joint) => Some(i),
-                        _ => msg.name.iter().position(|n| n.0 == joint),
-                    };
-                    let Some(i) = i else {
-                        self.rep.without_joint[k] += 1;
-                        for n in &msg.name {
-                            if !self.joints_seen[k].contains(&n.0) {
-                                self.joints_seen[k].push(n.0.clone());
-                            }
-                        }
-                        continue;
-                    };
-                    if let Some(Some(plan)) = self.plans.get_mut(&key) {
-                        plan.joint_at[k] = Some(i);
-                    }
-                    let Some(&raw) = msg.position.get(i) else {
-                        return Err(derr(format!(
-                            "joint {joint:?} is name[{i}] but position[] has {} values",
-                            msg.position.len()
-                        )));
-                    };
-                    self.push(k, t, raw * p.scale_m_per_unit, at)?;
-                }
-            }
-            MsgType::Float64 | MsgType::Float64MultiArray => {
-                let (one, array);
-                let values: &[f64] = if ty == MsgType::Float64 {
-                    one = [msgs::decode::<Float64>(data).map_err(derr)?.data];
-                    &one
-                } else {
-                    array = msgs::decode::<Float64MultiArray>(data).map_err(derr)?;
-                    let off = array.layout.data_offset as usize;
-                    array.data.get(off..).unwrap_or_default()
-                };
-                let t = self.stamp(None, log_time, at)?;
-                for k in (1..3).filter(|&k| roles[k]) {
-                    let Some(p) = position_mappings(self.m)[k] else {
-                        continue;
-                    };
-                    let i = p.index.unwrap_or(0);
-                    let Some(&raw) = values.get(i) else {
-                        return Err(derr(format!(
-                            "element {i} asked for the {}, the message has {} (after data_offset)",
-                            STREAM_NAMES[k],
-                            values.len()
-                        )));
-                    };
-                    self.push(k, t, raw * p.scale_m_per_unit, at)?;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Reads one file; `Ok(Some(cut))` when it was truncated and that was allowed.
-    fn file(&mut self, path: &Path) -> Result<Option<IoError>, IoError> {
-        let ropts = ReadOptions {
-            allow_truncated: self.opts.allow_truncated,
-            ..ReadOptions::default()
-        };
-        let mut raw = RawReader::open_foreign(path, &ropts)?;
-        let mut buf = Vec::with_capacity(1024);
-        let mut cut = None;
-        while let Some(r) = raw.next(&mut buf) {
-            let (chan, sequence, log_time) = match r {
-                Ok(Raw::Message {
-                    chan,
-                    sequence,
-                    log_time,
-                }) => (chan, sequence, log_time),
-                Ok(_) => continue,
-                Err(e @ IoError::Truncated { .. }) if self.opts.allow_truncated => {
-                    cut = Some(e);
-                    break;
-                }
-                Err(e) => return Err(e),
-            };
-            self.message(path, &chan, sequence, log_time, &buf)?;
-        }
-        for c in &raw.seen {
-            if !self.seen_topics.iter().any(|s| s.topic == c.topic) {
-                self.seen_topics.push(Arc::clone(c));
-            }
-        }
-        Ok(cut)
-    }
 }
 
 /// Reads the bag at `path` (an `.mcap` file, or a `ros2 bag record` directory with its
@@ -437,66 +251,100 @@ pub fn read_ros2(
     mapping: &Ros2Mapping,
     opts: &Ros2Options,
 ) -> Result<Ros2Run, IoError> {
-    mapping.validate().map_err(|detail| IoError::Ros2 {
-        path: path.to_path_buf(),
-        detail: format!("ROS 2 mapping: {detail}"),
-    })?;
-    let files = recording_files(path)?;
-    let mut r = Reading {
-        m: mapping,
-        opts: *opts,
-        plans: HashMap::new(),
-        s: Streams {
-            t: Default::default(),
-            v: Default::default(),
-            ok: Default::default(),
-        },
-        rep: Ros2Report {
-            files: files.clone(),
-            ..Ros2Report::default()
-        },
-        joints_seen: Default::default(),
-        seen_topics: Vec::new(),
+    read_bag(path, mapping, *opts, None)
+}
+
+/// [`read_ros2`], or with `window_ns` only the samples before the first accelerometer sample's
+/// stamp plus `window_ns` (read until every stream is past it: memory grows with the window,
+/// not with the bag).
+pub(crate) fn read_bag(
+    path: &Path,
+    mapping: &Ros2Mapping,
+    opts: Ros2Options,
+    window_ns: Option<u64>,
+) -> Result<Ros2Run, IoError> {
+    let mut dec = BagDecoder::open(path, mapping, opts)?;
+    let mut s = Streams {
+        t: Default::default(),
+        v: Default::default(),
+        ok: Default::default(),
     };
-    let mut truncated = None;
-    for f in &files {
-        r.plans.clear();
-        if let Some(cut) = r.file(f)? {
-            truncated = Some(cut);
-            break;
+    let mut finished = [false, false, mapping.reference.is_none()];
+    let mut out = Vec::new();
+    let end = loop {
+        dec.produce(&mut out);
+        let mut end = None;
+        for d in out.drain(..) {
+            match d {
+                Decoded::Sample {
+                    k,
+                    t_ns,
+                    value,
+                    valid,
+                } => {
+                    s.t[k].push(t_ns);
+                    s.v[k].push(value);
+                    s.ok[k].push(valid);
+                }
+                Decoded::Finished(k) => finished[k] = true,
+                Decoded::Done(e) => end = Some(*e),
+            }
         }
-    }
-    // Every mapped topic must be in the bag; every named joint on its topic.
-    let mut wanted = vec![("accelerometer", &mapping.accel.topic, None)];
-    for (k, p) in position_mappings(mapping).iter().enumerate() {
-        if let Some(p) = p {
-            wanted.push((STREAM_NAMES[k], &p.topic, p.joint.as_ref().map(|j| (k, j))));
+        if let Some(e) = end {
+            break Some(e);
         }
-    }
-    for (what, topic, joint) in wanted {
-        if !r.seen_topics.iter().any(|c| &c.topic == topic) {
-            return Err(IoError::Ros2 {
-                path: path.to_path_buf(),
-                detail: format!(
-                    "the {what} topic {topic} is not in the bag; it has: {}",
-                    topic_list(&r.seen_topics)
-                ),
-            });
-        }
-        if let Some((k, j)) = joint
-            && r.s.t[k].is_empty()
-            && r.rep.without_joint[k] > 0
+        let cut = window_ns.and_then(|w| Some(s.t[0].first()?.saturating_add(w)));
+        if let Some(cut) = cut
+            && (0..3).all(|k| finished[k] || s.t[k].last().is_some_and(|&t| t >= cut))
         {
-            return Err(IoError::Ros2 {
-                path: path.to_path_buf(),
-                detail: format!(
-                    "topic {topic}: no message has the {what} joint {j:?}; the joints present: {}",
-                    r.joints_seen[k].join(", ")
-                ),
-            });
+            for k in 0..3 {
+                let n = s.t[k].partition_point(|&t| t < cut);
+                s.t[k].truncate(n);
+                s.v[k].truncate(n);
+                s.ok[k].truncate(n);
+            }
+            break None;
         }
+    };
+    let (report, cut) = match end {
+        Some(end) => {
+            if let Some(e) = end.error {
+                return Err(e);
+            }
+            (end.report, end.cut)
+        }
+        None => (dec.report().clone(), None),
+    };
+    Ok(assemble(path, mapping, s, report, cut))
+}
+
+/// The run metadata of a bag read through `m` (`ros2.*`), without the time origin (inserted at
+/// index 2 once known) and the counts.
+pub(super) fn mapping_metadata(path: &Path, m: &Ros2Mapping) -> Vec<(String, String)> {
+    let mut metadata = vec![
+        ("ros2.source".to_owned(), path.display().to_string()),
+        ("ros2.stamp".to_owned(), m.stamp.to_string()),
+        ("ros2.accel_topic".to_owned(), m.accel.topic.clone()),
+        ("ros2.accel_axis".to_owned(), m.accel.axis.to_string()),
+    ];
+    for (name, p) in [
+        ("encoder", Some(&m.encoder)),
+        ("reference", m.reference.as_ref()),
+    ] {
+        let Some(p) = p else { continue };
+        metadata.push((format!("ros2.{name}_topic"), p.topic.clone()));
+        if let Some(j) = &p.joint {
+            metadata.push((format!("ros2.{name}_joint"), j.clone()));
+        }
+        if let Some(i) = p.index {
+            metadata.push((format!("ros2.{name}_index"), i.to_string()));
+        }
+        metadata.push((
+            format!("ros2.{name}_scale_m_per_unit"),
+            format!("{:?}", p.scale_m_per_unit),
+        ));
     }
-    Ok(assemble(path, mapping, r.s, r.rep, truncated))
+    metadata
 }
 
 fn assemble(
@@ -527,30 +375,8 @@ fn assemble(
         count: None,
         valid,
     };
-    let mut metadata = vec![
-        ("ros2.source".to_owned(), path.display().to_string()),
-        ("ros2.stamp".to_owned(), m.stamp.to_string()),
-        ("ros2.time_origin_ns".to_owned(), origin.to_string()),
-        ("ros2.accel_topic".to_owned(), m.accel.topic.clone()),
-        ("ros2.accel_axis".to_owned(), m.accel.axis.to_string()),
-    ];
-    for (name, p) in [
-        ("encoder", Some(&m.encoder)),
-        ("reference", m.reference.as_ref()),
-    ] {
-        let Some(p) = p else { continue };
-        metadata.push((format!("ros2.{name}_topic"), p.topic.clone()));
-        if let Some(j) = &p.joint {
-            metadata.push((format!("ros2.{name}_joint"), j.clone()));
-        }
-        if let Some(i) = p.index {
-            metadata.push((format!("ros2.{name}_index"), i.to_string()));
-        }
-        metadata.push((
-            format!("ros2.{name}_scale_m_per_unit"),
-            format!("{:?}", p.scale_m_per_unit),
-        ));
-    }
+    let mut metadata = mapping_metadata(path, m);
+    metadata.insert(2, ("ros2.time_origin_ns".to_owned(), origin.to_string()));
     for (k, name) in ["accel", "encoder", "reference"].iter().enumerate() {
         if rep.backwards[k] > 0 {
             metadata.push((
