@@ -106,7 +106,7 @@ pub struct StrutEvents {
     allow_truncated: bool,
 }
 
-pub(crate) fn read_summary(path: &Path) -> Option<mcap::Summary> {
+pub(super) fn read_summary(path: &Path) -> Option<mcap::Summary> {
     use mcap::sans_io::{SummaryReadEvent, SummaryReader};
     let mut file = File::open(path).ok()?;
     // A corrupt length cannot ask for more than the file holds.

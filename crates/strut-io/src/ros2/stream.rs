@@ -3,7 +3,7 @@
 //! bounded memory, as [`crate::StrutEvents`] merges a strut run file's. The decoder runs on
 //! the reading thread of `crate::read::feed` (the native reader's) when asked to.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -16,9 +16,7 @@ use super::reader::{
 };
 use crate::Event;
 use crate::error::IoError;
-use crate::read::{
-    Batches, ChannelInfo, Produce, Raw, RawReader, ReadOptions, read_summary, spawn,
-};
+use crate::read::{Batches, ChannelInfo, Produce, Raw, RawReader, ReadOptions, spawn};
 use crate::schema::{AccelSample, EncoderSample, ReferenceSample};
 
 /// What the decoder hands over, in file order.
@@ -135,22 +133,19 @@ impl BagDecoder {
         let mut remaining: Vec<(String, u64)> = Vec::new();
         let mut channels: Vec<Arc<ChannelInfo>> = Vec::new();
         for f in &files {
-            let Some(summary) = read_summary(f) else {
+            let Some((chans, counts)) = summary_counts(f) else {
                 return Ok(d);
             };
-            let Some(stats) = &summary.stats else {
-                return Ok(d);
-            };
-            for (id, ch) in &summary.channels {
-                let info = Arc::new(summary_channel(ch));
+            for (id, info) in chans {
+                let info = Arc::new(info);
                 if plan(f, m, &info)?.is_some() {
-                    let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
-                    match remaining.iter_mut().find(|(t, _)| *t == ch.topic) {
+                    let n = counts.get(&id).copied().unwrap_or(0);
+                    match remaining.iter_mut().find(|(t, _)| *t == info.topic) {
                         Some((_, c)) => *c += n,
-                        None => remaining.push((ch.topic.clone(), n)),
+                        None => remaining.push((info.topic.clone(), n)),
                     }
                 }
-                if !channels.iter().any(|c| c.topic == ch.topic) {
+                if !channels.iter().any(|c| c.topic == info.topic) {
                     channels.push(info);
                 }
             }
@@ -518,18 +513,87 @@ impl Produce for BagDecoder {
     }
 }
 
-/// A channel of a summary as the reader sees it (no topic is a strut topic in a bag).
-fn summary_channel(ch: &mcap::Channel<'_>) -> ChannelInfo {
-    let schema = ch.schema.as_deref();
-    ChannelInfo {
-        topic: ch.topic.clone(),
-        schema_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
-        message_encoding: ch.message_encoding.clone(),
-        role: None,
-        decimated: false,
-        schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
-        schema_data: Arc::from(schema.map(|s| s.data.to_vec()).unwrap_or_default()),
+/// The channels of the summary section of the MCAP file at `path` (as the reader sees them: no
+/// topic of a bag is a strut topic) and its per-channel message counts; `None` without a
+/// summary, its statistics, or a readable end (a cut file). Only the schema, channel and
+/// statistics records are kept: a long recording's chunk and message indexes, most of its
+/// summary, are skipped as they are read, so memory does not grow with the file.
+fn summary_counts(path: &Path) -> Option<(Vec<(u16, ChannelInfo)>, BTreeMap<u16, u64>)> {
+    use mcap::records::{Record, op};
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    use std::io::{Read, Seek, SeekFrom};
+    // The footer record (opcode, length, summary start, summary offset start, CRC), then the
+    // magic.
+    const TAIL: u64 = 1 + 8 + 8 + 8 + 4 + 8;
+    let mut f = std::fs::File::open(path).ok()?;
+    let len = f.metadata().ok()?.len();
+    if len < TAIL + 8 {
+        return None;
     }
+    f.seek(SeekFrom::Start(len - TAIL)).ok()?;
+    let mut tail = [0u8; TAIL as usize];
+    f.read_exact(&mut tail).ok()?;
+    if tail[0] != op::FOOTER || &tail[29..] != mcap::MAGIC {
+        return None;
+    }
+    let start = u64::from_le_bytes(tail[9..17].try_into().ok()?);
+    if start < 8 || start >= len - TAIL {
+        return None;
+    }
+    f.seek(SeekFrom::Start(start)).ok()?;
+    let mut src = f.take(len - start);
+    let mut lr = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_record_length_limit(usize::try_from(len - start).ok()?),
+    );
+    let mut schemas: HashMap<u16, (String, String, Arc<[u8]>)> = HashMap::new();
+    let mut chans = Vec::new();
+    let mut counts = None;
+    while let Some(event) = lr.next_event() {
+        match event.ok()? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = src.read(lr.insert(need)).ok()?;
+                lr.notify_read(n);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::STATISTICS) {
+                    continue;
+                }
+                match mcap::parse_record(opcode, data).ok()? {
+                    Record::Schema { header, data } => {
+                        schemas.insert(
+                            header.id,
+                            (header.name, header.encoding, Arc::from(data.into_owned())),
+                        );
+                    }
+                    Record::Channel(c) => chans.push(c),
+                    Record::Statistics(st) => counts = Some(st.channel_message_counts),
+                    _ => {}
+                }
+            }
+        }
+    }
+    let chans = chans
+        .into_iter()
+        .map(|c| {
+            let (name, encoding, data) = schemas
+                .get(&c.schema_id)
+                .cloned()
+                .unwrap_or_else(|| (String::new(), String::new(), Arc::from(Vec::new())));
+            let info = ChannelInfo {
+                topic: c.topic,
+                schema_name: name,
+                message_encoding: c.message_encoding,
+                role: None,
+                decimated: false,
+                schema_encoding: encoding,
+                schema_data: data,
+            };
+            (c.id, info)
+        })
+        .collect();
+    Some((chans, counts?))
 }
 
 fn missing_topic(path: &Path, what: &str, topic: &str, seen: &[Arc<ChannelInfo>]) -> IoError {
