@@ -513,12 +513,15 @@ impl Produce for BagDecoder {
     }
 }
 
+/// A summary's channels by id.
+type SummaryChannels = Vec<(u16, ChannelInfo)>;
+
 /// The channels of the summary section of the MCAP file at `path` (as the reader sees them: no
 /// topic of a bag is a strut topic) and its per-channel message counts; `None` without a
 /// summary, its statistics, or a readable end (a cut file). Only the schema, channel and
 /// statistics records are kept: a long recording's chunk and message indexes, most of its
 /// summary, are skipped as they are read, so memory does not grow with the file.
-fn summary_counts(path: &Path) -> Option<(Vec<(u16, ChannelInfo)>, BTreeMap<u16, u64>)> {
+fn summary_counts(path: &Path) -> Option<(SummaryChannels, BTreeMap<u16, u64>)> {
     use mcap::records::{Record, op};
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     use std::io::{Read, Seek, SeekFrom};
