@@ -945,6 +945,19 @@ def fuse_file(
     accel_block: Optional[int] = None,
     compression: str = "zstd",
     max_gap_ns: Optional[int] = None,
+    ros2_map: Optional[_PathLike] = None,
+    accel_topic: Optional[str] = None,
+    accel_axis: Optional[str] = None,
+    encoder_topic: Optional[str] = None,
+    joint: Optional[str] = None,
+    encoder_index: Optional[int] = None,
+    encoder_scale: Optional[float] = None,
+    reference_topic: Optional[str] = None,
+    reference_joint: Optional[str] = None,
+    reference_index: Optional[int] = None,
+    reference_scale: Optional[float] = None,
+    stamp: Optional[str] = None,
+    strict: bool = False,
 ) -> FuseReport:
     """``strut fuse INPUT -o OUTPUT`` as a function: the same decisions and the same output
     file (streaming with bounded memory; ``smooth`` reads the run into memory).
@@ -956,14 +969,25 @@ def fuse_file(
         estimate_every: write every N-th estimate (streaming).
         estimate_block, accel_block: samples per block message (``None``: blocks above 2 kHz).
         compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
+        ros2_map, accel_topic, accel_axis, encoder_topic, joint, encoder_index, encoder_scale,
+            reference_topic, reference_joint, reference_index, reference_scale, stamp, strict:
+            read a ROS 2 bag (an ``.mcap`` file or a ``ros2 bag record`` directory) through
+            this mapping, as ``strut``'s ``--ros2-map FILE``, ``--accel-topic``,
+            ``--accel-axis`` (``"x"``, ``"-y"``, ``"a,b,c"``), ``--encoder-topic``,
+            ``--joint``, ``--encoder-index``, ``--encoder-scale`` (m per unit),
+            ``--reference-*``, ``--stamp`` (``"header"`` or ``"log_time"``) and ``--strict``
+            (a stamp that goes backwards is an error, else it is dropped and counted) do
+            (``docs/ros2.md``). Without any of them, ``input`` is a strut run
+            file. A bag's stamps that went backwards count in the report's ``out_of_order``.
 
     Returns:
         the report (:class:`FuseReport`), with ``messages_written`` and ``error`` (why the
         input broke in the middle, else ``None``; a ``UserWarning`` says so too).
 
     Raises:
-        RunFileError: the input cannot be opened or is not MCAP. InvalidParameterError: the
-        output is the input, a bad option, ``"best"``.
+        RunFileError: the input cannot be opened or is not MCAP; a bag topic of the wrong
+        type, a topic or joint the bag lacks. InvalidParameterError: the output is the
+        input, a bad option, ``"best"``, a mapping that is incomplete or wrong.
     """
 
 def fleet_plan(
@@ -1540,7 +1564,25 @@ def presets() -> list[str]:
         The names, the paper's rig (``"gao2007"``) first.
     """
 
-def read_run(path: _PathLike, strut: str = "strut", *, allow_truncated: bool = False) -> Run:
+def read_run(
+    path: _PathLike,
+    strut: str = "strut",
+    *,
+    allow_truncated: bool = False,
+    ros2_map: Optional[_PathLike] = None,
+    accel_topic: Optional[str] = None,
+    accel_axis: Optional[str] = None,
+    encoder_topic: Optional[str] = None,
+    joint: Optional[str] = None,
+    encoder_index: Optional[int] = None,
+    encoder_scale: Optional[float] = None,
+    reference_topic: Optional[str] = None,
+    reference_joint: Optional[str] = None,
+    reference_index: Optional[int] = None,
+    reference_scale: Optional[float] = None,
+    stamp: Optional[str] = None,
+    strict: bool = False,
+) -> Run:
     """Reads one strut's run from an MCAP run file (``strut_io::read_run``,
     ``docs/mcap-schema.md``).
 
@@ -1549,14 +1591,28 @@ def read_run(path: _PathLike, strut: str = "strut", *, allow_truncated: bool = F
         strut: which strut (topic prefix ``/<strut>/``).
         allow_truncated: return the intact part of a file that breaks in the middle, with a
             ``UserWarning`` saying where it broke (``--allow-truncated``).
+        ros2_map, accel_topic, accel_axis, encoder_topic, joint, encoder_index, encoder_scale,
+            reference_topic, reference_joint, reference_index, reference_scale, stamp, strict:
+            read a ROS 2 bag (an ``.mcap`` file or a ``ros2 bag record`` directory) through
+            this mapping, as ``strut``'s ``--ros2-map FILE``, ``--accel-topic``,
+            ``--accel-axis`` (``"x"``, ``"-y"``, ``"a,b,c"``), ``--encoder-topic``,
+            ``--joint``, ``--encoder-index``, ``--encoder-scale`` (m per unit),
+            ``--reference-*``, ``--stamp`` (``"header"`` or ``"log_time"``) and ``--strict``
+            (a stamp that goes backwards is an error, else it is dropped and counted) do
+            (``docs/ros2.md``). Without any of them, ``path`` is a strut run
+            file.
 
     Returns:
         The run: timestamps, validity, counts and the values of valid samples bit for bit as
-        written; an invalid sample's NaN value comes back as 0.0.
+        written; an invalid sample's NaN value comes back as 0.0. A bag's run records the
+        mapping in its metadata (``ros2.*``); its dropped or invalid samples are said in a
+        ``UserWarning``.
 
     Raises:
         RunFileError: the file is missing, empty, not MCAP, truncated, holds a malformed
-            message or no such strut (the message lists the struts there are).
+            message or no such strut (the message lists the struts there are); a bag topic of
+            the wrong type, a topic or joint the bag lacks.
+        InvalidParameterError: a ROS 2 mapping that is incomplete or wrong.
     """
 
 def write_run(

@@ -10,10 +10,9 @@
 //! need a run whole (`tune`, `calibrate`, `allan`, `info`, `fuse --smooth`) read it whole
 //! ([`crate::ros2::read_ros2`]); `fuse`'s `auto` configuration reads only its window.
 
-use std::cell::OnceCell;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use strut_kf::strut::run::Run;
 
@@ -43,7 +42,7 @@ pub struct Input {
     path: PathBuf,
     ros2: Option<(Ros2Mapping, Ros2Options)>,
     /// The bag's run, read whole once (for the commands that need it whole).
-    bag: OnceCell<Ros2Run>,
+    bag: OnceLock<Ros2Run>,
     /// The report of the last reading of the bag that came to its end.
     report: ReportSlot,
 }
@@ -58,7 +57,7 @@ impl Input {
         Input {
             path: path.into(),
             ros2: None,
-            bag: OnceCell::new(),
+            bag: OnceLock::new(),
             report: Arc::new(Mutex::new(None)),
         }
     }
@@ -87,7 +86,7 @@ impl Input {
         Ok(Input {
             path,
             ros2: mapping.map(|m| (m, opts)),
-            bag: OnceCell::new(),
+            bag: OnceLock::new(),
             report: Arc::new(Mutex::new(None)),
         })
     }

@@ -8,12 +8,13 @@ use pyo3::prelude::*;
 use strut_io::Input;
 use strut_io::app::rest::calibrate_run;
 use strut_io::app::{
-    AppError, ConfigChoice, FuseRequest, TuneOptions, fuse_path, read_command_run, report_json,
+    AppError, ConfigChoice, FuseRequest, TuneOptions, fuse_input, read_command_run, report_json,
     run_source_label, tune_run,
 };
 
 use crate::config::{choice_from, json_value, warn_all};
 use crate::error::PyStrutErr;
+use crate::ros2::RosKwargs;
 
 /// `strut fuse INPUT -o OUTPUT` as a function: the same decisions and the same output
 /// file (streaming with bounded memory; `smooth` reads the run into memory).
@@ -25,18 +26,32 @@ use crate::error::PyStrutErr;
 ///     estimate_every: write every N-th estimate (streaming).
 ///     estimate_block, accel_block: samples per block message (`None`: blocks above 2 kHz).
 ///     compression: `"zstd"`, `"lz4"` or `"none"`.
+///     ros2_map, accel_topic, accel_axis, encoder_topic, joint, encoder_index, encoder_scale,
+///         reference_topic, reference_joint, reference_index, reference_scale, stamp, strict:
+///         read a ROS 2 bag (an `.mcap` file or a `ros2 bag record` directory) through this
+///         mapping, as `strut`'s `--ros2-map FILE`, `--accel-topic`, `--accel-axis`
+///         (`"x"`, `"-y"`, `"a,b,c"`), `--encoder-topic`, `--joint`, `--encoder-index`,
+///         `--encoder-scale` (m per unit), `--reference-*`, `--stamp` (`"header"` or
+///         `"log_time"`) and `--strict` (a stamp that goes backwards is an error, else it is
+///         dropped and counted) do (`docs/ros2.md`). Without any of them, `input` is a strut
+///         run file. A bag's stamps that went backwards count in the report's
+///         `out_of_order`.
 ///
 /// Returns:
 ///     the report (`FuseReport`), with `messages_written` and `error` (why the
 ///     input broke in the middle, else `None`; a `UserWarning` says so too).
 ///
 /// Raises:
-///     RunFileError: the input cannot be opened or is not MCAP. InvalidParameterError: the
-///     output is the input, a bad option, `"best"`.
+///     RunFileError: the input cannot be opened or is not MCAP; a bag topic of the wrong
+///     type, a topic or joint the bag lacks. InvalidParameterError: the output is the
+///     input, a bad option, `"best"`, a mapping that is incomplete or wrong.
 #[pyfunction]
 #[pyo3(signature = (input, output, *, config = None, strut = None, smooth = false,
                     encoder_latency_s = None, estimate_every = 1, estimate_block = None,
-                    accel_block = None, compression = "zstd", max_gap_ns = None))]
+                    accel_block = None, compression = "zstd", max_gap_ns = None, ros2_map = None, accel_topic = None,
+                    accel_axis = None, encoder_topic = None, joint = None, encoder_index = None,
+                    encoder_scale = None, reference_topic = None, reference_joint = None,
+                    reference_index = None, reference_scale = None, stamp = None, strict = false))]
 #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)] // `strut fuse`'s options
 pub fn fuse_file<'py>(
     py: Python<'py>,
@@ -51,7 +66,36 @@ pub fn fuse_file<'py>(
     accel_block: Option<usize>,
     compression: &str,
     max_gap_ns: Option<u64>,
+    ros2_map: Option<PathBuf>,
+    accel_topic: Option<String>,
+    accel_axis: Option<String>,
+    encoder_topic: Option<String>,
+    joint: Option<String>,
+    encoder_index: Option<usize>,
+    encoder_scale: Option<f64>,
+    reference_topic: Option<String>,
+    reference_joint: Option<String>,
+    reference_index: Option<usize>,
+    reference_scale: Option<f64>,
+    stamp: Option<String>,
+    strict: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let kw = RosKwargs {
+        ros2_map,
+        accel_topic,
+        accel_axis,
+        encoder_topic,
+        joint,
+        encoder_index,
+        encoder_scale,
+        reference_topic,
+        reference_joint,
+        reference_index,
+        reference_scale,
+        stamp,
+        strict,
+    };
+    let opened = kw.input(&input, strut.as_deref())?;
     let mut req = FuseRequest::new(input, output);
     req.config = choice_from(config, ConfigChoice::Auto)?;
     req.strut = strut;
@@ -65,9 +109,10 @@ pub fn fuse_file<'py>(
         req.max_reference_gap_ns = g;
     }
     let out = py
-        .detach(|| fuse_path(&req, &mut |_| {}))
+        .detach(|| fuse_input(&opened, &req, &mut |_| {}))
         .map_err(PyStrutErr)?;
     warn_all(py, &out.resolved.warnings)?;
+    warn_all(py, &opened.notes())?;
     let mut report = report_json(&out.report, &out.resolved, smooth);
     if let Some(o) = report.as_object_mut() {
         o.insert("messages_written".into(), out.report.messages.into());

@@ -21,6 +21,7 @@ mod kalman;
 mod models;
 mod pool;
 mod result;
+mod ros2;
 mod run;
 mod sensors;
 

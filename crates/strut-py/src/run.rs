@@ -4,6 +4,8 @@
 use numpy::ndarray::Array1;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
+
+use crate::ros2::RosKwargs;
 use pyo3::types::PyDict;
 use strut_io::{EstimateSample, WriterOptions};
 use strut_kf::strut::fusion::flags;
@@ -510,30 +512,75 @@ pub fn presets() -> Vec<&'static str> {
 ///     allow_truncated: for a file that breaks in the middle (a recorder that died), return
 ///         the intact part and issue a `UserWarning` that says where the file broke, as
 ///         `--allow-truncated` does on the command line. Default: raise.
+///     ros2_map, accel_topic, accel_axis, encoder_topic, joint, encoder_index, encoder_scale,
+///         reference_topic, reference_joint, reference_index, reference_scale, stamp, strict:
+///         read a ROS 2 bag (an `.mcap` file or a `ros2 bag record` directory) through this
+///         mapping, as `strut`'s `--ros2-map FILE`, `--accel-topic`, `--accel-axis`
+///         (`"x"`, `"-y"`, `"a,b,c"`), `--encoder-topic`, `--joint`, `--encoder-index`,
+///         `--encoder-scale` (m per unit), `--reference-*`, `--stamp` (`"header"` or
+///         `"log_time"`) and `--strict` (a stamp that goes backwards is an error, else it is
+///         dropped and counted) do (`docs/ros2.md`). Without any of them, `path` is a strut
+///         run file.
 ///
 /// Returns:
-///     Run.
+///     Run (a bag's: its metadata records the mapping under `ros2.*`; dropped or invalid
+///     samples are said in a `UserWarning`).
 ///
 /// Raises:
 ///     RunFileError: missing, not MCAP, truncated (unless `allow_truncated`), a bad message,
-///     no such strut.
+///     no such strut; a bag topic of the wrong type, a topic or joint the bag lacks.
+///     InvalidParameterError: a mapping that is incomplete or wrong.
 #[pyfunction]
-#[pyo3(signature = (path, strut = "strut", *, allow_truncated = false))]
-#[allow(clippy::needless_pass_by_value)] // pyo3 extracts the path as an owned PathBuf
+#[pyo3(signature = (path, strut = "strut", *, allow_truncated = false, ros2_map = None, accel_topic = None,
+                    accel_axis = None, encoder_topic = None, joint = None, encoder_index = None,
+                    encoder_scale = None, reference_topic = None, reference_joint = None,
+                    reference_index = None, reference_scale = None, stamp = None, strict = false))]
+#[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)] // `strut`'s input options
 pub fn read_run(
     py: Python<'_>,
     path: std::path::PathBuf,
     strut: &str,
     allow_truncated: bool,
+    ros2_map: Option<std::path::PathBuf>,
+    accel_topic: Option<String>,
+    accel_axis: Option<String>,
+    encoder_topic: Option<String>,
+    joint: Option<String>,
+    encoder_index: Option<usize>,
+    encoder_scale: Option<f64>,
+    reference_topic: Option<String>,
+    reference_joint: Option<String>,
+    reference_index: Option<usize>,
+    reference_scale: Option<f64>,
+    stamp: Option<String>,
+    strict: bool,
 ) -> PyResult<Run> {
     let opts = if allow_truncated {
         strut_io::ReadOptions::allow_truncated()
     } else {
         strut_io::ReadOptions::default()
     };
-    let (inner, truncated) = py
-        .detach(|| strut_io::read_run_with(&path, strut, &opts))
-        .map_err(PyStrutErr)?;
+    let kw = RosKwargs {
+        ros2_map,
+        accel_topic,
+        accel_axis,
+        encoder_topic,
+        joint,
+        encoder_index,
+        encoder_scale,
+        reference_topic,
+        reference_joint,
+        reference_index,
+        reference_scale,
+        stamp,
+        strict,
+    };
+    let (inner, truncated, notes) = py.detach(|| {
+        let input = kw.input(&path, Some(strut))?;
+        let (r, t) = input.read_run_with(strut, &opts).map_err(PyStrutErr)?;
+        Ok::<_, PyErr>((r, t, input.notes()))
+    })?;
+    crate::config::warn_all(py, &notes)?;
     if let Some(t) = truncated {
         crate::config::warn_all(
             py,

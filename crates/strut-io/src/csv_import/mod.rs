@@ -35,6 +35,7 @@ pub use units::{AccelUnit, PositionUnit, STANDARD_GRAVITY_MPS2, TimeUnit};
 
 use crate::error::IoError;
 use crate::pipeline::writer_options;
+use crate::read::{Batches, Produce, spawn};
 use crate::schema::{AccelSample, EncoderSample, ReferenceSample};
 use crate::{Compression, RunWriter};
 
@@ -394,13 +395,23 @@ impl Table {
     }
 
     fn data_err(&self, line: u64, column: &str, detail: String) -> ImportError {
-        ImportError::Data {
+        self.columns().data_err(line, column, detail)
+    }
+
+    /// What the writing needs of the table once its rows stream from the reading thread.
+    fn columns(&self) -> Columns {
+        Columns {
             path: self.path.clone(),
-            line,
-            column: column.to_owned(),
-            detail,
-            removed: None,
+            time: self.time.1.clone(),
+            has: self.cols.each_ref().map(Option::is_some),
         }
+    }
+
+    /// The rows after those read so far, parsed on the reading thread of `crate::read::feed`
+    /// (in batches through a bounded queue) while the caller writes.
+    fn spawn(self) -> Result<Rows, ImportError> {
+        let path = self.path.clone();
+        spawn(self, &path).map(Rows).map_err(io)
     }
 
     /// The next data row, or `None` at the end.
@@ -445,6 +456,51 @@ impl Table {
             };
         }
         Ok(Some(Row { line, t_ns, cells }))
+    }
+}
+
+/// A table's path, time column and streams: what an error found while writing names.
+struct Columns {
+    path: PathBuf,
+    time: String,
+    has: [bool; 3],
+}
+
+impl Columns {
+    fn data_err(&self, line: u64, column: &str, detail: String) -> ImportError {
+        ImportError::Data {
+            path: self.path.clone(),
+            line,
+            column: column.to_owned(),
+            detail,
+            removed: None,
+        }
+    }
+}
+
+impl Produce for Table {
+    type Out = Result<Row, ImportError>;
+    fn produce(&mut self, out: &mut Vec<Self::Out>) -> (usize, bool) {
+        match self.next_row() {
+            Ok(Some(r)) => {
+                out.push(Ok(r));
+                (1, false)
+            }
+            Ok(None) => (0, true),
+            Err(e) => {
+                out.push(Err(e));
+                (0, true)
+            }
+        }
+    }
+}
+
+/// A table's rows from the reading thread ([`Table::spawn`]).
+struct Rows(Batches<Result<Row, ImportError>>);
+
+impl Rows {
+    fn next_row(&mut self) -> Result<Option<Row>, ImportError> {
+        self.0.next().transpose()
     }
 }
 
@@ -512,11 +568,11 @@ struct Pass {
 
 impl Pass {
     /// Writes the cells of `row` from `table` (streams `ks`).
-    fn write(&mut self, table: &Table, row: &Row, ks: &[usize]) -> Result<(), ImportError> {
+    fn write(&mut self, table: &Columns, row: &Row, ks: &[usize]) -> Result<(), ImportError> {
         let t = row.t_ns - self.origin;
         for &k in ks {
             let Cell::Value(v, count) = row.cells[k] else {
-                if table.cols[k].is_some() {
+                if table.has[k] {
                     self.rep.missing[k] += 1;
                 }
                 continue;
@@ -527,7 +583,7 @@ impl Pass {
                     if self.strict {
                         return Err(table.data_err(
                             row.line,
-                            &table.time.1,
+                            &table.time,
                             format!(
                                 "time went backwards ({} ns after the start, the previous {} sample at {} ns)",
                                 t,
@@ -726,9 +782,19 @@ pub fn import_csv(opts: &CsvImport, output: &Path) -> Result<ImportReport, Impor
         Ok(())
     })();
     pass.w = Some(w);
-    let result = setup
-        .map_err(io)
-        .and_then(|()| stream(&mut pass, &mut main, head, enc.as_mut(), &mut enc_next));
+    let result = setup.map_err(io).and_then(|()| {
+        let cols = (main.columns(), enc.as_ref().map(Table::columns));
+        let mut main = main.spawn()?;
+        let mut enc = enc.map(Table::spawn).transpose()?;
+        stream(
+            &mut pass,
+            &cols,
+            &mut main,
+            head,
+            enc.as_mut(),
+            &mut enc_next,
+        )
+    });
     let w = pass.w.take();
     match result {
         Ok(()) => {
@@ -763,9 +829,10 @@ fn remove_partial(output: &Path, e: ImportError) -> ImportError {
 /// Streams every row: the main file's, merged in time with the encoder file's.
 fn stream(
     pass: &mut Pass,
-    main: &mut Table,
+    (main_cols, enc_cols): &(Columns, Option<Columns>),
+    main: &mut Rows,
     head: Vec<Row>,
-    mut enc: Option<&mut Table>,
+    mut enc: Option<&mut Rows>,
     enc_next: &mut Option<Row>,
 ) -> Result<(), ImportError> {
     let mut head = head.into_iter();
@@ -775,19 +842,19 @@ fn stream(
             None => main.next_row()?,
         };
         // Encoder rows up to this row's time first (all of them at the end).
-        if let Some(t) = enc.as_deref_mut() {
+        if let (Some(t), Some(cols)) = (enc.as_deref_mut(), enc_cols) {
             while let Some(e) = enc_next.take() {
                 if row.as_ref().is_some_and(|r| e.t_ns > r.t_ns) {
                     *enc_next = Some(e);
                     break;
                 }
                 pass.rep.rows += 1;
-                pass.write(t, &e, &[1])?;
+                pass.write(cols, &e, &[1])?;
                 *enc_next = t.next_row()?;
             }
         }
         let Some(row) = row else { return Ok(()) };
         pass.rep.rows += 1;
-        pass.write(main, &row, &[0, 1, 2])?;
+        pass.write(main_cols, &row, &[0, 1, 2])?;
     }
 }

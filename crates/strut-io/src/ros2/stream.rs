@@ -55,8 +55,9 @@ pub(super) struct BagDecoder {
     files: std::vec::IntoIter<PathBuf>,
     raw: Option<RawReader>,
     buf: Vec<u8>,
-    /// Each channel of the current file (by its `ChannelInfo`'s address).
-    chans: HashMap<usize, Chan>,
+    /// Each channel of the current file (by its `ChannelInfo`'s address; a bag has a few, a
+    /// scan is cheaper than hashing every message's key).
+    chans: Vec<(usize, Chan)>,
     /// The file being read.
     cur: Arc<Path>,
     /// Absolute stamp of the last sample kept on each stream.
@@ -115,7 +116,7 @@ impl BagDecoder {
             files: files.clone().into_iter(),
             raw: None,
             buf: Vec::with_capacity(1024),
-            chans: HashMap::new(),
+            chans: Vec::new(),
             cur: Arc::from(Path::new("")),
             last: [None; 3],
             remaining: None,
@@ -296,17 +297,18 @@ impl BagDecoder {
         log_time: u64,
     ) -> Result<usize, Fail> {
         let key = Arc::as_ptr(chan).addr();
-        if !self.chans.contains_key(&key) {
+        let ci = if let Some(i) = self.chans.iter().position(|(k, _)| *k == key) {
+            i
+        } else {
             let plan = plan(path, &self.m, chan).map_err(fatal)?;
             let rem = self
                 .remaining
                 .as_ref()
                 .and_then(|r| r.iter().position(|(t, _)| *t == chan.topic));
-            self.chans.insert(key, Chan { plan, rem });
-        }
-        let Some(c) = self.chans.get(&key) else {
-            return Ok(0);
+            self.chans.push((key, Chan { plan, rem }));
+            self.chans.len() - 1
         };
+        let c = &self.chans[ci].1;
         let Some(plan) = &c.plan else {
             return Ok(0);
         };
@@ -333,10 +335,7 @@ impl BagDecoder {
                         };
                         let (joint, scale) =
                             (p.joint.as_deref().unwrap_or_default(), p.scale_m_per_unit);
-                        let cached = self
-                            .chans
-                            .get(&key)
-                            .and_then(|c| c.plan.as_ref()?.joint_at[k]);
+                        let cached = self.chans[ci].1.plan.as_ref().and_then(|p| p.joint_at[k]);
                         let i = match cached {
                             Some(i) if msg.name.get(i).is_some_and(|n| n.0 == joint) => Some(i),
                             _ => msg.name.iter().position(|n| n.0 == joint),
@@ -350,10 +349,7 @@ impl BagDecoder {
                             }
                             continue;
                         };
-                        if let Some(Chan {
-                            plan: Some(plan), ..
-                        }) = self.chans.get_mut(&key)
-                        {
+                        if let Some(plan) = self.chans[ci].1.plan.as_mut() {
                             plan.joint_at[k] = Some(i);
                         }
                         let Some(&raw) = msg.position.get(i) else {
