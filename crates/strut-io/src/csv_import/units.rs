@@ -208,7 +208,10 @@ fn parse_decimal_scaled(cell: &str, scale: i128) -> Result<i128, String> {
         Some(b'+') => (false, &s[1..]),
         _ => (false, s),
     };
-    let (int, frac) = digits.split_once('.').unwrap_or((digits, ""));
+    let (int, frac) = match digits.bytes().position(|b| b == b'.') {
+        Some(i) => (&digits[..i], &digits[i + 1..]),
+        None => (digits, ""),
+    };
     if (int.is_empty() && frac.is_empty())
         || !int.bytes().all(|b| b.is_ascii_digit())
         || !frac.bytes().all(|b| b.is_ascii_digit())
@@ -216,20 +219,15 @@ fn parse_decimal_scaled(cell: &str, scale: i128) -> Result<i128, String> {
     {
         return Err(bad());
     }
-    let mut v: i128 = if int.is_empty() {
-        0
-    } else {
-        int.parse::<i128>().map_err(|_| bad())?
-    };
+    // At most 27 digits: below 10^27, no overflow of i128 (digit by digit, no i128 parse).
+    let mut v: i128 = 0;
+    for b in int.bytes() {
+        v = v * 10 + i128::from(b - b'0');
+    }
     v = v.checked_mul(scale).ok_or_else(bad)?;
     // The fraction: `k` digits resolve one unit of `scale` (a power of ten); the next digit
-    // rounds half up.
-    let mut k = 0;
-    let mut p = scale;
-    while p >= 10 {
-        p /= 10;
-        k += 1;
-    }
+    // rounds half up. (`ilog10`, not a loop of i128 divisions: this runs on every row.)
+    let k = if scale >= 10 { scale.ilog10() as usize } else { 0 };
     let (head, tail) = frac.split_at(frac.len().min(k));
     let mut f: i128 = 0;
     for b in head.bytes() {
