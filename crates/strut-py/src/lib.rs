@@ -22,6 +22,7 @@ mod models;
 mod pool;
 mod progress;
 mod result;
+mod ros2;
 mod run;
 mod sensors;
 
