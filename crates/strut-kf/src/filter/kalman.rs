@@ -22,6 +22,7 @@ use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 use crate::error::{Error, Result};
 
 mod fixed;
+use fixed::{DENSE, UNIT_UPPER, UPPER, predict_kernel, structure};
 pub use fixed::{FixedModel, ScalarInnovation};
 
 /// ln(2π), for the Gaussian log-likelihood.
@@ -161,7 +162,10 @@ pub(crate) fn mat_vec<T: RealField + Copy, const R: usize, const C: usize>(
     out
 }
 
-/// `A B` for small fixed sizes (plain loops, fully unrolled by the compiler).
+/// `A B` for small fixed sizes (plain loops, fully unrolled by the compiler). The dense
+/// prediction `F P Fᵀ` of the previous release is built from it in the tests, as the reference
+/// of the structured kernels.
+#[cfg(test)]
 #[inline(always)]
 pub(crate) fn mat_mul<T: RealField + Copy, const R: usize, const K: usize, const C: usize>(
     a: &SMatrix<T, R, K>,
@@ -385,6 +389,15 @@ pub struct KalmanFilter<T: RealField + Copy, const N: usize, const M: usize> {
     q_ok: SMatrix<T, N, N>,
     /// The last `R` that passed [`check_r`].
     r_ok: SMatrix<T, M, M>,
+    /// The last `F` that passed its check (finite), and its structure ([`structure`]): while
+    /// `F` is unchanged, one comparison replaces the check and picks the kernel.
+    f_ok: SMatrix<T, N, N>,
+    f_structure: u8,
+    /// The last `H` that passed its check (finite), and, for `M = 1`, the index `i` when it is
+    /// the unit row `e_iᵀ` (`N` otherwise): such an update runs the vector kernel of
+    /// [`update_unit`](Self::update_unit).
+    h_ok: SMatrix<T, M, N>,
+    h_unit: usize,
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> {
@@ -400,6 +413,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
             gain: SMatrix::zeros(),
             q_ok: SMatrix::zeros(),
             r_ok: SMatrix::identity(),
+            // Zero F and H are finite, dense and not a unit row: the cache starts consistent.
+            f_ok: SMatrix::zeros(),
+            f_structure: DENSE,
+            h_ok: SMatrix::zeros(),
+            h_unit: N,
         })
     }
 
@@ -484,10 +502,75 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         Ok(())
     }
 
+    /// Accepts `F` (finite) and records its structure; one comparison while it is unchanged.
+    #[inline(always)]
+    fn accept_f(&mut self, f: &SMatrix<T, N, N>) -> Result<()> {
+        if !same_entries(f, &self.f_ok) {
+            self.new_f(f)?;
+        }
+        Ok(())
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn new_f(&mut self, f: &SMatrix<T, N, N>) -> Result<()> {
+        if !all_finite(f) {
+            return Err(Error::NonFinite { what: "F" });
+        }
+        self.f_ok = *f;
+        self.f_structure = structure(f);
+        Ok(())
+    }
+
+    /// Accepts `H` (finite) and records whether it is a unit row; one comparison while it is
+    /// unchanged.
+    #[inline(always)]
+    fn accept_h(&mut self, h: &SMatrix<T, M, N>) -> Result<()> {
+        if !same_entries(h, &self.h_ok) {
+            self.new_h(h)?;
+        }
+        Ok(())
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn new_h(&mut self, h: &SMatrix<T, M, N>) -> Result<()> {
+        if !all_finite(h) {
+            return Err(Error::NonFinite { what: "H" });
+        }
+        self.h_ok = *h;
+        self.h_unit = N;
+        if M == 1 {
+            let ones = h.iter().filter(|v| **v == T::one()).count();
+            let zeros = h.iter().filter(|v| **v == T::zero()).count();
+            if ones == 1 && zeros == N - 1 {
+                self.h_unit = h.iter().position(|v| *v == T::one()).unwrap_or(N);
+            }
+        }
+        Ok(())
+    }
+
+    /// `(F x, F P Fᵀ + Q)` by the kernel for the structure of the accepted `F` (eq. 7–8).
+    #[inline(always)]
+    fn propagate(
+        &self,
+        f: &SMatrix<T, N, N>,
+        q: &SMatrix<T, N, N>,
+    ) -> (SVector<T, N>, SMatrix<T, N, N>) {
+        match self.f_structure {
+            UNIT_UPPER => predict_kernel::<T, N, UNIT_UPPER>(f, q, &self.x, &self.p),
+            UPPER => predict_kernel::<T, N, UPPER>(f, q, &self.x, &self.p),
+            _ => predict_kernel::<T, N, DENSE>(f, q, &self.x, &self.p),
+        }
+    }
+
     /// Time update (eq. 6–8): `x ← F x`, `P ← F P Fᵀ + Q`.
     ///
-    /// `F` must be finite, `Q` finite, symmetric and positive semi-definite (checked in full
-    /// only when `Q` differs from the last accepted one).
+    /// `F` must be finite, `Q` finite, symmetric and positive semi-definite. Both are checked
+    /// only when they differ from the last accepted ones (while they are unchanged, a
+    /// comparison of their entries is all the validation costs), and the structure of `F` is
+    /// recorded then: an upper-triangular `F` (the kinematic models of
+    /// [`models`](crate::filter::models)) skips its structural zeros and ones.
     #[inline]
     pub fn predict(&mut self, f: &SMatrix<T, N, N>, q: &SMatrix<T, N, N>) -> Result<()> {
         let (x, p) = self.predicted(f, q)?;
@@ -504,13 +587,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         f: &SMatrix<T, N, N>,
         q: &SMatrix<T, N, N>,
     ) -> Result<(SVector<T, N>, SMatrix<T, N, N>)> {
-        if !all_finite(f) {
-            return Err(Error::NonFinite { what: "F" });
-        }
+        self.accept_f(f)?;
         self.accept_q(q)?;
-        let x = mat_vec(f, &self.x); // eq. (7)
-        let FP = mat_mul(f, &self.p);
-        let p = sym_abt_plus_c(&FP, f, q); // eq. (8)
+        let (x, p) = self.propagate(f, q); // eq. (7)–(8)
         Self::check_predicted(&x, &p)?;
         Ok((x, p))
     }
@@ -524,9 +603,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         b: &SMatrix<T, N, U>,
         u: &SVector<T, U>,
     ) -> Result<()> {
-        if !all_finite(f) {
-            return Err(Error::NonFinite { what: "F" });
-        }
+        self.accept_f(f)?;
         if !all_finite(b) {
             return Err(Error::NonFinite { what: "B" });
         }
@@ -534,9 +611,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
             return Err(Error::NonFinite { what: "u" });
         }
         self.accept_q(q)?;
-        let x = mat_vec(f, &self.x) + mat_vec(b, u);
-        let FP = mat_mul(f, &self.p);
-        let p = sym_abt_plus_c(&FP, f, q);
+        let (fx, p) = self.propagate(f, q); // eq. (7)–(8)
+        let x = fx + mat_vec(b, u); // eq. (4)–(5): the control input
         Self::check_predicted(&x, &p)?;
         self.x = x;
         self.p = p;
@@ -565,6 +641,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// Returns the prior innovation. `z`, `H` must be finite, `R` finite, symmetric, positive
     /// definite; `S = H P Hᵀ + R` must be positive definite. With a gate set, an update whose
     /// NIS exceeds the threshold returns [`Error::Gated`].
+    ///
+    /// `H` and `R` are checked only when they differ from the last accepted ones. A scalar
+    /// measurement (`M = 1`) runs the vector kernel of [`update_scalar`](Self::update_scalar),
+    /// and a unit row `H = e_iᵀ` (detected once per new `H`) that of
+    /// [`update_unit`](Self::update_unit): the same Joseph update without matrix products or a
+    /// factorisation, equal to the matrix form to rounding.
+    #[inline]
     pub fn update(
         &mut self,
         z: &SVector<T, M>,
@@ -574,11 +657,35 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         if !all_finite(z) {
             return Err(Error::NonFinite { what: "z" });
         }
-        if !all_finite(h) {
-            return Err(Error::NonFinite { what: "H" });
+        self.accept_h(h)?;
+        if M == 1 {
+            return self.update_one(z[0], h, r[(0, 0)]);
         }
         self.accept_r(r)?;
         self.update_checked(z, h, r, M)
+    }
+
+    /// [`update`](Self::update) for `M = 1` with `H` accepted: the scalar kernels. A 1×1 `R`
+    /// is positive definite exactly when it is finite and > 0, which [`scalar_step`] checks
+    /// with the errors [`check_r`] gives.
+    #[inline(always)]
+    fn update_one(&mut self, z: T, h: &SMatrix<T, M, N>, r: T) -> Result<Innovation<T, M>> {
+        let (x, p, k, inn) = if self.h_unit < N {
+            unit_step(&self.x, &self.p, self.gate, z, self.h_unit, r)?
+        } else {
+            let h = SVector::<T, N>::from_fn(|i, _| h[(0, i)]);
+            let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h);
+            scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?
+        };
+        self.x = x;
+        self.p = p;
+        self.gain = SMatrix::from_fn(|i, _| k[i]);
+        Ok(Innovation {
+            y: SVector::from_element(inn.y[0]),
+            s: SMatrix::from_element(inn.s[(0, 0)]),
+            nis: inn.nis,
+            log_likelihood: inn.log_likelihood,
+        })
     }
 
     /// Measurement update with some dimensions of `z` missing (`mask[j] == false`).
@@ -705,12 +812,7 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         if !all_finite(h) {
             return Err(Error::NonFinite { what: "H" });
         }
-        let ph = mat_vec(&self.p, &h.transpose());
-        let hph = tree_sum(core::array::from_fn::<T, N, _>(|i| h[i] * ph[i]), T::zero());
-        let hx = tree_sum(
-            core::array::from_fn::<T, N, _>(|i| h[i] * self.x[i]),
-            T::zero(),
-        );
+        let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h.transpose());
         let (x, p, k, innovation) = scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?;
         self.commit(x, p, k);
         Ok(innovation)
@@ -765,6 +867,20 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         self.p = p;
         self.gain = k;
     }
+}
+
+/// `(h x, P hᵀ, h P hᵀ)` of a scalar measurement row `h` (eq. 9), balanced sums.
+#[allow(clippy::type_complexity)]
+#[inline(always)]
+fn scalar_terms<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+    h: &SVector<T, N>,
+) -> (T, SVector<T, N>, T) {
+    let ph = mat_vec(p, h);
+    let hph = tree_sum(core::array::from_fn::<T, N, _>(|i| h[i] * ph[i]), T::zero());
+    let hx = tree_sum(core::array::from_fn::<T, N, _>(|i| h[i] * x[i]), T::zero());
+    (hx, ph, hph)
 }
 
 /// The checked update of `(x, P)` with a direct measurement of state `index`; the filter is
@@ -940,6 +1056,135 @@ mod tests {
         assert!(b.predict_update_unit(&f, &q, 0.0, 3, 9e-12).is_err());
         a.predict(&f, &q).unwrap();
         assert_eq!((a.x(), a.p()), (b.x(), b.p()));
+    }
+
+    /// The previous release's predict (dense `F P Fᵀ + Q`) and update (Cholesky, matrix Joseph
+    /// form), stepped beside the filter's own path on the same inputs; every entry must agree
+    /// to `tol` relative to the largest entry of its matrix.
+    fn matches_the_dense_reference<const N: usize>(
+        f: &SMatrix<f64, N, N>,
+        q: &SMatrix<f64, N, N>,
+        h: &SMatrix<f64, 1, N>,
+        steps: u32,
+    ) {
+        let r = SMatrix::<f64, 1, 1>::new(9e-12);
+        let p0 = SMatrix::<f64, N, N>::from_fn(|i, j| if i == j { 1e-6 } else { 0.0 });
+        let mut kf = KalmanFilter::<f64, N, 1>::new(SVector::zeros(), p0).unwrap();
+        let mut reference = kf.clone();
+        let close = |a: &[f64], b: &[f64], tol: f64| {
+            let scale = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            a.iter()
+                .zip(b)
+                .all(|(x, y)| (x - y).abs() <= tol * scale.max(f64::MIN_POSITIVE))
+        };
+        for k in 0..steps {
+            let z = SVector::<f64, 1>::new(1e-4 * (f64::from(k) * 1e-2).sin());
+            kf.predict(f, q).unwrap();
+            reference.x = mat_vec(f, &reference.x);
+            reference.p = sym_abt_plus_c(&mat_mul(f, &reference.p), f, q);
+            assert!(
+                close(reference.p.as_slice(), kf.p.as_slice(), 1e-12),
+                "P⁻ at {k}"
+            );
+            let a = kf.update(&z, h, &r).unwrap();
+            reference.accept_r(&r).unwrap();
+            let b = reference.update_checked(&z, h, &r, 1).unwrap();
+            assert!(
+                close(reference.p.as_slice(), kf.p.as_slice(), 1e-10),
+                "P at {k}"
+            );
+            assert!(
+                close(reference.x.as_slice(), kf.x.as_slice(), 1e-9),
+                "x at {k}"
+            );
+            assert!(
+                close(reference.gain.as_slice(), kf.gain.as_slice(), 1e-10),
+                "K at {k}"
+            );
+            assert!(
+                (a.s[0] - b.s[0]).abs() <= 1e-10 * b.s[0]
+                    && (a.nis - b.nis).abs() <= 1e-9 * b.nis.max(1.0),
+                "S, NIS at {k}: {a:?} {b:?}"
+            );
+            assert!((a.log_likelihood - b.log_likelihood).abs() < 1e-9 * b.log_likelihood.abs());
+        }
+    }
+
+    #[test]
+    fn structured_kernels_match_the_dense_reference() {
+        let f = crate::filter::models::paper_f(1e-3_f64).unwrap();
+        let q = crate::filter::models::paper_q(1e-3_f64, 0.09).unwrap();
+        let unit = SMatrix::<f64, 1, 3>::new(1.0, 0.0, 0.0);
+        let row = SMatrix::<f64, 1, 3>::new(1.0, -2e-3, 2e-6);
+        // Unit upper-triangular F; unit-row H and a general row.
+        matches_the_dense_reference(&f, &q, &unit, 5000);
+        matches_the_dense_reference(&f, &q, &row, 5000);
+        // Upper-triangular F with a diagonal entry ≠ 1 (the fusion's deflection state).
+        let mut f5 = SMatrix::<f64, 5, 5>::identity();
+        f5.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
+        f5[(3, 3)] = (-2.0_f64).exp();
+        let mut q5 = SMatrix::<f64, 5, 5>::zeros();
+        q5.fixed_view_mut::<3, 3>(0, 0).copy_from(&q);
+        q5[(3, 3)] = 1e-12;
+        q5[(4, 4)] = 1e-9;
+        let unit5 = SMatrix::<f64, 1, 5>::new(1.0, 0.0, 0.0, 0.0, 0.0);
+        let row5 = SMatrix::<f64, 1, 5>::new(1.0, 0.0, 0.0, 1.0, 0.0);
+        matches_the_dense_reference(&f5, &q5, &unit5, 3000);
+        matches_the_dense_reference(&f5, &q5, &row5, 3000);
+        // Dense F (the deflection driven by the acceleration correction).
+        f5[(3, 2)] = 1e-4;
+        matches_the_dense_reference(&f5, &q5, &unit5, 3000);
+    }
+
+    #[test]
+    fn model_cache_follows_changes_of_f_and_h() {
+        let f = crate::filter::models::paper_f(1e-3_f64).unwrap();
+        let q = crate::filter::models::paper_q(1e-3_f64, 0.09).unwrap();
+        let p0 = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(1e-6, 4e-5, 3e-4));
+        let mut kf = KalmanFilter::<f64, 3, 1>::new(SVector::zeros(), p0).unwrap();
+        kf.predict(&f, &q).unwrap();
+        assert_eq!(kf.f_structure, UNIT_UPPER);
+        let mut dense = f;
+        dense[(2, 0)] = 1e-3;
+        kf.predict(&dense, &q).unwrap();
+        assert_eq!(kf.f_structure, DENSE);
+        // A rejected F leaves the cache on the last accepted one.
+        let mut bad = f;
+        bad[(0, 2)] = f64::NAN;
+        assert!(matches!(
+            kf.predict(&bad, &q),
+            Err(Error::NonFinite { what: "F" })
+        ));
+        assert_eq!((kf.f_ok, kf.f_structure), (dense, DENSE));
+        let r = SMatrix::<f64, 1, 1>::new(1e-10);
+        let z = SVector::<f64, 1>::new(1e-5);
+        kf.update(&z, &SMatrix::<f64, 1, 3>::new(0.0, 1.0, 0.0), &r)
+            .unwrap();
+        assert_eq!(kf.h_unit, 1);
+        kf.update(&z, &SMatrix::<f64, 1, 3>::new(0.0, 2.0, 0.0), &r)
+            .unwrap();
+        assert_eq!(kf.h_unit, 3);
+        kf.update(&z, &SMatrix::<f64, 1, 3>::new(1.0, 1.0, 0.0), &r)
+            .unwrap();
+        assert_eq!(kf.h_unit, 3);
+        let bad_h = SMatrix::<f64, 1, 3>::new(1.0, f64::INFINITY, 0.0);
+        assert!(matches!(
+            kf.update(&z, &bad_h, &r),
+            Err(Error::NonFinite { what: "H" })
+        ));
+        // The scalar path reports R's errors as the matrix check did.
+        let unit = SMatrix::<f64, 1, 3>::new(1.0, 0.0, 0.0);
+        for (bad_r, nonfinite) in [(f64::NAN, true), (0.0, false), (-1.0, false)] {
+            let e = kf
+                .update(&z, &unit, &SMatrix::<f64, 1, 1>::new(bad_r))
+                .unwrap_err();
+            let expected = if nonfinite {
+                Error::NonFinite { what: "R" }
+            } else {
+                Error::NotPositiveDefinite { what: "R" }
+            };
+            assert_eq!(e, expected);
+        }
     }
 
     #[test]

@@ -99,13 +99,7 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             return Err(Error::NonFinite { what: "F" });
         }
         check_q(&q)?;
-        let mut upper = true;
-        for i in 0..N {
-            upper &= f[(i, i)] == T::one();
-            for j in 0..i {
-                upper &= f[(i, j)] == T::zero();
-            }
-        }
+        let upper = structure(&f) == UNIT_UPPER;
         // Q is symmetric to √ε; the kernel reads its upper triangle.
         let mut kron = [[T::zero(); KRON_LEN]; KRON_LEN];
         if upper && N <= KRON_MAX_N {
@@ -165,31 +159,40 @@ impl<T: RealField + Copy> ScalarInnovation<T> {
     }
 }
 
-/// `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` (upper triangle, mirrored). `UPPER`: `F` is unit upper
-/// triangular, its structural zeros and ones are skipped; each sum then starts from the term
-/// that needs no product (`x_i`, `P_ij`, `(F P)_ij + Q_ij`), so for `N = 3` it is as short a
-/// chain as a balanced tree. Dense `F`: balanced sums ([`tree_sum`]). Plain loops with
-/// constant trip counts: fully unrolled for small `N`, still straight loops for large `N`.
+/// `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` (eq. 7–8; upper triangle, mirrored), for the structure of
+/// `F` given by `S` ([`DENSE`], [`UPPER`], [`UNIT_UPPER`]). For an upper-triangular `F` the
+/// products with its structural zeros are skipped, for a unit upper-triangular one those with
+/// its ones too; each sum then starts from the term on the diagonal (`x_i`, `P_ij`,
+/// `(F P)_ij + Q_ij`), so for `N = 3` it is as short a chain as a balanced tree. Dense `F`:
+/// balanced sums ([`tree_sum`]). Plain loops with constant trip counts: fully unrolled for
+/// small `N`, still straight loops for large `N`. Shared by [`KalmanFilter::step_unit`] and
+/// the general [`KalmanFilter::predict`], which detects the structure once per new `F`.
 #[inline(always)]
 #[allow(clippy::needless_range_loop)]
-fn predict_kernel<T: RealField + Copy, const N: usize, const UPPER: bool>(
-    m: &FixedModel<T, N>,
+pub(super) fn predict_kernel<T: RealField + Copy, const N: usize, const S: u8>(
+    f: &SMatrix<T, N, N>,
+    q: &SMatrix<T, N, N>,
     x: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
 ) -> (SVector<T, N>, SMatrix<T, N, N>) {
-    let f = &m.f;
+    let triangular = S != DENSE;
+    let unit = S == UNIT_UPPER;
     let mut xn = SVector::<T, N>::zeros();
     let mut fp = SMatrix::<T, N, N>::zeros();
     for i in 0..N {
-        if UPPER {
-            let mut acc = x[i];
+        if triangular {
+            let mut acc = if unit { x[i] } else { f[(i, i)] * x[i] };
             for k in i + 1..N {
                 acc += f[(i, k)] * x[k];
             }
             xn[i] = acc; // eq. (7)
             // Row i of F P; only the columns j ≥ i are read below.
             for j in i..N {
-                let mut acc = p[(i, j)];
+                let mut acc = if unit {
+                    p[(i, j)]
+                } else {
+                    f[(i, i)] * p[(i, j)]
+                };
                 for k in i + 1..N {
                     acc += f[(i, k)] * p[(k, j)];
                 }
@@ -211,10 +214,14 @@ fn predict_kernel<T: RealField + Copy, const N: usize, const UPPER: bool>(
     let mut pn = SMatrix::<T, N, N>::zeros();
     for i in 0..N {
         for j in i..N {
-            // (F P Fᵀ)_ij + Q_ij = Σ_k (F P)_ik F_jk + Q_ij, eq. (8); with UPPER, F_jk = 0 for
-            // k < j and F_jj = 1.
-            let v = if UPPER {
-                let mut acc = fp[(i, j)] + m.q[(i, j)];
+            // (F P Fᵀ)_ij + Q_ij = Σ_k (F P)_ik F_jk + Q_ij, eq. (8); triangular: F_jk = 0 for
+            // k < j (and F_jj = 1 for a unit diagonal).
+            let v = if triangular {
+                let mut acc = if unit {
+                    fp[(i, j)] + q[(i, j)]
+                } else {
+                    fp[(i, j)] * f[(j, j)] + q[(i, j)]
+                };
                 for k in j + 1..N {
                     acc += fp[(i, k)] * f[(j, k)];
                 }
@@ -222,7 +229,7 @@ fn predict_kernel<T: RealField + Copy, const N: usize, const UPPER: bool>(
             } else {
                 tree_sum(
                     core::array::from_fn::<T, N, _>(|k| fp[(i, k)] * f[(j, k)]),
-                    m.q[(i, j)],
+                    q[(i, j)],
                 )
             };
             pn[(i, j)] = v;
@@ -230,6 +237,30 @@ fn predict_kernel<T: RealField + Copy, const N: usize, const UPPER: bool>(
         }
     }
     (xn, pn)
+}
+
+/// Structure of `F` for [`predict_kernel`]: no structure used.
+pub(super) const DENSE: u8 = 0;
+/// Structure of `F`: zeros below the diagonal.
+pub(super) const UPPER: u8 = 1;
+/// Structure of `F`: zeros below the diagonal and ones on it.
+pub(super) const UNIT_UPPER: u8 = 2;
+
+/// The structure of `F` ([`DENSE`], [`UPPER`] or [`UNIT_UPPER`]).
+pub(super) fn structure<T: RealField + Copy, const N: usize>(f: &SMatrix<T, N, N>) -> u8 {
+    let mut upper = true;
+    let mut unit = true;
+    for i in 0..N {
+        unit &= f[(i, i)] == T::one();
+        for j in 0..i {
+            upper &= f[(i, j)] == T::zero();
+        }
+    }
+    match (upper, unit) {
+        (true, true) => UNIT_UPPER,
+        (true, false) => UPPER,
+        _ => DENSE,
+    }
 }
 
 /// Largest `N` for which [`predict_kron`] forms the prediction straight from `P` (its
@@ -452,9 +483,9 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
             (predict_kron(model, &x0, &p0), s)
         } else {
             let pred = if model.upper {
-                predict_kernel::<T, N, true>(model, &x0, &p0)
+                predict_kernel::<T, N, UNIT_UPPER>(&model.f, &model.q, &x0, &p0)
             } else {
-                predict_kernel::<T, N, false>(model, &x0, &p0)
+                predict_kernel::<T, N, DENSE>(&model.f, &model.q, &x0, &p0)
             };
             let s = pred.1[(index, index)] + r;
             (pred, s)
