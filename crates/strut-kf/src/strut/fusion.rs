@@ -128,10 +128,10 @@ impl<T: RealField + Copy> Estimate<T> {
     /// The estimate of the full state `x = [p, v, c]` with covariance `p` (`accel_bias = −c`;
     /// σ of a variance rounded below zero is 0); `model_error_m` is added in quadrature to the
     /// position's σ ([`FusionConfig::model_error_m`]).
-    pub(crate) fn from_state(
+    pub(crate) fn from_state<const N: usize>(
         t_ns: u64,
-        x: &SVector<T, STATES>,
-        p: &SMatrix<T, STATES, STATES>,
+        x: &SVector<T, N>,
+        p: &SMatrix<T, N, N>,
         flags: u16,
         model_error_m: T,
     ) -> Self {
@@ -403,6 +403,142 @@ fn measurement_model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Res
     Ok((F, SMatrix::zeros(), Q))
 }
 
+/// The Kalman filter behind [`StrutFusion`], its dimension chosen once from the configuration.
+///
+/// Without a compliant drive ([`FusionConfig::compliance_s2`] = 0) and in the control form
+/// ([`FusionConfig::jerk_psd_m2ps5`] = 0) the deflection `d` and the acceleration `a` have no
+/// input, no process noise and zero initial variance (see [`model`], [`StrutFusion::p0`]): they
+/// stay exactly zero and every fix has `H = [h_p, h_v, h_c, 0, 0]`. The filter is then the
+/// paper's 3-state one on `[p, v, c]` (eq. 6–9), which [`Core::Three`] runs instead of carrying
+/// the two idle states through every product; it keeps a 5-state copy of its state (rows 3–4
+/// zero) for [`StrutFusion::state`] and [`StrutFusion::covariance`], which lend references.
+#[derive(Debug, Clone)]
+enum Core<T: RealField + Copy> {
+    Five(KalmanFilter<T, STATES, 1>),
+    Three {
+        kf: KalmanFilter<T, 3, 1>,
+        /// The top-left blocks of the 5-state model `(F, B, Q)`.
+        model: (SMatrix<T, 3, 3>, SMatrix<T, 3, 1>, SMatrix<T, 3, 3>),
+        x: SVector<T, STATES>,
+        p: SMatrix<T, STATES, STATES>,
+    },
+}
+
+impl<T: RealField + Copy> Core<T> {
+    fn new(cfg: &FusionConfig<T>, p0: &SMatrix<T, STATES, STATES>) -> Result<Self> {
+        let three = !(cfg.compliance_s2 > T::zero()) && !(cfg.jerk_psd_m2ps5 > T::zero());
+        let mut core = if three {
+            Self::Three {
+                kf: KalmanFilter::new(SVector::zeros(), p0.fixed_view::<3, 3>(0, 0).into_owned())?,
+                model: (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros()),
+                x: SVector::zeros(),
+                p: SMatrix::zeros(),
+            }
+        } else {
+            Self::Five(KalmanFilter::new(SVector::zeros(), *p0)?)
+        };
+        core.set_state(SVector::zeros(), *p0)?;
+        match &mut core {
+            Self::Five(kf) => kf.set_gate(cfg.gate_chi2)?,
+            Self::Three { kf, .. } => kf.set_gate(cfg.gate_chi2)?,
+        }
+        Ok(core)
+    }
+
+    #[inline]
+    fn x(&self) -> &SVector<T, STATES> {
+        match self {
+            Self::Five(kf) => kf.x(),
+            Self::Three { x, .. } => x,
+        }
+    }
+
+    #[inline]
+    fn p(&self) -> &SMatrix<T, STATES, STATES> {
+        match self {
+            Self::Five(kf) => kf.p(),
+            Self::Three { p, .. } => p,
+        }
+    }
+
+    /// Copies the 3-state filter's state into the 5-state copy (rows 3–4 stay zero).
+    #[inline(always)]
+    fn sync(
+        kf: &KalmanFilter<T, 3, 1>,
+        x: &mut SVector<T, STATES>,
+        p: &mut SMatrix<T, STATES, STATES>,
+    ) {
+        x.fixed_rows_mut::<3>(0).copy_from(kf.x());
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(kf.p());
+    }
+
+    /// [`KalmanFilter::set_state`]; the 3-state filter takes the top-left block (the idle
+    /// states are zero in everything [`StrutFusion`] passes here).
+    fn set_state(&mut self, x5: SVector<T, STATES>, p5: SMatrix<T, STATES, STATES>) -> Result<()> {
+        match self {
+            Self::Five(kf) => kf.set_state(x5, p5),
+            Self::Three { kf, x, p, .. } => {
+                kf.set_state(
+                    x5.fixed_rows::<3>(0).into_owned(),
+                    p5.fixed_view::<3, 3>(0, 0).into_owned(),
+                )?;
+                Self::sync(kf, x, p);
+                Ok(())
+            }
+        }
+    }
+
+    /// A new model of one interval (the 3-state filter keeps its top-left blocks).
+    fn set_model(&mut self, m: &Model<T>) {
+        if let Self::Three { model, .. } = self {
+            *model = (
+                m.0.fixed_view::<3, 3>(0, 0).into_owned(),
+                m.1.fixed_view::<3, 1>(0, 0).into_owned(),
+                m.2.fixed_view::<3, 3>(0, 0).into_owned(),
+            );
+        }
+    }
+
+    /// The time update with the acceleration as control input (eq. 4–8).
+    #[inline]
+    fn predict(&mut self, m: &Model<T>, u: T) -> Result<()> {
+        let u = SVector::<T, 1>::new(u);
+        match self {
+            Self::Five(kf) => kf.predict_with_control(&m.0, &m.2, &m.1, &u),
+            Self::Three { kf, model, x, p } => {
+                let r = kf.predict_with_control(&model.0, &model.2, &model.1, &u);
+                Self::sync(kf, x, p);
+                r
+            }
+        }
+    }
+
+    /// The encoder fix `H = e_0ᵀ` (eq. 9).
+    #[inline]
+    fn update_position(&mut self, z: T, r: T) -> Result<Innovation<T, 1>> {
+        match self {
+            Self::Five(kf) => kf.update_unit(z, 0, r),
+            Self::Three { kf, x, p, .. } => {
+                let inn = kf.update_unit(z, 0, r);
+                Self::sync(kf, x, p);
+                inn
+            }
+        }
+    }
+
+    /// A scalar fix with row `h` (for the 3-state filter, `h` is zero on the idle states).
+    fn update_scalar(&mut self, z: T, h: &SMatrix<T, 1, STATES>, r: T) -> Result<Innovation<T, 1>> {
+        match self {
+            Self::Five(kf) => kf.update_scalar(z, h, r),
+            Self::Three { kf, x, p, .. } => {
+                let inn = kf.update_scalar(z, &h.fixed_columns::<3>(0).into_owned(), r);
+                Self::sync(kf, x, p);
+                inn
+            }
+        }
+    }
+}
+
 /// The streaming inertial/encoder fusion filter of the paper (Sec. IV), closed loop.
 ///
 /// Feed accelerometer samples with [`step_accel`](Self::step_accel) and encoder fixes with
@@ -430,7 +566,7 @@ fn measurement_model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Res
 #[derive(Debug, Clone)]
 pub struct StrutFusion<T: RealField + Copy> {
     cfg: FusionConfig<T>,
-    kf: KalmanFilter<T, STATES, 1>,
+    kf: Core<T>,
     /// Filter time, ns (None before the first sample of either stream).
     t_ns: Option<u64>,
     /// Last valid measured acceleration, m/s² (None before the first).
@@ -458,8 +594,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
     /// A filter with the given configuration (validated).
     pub fn new(cfg: FusionConfig<T>) -> Result<Self> {
         cfg.validate()?;
-        let mut kf = KalmanFilter::new(SVector::zeros(), Self::p0(&cfg))?;
-        kf.set_gate(cfg.gate_chi2)?;
+        let kf = Core::new(&cfg, &Self::p0(&cfg))?;
         Ok(Self {
             cfg,
             kf,
@@ -577,12 +712,10 @@ impl<T: RealField + Copy> StrutFusion<T> {
         if dt_ns != self.cache_dt_ns {
             let dt_s: T = c(dt_ns as f64 * 1e-9);
             self.cache = model(&self.cfg, dt_s)?;
+            self.kf.set_model(&self.cache);
             self.cache_dt_ns = dt_ns;
         }
-        let (f, b, q) = &self.cache;
-        match self
-            .kf
-            .predict_with_control(f, q, b, &SVector::<T, 1>::new(u)) // eq. (4)–(8)
+        match self.kf.predict(&self.cache, u) // eq. (4)–(8)
         {
             Ok(()) => {}
             // The prediction overflowed or lost definiteness to rounding (extreme covariances,
@@ -823,7 +956,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 );
                 self.kf.update_scalar(position_m, &H, r)
             } else {
-                self.kf.update_unit(position_m, 0, r) // eq. (9)
+                self.kf.update_position(position_m, r) // eq. (9)
             }
         } else {
             let lag_s: T = c((now - t_ns) as f64 * 1e-9);
@@ -976,6 +1109,67 @@ mod tests {
             e.accel_bias_mps2
         );
         assert!((e.position_m - truth_position(20_000)).abs() < 1e-6);
+    }
+
+    /// The 3-state core equals the 5-state filter it replaces (rows 3–4 idle) to rounding,
+    /// through fixes, delayed fixes, gated fixes, re-acquisition, invalid samples and a long
+    /// gap, in the paper's and the physical process-noise model.
+    #[test]
+    fn three_state_core_equals_the_five_state_filter() {
+        let physical = FusionConfig {
+            process_noise: ProcessNoise::Physical {
+                accel_white_psd_m2ps3: 1e-4,
+                bias_rw_psd_m2ps5: 1e-6,
+            },
+            gate_chi2: Some(9.0),
+            reacquire_after: 3,
+            ..FusionConfig::<f64>::paper()
+        };
+        for cfg in [FusionConfig::<f64>::paper(), physical] {
+            let mut three = StrutFusion::new(cfg).unwrap();
+            assert!(matches!(three.kf, Core::Three { .. }));
+            let mut five = three.clone();
+            let mut kf5 = KalmanFilter::new(SVector::zeros(), StrutFusion::p0(&cfg)).unwrap();
+            kf5.set_gate(cfg.gate_chi2).unwrap();
+            five.kf = Core::Five(kf5);
+            let close = |a: &[f64], b: &[f64]| {
+                let scale = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)
+            };
+            for k in 0..6000u64 {
+                let t = if k > 4000 {
+                    k * MS + 70_000_000_000
+                } else {
+                    k * MS
+                };
+                let a = if k == 100 { f64::NAN } else { accel_profile(k) };
+                let z = match k {
+                    2000..=2005 => truth_position(k) + 1e-3, // gated, then re-acquired
+                    _ => truth_position(k),
+                };
+                for f in [&mut three, &mut five] {
+                    let _ = f.step_accel(t, a);
+                    let _ = if k % 7 == 3 {
+                        f.fix_encoder(t.saturating_sub(2 * MS), z) // delayed fix
+                    } else {
+                        f.fix_encoder(t, z)
+                    };
+                }
+                let (e3, e5) = (three.estimate(), five.estimate());
+                assert_eq!(e3.flags, e5.flags, "flags at {k}");
+                assert!(
+                    close(five.state().as_slice(), three.state().as_slice()),
+                    "x at {k}"
+                );
+                assert!(
+                    close(five.covariance().as_slice(), three.covariance().as_slice()),
+                    "P at {k}"
+                );
+            }
+            assert_eq!(three.counters(), five.counters());
+            assert!(three.counters().reinitialised > 0);
+            assert_eq!(three.counters().gated > 0, cfg.gate_chi2.is_some());
+        }
     }
 
     #[test]
