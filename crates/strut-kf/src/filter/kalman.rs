@@ -7,8 +7,11 @@
 //!   Cholesky solve (no explicit inverse), and the covariance in Joseph form
 //!   `P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ`, which keeps `P` symmetric positive semi-definite
 //!   where the textbook `(I − K H) P` loses it (tiny `R`, `f32`).
-//! - **Scalar fast paths**: [`KalmanFilter::update_scalar`] and [`KalmanFilter::update_unit`]
-//!   (`H = e_iᵀ`, the encoder fix of eq. 9) do the same Joseph update with vector operations only.
+//! - **Scalar fast paths**: [`KalmanFilter::update_scalar`] does the same Joseph update with
+//!   vector operations only; [`KalmanFilter::update_unit`] (`H = e_iᵀ`, the encoder fix of
+//!   eq. 9) uses `P − k kᵀ s`, which for a unit row *is* the Joseph form, in a
+//!   cancellation-free arrangement (the kernel of [`KalmanFilter::step_unit`]). [`update`](KalmanFilter::update)
+//!   with `M = 1` runs them, a unit-row `H` detected once per new `H`.
 //!
 //! Every method checks its inputs first and changes nothing when it returns an error.
 
@@ -22,7 +25,7 @@ use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 use crate::error::{Error, Result};
 
 mod fixed;
-use fixed::{DENSE, UNIT_UPPER, UPPER, predict_kernel, structure};
+use fixed::{DENSE, UNIT_UPPER, UPPER, posterior_ok, predict_kernel, structure, unit_kernel};
 pub use fixed::{FixedModel, ScalarInnovation};
 
 /// ln(2π), for the Gaussian log-likelihood.
@@ -133,14 +136,33 @@ pub(crate) fn read_state<T: RealField + Copy, const N: usize>(
         core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
         v
     };
-    // One read per entry of the upper triangle.
-    let up: [[T; N]; N] = core::array::from_fn(|j| {
-        core::array::from_fn(|i| if i <= j { read(p[(i, j)]) } else { T::zero() })
-    });
-    (
-        SVector::from_fn(|i, _| read(x[i])),
-        SMatrix::from_fn(|i, j| up[i.max(j)][i.min(j)]),
-    )
+    // One read per entry of the upper triangle, mirrored. Plain loops, not `from_fn`: LLVM
+    // kept `core::array::from_fn` out of line in the general path and returned its arrays
+    // through `memcpy` (perf, BENCHMARKS.md).
+    let mut xs = SVector::<T, N>::zeros();
+    for i in 0..N {
+        xs[i] = read(x[i]);
+    }
+    let mut ps = SMatrix::<T, N, N>::zeros();
+    for j in 0..N {
+        for i in 0..=j {
+            let v = read(p[(i, j)]);
+            ps[(i, j)] = v;
+            ps[(j, i)] = v;
+        }
+    }
+    (xs, ps)
+}
+
+/// `[f(0), …, f(N − 1)]` in a plain loop (`core::array::from_fn` is not always inlined, see
+/// [`read_state`]).
+#[inline(always)]
+pub(crate) fn array<T: RealField + Copy, const N: usize>(f: impl Fn(usize) -> T) -> [T; N] {
+    let mut a = [T::zero(); N];
+    for (i, v) in a.iter_mut().enumerate() {
+        *v = f(i);
+    }
+    a
 }
 
 /// `A x` for small fixed sizes (plain loops, fully unrolled by the compiler).
@@ -283,10 +305,7 @@ fn sym_abt_plus_c<T: RealField + Copy, const N: usize, const K: usize>(
     let mut out = SMatrix::<T, N, N>::zeros();
     for j in 0..N {
         for i in 0..=j {
-            let s = tree_sum(
-                core::array::from_fn::<T, K, _>(|k| a[(i, k)] * b[(j, k)]),
-                c[(i, j)],
-            );
+            let s = tree_sum(array::<T, K>(|k| a[(i, k)] * b[(j, k)]), c[(i, j)]);
             out[(i, j)] = s;
             out[(j, i)] = s;
         }
@@ -557,10 +576,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         f: &SMatrix<T, N, N>,
         q: &SMatrix<T, N, N>,
     ) -> (SVector<T, N>, SMatrix<T, N, N>) {
+        let (x, p) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
         match self.f_structure {
-            UNIT_UPPER => predict_kernel::<T, N, UNIT_UPPER>(f, q, &self.x, &self.p),
-            UPPER => predict_kernel::<T, N, UPPER>(f, q, &self.x, &self.p),
-            _ => predict_kernel::<T, N, DENSE>(f, q, &self.x, &self.p),
+            UNIT_UPPER => predict_kernel::<T, N, UNIT_UPPER>(f, q, &x, &p),
+            UPPER => predict_kernel::<T, N, UPPER>(f, q, &x, &p),
+            _ => predict_kernel::<T, N, DENSE>(f, q, &x, &p),
         }
     }
 
@@ -619,8 +639,20 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         Ok(())
     }
 
+    /// The checks of a prediction: the cheap combined test of the fast path
+    /// ([`posterior_ok`], stricter than the exact checks), and only when it refuses, the exact
+    /// checks with their errors.
     #[inline(always)]
     fn check_predicted(x: &SVector<T, N>, p: &SMatrix<T, N, N>) -> Result<()> {
+        if posterior_ok(x, p) {
+            return Ok(());
+        }
+        Self::check_predicted_exactly(x, p)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn check_predicted_exactly(x: &SVector<T, N>, p: &SMatrix<T, N, N>) -> Result<()> {
         // Overflow guard: only huge (finite) inputs can make the result non-finite.
         if !(all_finite(x) & all_finite(p)) {
             return Err(Error::NonFinite {
@@ -645,8 +677,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// `H` and `R` are checked only when they differ from the last accepted ones. A scalar
     /// measurement (`M = 1`) runs the vector kernel of [`update_scalar`](Self::update_scalar),
     /// and a unit row `H = e_iᵀ` (detected once per new `H`) that of
-    /// [`update_unit`](Self::update_unit): the same Joseph update without matrix products or a
-    /// factorisation, equal to the matrix form to rounding.
+    /// [`update_unit`](Self::update_unit): the same update without matrix products or a
+    /// factorisation (for a unit row, `P − k kᵀ s`, which equals the Joseph form), equal to
+    /// the matrix form to rounding (tested against it).
     #[inline]
     pub fn update(
         &mut self,
@@ -671,15 +704,22 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     #[inline(always)]
     fn update_one(&mut self, z: T, h: &SMatrix<T, M, N>, r: T) -> Result<Innovation<T, M>> {
         let (x, p, k, inn) = if self.h_unit < N {
-            unit_step(&self.x, &self.p, self.gate, z, self.h_unit, r)?
+            let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+            unit_step(&x0, &p0, self.gate, z, self.h_unit, r)?
         } else {
-            let h = SVector::<T, N>::from_fn(|i, _| h[(0, i)]);
+            let mut row = SVector::<T, N>::zeros();
+            for i in 0..N {
+                row[i] = h[(0, i)];
+            }
+            let h = row;
             let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h);
             scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?
         };
         self.x = x;
         self.p = p;
-        self.gain = SMatrix::from_fn(|i, _| k[i]);
+        for i in 0..N {
+            self.gain[(i, 0)] = k[i];
+        }
         Ok(Innovation {
             y: SVector::from_element(inn.y[0]),
             s: SMatrix::from_element(inn.s[(0, 0)]),
@@ -820,11 +860,14 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
 
     /// Update with a direct measurement of state `index` (`H = e_indexᵀ`, e.g. the encoder
     /// position of eq. 9 with `index = 0`): the numbers of [`update`](Self::update) with that
-    /// `H`, without any product with `H` (only column `index` of `P` is read for the gain).
+    /// `H`, without any product with `H` (only column `index` of `P` is read for the gain),
+    /// and with the covariance as `P − k kᵀ s`, the Joseph form of a unit row, arranged so that
+    /// nothing cancels where it hurts (row `index` as `P_ij r / s`; [`step_unit`](Self::step_unit)'s kernel).
     /// `index ≥ N` is [`Error::InvalidParameter`].
     #[inline]
     pub fn update_unit(&mut self, z: T, index: usize, r: T) -> Result<Innovation<T, 1>> {
-        let (x, p, k, innovation) = unit_step(&self.x, &self.p, self.gate, z, index, r)?;
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let (x, p, k, innovation) = unit_step(&x0, &p0, self.gate, z, index, r)?;
         self.commit(x, p, k);
         Ok(innovation)
     }
@@ -869,6 +912,24 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
     }
 }
 
+/// The exact checks of an updated state, when the cheap test ([`posterior_ok`]) refused it.
+#[cold]
+#[inline(never)]
+fn check_posterior_exactly<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> Result<()> {
+    if !(all_finite(x) & all_finite(p)) {
+        return Err(Error::NonFinite {
+            what: "updated state (overflow)",
+        });
+    }
+    if lost_psd(p) {
+        return Err(Error::NotPositiveDefinite { what: LOST_PSD });
+    }
+    Ok(())
+}
+
 /// `(h x, P hᵀ, h P hᵀ)` of a scalar measurement row `h` (eq. 9), balanced sums.
 #[allow(clippy::type_complexity)]
 #[inline(always)]
@@ -878,8 +939,8 @@ fn scalar_terms<T: RealField + Copy, const N: usize>(
     h: &SVector<T, N>,
 ) -> (T, SVector<T, N>, T) {
     let ph = mat_vec(p, h);
-    let hph = tree_sum(core::array::from_fn::<T, N, _>(|i| h[i] * ph[i]), T::zero());
-    let hx = tree_sum(core::array::from_fn::<T, N, _>(|i| h[i] * x[i]), T::zero());
+    let hph = tree_sum(array::<T, N>(|i| h[i] * ph[i]), T::zero());
+    let hx = tree_sum(array::<T, N>(|i| h[i] * x[i]), T::zero());
     (hx, ph, hph)
 }
 
@@ -908,8 +969,38 @@ fn unit_step<T: RealField + Copy, const N: usize>(
     if !(z.is_finite()) {
         return Err(Error::NonFinite { what: "z" });
     }
-    let ph = p.column(index).into_owned();
-    scalar_step(x, p, gate, z, x[index], &ph, p[(index, index)], r)
+    if !r.is_finite() {
+        return Err(Error::NonFinite { what: "R" });
+    }
+    if r <= T::zero() {
+        return Err(Error::NotPositiveDefinite { what: "R" });
+    }
+    let s = p[(index, index)] + r;
+    // r and P are finite, so s is: `<=` cannot miss a NaN here.
+    if s <= T::zero() {
+        return Err(Error::NotPositiveDefinite { what: "S" });
+    }
+    // For a unit row the Joseph form equals `P − k kᵀ s` exactly; `unit_kernel` evaluates it
+    // without cancellation where it hurts (row `index` as `P_ij r / s`), so Joseph's matrix
+    // products are not needed here (eq. 9).
+    let (x_new, p_new, k, y, s, nis) = unit_kernel(x, p, index, z, r, s);
+    if let Some(t) = gate
+        && nis > t
+    {
+        return Err(Error::Gated { nis: to_f64(nis) });
+    }
+    if !posterior_ok(&x_new, &p_new) {
+        check_posterior_exactly(&x_new, &p_new)?;
+    }
+    let half: T = nalgebra::convert(0.5);
+    let ln_2pi: T = nalgebra::convert(LN_2PI);
+    let innovation = Innovation {
+        y: SVector::<T, 1>::new(y),
+        s: SMatrix::<T, 1, 1>::new(s),
+        nis,
+        log_likelihood: -half * (nis + s.ln() + ln_2pi),
+    };
+    Ok((x_new, p_new, k, innovation))
 }
 
 /// The scalar measurement update of `(x, P)` given `hx = h x`, `ph = P hᵀ`, `hph = h P hᵀ`:
@@ -955,13 +1046,8 @@ fn scalar_step<T: RealField + Copy, const N: usize>(
     let k = ph * s_inv;
     let x_new = x + k * y;
     let p_new = joseph_scalar(p, ph, &k, hph, r);
-    if !(all_finite(&x_new) & all_finite(&p_new)) {
-        return Err(Error::NonFinite {
-            what: "updated state (overflow)",
-        });
-    }
-    if lost_psd(&p_new) {
-        return Err(Error::NotPositiveDefinite { what: LOST_PSD });
+    if !posterior_ok(&x_new, &p_new) {
+        check_posterior_exactly(&x_new, &p_new)?;
     }
     let half: T = nalgebra::convert(0.5);
     let ln_2pi: T = nalgebra::convert(LN_2PI);
