@@ -2,6 +2,7 @@
 
 use super::EstimateLayout;
 use super::Stamp;
+use super::json::encode_estimate;
 use super::json::encode_estimate_block;
 use super::writer::RunWriter;
 use super::writer::sanitize;
@@ -65,7 +66,7 @@ impl RunWriter {
             nis,
             flags: &flags,
         };
-        self.encode(&msg)?;
+        encode_estimate(&mut self.buf, &msg);
         self.emit(si, TopicKind::Estimate, stamp, [false; 4])
     }
 
