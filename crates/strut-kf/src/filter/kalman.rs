@@ -136,26 +136,18 @@ pub(crate) fn read_state<T: RealField + Copy, const N: usize>(
         core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
         v
     };
-    // One read per entry of the upper triangle, mirrored. Plain loops, not `from_fn`: LLVM
-    // kept `core::array::from_fn` out of line in the general path and returned its arrays
-    // through `memcpy` (perf, BENCHMARKS.md).
-    let mut xs = SVector::<T, N>::zeros();
-    for i in 0..N {
-        xs[i] = read(x[i]);
-    }
-    let mut ps = SMatrix::<T, N, N>::zeros();
-    for j in 0..N {
-        for i in 0..=j {
-            let v = read(p[(i, j)]);
-            ps[(i, j)] = v;
-            ps[(j, i)] = v;
-        }
-    }
-    (xs, ps)
+    // One read per entry of the upper triangle.
+    let up: [[T; N]; N] = core::array::from_fn(|j| {
+        core::array::from_fn(|i| if i <= j { read(p[(i, j)]) } else { T::zero() })
+    });
+    (
+        SVector::from_fn(|i, _| read(x[i])),
+        SMatrix::from_fn(|i, j| up[i.max(j)][i.min(j)]),
+    )
 }
 
-/// `[f(0), …, f(N − 1)]` in a plain loop (`core::array::from_fn` is not always inlined, see
-/// [`read_state`]).
+/// `[f(0), …, f(N − 1)]` in a plain loop (LLVM kept `core::array::from_fn` out of line in
+/// the general path and returned its arrays through `memcpy`, perf).
 #[inline(always)]
 pub(crate) fn array<T: RealField + Copy, const N: usize>(f: impl Fn(usize) -> T) -> [T; N] {
     let mut a = [T::zero(); N];

@@ -45,7 +45,7 @@
 
 use nalgebra::{RealField, SMatrix, SVector};
 
-use super::{KalmanFilter, LN_2PI, all_finite, array, check_q, read_state, tree_sum, unit_step};
+use super::{KalmanFilter, LN_2PI, all_finite, check_q, read_state, tree_sum, unit_step};
 use crate::error::{Error, Result};
 
 /// A time-invariant model `(F, Q)` for [`KalmanFilter::step_unit`], validated once.
@@ -199,9 +199,15 @@ pub(super) fn predict_kernel<T: RealField + Copy, const N: usize, const S: u8>(
                 fp[(i, j)] = acc;
             }
         } else {
-            xn[i] = tree_sum(array::<T, N>(|k| f[(i, k)] * x[k]), T::zero());
+            xn[i] = tree_sum(
+                core::array::from_fn::<T, N, _>(|k| f[(i, k)] * x[k]),
+                T::zero(),
+            );
             for j in 0..N {
-                fp[(i, j)] = tree_sum(array::<T, N>(|k| f[(i, k)] * p[(k, j)]), T::zero());
+                fp[(i, j)] = tree_sum(
+                    core::array::from_fn::<T, N, _>(|k| f[(i, k)] * p[(k, j)]),
+                    T::zero(),
+                );
             }
         }
     }
@@ -221,7 +227,10 @@ pub(super) fn predict_kernel<T: RealField + Copy, const N: usize, const S: u8>(
                 }
                 acc
             } else {
-                tree_sum(array::<T, N>(|k| fp[(i, k)] * f[(j, k)]), q[(i, j)])
+                tree_sum(
+                    core::array::from_fn::<T, N, _>(|k| fp[(i, k)] * f[(j, k)]),
+                    q[(i, j)],
+                )
             };
             pn[(i, j)] = v;
             pn[(j, i)] = v;
@@ -314,7 +323,7 @@ fn kron_entry<T: RealField + Copy, const N: usize>(
 ) -> T {
     let w = &m.kron[tri_index::<N>(i, j)];
     // Row k of the sum; −0 is the neutral start (x + −0 = x exactly, so it folds away).
-    let rows: [T; N] = array(|k| {
+    let rows: [T; N] = core::array::from_fn(|k| {
         let mut acc = -T::zero();
         if k >= i {
             for l in j.max(k)..N {
@@ -386,7 +395,7 @@ pub(super) fn posterior_ok<T: RealField + Copy, const N: usize>(
     p: &SMatrix<T, N, N>,
 ) -> bool {
     let zero = T::zero();
-    let rows: [T; N] = array(|i| {
+    let rows: [T; N] = core::array::from_fn(|i| {
         let mut acc = x[i];
         for j in i..N {
             acc += p[(i, j)];
@@ -396,7 +405,7 @@ pub(super) fn posterior_ok<T: RealField + Copy, const N: usize>(
     let total = tree_sum(rows, zero);
     #[allow(clippy::eq_op)]
     let finite = total - total == zero;
-    let diag: [T; N] = array(|i| p[(i, i)]);
+    let diag: [T; N] = core::array::from_fn(|i| p[(i, i)]);
     let dmax = tree_max(diag);
     let slack = dmax * dmax * nalgebra::convert::<f64, T>(1e-8);
     let diag_ok = diag.iter().fold(true, |ok, &d| ok & (d >= zero));
