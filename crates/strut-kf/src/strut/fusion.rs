@@ -426,7 +426,8 @@ enum Core<T: RealField + Copy> {
 
 impl<T: RealField + Copy> Core<T> {
     fn new(cfg: &FusionConfig<T>, p0: &SMatrix<T, STATES, STATES>) -> Result<Self> {
-        let three = !(cfg.compliance_s2 > T::zero()) && !(cfg.jerk_psd_m2ps5 > T::zero());
+        // The configuration is validated: both are finite and ≥ 0.
+        let three = cfg.compliance_s2 <= T::zero() && cfg.jerk_psd_m2ps5 <= T::zero();
         let mut core = if three {
             Self::Three {
                 kf: KalmanFilter::new(SVector::zeros(), p0.fixed_view::<3, 3>(0, 0).into_owned())?,
@@ -462,7 +463,7 @@ impl<T: RealField + Copy> Core<T> {
     }
 
     /// Copies the 3-state filter's state into the 5-state copy (rows 3–4 stay zero).
-    #[inline(always)]
+    #[inline]
     fn sync(
         kf: &KalmanFilter<T, 3, 1>,
         x: &mut SVector<T, STATES>,
