@@ -171,3 +171,94 @@ pub fn synthetic_run(seconds: f64, rate_hz: f64) -> Run {
         ..Run::default()
     }
 }
+
+/// adskalman 0.16 (its Joseph-form `step`, nalgebra 0.33) on the paper's model, from
+/// [`paper_p0`]: the anchor of the criterion bench `kalman` and of `examples/paths.rs`.
+#[allow(non_snake_case, missing_debug_implementations)]
+pub mod ads {
+    use adskalman::{
+        KalmanFilterNoControl, ObservationModel, StateAndCovariance, TransitionModelLinearNoControl,
+    };
+    use na33::{Matrix1, Matrix1x3, Matrix3, Matrix3x1, U1, U3, Vector1, Vector3};
+
+    struct Motion {
+        f: Matrix3<f64>,
+        ft: Matrix3<f64>,
+        q: Matrix3<f64>,
+    }
+    impl TransitionModelLinearNoControl<f64, U3> for Motion {
+        fn F(&self) -> &Matrix3<f64> {
+            &self.f
+        }
+        fn FT(&self) -> &Matrix3<f64> {
+            &self.ft
+        }
+        fn Q(&self) -> &Matrix3<f64> {
+            &self.q
+        }
+    }
+    struct Encoder {
+        h: Matrix1x3<f64>,
+        ht: Matrix3x1<f64>,
+        r: Matrix1<f64>,
+    }
+    impl ObservationModel<f64, U3, U1> for Encoder {
+        fn H(&self) -> &Matrix1x3<f64> {
+            &self.h
+        }
+        fn HT(&self) -> &Matrix3x1<f64> {
+            &self.ht
+        }
+        fn R(&self) -> &Matrix1<f64> {
+            &self.r
+        }
+    }
+
+    /// The paper's filter in adskalman.
+    pub struct Paper {
+        motion: Motion,
+        enc: Encoder,
+        est: StateAndCovariance<f64, U3>,
+    }
+
+    impl Paper {
+        /// The filter of [`super::paper_model`] from [`super::paper_p0`].
+        pub fn new() -> Self {
+            let (F, Q, H, r) = super::paper_model::<f64>();
+            let f = Matrix3::from_column_slice(F.as_slice());
+            let h = Matrix1x3::from_column_slice(H.as_slice());
+            Self {
+                motion: Motion {
+                    f,
+                    ft: f.transpose(),
+                    q: Matrix3::from_column_slice(Q.as_slice()),
+                },
+                enc: Encoder {
+                    h,
+                    ht: h.transpose(),
+                    r: Matrix1::new(r),
+                },
+                est: StateAndCovariance::new(
+                    Vector3::zeros(),
+                    Matrix3::from_column_slice(super::paper_p0::<f64>().as_slice()),
+                ),
+            }
+        }
+
+        /// One predict + Joseph update with the encoder reading `z` (a failed step keeps the
+        /// estimate); returns the position.
+        pub fn step(&mut self, z: f64) -> f64 {
+            let kf = KalmanFilterNoControl::new(&self.motion, &self.enc);
+            if let Ok(next) = kf.step(std::hint::black_box(&self.est), &Vector1::new(z)) {
+                self.est = next;
+            }
+            self.est.state()[0]
+        }
+    }
+
+    impl Default for Paper {
+        fn default() -> Self {
+            Self::new()
+        }
+    }
+}

@@ -134,66 +134,12 @@ fn anchors_f64(c: &mut Criterion) {
 
     // adskalman 0.16 (nalgebra 0.33), Joseph-form update (its default `step`).
     {
-        use adskalman::{
-            KalmanFilterNoControl, ObservationModel, StateAndCovariance,
-            TransitionModelLinearNoControl,
-        };
-        use na33::{Matrix1, Matrix1x3, Matrix3, Matrix3x1, U1, U3, Vector1, Vector3};
-        struct Motion {
-            f: Matrix3<f64>,
-            ft: Matrix3<f64>,
-            q: Matrix3<f64>,
-        }
-        impl TransitionModelLinearNoControl<f64, U3> for Motion {
-            fn F(&self) -> &Matrix3<f64> {
-                &self.f
-            }
-            fn FT(&self) -> &Matrix3<f64> {
-                &self.ft
-            }
-            fn Q(&self) -> &Matrix3<f64> {
-                &self.q
-            }
-        }
-        struct Encoder {
-            h: Matrix1x3<f64>,
-            ht: Matrix3x1<f64>,
-            r: Matrix1<f64>,
-        }
-        impl ObservationModel<f64, U3, U1> for Encoder {
-            fn H(&self) -> &Matrix1x3<f64> {
-                &self.h
-            }
-            fn HT(&self) -> &Matrix3x1<f64> {
-                &self.ht
-            }
-            fn R(&self) -> &Matrix1<f64> {
-                &self.r
-            }
-        }
-        let f = Matrix3::from_column_slice(F.as_slice());
-        let motion = Motion {
-            f,
-            ft: f.transpose(),
-            q: Matrix3::from_column_slice(Q.as_slice()),
-        };
-        let h = Matrix1x3::from_column_slice(H.as_slice());
-        let enc = Encoder {
-            h,
-            ht: h.transpose(),
-            r: Matrix1::new(r),
-        };
-        let kf = KalmanFilterNoControl::new(&motion, &enc);
-        let mut est =
-            StateAndCovariance::new(Vector3::zeros(), Matrix3::from_column_slice(p0.as_slice()));
+        let mut ads = strut_benches::ads::Paper::new();
         g.bench_function("adskalman_joseph", |b| {
             b.iter(|| {
-                let z = Vector1::new(zs[k & MASK]);
+                let z = zs[k & MASK];
                 k = k.wrapping_add(1);
-                if let Ok(next) = kf.step(black_box(&est), black_box(&z)) {
-                    est = next;
-                }
-                black_box(est.state()[0])
+                black_box(ads.step(black_box(z)))
             });
         });
     }

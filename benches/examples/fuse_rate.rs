@@ -61,7 +61,9 @@ fn main() {
     let out = dir.join("out.mcap");
     println!(
         "fuse_file, FusionConfig::paper(), {n} samples, median of {rounds}; load average {}",
-        std::fs::read_to_string("/proc/loadavg").unwrap_or_default().trim()
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
     );
     let cases: [(&str, &Path, u64, Option<usize>); 3] = [
         ("block topics, every estimate", &blocks, 1, None),

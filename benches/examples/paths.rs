@@ -59,70 +59,16 @@ fn median(v: &[f64]) -> f64 {
 }
 
 fn adskalman_step() -> impl FnMut(usize) {
-    use adskalman::{
-        KalmanFilterNoControl, ObservationModel, StateAndCovariance, TransitionModelLinearNoControl,
-    };
-    use na33::{Matrix1, Matrix1x3, Matrix3, Matrix3x1, U1, U3, Vector1, Vector3};
-    struct Motion {
-        f: Matrix3<f64>,
-        ft: Matrix3<f64>,
-        q: Matrix3<f64>,
-    }
-    impl TransitionModelLinearNoControl<f64, U3> for Motion {
-        fn F(&self) -> &Matrix3<f64> {
-            &self.f
-        }
-        fn FT(&self) -> &Matrix3<f64> {
-            &self.ft
-        }
-        fn Q(&self) -> &Matrix3<f64> {
-            &self.q
-        }
-    }
-    struct Encoder {
-        h: Matrix1x3<f64>,
-        ht: Matrix3x1<f64>,
-        r: Matrix1<f64>,
-    }
-    impl ObservationModel<f64, U3, U1> for Encoder {
-        fn H(&self) -> &Matrix1x3<f64> {
-            &self.h
-        }
-        fn HT(&self) -> &Matrix3x1<f64> {
-            &self.ht
-        }
-        fn R(&self) -> &Matrix1<f64> {
-            &self.r
-        }
-    }
-    let (F, Q, H, r) = paper_model::<f64>();
-    let p0 = paper_p0::<f64>();
+    let mut ads = strut_benches::ads::Paper::new();
     let zs = z_stream::<f64>();
-    let f = Matrix3::from_column_slice(F.as_slice());
-    let motion = Motion {
-        f,
-        ft: f.transpose(),
-        q: Matrix3::from_column_slice(Q.as_slice()),
-    };
-    let h = Matrix1x3::from_column_slice(H.as_slice());
-    let enc = Encoder {
-        h,
-        ht: h.transpose(),
-        r: Matrix1::new(r),
-    };
-    let mut est =
-        StateAndCovariance::new(Vector3::zeros(), Matrix3::from_column_slice(p0.as_slice()));
     let mut k = 0usize;
     move |n| {
-        let kf = KalmanFilterNoControl::new(&motion, &enc);
+        let mut x = 0.0;
         for _ in 0..n {
-            let z = Vector1::new(zs[k & MASK]);
+            x = ads.step(black_box(zs[k & MASK]));
             k = k.wrapping_add(1);
-            if let Ok(next) = kf.step(black_box(&est), black_box(&z)) {
-                est = next;
-            }
         }
-        black_box(est.state()[0]);
+        black_box(x);
     }
 }
 
