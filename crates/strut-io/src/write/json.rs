@@ -6,7 +6,8 @@ use crate::schema::{EstimateOut, Timestamp};
 
 /// Whether serde_json writes `name` unescaped: printable ASCII other than `"` and `\`.
 fn plain(name: &str) -> bool {
-    name.bytes().all(|b| (0x20..0x7f).contains(&b) && b != b'"' && b != b'\\')
+    name.bytes()
+        .all(|b| (0x20..0x7f).contains(&b) && b != b'"' && b != b'\\')
 }
 
 /// `["fix","gated"]`: a list of flag names as serde_json writes it. The names of the core's
@@ -148,7 +149,9 @@ mod tests {
         let plain_flags = vec!["fix".to_owned(), "gated".to_owned()];
         let none: Vec<String> = Vec::new();
         for flags in [&odd, &plain_flags, &none] {
-            for (innovation_m, nis) in [(None, None), (Some(-1.5e-7), Some(0.25)), (Some(0.0), None)] {
+            for (innovation_m, nis) in
+                [(None, None), (Some(-1.5e-7), Some(0.25)), (Some(0.0), None)]
+            {
                 for x in [0.0, -0.0, 1e-300, 0.1, 123_456.789, -2.5e21, f64::MAX] {
                     let e = EstimateOut {
                         timestamp: Timestamp::from_ns(1_234_567_890_123),
