@@ -249,49 +249,6 @@ pub(crate) fn is_psd<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) 
     Cholesky::new(shifted).is_some()
 }
 
-/// Whether `m` is new: `false` when it equals the cached `ok` (one comparison, no check);
-/// otherwise it is checked finite (`what` names it in the error) and becomes `ok`.
-#[inline(always)]
-fn accept_finite<T: RealField + Copy, const R: usize, const C: usize>(
-    m: &SMatrix<T, R, C>,
-    ok: &mut SMatrix<T, R, C>,
-    what: &'static str,
-) -> Result<bool> {
-    if same_entries(m, ok) {
-        return Ok(false);
-    }
-    replace_finite(m, ok, what)?;
-    Ok(true)
-}
-
-#[cold]
-#[inline(never)]
-fn replace_finite<T: RealField + Copy, const R: usize, const C: usize>(
-    m: &SMatrix<T, R, C>,
-    ok: &mut SMatrix<T, R, C>,
-    what: &'static str,
-) -> Result<()> {
-    if !all_finite(m) {
-        return Err(Error::NonFinite { what });
-    }
-    *ok = *m;
-    Ok(())
-}
-
-/// For `M = 1`, the index `i` when `h` is the unit row `e_iᵀ`; `N` otherwise.
-fn unit_row<T: RealField + Copy, const M: usize, const N: usize>(h: &SMatrix<T, M, N>) -> usize {
-    if M != 1 {
-        return N;
-    }
-    let ones = h.iter().filter(|v| **v == T::one()).count();
-    let zeros = h.iter().filter(|v| **v == T::zero()).count();
-    if ones == 1 && zeros == N - 1 {
-        h.iter().position(|v| *v == T::one()).unwrap_or(N)
-    } else {
-        N
-    }
-}
-
 /// Converts a scalar of the filter to `f64` (for [`Error::Gated`]).
 #[inline]
 pub(crate) fn to_f64<T: RealField + Copy>(v: T) -> f64 {
@@ -559,9 +516,20 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// Accepts `F` (finite) and records its structure; one comparison while it is unchanged.
     #[inline(always)]
     fn accept_f(&mut self, f: &SMatrix<T, N, N>) -> Result<()> {
-        if accept_finite(f, &mut self.f_ok, "F")? {
-            self.f_structure = structure(f);
+        if !same_entries(f, &self.f_ok) {
+            self.new_f(f)?;
         }
+        Ok(())
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn new_f(&mut self, f: &SMatrix<T, N, N>) -> Result<()> {
+        if !all_finite(f) {
+            return Err(Error::NonFinite { what: "F" });
+        }
+        self.f_ok = *f;
+        self.f_structure = structure(f);
         Ok(())
     }
 
@@ -569,8 +537,26 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// unchanged.
     #[inline(always)]
     fn accept_h(&mut self, h: &SMatrix<T, M, N>) -> Result<()> {
-        if accept_finite(h, &mut self.h_ok, "H")? {
-            self.h_unit = unit_row(h);
+        if !same_entries(h, &self.h_ok) {
+            self.new_h(h)?;
+        }
+        Ok(())
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn new_h(&mut self, h: &SMatrix<T, M, N>) -> Result<()> {
+        if !all_finite(h) {
+            return Err(Error::NonFinite { what: "H" });
+        }
+        self.h_ok = *h;
+        self.h_unit = N;
+        if M == 1 {
+            let ones = h.iter().filter(|v| **v == T::one()).count();
+            let zeros = h.iter().filter(|v| **v == T::zero()).count();
+            if ones == 1 && zeros == N - 1 {
+                self.h_unit = h.iter().position(|v| *v == T::one()).unwrap_or(N);
+            }
         }
         Ok(())
     }
@@ -961,7 +947,12 @@ fn unit_step<T: RealField + Copy, const N: usize>(
     z: T,
     index: usize,
     r: T,
-) -> Result<ScalarUpdate<T, N>> {
+) -> Result<(
+    SVector<T, N>,
+    SMatrix<T, N, N>,
+    SVector<T, N>,
+    Innovation<T, 1>,
+)> {
     if index >= N {
         return Err(Error::InvalidParameter {
             what: "index must be < N",
@@ -990,29 +981,6 @@ fn unit_step<T: RealField + Copy, const N: usize>(
     {
         return Err(Error::Gated { nis: to_f64(nis) });
     }
-    scalar_outcome(x_new, p_new, k, y, s, nis)
-}
-
-/// What a scalar update produces: the posterior `(x, P)`, the gain `k` and the prior innovation.
-type ScalarUpdate<T, const N: usize> = (
-    SVector<T, N>,
-    SMatrix<T, N, N>,
-    SVector<T, N>,
-    Innovation<T, 1>,
-);
-
-/// The checked outcome of a scalar update: the posterior's tests (the cheap one, the exact
-/// ones when it refuses) and the prior innovation with its log-likelihood.
-#[allow(clippy::type_complexity)]
-#[inline(always)]
-fn scalar_outcome<T: RealField + Copy, const N: usize>(
-    x_new: SVector<T, N>,
-    p_new: SMatrix<T, N, N>,
-    k: SVector<T, N>,
-    y: T,
-    s: T,
-    nis: T,
-) -> Result<ScalarUpdate<T, N>> {
     if !posterior_ok(&x_new, &p_new) {
         check_posterior_exactly(&x_new, &p_new)?;
     }
@@ -1041,7 +1009,12 @@ fn scalar_step<T: RealField + Copy, const N: usize>(
     ph: &SVector<T, N>,
     hph: T,
     r: T,
-) -> Result<ScalarUpdate<T, N>> {
+) -> Result<(
+    SVector<T, N>,
+    SMatrix<T, N, N>,
+    SVector<T, N>,
+    Innovation<T, 1>,
+)> {
     if !r.is_finite() {
         return Err(Error::NonFinite { what: "R" });
     }
@@ -1065,7 +1038,18 @@ fn scalar_step<T: RealField + Copy, const N: usize>(
     let k = ph * s_inv;
     let x_new = x + k * y;
     let p_new = joseph_scalar(p, ph, &k, hph, r);
-    scalar_outcome(x_new, p_new, k, y, s, nis)
+    if !posterior_ok(&x_new, &p_new) {
+        check_posterior_exactly(&x_new, &p_new)?;
+    }
+    let half: T = nalgebra::convert(0.5);
+    let ln_2pi: T = nalgebra::convert(LN_2PI);
+    let innovation = Innovation {
+        y: SVector::<T, 1>::new(y),
+        s: SMatrix::<T, 1, 1>::new(s),
+        nis,
+        log_likelihood: -half * (nis + s.ln() + ln_2pi),
+    };
+    Ok((x_new, p_new, k, innovation))
 }
 
 #[cfg(test)]
