@@ -41,6 +41,7 @@ use strut_kf::strut::run::{AccelStream, PositionStream, Run, Truth};
 pub mod config;
 mod error;
 pub mod family;
+pub mod hexapod;
 pub mod motion;
 pub mod presets;
 pub mod sensors;

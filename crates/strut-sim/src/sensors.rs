@@ -309,14 +309,28 @@ pub(crate) fn accel_sample(
     drift: &mut BiasDrift<f64>,
     rng: &mut StdRng,
 ) -> Result<(f64, bool), SimError> {
+    let cond = conditions(sensor, temp_c);
+    accel_sample_in(sensor, adc, a_filtered_mps2, &cond, dt_actual_s, drift, rng)
+}
+
+/// As [`accel_sample`] with the cross-axis accelerations given (a hexapod leg's sensor sees
+/// them change as the leg swings): returns (value, saturated).
+pub(crate) fn accel_sample_in(
+    sensor: &AccelSensor,
+    adc: &Adc<f64>,
+    a_filtered_mps2: f64,
+    cond: &AxisConditions<f64>,
+    dt_actual_s: f64,
+    drift: &mut BiasDrift<f64>,
+    rng: &mut StdRng,
+) -> Result<(f64, bool), SimError> {
     let noise = &sensor.model.noise;
     let (z_w, z_gm, z_rw) = (normal(rng), normal(rng), normal(rng));
     if dt_actual_s > 0.0 {
         drift.step(noise, dt_actual_s, z_gm, z_rw)?;
     }
     let w = noise.white_mps2(1.0 / sensor.timing.rate_hz, z_w)? + drift.total_mps2();
-    let cond = conditions(sensor, temp_c);
-    let a_m = sensor.model.measure(a_filtered_mps2, &cond, w)?; // eq. (1), forward
+    let a_m = sensor.model.measure(a_filtered_mps2, cond, w)?; // eq. (1), forward
     Ok(adc.sample_mps2(a_m)?)
 }
 

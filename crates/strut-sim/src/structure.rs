@@ -35,7 +35,7 @@
 use core::f64::consts::{PI, SQRT_2};
 
 use crate::SimError;
-use crate::motion::Plan;
+use crate::motion::{MotionState, Plan};
 
 /// Drive-train compliance: one mass–spring–damper mode between nut and strut end.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -307,9 +307,22 @@ struct Drive {
     sdd: f64,
 }
 
+/// What drives the motor: a commanded motion evaluable at any time (a strut's [`Plan`], or a
+/// hexapod leg's length from inverse kinematics, [`crate::hexapod`]).
+pub trait MotorMotion {
+    /// Commanded motor state (extension from home) at `t_s`.
+    fn state_at(&self, t_s: f64) -> MotionState;
+}
+
+impl MotorMotion for Plan {
+    fn state_at(&self, t_s: f64) -> MotionState {
+        Plan::state_at(self, t_s)
+    }
+}
+
 /// The time-stepped plant: structure ODE plus the accelerometer's analog anti-alias filter.
-pub(crate) struct Plant<'a> {
-    plan: &'a Plan,
+pub(crate) struct Plant<'a, M: MotorMotion + ?Sized = Plan> {
+    plan: &'a M,
     st: Structure,
     env: Environment,
     /// ω of the 2nd-order Butterworth anti-alias filter, rad/s, if on.
@@ -326,9 +339,9 @@ pub(crate) struct Plant<'a> {
     qd: f64,
 }
 
-impl<'a> Plant<'a> {
+impl<'a, M: MotorMotion + ?Sized> Plant<'a, M> {
     pub(crate) fn new(
-        plan: &'a Plan,
+        plan: &'a M,
         st: Structure,
         env: Environment,
         aa_cutoff_hz: Option<f64>,

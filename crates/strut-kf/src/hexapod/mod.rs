@@ -83,6 +83,10 @@
 // `!(a <= b)` is written on purpose: it is true when `a` or `b` is NaN, so a NaN fails the check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod fusion;
+#[cfg(feature = "alloc")]
+pub mod run;
+
 use nalgebra::{Cholesky, Matrix3, Matrix6, Quaternion, RealField, SVD, UnitQuaternion, Vector3};
 
 use crate::error::{Error, Result};
