@@ -36,6 +36,7 @@ use strut_sim::SimConfig;
 use strut_sim::motion::{Segment as MotionSegment, Trajectory};
 
 pub mod family;
+pub mod hexapod;
 
 /// The run analysis of the table's reference rows lives in the core, for real recordings as well
 /// as the twin's ([`strut_kf::strut::analysis`]).

@@ -180,31 +180,14 @@ impl<T: RealField + Copy> HexapodFusion<T> {
         };
         let step = self.twist.map(|x| x * dt);
         let pose = self.pose.retract(&step);
-        let Ok(legs) = self.kinematics.inverse(&pose) else {
-            return *specific_force_mps2;
-        };
-        let rot = pose.orientation().to_rotation_matrix().into_inner();
-        let v = Vector3::new(self.twist[0], self.twist[1], self.twist[2]);
-        let w = Vector3::new(self.twist[3], self.twist[4], self.twist[5]);
-        let g = Vector3::new(T::zero(), T::zero(), -c::<T>(STANDARD_GRAVITY_MPS2));
-        let joints = self.kinematics.platform_joints_m();
-        let mut out = *specific_force_mps2;
-        for i in 0..6 {
-            let u = Vector3::new(
-                legs.directions[i][0],
-                legs.directions[i][1],
-                legs.directions[i][2],
-            );
-            let l = legs.lengths_m[i];
-            let a = joints[i];
-            let ra = rot * Vector3::new(a[0], a[1], a[2]);
-            let pj = v + w.cross(&ra);
-            let ldot = u.dot(&pj);
-            let udot = (pj - u * ldot) / l;
-            out[i] =
-                specific_force_mps2[i] + u.dot(&g) + (l - self.offset_m[i]) * udot.norm_squared();
-        }
-        out
+        axial_accelerations(
+            &self.kinematics,
+            &pose,
+            &self.twist,
+            specific_force_mps2,
+            &self.offset_m,
+        )
+        .unwrap_or(*specific_force_mps2)
     }
 
     /// Six accelerometer samples at `t_ns` (raw specific force along each leg, m/s², and the
@@ -346,6 +329,40 @@ impl<T: RealField + Copy> HexapodFusion<T> {
         let out = [x[0], x[1], x[2], x[3], x[4], x[5]];
         out.iter().all(|v| v.is_finite()).then_some(out)
     }
+}
+
+/// Each leg's axial acceleration `l̈ = f + u·g + (l − d)|u̇|²` from its accelerometer's
+/// specific force `f` (m/s²) at `pose` with `twist` `[v (m/s), ω (rad/s)]` (base frame) and
+/// sensor offsets `d` (m) from the platform joints towards the base (module docs).
+///
+/// # Errors
+/// As [`Hexapod::inverse`].
+pub fn axial_accelerations<T: RealField + Copy>(
+    kinematics: &Hexapod<T>,
+    pose: &Pose<T>,
+    twist: &[T; 6],
+    specific_force_mps2: &[T; 6],
+    sensor_offset_m: &[T; 6],
+) -> Result<[T; 6]> {
+    let legs = kinematics.inverse(pose)?;
+    let rot = pose.orientation().to_rotation_matrix().into_inner();
+    let v = Vector3::new(twist[0], twist[1], twist[2]);
+    let w = Vector3::new(twist[3], twist[4], twist[5]);
+    let g = Vector3::new(T::zero(), T::zero(), -c::<T>(STANDARD_GRAVITY_MPS2));
+    let joints = kinematics.platform_joints_m();
+    let mut out = *specific_force_mps2;
+    for i in 0..6 {
+        let d = legs.directions[i];
+        let u = Vector3::new(d[0], d[1], d[2]);
+        let l = legs.lengths_m[i];
+        let a = joints[i];
+        let ra = rot * Vector3::new(a[0], a[1], a[2]);
+        let pj = v + w.cross(&ra);
+        let udot = (pj - u * u.dot(&pj)) / l;
+        out[i] =
+            specific_force_mps2[i] + u.dot(&g) + (l - sensor_offset_m[i]) * udot.norm_squared();
+    }
+    Ok(out)
 }
 
 fn failed_covariance<T: RealField + Copy>() -> Matrix6<T> {

@@ -7,8 +7,10 @@ use alloc::string::{String, ToString};
 use alloc::vec::Vec;
 
 use super::fusion::{HexapodFusion, LegSetup, PoseEstimate};
-use super::{Hexapod, Pose};
+use super::{FkOptions, Hexapod, Pose};
 use crate::error::{Error, Result};
+use crate::strut::calibration;
+use crate::strut::fusion::FusionConfig;
 use crate::strut::run::Run;
 
 /// Metadata keys of the geometry (the MCAP file's `strut_kf.hexapod` record).
@@ -369,4 +371,240 @@ pub fn fuse_run(run: &HexapodRun, legs: &[LegSetup<f64>; 6]) -> Result<Vec<PoseE
         out.push(p);
     }
     Ok(out)
+}
+
+/// The pose of `stream` at `t_ns`, interpolated between the valid samples either side
+/// (linear in position and in the rotation vector between them), or `None` outside the
+/// stream, across a gap longer than `max_gap_ns` or next to an invalid sample.
+pub fn interpolate_pose(stream: &PoseStream, t_ns: u64, max_gap_ns: u64) -> Option<Pose<f64>> {
+    let k = stream.t_ns.partition_point(|t| *t <= t_ns);
+    if k == 0 {
+        return None;
+    }
+    let p0 = stream.pose(k - 1)?;
+    let t0 = stream.t_ns[k - 1];
+    if t0 == t_ns {
+        return Some(p0);
+    }
+    let t1 = *stream.t_ns.get(k)?;
+    if t1 - t0 > max_gap_ns {
+        return None;
+    }
+    let p1 = stream.pose(k)?;
+    let w = (t_ns - t0) as f64 / (t1 - t0) as f64;
+    Some(p0.retract(&p1.error_from(&p0).map(|x| x * w)))
+}
+
+/// The twist `[v, ω]` of `stream` at `t_ns` by the difference of the poses `half_window_ns`
+/// before and after (m/s, rad/s, base frame).
+pub fn twist_of_stream(stream: &PoseStream, t_ns: u64, half_window_ns: u64) -> Option<[f64; 6]> {
+    let a = interpolate_pose(stream, t_ns.checked_sub(half_window_ns)?, half_window_ns)?;
+    let b = interpolate_pose(stream, t_ns + half_window_ns, half_window_ns)?;
+    let dt = 2.0 * half_window_ns as f64 * 1e-9;
+    Some(b.error_from(&a).map(|x| x / dt))
+}
+
+/// Largest tracker gap interpolated across, ns (20 ms, as the leg reference's).
+pub const TRACKER_MAX_GAP_NS: u64 = 20_000_000;
+
+/// Half window of the tracker's twist difference, ns (10 ms: 5 µm noise gives 0.35 mm/s).
+pub const TRACKER_TWIST_HALF_WINDOW_NS: u64 = 10_000_000;
+
+/// The legs of a calibration run with their accelerometers compensated for gravity and the
+/// centripetal term by the **tracker's** pose and twist
+/// ([`axial_accelerations`](super::fusion::axial_accelerations)), so that each leg can be
+/// calibrated like a strut against its tracker-derived reference. Samples where the tracker
+/// gives no pose are marked invalid.
+///
+/// # Errors
+/// [`Error::NotFound`] without a tracker; [`HexapodRun::validate`]'s and the geometry's.
+pub fn tracker_compensated_legs(run: &HexapodRun) -> Result<Vec<Run>> {
+    run.validate()?;
+    let tracker = run.tracker.as_ref().ok_or(Error::NotFound {
+        what: "the run's 6-DoF tracker (calibration needs it)",
+    })?;
+    let kin = run.geometry.kinematics()?;
+    let offsets = run.geometry.sensor_offset_m;
+    let mut legs = run.legs.clone();
+    let n = run.legs[0].accel.len();
+    for k in 0..n {
+        let t = run.legs[0].accel.t_ns[k];
+        let pose = interpolate_pose(tracker, t, TRACKER_MAX_GAP_NS);
+        let twist = twist_of_stream(tracker, t, TRACKER_TWIST_HALF_WINDOW_NS);
+        let f: [f64; 6] = core::array::from_fn(|i| run.legs[i].accel.accel_mps2[k]);
+        let a = match (pose, twist) {
+            (Some(p), Some(w)) => {
+                super::fusion::axial_accelerations(&kin, &p, &w, &f, &offsets).ok()
+            }
+            _ => None,
+        };
+        for (i, leg) in legs.iter_mut().enumerate() {
+            if leg.accel.t_ns.get(k) != Some(&t) {
+                return Err(Error::InvalidParameter {
+                    what: "the six legs' accelerometer stamps must be the same (one DAQ clock)",
+                });
+            }
+            match a {
+                Some(a) => leg.accel.accel_mps2[k] = a[i],
+                None => leg.accel.valid[k] = false,
+            }
+        }
+    }
+    Ok(legs)
+}
+
+/// Each leg calibrated like a strut ([`calibration::calibrate`]) on its tracker-compensated run
+/// ([`tracker_compensated_legs`]) against its tracker-derived reference.
+///
+/// # Errors
+/// [`tracker_compensated_legs`]'s and [`calibration::calibrate`]'s.
+pub fn calibrate_legs(
+    run: &HexapodRun,
+    opts: &calibration::CalibrateOptions,
+) -> Result<Vec<calibration::Calibration>> {
+    tracker_compensated_legs(run)?
+        .iter()
+        .map(|leg| calibration::calibrate(leg, opts))
+        .collect()
+}
+
+/// The lockstep filter's setup of each leg from its configuration and encoder latency (s)
+/// and the run's geometry.
+///
+/// # Errors
+/// [`Error::LengthMismatch`] unless six configurations are given.
+pub fn leg_setups(
+    geometry: &Geometry,
+    configs: &[(FusionConfig<f64>, f64)],
+) -> Result<[LegSetup<f64>; 6]> {
+    if configs.len() != 6 {
+        return Err(Error::LengthMismatch {
+            expected: 6,
+            got: configs.len(),
+        });
+    }
+    Ok(core::array::from_fn(|i| LegSetup {
+        config: configs[i].0,
+        encoder_latency_ns: (configs[i].1.max(0.0) * 1e9).round() as u64,
+        home_length_m: geometry.home_length_m[i],
+        sensor_offset_m: geometry.sensor_offset_m[i],
+    }))
+}
+
+/// FK of the encoders alone at each encoder stamp of leg 1: each leg's last valid reading
+/// (latency removed from its stamp), from the last pose found. `None` before every leg has
+/// read once or where FK fails.
+///
+/// # Errors
+/// [`HexapodRun::validate`]'s and the geometry's.
+pub fn encoder_only_poses(
+    run: &HexapodRun,
+    encoder_latency_s: f64,
+) -> Result<Vec<(u64, Option<Pose<f64>>)>> {
+    run.validate()?;
+    let kin = run.geometry.kinematics()?;
+    let fk = FkOptions::default();
+    let mut guess = run.geometry.home_pose()?;
+    let lat = (encoder_latency_s.max(0.0) * 1e9).round() as u64;
+    let mut last: [Option<f64>; 6] = [None; 6];
+    let mut idx = [0_usize; 6];
+    let stamps = &run.legs[0].encoder.t_ns;
+    let mut out = Vec::with_capacity(stamps.len());
+    for &t in stamps {
+        for (i, leg) in run.legs.iter().enumerate() {
+            let e = &leg.encoder;
+            while idx[i] < e.len() && e.t_ns[idx[i]] <= t {
+                let j = idx[i];
+                if e.valid[j] && e.position_m[j].is_finite() {
+                    last[i] = Some(run.geometry.home_length_m[i] + e.position_m[j]);
+                }
+                idx[i] += 1;
+            }
+        }
+        let pose = if last.iter().all(Option::is_some) {
+            let l = last.map(|x| x.unwrap_or(0.0));
+            kin.forward(&l, &guess, &fk).ok().map(|s| s.pose)
+        } else {
+            None
+        };
+        if let Some(p) = pose {
+            guess = p;
+        }
+        out.push((t.saturating_sub(lat), pose));
+    }
+    Ok(out)
+}
+
+/// Tool-point errors of a pose series against the truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolErrors {
+    /// Poses compared.
+    pub count: usize,
+    /// RMS of the tool-point position error `|p − p_true|`, m.
+    pub position_rms_m: f64,
+    /// RMS of the orientation error `|log(R R_trueᵀ)|`, rad.
+    pub orientation_rms_rad: f64,
+    /// Share of the estimates whose position-error Mahalanobis distance `eᵀ Σ⁻¹ e` is within
+    /// the χ²₃ 95 % bound 7.81 (NaN when no covariance was given).
+    pub within_chi2_95: f64,
+}
+
+/// χ²₃ 95 % quantile.
+pub const CHI2_3_95: f64 = 7.814_727_903_251_178;
+
+/// Tool-point errors of `poses` (time, pose, optional 6×6 pose covariance) against the run's
+/// truth (interpolated), after skipping the first `skip_s` seconds.
+///
+/// # Errors
+/// [`Error::NotFound`] without a truth.
+pub fn tool_errors(
+    run: &HexapodRun,
+    poses: &[(u64, Pose<f64>, Option<nalgebra::Matrix6<f64>>)],
+    skip_s: f64,
+) -> Result<ToolErrors> {
+    let truth = run.truth.as_ref().ok_or(Error::NotFound {
+        what: "the run's true pose",
+    })?;
+    let tcp = run.geometry.tool_offset_m;
+    let skip_ns = (skip_s.max(0.0) * 1e9) as u64;
+    let (mut n, mut sp, mut so, mut inside, mut with_cov) = (0_usize, 0.0, 0.0, 0_usize, 0_usize);
+    for (t, pose, cov) in poses {
+        if *t < skip_ns {
+            continue;
+        }
+        let Some(tp) = interpolate_pose(truth, *t, TRACKER_MAX_GAP_NS) else {
+            continue;
+        };
+        let zero = nalgebra::Matrix6::zeros();
+        let (p, s3) = super::fusion::tool_point(pose, cov.as_ref().unwrap_or(&zero), &tcp);
+        let (q, _) = super::fusion::tool_point(&tp, &zero, &tcp);
+        let e = nalgebra::Vector3::new(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+        let de = pose.error_from(&tp);
+        n += 1;
+        sp += e.norm_squared();
+        so += de[3] * de[3] + de[4] * de[4] + de[5] * de[5];
+        if cov.is_some() {
+            with_cov += 1;
+            if let Some(inv) = s3.try_inverse() {
+                if (e.transpose() * inv * e)[0] <= CHI2_3_95 {
+                    inside += 1;
+                }
+            }
+        }
+    }
+    if n == 0 {
+        return Err(Error::NotFound {
+            what: "a pose that overlaps the truth",
+        });
+    }
+    Ok(ToolErrors {
+        count: n,
+        position_rms_m: (sp / n as f64).sqrt(),
+        orientation_rms_rad: (so / n as f64).sqrt(),
+        within_chi2_95: if with_cov > 0 {
+            inside as f64 / with_cov as f64
+        } else {
+            f64::NAN
+        },
+    })
 }
