@@ -35,6 +35,11 @@ pub struct DemoArgs {
     /// oracle budget; `strut eval-family` is the full evaluation); 0 leaves it out.
     #[arg(long, default_value_t = 1, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=8))]
     pub family: u64,
+    /// The hexapod's tool-point table instead (FK of the encoders alone against FK of the
+    /// fused legs, both against the truth, on hexapod-gough and hexapod-gough-b) and its
+    /// pose-error plot; `--calibration-seed` is the hexapod-gough run the legs are tuned on.
+    #[arg(long)]
+    pub hexapod: bool,
 }
 
 /// Run length of the demo's family table, s.
@@ -271,6 +276,9 @@ fn fig7(run: &Run, dir: &Path) -> Result<(), CliError> {
 
 /// Runs `demo`.
 pub fn run(a: &DemoArgs) -> CmdResult {
+    if a.hexapod {
+        return crate::hexapod_cmd::demo(a);
+    }
     let t0 = Instant::now();
     let sim = SimConfig::preset(&a.preset)?;
     let seeds: Vec<u64> = (0..a.seeds).collect();

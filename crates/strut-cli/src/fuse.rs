@@ -120,6 +120,9 @@ pub fn run(a: &FuseArgs) -> CmdResult {
         return crate::fuse_batch::run(a, request(a, Path::new(""), Path::new(""))?);
     }
     let path = &a.inputs[0];
+    if a.ros.ros2_map.is_none() && strut_io::hexapod::is_hexapod_file(path).unwrap_or(false) {
+        return crate::hexapod_cmd::fuse_file(a, path);
+    }
     let req = request(a, path, &a.output)?;
     let input = a.ros.open(path, a.strut.as_deref())?;
     let pb = progress(&format!("fusing {}", path.display()));

@@ -11,6 +11,7 @@ mod demo;
 mod eval_family;
 mod fuse;
 mod fuse_batch;
+mod hexapod_cmd;
 mod import_cmd;
 mod info;
 mod input_args;
@@ -123,6 +124,10 @@ enum Command {
     /// the data and plots of its Fig. 6 and Fig. 7.
     #[command(after_long_help = EXIT_CODES)]
     Demo(demo::DemoArgs),
+    /// Calibrate a hexapod's six legs on a calibration run against its 6-DoF tracker: writes
+    /// `leg1.json` … `leg6.json` for `fuse HEXAPOD.mcap --config DIR`.
+    #[command(after_long_help = EXIT_CODES)]
+    HexapodCalibrate(hexapod_cmd::HexapodCalibrateArgs),
     /// Accuracy on runs never seen: calibrate and score over a randomised family of machines.
     #[command(long_about = eval_family::ABOUT, after_long_help = EXIT_CODES)]
     EvalFamily(eval_family::EvalFamilyArgs),
@@ -165,6 +170,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info::run(&a),
         Command::Import(a) => import_cmd::run(&a),
         Command::Demo(a) => demo::run(&a),
+        Command::HexapodCalibrate(a) => hexapod_cmd::calibrate(&a),
         Command::EvalFamily(a) => eval_family::run(&a),
         Command::BenchGen(a) => simulate::bench_gen(&a),
     };

@@ -10,13 +10,13 @@ use strut_sim::SimConfig;
 use strut_sim::motion::{Segment, Trajectory};
 
 use crate::WriteArgs;
-use crate::common::{CliError, CmdResult, Outcome, preset_parser, progress};
+use crate::common::{CliError, CmdResult, Outcome, progress};
 
 /// Arguments of `strut simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// Preset of the twin.
-    #[arg(long, default_value = "gao2007", value_parser = preset_parser())]
+    /// Preset of the twin (`hexapod-…`: the six-legged machine, docs/hexapod.md).
+    #[arg(long, default_value = "gao2007", value_parser = crate::hexapod_cmd::all_presets_parser())]
     pub preset: String,
     /// Seed of the run (the same seed gives the same file).
     #[arg(long, default_value_t = 0)]
@@ -39,6 +39,9 @@ pub struct SimulateArgs {
 
 /// Runs `simulate`.
 pub fn run(a: &SimulateArgs) -> CmdResult {
+    if crate::hexapod_cmd::is_hexapod_preset(&a.preset) {
+        return crate::hexapod_cmd::simulate(a);
+    }
     let mut sim = SimConfig::preset(&a.preset)?;
     if let Some(d) = a.static_s {
         if !(d.is_finite() && d > 0.0) {

@@ -43,6 +43,7 @@ pub mod csv_import;
 mod error;
 mod fastjson;
 pub mod fleet;
+pub mod hexapod;
 mod input;
 mod inspect;
 pub mod pipeline;
@@ -64,6 +65,6 @@ pub use schema::{
     AccelBlock, AccelSample, EncoderSample, EstimateSample, ReferenceSample, TopicKind, TruthSample,
 };
 pub use write::{
-    AccelLayout, Compression, EstimateLayout, RunWriter, Stamp, WriteStats, WriterOptions,
-    write_run, write_run_with_estimates, write_runs,
+    AccelLayout, Compression, EstimateLayout, JsonChannel, RunWriter, Stamp, WriteStats,
+    WriterOptions, write_run, write_run_with_estimates, write_runs,
 };

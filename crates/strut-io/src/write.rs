@@ -160,10 +160,12 @@ pub struct WriteStats {
 }
 
 mod estimates;
+mod extra;
 mod files;
 mod json;
 mod samples;
 mod writer;
 
+pub use extra::JsonChannel;
 pub use files::*;
 pub use writer::*;

@@ -552,22 +552,36 @@ pub struct ToolErrors {
 /// χ²₃ 95 % quantile.
 pub const CHI2_3_95: f64 = 7.814_727_903_251_178;
 
-/// Tool-point errors of `poses` (time, pose, optional 6×6 pose covariance) against the run's
-/// truth (interpolated), after skipping the first `skip_s` seconds.
+/// One pose's tool-point error against the truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolError {
+    /// Time, ns.
+    pub t_ns: u64,
+    /// Tool-point position error `p − p_true`, base frame, m.
+    pub position_m: [f64; 3],
+    /// Orientation error `log(R R_trueᵀ)`, base frame, rad.
+    pub rotation_rad: [f64; 3],
+    /// Mahalanobis distance squared `eᵀ Σ⁻¹ e` of the position error (when a covariance was
+    /// given and is invertible).
+    pub mahalanobis2: Option<f64>,
+}
+
+/// Each pose's tool-point error against the run's truth (interpolated), from `skip_s` on.
 ///
 /// # Errors
 /// [`Error::NotFound`] without a truth.
-pub fn tool_errors(
+pub fn tool_error_series(
     run: &HexapodRun,
     poses: &[(u64, Pose<f64>, Option<nalgebra::Matrix6<f64>>)],
     skip_s: f64,
-) -> Result<ToolErrors> {
+) -> Result<Vec<ToolError>> {
     let truth = run.truth.as_ref().ok_or(Error::NotFound {
         what: "the run's true pose",
     })?;
     let tcp = run.geometry.tool_offset_m;
     let skip_ns = (skip_s.max(0.0) * 1e9) as u64;
-    let (mut n, mut sp, mut so, mut inside, mut with_cov) = (0_usize, 0.0, 0.0, 0_usize, 0_usize);
+    let zero = nalgebra::Matrix6::zeros();
+    let mut out = Vec::with_capacity(poses.len());
     for (t, pose, cov) in poses {
         if *t < skip_ns {
             continue;
@@ -575,34 +589,55 @@ pub fn tool_errors(
         let Some(tp) = interpolate_pose(truth, *t, TRACKER_MAX_GAP_NS) else {
             continue;
         };
-        let zero = nalgebra::Matrix6::zeros();
         let (p, s3) = super::fusion::tool_point(pose, cov.as_ref().unwrap_or(&zero), &tcp);
         let (q, _) = super::fusion::tool_point(&tp, &zero, &tcp);
         let e = nalgebra::Vector3::new(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
         let de = pose.error_from(&tp);
-        n += 1;
-        sp += e.norm_squared();
-        so += de[3] * de[3] + de[4] * de[4] + de[5] * de[5];
-        if cov.is_some() {
-            with_cov += 1;
-            if let Some(inv) = s3.try_inverse() {
-                if (e.transpose() * inv * e)[0] <= CHI2_3_95 {
-                    inside += 1;
-                }
-            }
-        }
+        let mahalanobis2 = cov
+            .as_ref()
+            .and_then(|_| s3.try_inverse())
+            .map(|inv| (e.transpose() * inv * e)[0]);
+        out.push(ToolError {
+            t_ns: *t,
+            position_m: [e.x, e.y, e.z],
+            rotation_rad: [de[3], de[4], de[5]],
+            mahalanobis2,
+        });
     }
+    Ok(out)
+}
+
+/// Tool-point errors of `poses` (time, pose, optional 6×6 pose covariance) against the run's
+/// truth (interpolated), after skipping the first `skip_s` seconds.
+///
+/// # Errors
+/// [`Error::NotFound`] without a truth or without a pose that overlaps it.
+pub fn tool_errors(
+    run: &HexapodRun,
+    poses: &[(u64, Pose<f64>, Option<nalgebra::Matrix6<f64>>)],
+    skip_s: f64,
+) -> Result<ToolErrors> {
+    let series = tool_error_series(run, poses, skip_s)?;
+    let n = series.len();
     if n == 0 {
         return Err(Error::NotFound {
             what: "a pose that overlaps the truth",
         });
     }
+    let sq = |v: &[f64; 3]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    let sp: f64 = series.iter().map(|e| sq(&e.position_m)).sum();
+    let so: f64 = series.iter().map(|e| sq(&e.rotation_rad)).sum();
+    let with_cov = poses.iter().any(|p| p.2.is_some());
+    let inside = series
+        .iter()
+        .filter(|e| e.mahalanobis2.is_some_and(|d| d <= CHI2_3_95))
+        .count();
     Ok(ToolErrors {
         count: n,
         position_rms_m: (sp / n as f64).sqrt(),
         orientation_rms_rad: (so / n as f64).sqrt(),
-        within_chi2_95: if with_cov > 0 {
-            inside as f64 / with_cov as f64
+        within_chi2_95: if with_cov {
+            inside as f64 / n as f64
         } else {
             f64::NAN
         },
