@@ -1,13 +1,48 @@
 // Reads a strut-kf MCAP file with @mcap/core, the TypeScript reader Foxglove uses, twice:
 // streaming (every record, CRCs validated) and indexed (summary + chunk/message indexes, as
 // Foxglove opens a local file). Every message is JSON.parse'd; its "timestamp" must equal its
-// log_time. Prints a JSON summary on stdout; exits 1 on any problem.
+// log_time. Messages whose schema is one of Foxglove's (`foxglove.<Name>`) are validated
+// against that schema of @foxglove/schemas (with ajv), and the schema stored in the file must
+// be the package's; their time is the first transform's or entity's timestamp when the
+// message has no top-level one (FrameTransforms, SceneUpdate). Prints a JSON summary on
+// stdout; exits 1 on any problem.
 //
 //   node tools/mcap-ts-check/check.mjs FILE.mcap
 import { open, readFile } from "node:fs/promises";
 import { McapIndexedReader, McapStreamReader } from "@mcap/core";
 import { decompress as zstdDecompress } from "fzstd";
 import lz4 from "lz4js";
+import Ajv from "ajv";
+import { createRequire } from "node:module";
+const foxgloveSchemas = createRequire(import.meta.url)("@foxglove/schemas/jsonschema");
+
+const ajv = new Ajv({ strict: false, allErrors: true });
+const validators = new Map();
+let foxgloveMessages = 0;
+
+function isDeepStrictEqual(a, b) {
+  return JSON.stringify(sortKeys(a)) === JSON.stringify(sortKeys(b));
+}
+function sortKeys(v) {
+  if (Array.isArray(v)) return v.map(sortKeys);
+  if (v && typeof v === "object") return Object.fromEntries(Object.keys(v).sort().map((k) => [k, sortKeys(v[k])]));
+  return v;
+}
+
+// The validator of a `foxglove.<Name>` schema (null for other schemas); the stored schema must
+// be @foxglove/schemas' own.
+function foxgloveValidator(schema) {
+  if (!schema || !schema.name.startsWith("foxglove.")) return null;
+  if (validators.has(schema.id)) return validators.get(schema.id);
+  const name = schema.name.slice("foxglove.".length);
+  const official = foxgloveSchemas[name];
+  if (!official) fail(`schema ${schema.name}: not in @foxglove/schemas`);
+  const stored = JSON.parse(new TextDecoder().decode(schema.data));
+  if (!isDeepStrictEqual(stored, official)) fail(`schema ${schema.name}: differs from @foxglove/schemas`);
+  const v = ajv.compile(official);
+  validators.set(schema.id, v);
+  return v;
+}
 
 const decompressHandlers = {
   zstd: (buffer, decompressedSize) => {
@@ -35,7 +70,12 @@ function checkMessage(where, channel, schema, msg) {
   }
   if (channel.messageEncoding !== "json") fail(`${channel.topic}: message encoding ${channel.messageEncoding}`);
   if (schema && schema.encoding !== "jsonschema") fail(`${channel.topic}: schema encoding ${schema.encoding}`);
-  const ts = body.timestamp;
+  const validate = foxgloveValidator(schema);
+  if (validate) {
+    if (!validate(body)) fail(`${where}: ${channel.topic} sequence ${msg.sequence}: not a valid ${schema.name}: ${ajv.errorsText(validate.errors)}`);
+    if (where === "stream") foxgloveMessages += 1;
+  }
+  const ts = body.timestamp ?? body.transforms?.[0]?.timestamp ?? body.entities?.[0]?.timestamp;
   if (!ts || typeof ts.sec !== "number" || typeof ts.nsec !== "number") {
     fail(`${where}: ${channel.topic} sequence ${msg.sequence}: no {sec, nsec} timestamp`);
   }
@@ -116,7 +156,7 @@ async function main() {
   const channelMetadata = {};
   for (const ch of channels.values()) channelMetadata[ch.topic] = Object.fromEntries(ch.metadata);
   process.stdout.write(
-    JSON.stringify({ messages, indexed_messages: indexedMessages, topics, schemas: schemaOf, invalid, metadata, channel_metadata: channelMetadata }) + "\n",
+    JSON.stringify({ messages, indexed_messages: indexedMessages, foxglove_messages: foxgloveMessages, topics, schemas: schemaOf, invalid, metadata, channel_metadata: channelMetadata }) + "\n",
   );
 }
 
