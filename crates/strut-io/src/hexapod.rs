@@ -523,8 +523,10 @@ pub fn calibrate_hexapod(
         during: "compensating the legs with the tracker",
         error,
     })?;
-    let mut opts = TuneOptions::default();
-    opts.max_evaluations = max_evaluations;
+    let opts = TuneOptions {
+        max_evaluations,
+        ..TuneOptions::default()
+    };
     legs.iter()
         .map(|leg| tune_run(leg, source, &opts).map(|t| t.file))
         .collect()

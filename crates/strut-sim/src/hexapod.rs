@@ -1089,10 +1089,10 @@ mod tests {
         for k in (0..truth.len()).step_by(97) {
             let pose = truth.pose(k).unwrap();
             let l = kin.leg_lengths(&pose).unwrap();
-            for i in 0..6 {
+            for (i, li) in l.iter().enumerate() {
                 let tl = run.geometry.home_length_m[i]
                     + run.legs[i].truth.as_ref().unwrap().position_m[k];
-                assert!((l[i] - tl).abs() < 1e-9, "FK of true legs");
+                assert!((li - tl).abs() < 1e-9, "FK of true legs");
             }
         }
         // At rest at home: f = −u·g (plus bias and noise, averaged).

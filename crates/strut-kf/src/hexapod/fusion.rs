@@ -296,20 +296,17 @@ impl<T: RealField + Copy> HexapodFusion<T> {
             }
         }
         let solved = self.kinematics.forward(&lengths, &self.pose, &self.fk);
-        let covariance = match solved {
-            Ok(sol) => {
-                self.pose = sol.pose;
-                if let Some(tw) = self.twist_of(&rates) {
-                    self.twist = tw;
-                }
-                self.kinematics
-                    .pose_covariance_diagonal(&self.pose, &var)
-                    .unwrap_or_else(|_| failed_covariance())
+        let covariance = if let Ok(sol) = solved {
+            self.pose = sol.pose;
+            if let Some(tw) = self.twist_of(&rates) {
+                self.twist = tw;
             }
-            Err(_) => {
-                fl |= pose_flags::FK_FAILED;
-                failed_covariance()
-            }
+            self.kinematics
+                .pose_covariance_diagonal(&self.pose, &var)
+                .unwrap_or_else(|_| failed_covariance())
+        } else {
+            fl |= pose_flags::FK_FAILED;
+            failed_covariance()
         };
         self.pose_t_ns = Some(t_ns);
         PoseEstimate {
@@ -327,7 +324,7 @@ impl<T: RealField + Copy> HexapodFusion<T> {
         let j = self.kinematics.jacobian(&self.pose).ok()?;
         let x = j.lu().solve(&Vector6::from_column_slice(rates))?;
         let out = [x[0], x[1], x[2], x[3], x[4], x[5]];
-        out.iter().all(|v| v.is_finite()).then_some(out)
+        out.iter().all(|v| T::is_finite(v)).then_some(out)
     }
 }
 

@@ -2,7 +2,8 @@
 //! and, for a simulation, the true pose. The twin (`strut-sim`) fills it, `strut-io` writes
 //! and reads it, and [`fuse_run`] fuses it with [`HexapodFusion`].
 
-use alloc::format;
+use core::fmt::Write as _;
+
 use alloc::string::{String, ToString};
 use alloc::vec::Vec;
 
@@ -67,7 +68,7 @@ fn join(v: &[f64]) -> String {
         if i > 0 {
             s.push(',');
         }
-        s.push_str(&format!("{x:?}"));
+        let _ = write!(s, "{x:?}");
     }
     s
 }
@@ -332,10 +333,11 @@ pub fn fuse_run(run: &HexapodRun, legs: &[LegSetup<f64>; 6]) -> Result<Vec<PoseE
         loop {
             let mut best: Option<(u64, usize)> = None;
             for (i, leg) in run.legs.iter().enumerate() {
-                if let Some(&t) = leg.encoder.t_ns.get(next_enc[i]) {
-                    if t <= t_a && best.is_none_or(|(tb, _)| t < tb) {
-                        best = Some((t, i));
-                    }
+                if let Some(&t) = leg.encoder.t_ns.get(next_enc[i])
+                    && t <= t_a
+                    && best.is_none_or(|(tb, _)| t < tb)
+                {
+                    best = Some((t, i));
                 }
             }
             let Some((_, i)) = best else { break };
@@ -552,6 +554,9 @@ pub struct ToolErrors {
 /// χ²₃ 95 % quantile.
 pub const CHI2_3_95: f64 = 7.814_727_903_251_178;
 
+/// A pose series to score: time (ns), pose, and its 6×6 covariance when it has one.
+pub type ScoredPose = (u64, Pose<f64>, Option<nalgebra::Matrix6<f64>>);
+
 /// One pose's tool-point error against the truth.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToolError {
@@ -572,7 +577,7 @@ pub struct ToolError {
 /// [`Error::NotFound`] without a truth.
 pub fn tool_error_series(
     run: &HexapodRun,
-    poses: &[(u64, Pose<f64>, Option<nalgebra::Matrix6<f64>>)],
+    poses: &[ScoredPose],
     skip_s: f64,
 ) -> Result<Vec<ToolError>> {
     let truth = run.truth.as_ref().ok_or(Error::NotFound {
@@ -614,7 +619,7 @@ pub fn tool_error_series(
 /// [`Error::NotFound`] without a truth or without a pose that overlaps it.
 pub fn tool_errors(
     run: &HexapodRun,
-    poses: &[(u64, Pose<f64>, Option<nalgebra::Matrix6<f64>>)],
+    poses: &[ScoredPose],
     skip_s: f64,
 ) -> Result<ToolErrors> {
     let series = tool_error_series(run, poses, skip_s)?;
