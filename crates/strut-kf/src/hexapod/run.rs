@@ -617,11 +617,7 @@ pub fn tool_error_series(
 ///
 /// # Errors
 /// [`Error::NotFound`] without a truth or without a pose that overlaps it.
-pub fn tool_errors(
-    run: &HexapodRun,
-    poses: &[ScoredPose],
-    skip_s: f64,
-) -> Result<ToolErrors> {
+pub fn tool_errors(run: &HexapodRun, poses: &[ScoredPose], skip_s: f64) -> Result<ToolErrors> {
     let series = tool_error_series(run, poses, skip_s)?;
     let n = series.len();
     if n == 0 {
