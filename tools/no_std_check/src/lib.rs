@@ -287,6 +287,34 @@ fn exercise_hexapod<T: RealField + Copy>(z: T) -> Result<T> {
         + tracked)
 }
 
+/// The hexapod's lockstep fusion: six leg filters, compensation, FK and pose covariance.
+fn exercise_hexapod_fusion<T: RealField + Copy>(z: T) -> Result<T> {
+    use strut_kf::hexapod::fusion::{HexapodFusion, LegSetup, axial_accelerations, tool_point};
+    let preset =
+        black_box(hexapod::preset("gough_stewart_6_6")).ok_or(strut_kf::Error::NotFound {
+            what: "hexapod preset",
+        })?;
+    let hex = Hexapod::<T>::from_preset(preset)?;
+    let home = preset.home_pose::<T>()?;
+    let lengths = hex.leg_lengths(&home)?;
+    let legs: [LegSetup<T>; 6] = core::array::from_fn(|i| LegSetup {
+        config: FusionConfig::paper(),
+        encoder_latency_ns: 0,
+        home_length_m: lengths[i],
+        sensor_offset_m: z,
+    });
+    let mut f = HexapodFusion::new(hex, &legs, home)?;
+    let g: [T; 6] = core::array::from_fn(|_| c(8.5));
+    let valid = [true; 6];
+    let _ = f.encoder(0, &[z; 6], &valid);
+    let _ = f.accel(1_000_000, &g, &valid);
+    let _ = f.encoder(2_000_000, &[z; 6], &valid);
+    let out = f.accel(2_000_000, &g, &valid).or_else(|| f.finish());
+    let a = axial_accelerations(&hex, &home, &[z; 6], &g, &[z; 6])?;
+    let (p, cov) = tool_point(&home, &nalgebra::Matrix6::identity(), &[z, z, c(0.1)]);
+    Ok(a[0] + p[2] + cov[(0, 0)] + out.map_or(z, |e| e.covariance[(0, 0)] + e.twist[0]))
+}
+
 /// Runs every generic path for `T`.
 fn exercise<T: RealField + Copy>(z: T) -> T {
     let z = black_box(z);
@@ -294,7 +322,8 @@ fn exercise<T: RealField + Copy>(z: T) -> T {
         val(exercise_filters(z))
             + val(exercise_fusion(z))
             + val(exercise_sensors(z))
-            + val(exercise_hexapod(z)),
+            + val(exercise_hexapod(z))
+            + val(exercise_hexapod_fusion(z)),
     )
 }
 
