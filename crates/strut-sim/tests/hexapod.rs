@@ -185,3 +185,31 @@ fn geometry_metadata_errors_are_clear() {
     bad[3].home_length_m = f64::NAN;
     assert!(HexapodFusion::new(kin, &bad, g.home_pose().unwrap()).is_err());
 }
+
+/// Legs whose accelerometers are not on one clock (a leg shorter than the others) are refused
+/// by the lockstep fusion and by the calibration's compensation, without a panic.
+#[test]
+fn legs_on_different_clocks_are_refused() {
+    let mut run = simulate_hexapod(&short_config(), 8).unwrap();
+    let a = &mut run.legs[5].accel;
+    let n = a.len() - 10;
+    a.t_ns.truncate(n);
+    a.accel_mps2.truncate(n);
+    a.valid.truncate(n);
+    if let Some(tc) = a.temperature_c.as_mut() {
+        tc.truncate(n);
+    }
+    let t = run.legs[5].truth.as_mut().unwrap();
+    t.t_ns.truncate(n);
+    t.position_m.truncate(n);
+    t.velocity_mps.truncate(n);
+    t.accel_mps2.truncate(n);
+    let expected = Err(Error::InvalidParameter {
+        what: "the six legs' accelerometer stamps must be the same (one DAQ clock)",
+    });
+    assert_eq!(fuse_run(&run, &setups(&run)).map(|_| ()), expected);
+    assert_eq!(
+        strut_kf::hexapod::run::tracker_compensated_legs(&run).map(|_| ()),
+        expected
+    );
+}

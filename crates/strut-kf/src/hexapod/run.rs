@@ -389,7 +389,7 @@ pub fn interpolate_pose(stream: &PoseStream, t_ns: u64, max_gap_ns: u64) -> Opti
         return Some(p0);
     }
     let t1 = *stream.t_ns.get(k)?;
-    if t1 - t0 > max_gap_ns {
+    if t1.checked_sub(t0)? > max_gap_ns {
         return None;
     }
     let p1 = stream.pose(k)?;
@@ -425,6 +425,15 @@ pub fn tracker_compensated_legs(run: &HexapodRun) -> Result<Vec<Run>> {
     let tracker = run.tracker.as_ref().ok_or(Error::NotFound {
         what: "the run's 6-DoF tracker (calibration needs it)",
     })?;
+    if run
+        .legs
+        .iter()
+        .any(|l| l.accel.t_ns != run.legs[0].accel.t_ns)
+    {
+        return Err(Error::InvalidParameter {
+            what: "the six legs' accelerometer stamps must be the same (one DAQ clock)",
+        });
+    }
     let kin = run.geometry.kinematics()?;
     let offsets = run.geometry.sensor_offset_m;
     let mut legs = run.legs.clone();
@@ -441,11 +450,6 @@ pub fn tracker_compensated_legs(run: &HexapodRun) -> Result<Vec<Run>> {
             _ => None,
         };
         for (i, leg) in legs.iter_mut().enumerate() {
-            if leg.accel.t_ns.get(k) != Some(&t) {
-                return Err(Error::InvalidParameter {
-                    what: "the six legs' accelerometer stamps must be the same (one DAQ clock)",
-                });
-            }
             match a {
                 Some(a) => leg.accel.accel_mps2[k] = a[i],
                 None => leg.accel.valid[k] = false,
