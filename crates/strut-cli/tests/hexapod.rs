@@ -100,12 +100,15 @@ fn bad_hexapod_input_is_refused_clearly() {
     let strut_run = d.join("strut.mcap");
     let o = strut(&["simulate", "--preset", "ideal", "-o", s(&strut_run)]);
     assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(!is_hexapod_file(&strut_run).unwrap());
+    assert!(is_hexapod_file(d.join("missing.mcap")).is_err());
     // A strut file has no geometry: the hexapod reader names the missing key.
     let o = strut(&["hexapod-calibrate", s(&strut_run), "-o", s(&d.join("legs"))]);
     fails(&o, 1, &["hexapod.", "not found"]);
     let hex = d.join("hex.mcap");
     let o = strut(&["simulate", "--preset", "hexapod-gough", "-o", s(&hex)]);
     assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(is_hexapod_file(&hex).unwrap());
     // A hexapod file needs a folder of leg configurations.
     let o = strut(&["fuse", s(&hex), "-o", s(&d.join("out.mcap"))]);
     fails(&o, 2, &["hexapod file", "leg1.json"]);

@@ -367,29 +367,86 @@ pub fn write_hexapod(
     w.finish()
 }
 
-/// Whether a run file is a hexapod's (its metadata holds the geometry's base joints).
+/// Bytes at the start of a file that [`is_hexapod_file`] reads, at most.
+const SNIFF_BYTES: u64 = 1 << 20;
+
+fn u32_at(b: &[u8], at: usize) -> Option<usize> {
+    let s = b.get(at..at + 4)?;
+    Some(u32::from_le_bytes([s[0], s[1], s[2], s[3]]) as usize)
+}
+
+/// Whether the `strut_kf.run` metadata record at the start of `bytes` (an MCAP file's first
+/// bytes) holds `key`. Records are walked from the header (chunks skipped whole: the writer puts
+/// its metadata before any message, after at most a chunk of schemas and channels); a
+/// top-level message or the end of the data section ends the search.
+fn run_metadata_has(bytes: &[u8], key: &str) -> bool {
+    const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+    const OP_METADATA: u8 = 0x0C;
+    const OP_MESSAGE: u8 = 0x05;
+    const OP_DATA_END: u8 = 0x0F;
+    if !bytes.starts_with(MAGIC) {
+        return false;
+    }
+    let mut at = MAGIC.len();
+    while let (Some(&op), Some(len)) = (bytes.get(at), bytes.get(at + 1..at + 9)) {
+        let len = u64::from_le_bytes([
+            len[0], len[1], len[2], len[3], len[4], len[5], len[6], len[7],
+        ]);
+        let body = at + 9;
+        let Some(end) = usize::try_from(len).ok().and_then(|l| body.checked_add(l)) else {
+            return false;
+        };
+        match op {
+            OP_MESSAGE | OP_DATA_END => return false,
+            OP_METADATA => {
+                let Some(rec) = bytes.get(body..end) else {
+                    return false;
+                };
+                let Some(n) = u32_at(rec, 0) else {
+                    return false;
+                };
+                if rec.get(4..4 + n) == Some(crate::schema::RUN_METADATA.as_bytes()) {
+                    // Map: byte length, then length-prefixed key and value strings.
+                    let mut p = 4 + n + 4;
+                    while let Some(kl) = u32_at(rec, p) {
+                        let k = rec.get(p + 4..p + 4 + kl);
+                        let Some(vl) = u32_at(rec, p + 4 + kl) else {
+                            return false;
+                        };
+                        if k == Some(key.as_bytes()) {
+                            return true;
+                        }
+                        p += 8 + kl + vl;
+                    }
+                    return false;
+                }
+            }
+            _ => {}
+        }
+        at = end;
+    }
+    false
+}
+
+/// Whether a run file is a hexapod's: its `strut_kf.run` metadata holds the geometry's base
+/// joints. Reads at most the first MiB of the file.
 ///
 /// # Errors
-/// The reader's.
+/// [`IoError::Open`] when the file cannot be read.
 pub fn is_hexapod_file(path: impl AsRef<Path>) -> Result<bool, IoError> {
+    use std::io::Read as _;
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| IoError::Open {
+    let open = |source| IoError::Open {
         path: path.to_path_buf(),
         source,
-    })?;
-    let Ok(reader) = mcap::read::LinearReader::new(&bytes) else {
-        return Ok(false);
     };
-    for rec in reader {
-        match rec {
-            Ok(mcap::records::Record::Metadata(m)) if m.name == crate::schema::RUN_METADATA => {
-                return Ok(m.metadata.contains_key(keys::BASE_M));
-            }
-            Ok(mcap::records::Record::Message { .. }) | Err(_) => return Ok(false),
-            Ok(_) => {}
-        }
-    }
-    Ok(false)
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .map_err(open)?
+        .take(SNIFF_BYTES)
+        .read_to_end(&mut bytes)
+        .map_err(open)?;
+    Ok(run_metadata_has(&bytes, keys::BASE_M))
 }
 
 /// Decodes a `foxglove.PoseInFrame` message.
