@@ -4,6 +4,7 @@
 #![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{Matrix3, Vector3};
@@ -13,16 +14,41 @@ struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+std::thread_local! {
+    /// Whether this thread's allocations count: only the test's own thread, while it steps.
+    /// A process-wide count also saw the test harness's (its "has been running for over 60
+    /// seconds" notice on a loaded machine: 4 allocations, a failure in 1 of 4 runs there).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.try_with(Cell::get).unwrap_or(false) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+/// Counts this thread's allocations from now on.
+fn start_counting() -> usize {
+    COUNTING.with(|c| c.set(true));
+    ALLOCS.load(Ordering::SeqCst)
+}
+
+/// Stops counting; the allocations counted since `start_counting`'s value.
+fn stop_counting(before: usize) -> usize {
+    COUNTING.with(|c| c.set(false));
+    ALLOCS.load(Ordering::SeqCst) - before
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -44,7 +70,15 @@ fn bank_steps_do_not_allocate() {
     let rs = [9e-12; 6];
     let zr = vec![1e-6; 6 * 20];
     let mut out = vec![0.0; 6 * 20 * 3];
-    let before = ALLOCS.load(Ordering::SeqCst);
+    // The counter sees an allocation on this thread (else the zero below proves nothing).
+    let probe = start_counting();
+    std::hint::black_box(Vec::<u8>::with_capacity(8));
+    assert_eq!(
+        stop_counting(probe),
+        1,
+        "the counting allocator missed an allocation"
+    );
+    let before = start_counting();
     for k in 0..10_000u32 {
         for (i, z) in zs.iter_mut().enumerate() {
             *z = if (k as usize + i).is_multiple_of(9) {
@@ -64,7 +98,7 @@ fn bank_steps_do_not_allocate() {
             bank.run(&f, &q, 0, &zr, &rs, &mut out).unwrap();
         }
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let allocated = stop_counting(before);
     assert!(bank.all_finite());
-    assert_eq!(after - before, 0, "the bank allocated on a per-step path");
+    assert_eq!(allocated, 0, "the bank allocated on a per-step path");
 }

@@ -3,6 +3,7 @@
 #![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{Matrix1, Matrix1x3, Matrix2, Matrix2x3, Matrix3, Vector1, Vector2, Vector3};
@@ -16,16 +17,41 @@ struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+std::thread_local! {
+    /// Whether this thread's allocations count: only the test's own thread, while it steps.
+    /// A process-wide count also saw the test harness's (its "has been running for over 60
+    /// seconds" notice on a loaded machine: 4 allocations, a failure in 1 of 4 runs there).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.try_with(Cell::get).unwrap_or(false) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+/// Counts this thread's allocations from now on.
+fn start_counting() -> usize {
+    COUNTING.with(|c| c.set(true));
+    ALLOCS.load(Ordering::SeqCst)
+}
+
+/// Stops counting; the allocations counted since `start_counting`'s value.
+fn stop_counting(before: usize) -> usize {
+    COUNTING.with(|c| c.set(false));
+    ALLOCS.load(Ordering::SeqCst) - before
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -52,7 +78,15 @@ fn hot_paths_do_not_allocate() {
     let mut kf3 = kf.clone();
     let zs = [Vector1::new(1e-6); 16];
     let mut xs = [Vector3::zeros(); 16];
-    let before = ALLOCS.load(Ordering::SeqCst);
+    // The counter sees an allocation on this thread (else the zero below proves nothing).
+    let probe = start_counting();
+    std::hint::black_box(Vec::<u8>::with_capacity(8));
+    assert_eq!(
+        stop_counting(probe),
+        1,
+        "the counting allocator missed an allocation"
+    );
+    let before = start_counting();
     let mut acc = 0.0;
     for k in 0..1000 {
         let z = 1e-6 * f64::from(k);
@@ -83,7 +117,7 @@ fn hot_paths_do_not_allocate() {
         ss.filter_into(&zs, &mut xs).unwrap();
         acc += xs[15][0];
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let allocated = stop_counting(before);
     assert!(acc.is_finite());
-    assert_eq!(after - before, 0, "allocations in the hot paths");
+    assert_eq!(allocated, 0, "allocations in the hot paths");
 }
