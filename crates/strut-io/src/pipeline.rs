@@ -661,7 +661,7 @@ pub fn fuse_input_with_progress(
     p.output(last)?;
     p.flush_refs();
     rep.truncated = ev.truncated();
-    rep.counters = *p.driver.filter().counters();
+    rep.counters = p.driver.counters();
     rep.mean_nis = p.driver.mean_nis();
     rep.log_likelihood = p.driver.log_likelihood();
     if rep.reference > 0 {

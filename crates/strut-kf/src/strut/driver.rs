@@ -21,7 +21,9 @@
 use nalgebra::RealField;
 
 use crate::error::{Error, Result};
-use crate::strut::fusion::{Estimate, FixOutcome, FusionConfig, StrutFusion, flags};
+use crate::strut::fusion::{
+    Estimate, FixOutcome, FusionConfig, FusionCounters, StrutFusion, flags,
+};
 
 /// What the driver produces for one accelerometer sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,6 +58,8 @@ pub struct RunDriver<T: RealField + Copy> {
     fix_since: Option<FixOutcome<T>>,
     last_accel_ns: Option<u64>,
     last_encoder_ns: Option<u64>,
+    /// Events dropped here because their time went backwards on their stream.
+    dropped_out_of_order: u64,
     log_likelihood: f64,
     nis_sum: f64,
     innovations: u64,
@@ -73,6 +77,7 @@ impl<T: RealField + Copy> RunDriver<T> {
             fix_since: None,
             last_accel_ns: None,
             last_encoder_ns: None,
+            dropped_out_of_order: 0,
             log_likelihood: 0.0,
             nis_sum: 0.0,
             innovations: 0,
@@ -90,6 +95,16 @@ impl<T: RealField + Copy> RunDriver<T> {
     /// The filter.
     pub fn filter(&self) -> &StrutFusion<T> {
         &self.filter
+    }
+
+    /// The filter's counters, with the events this driver dropped because their time went
+    /// backwards on their stream counted in [`FusionCounters::out_of_order`] (the filter never
+    /// saw them): what a run's report counts. [`Self::filter`]`.counters()` alone missed them,
+    /// so a run with backwards samples reported none while flagging them.
+    pub fn counters(&self) -> FusionCounters {
+        let mut c = *self.filter.counters();
+        c.out_of_order += self.dropped_out_of_order;
+        c
     }
 
     /// Sum of the log-likelihoods of the accepted fixes' innovations.
@@ -125,6 +140,7 @@ impl<T: RealField + Copy> RunDriver<T> {
     ) -> Option<Output<T>> {
         if self.last_accel_ns.is_some_and(|t| t_ns < t) {
             self.flags_since |= flags::OUT_OF_ORDER;
+            self.dropped_out_of_order += 1;
             return None;
         }
         self.last_accel_ns = Some(t_ns);
@@ -168,6 +184,7 @@ impl<T: RealField + Copy> RunDriver<T> {
         let t_ns = t_ns.saturating_sub(self.latency_ns);
         if self.last_encoder_ns.is_some_and(|t| t_ns < t) {
             self.mark(flags::OUT_OF_ORDER);
+            self.dropped_out_of_order += 1;
             return None;
         }
         self.last_encoder_ns = Some(t_ns);
@@ -276,6 +293,9 @@ mod tests {
         // The invalid fix between samples 5 and 6 and the backwards sample flag sample 6.
         assert!(o[6].estimate.flags & flags::ENCODER_INVALID != 0);
         assert!(o[6].estimate.flags & flags::OUT_OF_ORDER != 0);
+        // ... and the backwards sample is counted, though the filter never saw it.
+        assert_eq!(d.filter().counters().out_of_order, 0);
+        assert_eq!(d.counters().out_of_order, 1);
         assert!(o[0].estimate.flags & flags::UNINITIALISED == 0);
         assert!((o[9].estimate.position_m - 0.1).abs() < 1e-9);
     }

@@ -180,7 +180,7 @@ pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Resul
         }
     }
     collect(d.finish(), rec.0.len());
-    let counters = *d.filter().counters();
+    let counters = d.counters();
     let smoothed = if opts.smooth && !rec.0.is_empty() {
         Some(smooth(cfg, &rec.0, &node_of, &estimates)?)
     } else {
