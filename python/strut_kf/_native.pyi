@@ -1597,9 +1597,9 @@ def read_run(
     reference_scale: Optional[float] = None,
     stamp: Optional[str] = None,
     strict: bool = False,
-) -> Run:
+) -> Union[Run, HexapodRun]:
     """Reads one strut's run from an MCAP run file (``strut_io::read_run``,
-    ``docs/mcap-schema.md``).
+    ``docs/mcap-schema.md``), or a hexapod file's whole run.
 
     Arguments:
         path: the file.
@@ -1621,13 +1621,126 @@ def read_run(
         The run: timestamps, validity, counts and the values of valid samples bit for bit as
         written; an invalid sample's NaN value comes back as 0.0. A bag's run records the
         mapping in its metadata (``ros2.*``); its dropped or invalid samples are said in a
-        ``UserWarning``.
+        ``UserWarning``. A hexapod file (``strut simulate --preset hexapod-…``) read without
+        ``strut`` gives a :class:`HexapodRun` (six legs, geometry, tracker, truth);
+        ``strut="leg1"`` … ``"leg6"`` reads one leg as a :class:`Run`.
 
     Raises:
         RunFileError: the file is missing, empty, not MCAP, truncated, holds a malformed
             message or no such strut (the message lists the struts there are); a bag topic of
-            the wrong type, a topic or joint the bag lacks.
+            the wrong type, a topic or joint the bag lacks; a hexapod file without a leg or
+            its geometry.
         InvalidParameterError: a ROS 2 mapping that is incomplete or wrong.
+    """
+
+def read_hexapod_run(path: _PathLike) -> HexapodRun:
+    """Reads a hexapod file (``strut_io::hexapod::read_hexapod``; :func:`read_run` of a
+    hexapod file does the same).
+
+    Arguments:
+        path: the MCAP file (``strut simulate --preset hexapod-…``, ``strut fuse`` of one).
+
+    Returns:
+        The :class:`HexapodRun`.
+
+    Raises:
+        RunFileError: missing, not MCAP, without a leg ``leg1`` … ``leg6`` or without the
+            geometry in its metadata (the message names the missing key), a pose message that
+            cannot be decoded.
+    """
+
+@final
+class HexapodRun:
+    """A hexapod machine's recorded (or simulated) run (``strut_kf::hexapod::run::HexapodRun``):
+    its six legs (each a strut :class:`Run`), the geometry, the 6-DoF tracker and the true
+    pose when present. SI units; timestamps int64 ns on the run clock; quaternions
+    ``[x, y, z, w]`` (platform to base frame). Made by :func:`read_run` or
+    :func:`read_hexapod_run` of a hexapod file; :func:`fuse_hexapod` fuses it,
+    :func:`calibrate_hexapod` calibrates its legs. Every property returns a new copy."""
+
+    @property
+    def legs(self) -> list[Run]:
+        """The six legs ``leg1`` … ``leg6`` in leg order, each a strut :class:`Run` (its
+        encoder reads the leg's extension from its home length, m)."""
+    @property
+    def geometry(self) -> dict[str, Any]:
+        """The geometry (the file's metadata): ``name``, ``base_m`` ``(6, 3)`` base joints
+        (base frame, m), ``platform_m`` ``(6, 3)`` platform joints (platform frame, m),
+        ``home_position_m`` ``(3,)``, ``home_quat_xyzw`` ``(4,)``, ``home_length_m`` ``(6,)``,
+        ``sensor_offset_m`` ``(6,)`` (each accelerometer's distance from its platform joint
+        along the leg, m) and ``tool_offset_m`` ``(3,)`` (the tool point, platform frame, m)."""
+    @property
+    def kinematics(self) -> Hexapod:
+        """The geometry's kinematics, a :class:`Hexapod`.
+
+        Raises:
+            InvalidParameterError, ArchitecturallySingularError: joints that make no hexapod.
+        """
+    @property
+    def tracker(self) -> Optional[dict[str, NDArray[Any]]]:
+        """The 6-DoF tracker's poses, or None: ``t_ns`` (int64), ``position_m`` ``(n, 3)``
+        (platform origin, base frame, m), ``quat_xyzw`` ``(n, 4)``, ``valid`` (bool)."""
+    @property
+    def truth(self) -> Optional[dict[str, NDArray[Any]]]:
+        """The true platform pose (simulated runs), or None: as :attr:`tracker`."""
+    @property
+    def metadata(self) -> dict[str, str]:
+        """The file's metadata other than the geometry."""
+
+def fuse_hexapod(run: Union[HexapodRun, _PathLike], config: Union[_PathLike, Sequence[Union[dict[str, Any], _PathLike]]]) -> dict[str, Any]:
+    """Fuses a hexapod run: six leg filters in lockstep, forward kinematics every step
+    (``strut_io::hexapod::fuse_hexapod``, what ``strut fuse HEX.mcap --config DIR`` runs).
+
+    Arguments:
+        run: a :class:`HexapodRun`, or a hexapod file's path.
+        config: a folder holding ``leg1.json`` … ``leg6.json`` (``strut hexapod-calibrate
+            RUN -o DIR``), or a sequence of six leg configurations in leg order, each a dict
+            of the configuration file's keys (:func:`calibrate_hexapod`'s) or a file's path.
+
+    Returns:
+        A dict of NumPy arrays, one row a pose: ``t_ns`` (int64, ns), ``position_m``
+        ``(n, 3)`` (platform origin, base frame, m), ``quat_xyzw`` ``(n, 4)``, ``twist``
+        ``(n, 6)`` (``[v m/s, ω rad/s]``, base frame), ``covariance`` ``(n, 6, 6)`` (of
+        ``[t m, δθ rad]``, base frame), ``position_sigma_m`` ``(n, 3)`` (square roots of its
+        position diagonal, m), ``flags`` (uint16, bits of ``flag_names``: ``leg_degraded``,
+        ``leg_missing``, ``fk_failed``), ``flag_names``; ``legs``: each leg's estimate, a
+        dict of ``(n, 6)`` arrays ``position_m`` (extension from home, m), ``velocity_mps``,
+        ``sigma_position_m`` (m), ``flags`` (uint16, the strut ``FLAG_*`` bits); ``report``:
+        what ``strut fuse --json`` prints (``poses``, ``flagged`` per flag name, ``fused`` and
+        ``encoder_only`` tool-point errors against the truth after the first 0.5 s: dicts of
+        ``poses``, ``position_rms_m``, ``orientation_rms_rad``, ``within_chi2_95``, or None
+        without a truth); ``tool_error``, ``encoder_only_tool_error``: the tool-point error of
+        each fused pose and of FK of the encoders alone against the truth (dicts of ``t_ns``,
+        ``position_m`` ``(n, 3)`` m, ``rotation_rad`` ``(n, 3)`` rad, ``mahalanobis2`` (NaN
+        without a covariance)), or None without a truth.
+
+    Raises:
+        TypeError: ``run`` is a strut's :class:`Run`, or ``config`` of another type.
+        InvalidParameterError: not six configurations, a folder that is not one, an invalid
+            configuration.
+        RunFileError: a path that is not a hexapod file (the message says which key it
+            lacks), a missing or broken ``legN.json``.
+    """
+
+def calibrate_hexapod(run: Union[HexapodRun, _PathLike], max_evaluations: int = 120) -> list[dict[str, Any]]:
+    """Calibrates each leg of a hexapod calibration run against its tracker-derived reference
+    (``strut_io::hexapod::calibrate_hexapod``, what ``strut hexapod-calibrate RUN -o DIR``
+    runs).
+
+    Arguments:
+        run: a :class:`HexapodRun` with a tracker, or a hexapod file's path.
+        max_evaluations: most filter passes of each leg's search (``--max-evaluations``).
+
+    Returns:
+        Six configuration dicts (the file's keys), leg 1 first: :func:`fuse_hexapod` takes
+        the list; ``save_config(configs[i], DIR / f"leg{i + 1}.json")`` writes the folder
+        ``strut fuse --config DIR`` reads.
+
+    Raises:
+        TypeError: ``run`` is a strut's :class:`Run`.
+        NotFoundError: the run has no tracker.
+        RunFileError: a path that is not a hexapod file.
+        NoConvergenceError, TooShortError, InvalidParameterError: a leg that cannot be tuned.
     """
 
 def write_run(

@@ -14,6 +14,8 @@ needed. matplotlib is imported only when a function is called; without it the ca
   noise-term lines.
 - :func:`error_histograms`: histograms of the position and velocity errors of two methods
   (forward against smoothed, or against the paper's filter), clipped to the bulk.
+- :func:`pose_error`: a hexapod's tool-point position (µm) and orientation (µrad) error
+  against the true pose over time, FK of the fused legs against FK of the encoders alone.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 
 from strut_kf._native import (
     FuseResult,
+    HexapodRun,
     Run,
     allan_analysis,
     fuse,
@@ -39,7 +42,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["allan", "error_histograms", "fig6", "fig7"]
+__all__ = ["allan", "error_histograms", "fig6", "fig7", "pose_error"]
 
 _PathLike = Union[str, "os.PathLike[str]"]
 # A fuse() result, or a dict of its columns (what fuse returned before FuseResult).
@@ -340,4 +343,57 @@ def error_histograms(
                               * 1e3, c) for m, e, p, c in methods], bins, bulk, "mm/s")
     ax_v.set_xlabel("velocity error against the truth (mm/s)")
     fig.suptitle(f"Error histograms: {methods[0][0]} against {methods[1][0]}")
+    return _save(fig, path)
+
+
+def pose_error(
+    result: Mapping[str, Any],
+    run: HexapodRun,
+    *,
+    ax: Union[Axes, Sequence[Axes], None] = None,
+    path: Optional[_PathLike] = None,
+) -> Figure:
+    """A hexapod's tool-point error against the true pose over time: the position error's
+    norm (µm) and the orientation error's norm (µrad), FK of the fused legs against FK of the
+    encoders alone (what ``strut demo --hexapod`` plots).
+
+    ``result`` is :func:`strut_kf.fuse_hexapod` of ``run``; its ``tool_error`` and
+    ``encoder_only_tool_error`` series are the core's (``strut_kf::hexapod::run::
+    tool_error_series``), computed against the run's truth. ``ax``: one Axes (the position
+    panel only) or two (position, orientation).
+
+    Raises:
+        ValueError: the run has no true pose (a recorded run: no truth to compare with), or
+            ``result`` is not a :func:`strut_kf.fuse_hexapod` result.
+    """
+    if "tool_error" not in result or "encoder_only_tool_error" not in result:
+        raise ValueError("pose_error takes the dict of strut_kf.fuse_hexapod(run, config)")
+    fused, enc = result["tool_error"], result["encoder_only_tool_error"]
+    if run.truth is None or fused is None or enc is None:
+        raise ValueError(
+            "pose_error compares with the true pose: this run has none (a recorded run); "
+            "its tracker is what calibrate_hexapod calibrates against"
+        )
+    legs = run.legs
+    t0 = int(legs[0].encoder_t_ns[0]) if legs[0].encoder_t_ns.size else 0
+    fig, axes = _axes(ax, 2, sharex=True, figsize=(8.0, 6.0))
+    series = [("FK of the encoders alone", enc, _STYLES[1]), ("FK of the fused legs", fused,
+                                                               _STYLES[0])]
+    for name, s, style in series:
+        t = _t_s(s["t_ns"], t0)
+        pos_um = np.linalg.norm(np.asarray(s["position_m"]), axis=1) * 1e6
+        axes[0].plot(t, pos_um, label=name, **style)
+        if len(axes) > 1:
+            rot_urad = np.linalg.norm(np.asarray(s["rotation_rad"]), axis=1) * 1e6
+            axes[1].plot(t, rot_urad, label=name, **style)
+    name = run.geometry.get("name", "hexapod")
+    axes[0].set_ylabel("tool-point position error (µm)")
+    axes[0].set_title(f"{name}: tool-point error against the true pose")
+    axes[0].legend(loc="best", fontsize="small")
+    if len(axes) > 1:
+        axes[1].set_ylabel("orientation error (µrad)")
+        axes[1].set_xlabel("time (s)")
+        axes[1].legend(loc="best", fontsize="small")
+    else:
+        axes[0].set_xlabel("time (s)")
     return _save(fig, path)

@@ -12,7 +12,7 @@ use strut_eval::Summary;
 use strut_eval::hexapod::{HexapodTable, SKIP_S, configs_of, fuse};
 use strut_io::hexapod::{
     HexapodWriteOptions, calibrate_hexapod, fuse_hexapod_file, hexapod_report, read_hexapod,
-    read_leg_configs, write_hexapod, write_leg_configs,
+    read_leg_configs, report_latency_s, write_hexapod, write_leg_configs,
 };
 use strut_io::pipeline::writer_options;
 use strut_kf::hexapod::fusion::pose_flags;
@@ -149,7 +149,7 @@ pub fn fuse_file(a: &FuseArgs, input: &Path) -> CmdResult {
     };
     let est = fuse_hexapod_file(input, &configs, &a.output, &opts)?;
     let run = read_hexapod(input)?;
-    let latency = configs[0].encoder_latency_s.unwrap_or(0.0);
+    let latency = report_latency_s(&configs);
     let r = hexapod_report(&run, &est, latency);
     if a.json {
         let tool = |e: &Option<ToolErrors>| {

@@ -692,6 +692,16 @@ pub fn hexapod_report(
     }
 }
 
+/// The encoder latency that [`hexapod_report`] gives FK of the encoders alone for a fuse with
+/// `configs`: leg 1's configured latency, else 0 (what `strut fuse` and `strut_kf.fuse_hexapod`
+/// report).
+pub fn report_latency_s(configs: &[ConfigFile]) -> f64 {
+    configs
+        .first()
+        .and_then(|c| c.encoder_latency_s)
+        .unwrap_or(0.0)
+}
+
 /// The file name of leg `i` (1–6)'s configuration in a hexapod configuration folder.
 pub fn leg_config_name(i: usize) -> String {
     format!("leg{i}.json")

@@ -82,6 +82,16 @@ pub struct Hexapod {
     preset: Option<&'static Preset>,
 }
 
+impl Hexapod {
+    /// The class around a core kinematics object (a run's geometry).
+    pub(crate) fn from_core(inner: hexapod::Hexapod<f64>) -> Self {
+        Self {
+            inner,
+            preset: None,
+        }
+    }
+}
+
 #[pymethods]
 impl Hexapod {
     #[new]

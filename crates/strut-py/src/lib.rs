@@ -17,6 +17,7 @@ mod eval;
 mod fleet;
 mod fusion;
 mod hexapod;
+mod hexapod_run;
 mod kalman;
 mod models;
 mod pool;
@@ -47,6 +48,8 @@ mod _native {
     use crate::fusion::{Estimate, FixOutcome, StrutFusion, evaluate, fuse, reference_errors};
     #[pymodule_export]
     use crate::hexapod::Hexapod;
+    #[pymodule_export]
+    use crate::hexapod_run::{HexapodRun, calibrate_hexapod, fuse_hexapod, read_hexapod_run};
     #[pymodule_export]
     use crate::kalman::{
         Innovation, KalmanFilter, batch_filter, batch_filter_ll, batch_filter_many, rts_smooth,

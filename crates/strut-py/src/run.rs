@@ -524,11 +524,13 @@ pub fn presets() -> Vec<&'static str> {
 ///
 /// Returns:
 ///     Run (a bag's: its metadata records the mapping under `ros2.*`; dropped or invalid
-///     samples are said in a `UserWarning`).
+///     samples are said in a `UserWarning`); for a hexapod file (`strut simulate --preset
+///     hexapod-…`) read without `strut`, a HexapodRun of its six legs, geometry, tracker and
+///     truth (`strut="leg1"` … `"leg6"` reads one leg as a Run).
 ///
 /// Raises:
 ///     RunFileError: missing, not MCAP, truncated (unless `allow_truncated`), a bad message,
-///     no such strut; a bag topic of the wrong type, a topic or joint the bag lacks.
+///     no such strut, a hexapod file without a leg or its geometry; a bag topic of the wrong type, a topic or joint the bag lacks.
 ///     InvalidParameterError: a mapping that is incomplete or wrong.
 #[pyfunction]
 #[pyo3(signature = (path, strut = "strut", *, allow_truncated = false, ros2_map = None, accel_topic = None,
@@ -554,7 +556,15 @@ pub fn read_run(
     reference_scale: Option<f64>,
     stamp: Option<String>,
     strict: bool,
-) -> PyResult<Run> {
+) -> PyResult<RunOrHexapod> {
+    // A hexapod file holds six struts (`leg1` … `leg6`): without a strut named, it is read
+    // whole, as `read_hexapod_run` does (strut-io's detection, as `strut fuse` uses).
+    if strut == "strut"
+        && ros2_map.is_none()
+        && strut_io::hexapod::is_hexapod_file(&path).unwrap_or(false)
+    {
+        return crate::hexapod_run::read_hexapod_run(py, path).map(RunOrHexapod::Hexapod);
+    }
     let opts = if allow_truncated {
         strut_io::ReadOptions::allow_truncated()
     } else {
@@ -591,7 +601,16 @@ pub fn read_run(
             )],
         )?;
     }
-    Ok(Run { inner, sim: None })
+    Ok(RunOrHexapod::Run(Run { inner, sim: None }))
+}
+
+/// What `read_run` returns: one strut's run, or a hexapod file's whole run.
+#[derive(IntoPyObject)]
+pub enum RunOrHexapod {
+    /// A strut run file (or a named strut of any file).
+    Run(Run),
+    /// A hexapod file read without a strut named.
+    Hexapod(crate::hexapod_run::HexapodRun),
 }
 
 /// The estimates dict of `fuse` as MCAP estimate samples.
