@@ -54,6 +54,10 @@ __all__ = [
     "tune",
     "calibrate",
     "twin_best",
+    "HexapodRun",
+    "calibrate_hexapod",
+    "fuse_hexapod",
+    "read_hexapod_run",
     "AccelErrorModel",
     "Adc",
     "ArchitecturallySingularError",
@@ -1687,7 +1691,10 @@ class HexapodRun:
     def metadata(self) -> dict[str, str]:
         """The file's metadata other than the geometry."""
 
-def fuse_hexapod(run: Union[HexapodRun, _PathLike], config: Union[_PathLike, Sequence[Union[dict[str, Any], _PathLike]]]) -> dict[str, Any]:
+def fuse_hexapod(
+    run: Union[HexapodRun, _PathLike],
+    config: Union[_PathLike, Sequence[Union[dict[str, Any], _PathLike]]],
+) -> dict[str, Any]:
     """Fuses a hexapod run: six leg filters in lockstep, forward kinematics every step
     (``strut_io::hexapod::fuse_hexapod``, what ``strut fuse HEX.mcap --config DIR`` runs).
 
@@ -1722,7 +1729,9 @@ def fuse_hexapod(run: Union[HexapodRun, _PathLike], config: Union[_PathLike, Seq
             lacks), a missing or broken ``legN.json``.
     """
 
-def calibrate_hexapod(run: Union[HexapodRun, _PathLike], max_evaluations: int = 120) -> list[dict[str, Any]]:
+def calibrate_hexapod(
+    run: Union[HexapodRun, _PathLike], max_evaluations: int = 120
+) -> list[dict[str, Any]]:
     """Calibrates each leg of a hexapod calibration run against its tracker-derived reference
     (``strut_io::hexapod::calibrate_hexapod``, what ``strut hexapod-calibrate RUN -o DIR``
     runs).

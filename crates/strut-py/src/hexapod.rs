@@ -84,9 +84,9 @@ pub struct Hexapod {
 
 impl Hexapod {
     /// The class around a core kinematics object (a run's geometry).
-    pub(crate) fn from_core(inner: hexapod::Hexapod<f64>) -> Self {
+    pub(crate) fn from_core(inner: &hexapod::Hexapod<f64>) -> Self {
         Self {
-            inner,
+            inner: *inner,
             preset: None,
         }
     }

@@ -96,7 +96,7 @@ impl HexapodRun {
     #[getter]
     fn kinematics(&self) -> PyResult<Hexapod> {
         Ok(Hexapod::from_core(
-            self.inner.geometry.kinematics().map_err(PyStrutErr)?,
+            &self.inner.geometry.kinematics().map_err(PyStrutErr)?,
         ))
     }
     /// The 6-DoF tracker's poses (`/hexapod/tracker`), or None: a dict of `t_ns` (int64),
@@ -261,14 +261,14 @@ fn tool_errors_dict<'py>(py: Python<'py>, e: Option<&ToolErrors>) -> PyResult<Bo
 }
 
 /// What `fuse_hexapod` computes without the GIL.
-struct Fused {
+struct FuseOutput {
     est: Vec<PoseEstimate<f64>>,
     report: hio::HexapodReport,
     fused_errors: Option<Vec<ToolError>>,
     encoder_errors: Option<Vec<ToolError>>,
 }
 
-fn fuse_core(run: &CoreRun, configs: &[ConfigFile]) -> PyResult<Fused> {
+fn fuse_core(run: &CoreRun, configs: &[ConfigFile]) -> PyResult<FuseOutput> {
     let est = hio::fuse_hexapod(run, configs).map_err(PyStrutErr)?;
     let latency = hio::report_latency_s(configs);
     let report = hio::hexapod_report(run, &est, latency);
@@ -289,7 +289,7 @@ fn fuse_core(run: &CoreRun, configs: &[ConfigFile]) -> PyResult<Fused> {
     } else {
         (None, None)
     };
-    Ok(Fused {
+    Ok(FuseOutput {
         est,
         report,
         fused_errors,

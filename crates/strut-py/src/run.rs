@@ -605,6 +605,8 @@ pub fn read_run(
 }
 
 /// What `read_run` returns: one strut's run, or a hexapod file's whole run.
+// Made once a call and moved straight into a Python object: the size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(IntoPyObject)]
 pub enum RunOrHexapod {
     /// A strut run file (or a named strut of any file).
