@@ -140,6 +140,8 @@ def test_bad_input_raises_clear_errors(run: strut_kf.HexapodRun, configs: list[d
         strut_kf.fuse_hexapod(run, files["strut"])
     with pytest.raises(TypeError, match="six configurations"):
         strut_kf.fuse_hexapod(run, 6)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="one configuration dict: a hexapod needs six"):
+        strut_kf.fuse_hexapod(run, configs[0])  # type: ignore[arg-type]
 
 
 def test_pose_error_plot(run: strut_kf.HexapodRun, fused: dict[str, Any], tmp_path: Path) -> None:

@@ -1722,7 +1722,8 @@ def fuse_hexapod(
         without a covariance)), or None without a truth.
 
     Raises:
-        TypeError: ``run`` is a strut's :class:`Run`, or ``config`` of another type.
+        TypeError: ``run`` is a strut's :class:`Run`; ``config`` is one dict or of another
+            type.
         InvalidParameterError: not six configurations, a folder that is not one, an invalid
             configuration.
         RunFileError: a path that is not a hexapod file (the message says which key it

@@ -208,6 +208,12 @@ fn leg_configs(config: &Bound<'_, PyAny>) -> PyResult<Vec<ConfigFile>> {
         }
         return hio::read_leg_configs(&dir).map_err(|e| PyStrutErr(e).into());
     }
+    if config.cast::<PyDict>().is_ok() {
+        return Err(pyo3::exceptions::PyTypeError::new_err(
+            "config is one configuration dict: a hexapod needs six, a list leg 1 first (or a \
+             folder of leg1.json … leg6.json)",
+        ));
+    }
     let Ok(items) = config.try_iter() else {
         return Err(pyo3::exceptions::PyTypeError::new_err(format!(
             "config must be a folder of leg1.json … leg6.json or a list of six configurations \
@@ -323,7 +329,7 @@ fn fuse_core(run: &CoreRun, configs: &[ConfigFile]) -> PyResult<FuseOutput> {
 ///     covariance)), or None without a truth.
 ///
 /// Raises:
-///     TypeError: `run` is a strut's `Run`, or `config` of another type.
+///     TypeError: `run` is a strut's `Run`; `config` is one dict or of another type.
 ///     InvalidParameterError: not six configurations, a folder that is not one, an invalid
 ///     configuration. RunFileError: a path that is not a hexapod file (the message says
 ///     which key it lacks), a missing or broken `legN.json`.
