@@ -150,6 +150,8 @@ def test_pose_error_plot(run: strut_kf.HexapodRun, fused: dict[str, Any], tmp_pa
     pos, rot = fig.axes
     assert pos.get_ylabel() == "tool-point position error (µm)"
     assert rot.get_ylabel() == "orientation error (µrad)" and rot.get_xlabel() == "time (s)"
+    assert fused["tool_error_reference"] == "truth"
+    assert pos.get_title() == "gough_stewart_6_6: tool-point error against the true pose"
     assert [t.get_text() for t in pos.get_legend().get_texts()] == [
         "FK of the encoders alone", "FK of the fused legs"]
     # The fused curve is the per-pose error's norm in µm.

@@ -1717,9 +1717,10 @@ def fuse_hexapod(
         ``encoder_only`` tool-point errors against the truth after the first 0.5 s: dicts of
         ``poses``, ``position_rms_m``, ``orientation_rms_rad``, ``within_chi2_95``, or None
         without a truth); ``tool_error``, ``encoder_only_tool_error``: the tool-point error of
-        each fused pose and of FK of the encoders alone against the truth (dicts of ``t_ns``,
-        ``position_m`` ``(n, 3)`` m, ``rotation_rad`` ``(n, 3)`` rad, ``mahalanobis2`` (NaN
-        without a covariance)), or None without a truth.
+        each fused pose and of FK of the encoders alone against the truth, else the tracker
+        (``tool_error_reference`` says which: ``"truth"``, ``"tracker"``, or None without
+        either; dicts of ``t_ns``, ``position_m`` ``(n, 3)`` m, ``rotation_rad`` ``(n, 3)``
+        rad, ``mahalanobis2`` (NaN without a covariance)), or None without either.
 
     Raises:
         TypeError: ``run`` is a strut's :class:`Run`; ``config`` is one dict or of another

@@ -353,27 +353,29 @@ def pose_error(
     ax: Union[Axes, Sequence[Axes], None] = None,
     path: Optional[_PathLike] = None,
 ) -> Figure:
-    """A hexapod's tool-point error against the true pose over time: the position error's
-    norm (µm) and the orientation error's norm (µrad), FK of the fused legs against FK of the
-    encoders alone (what ``strut demo --hexapod`` plots).
+    """A hexapod's tool-point error over time against the true pose (a simulated run), else
+    the 6-DoF tracker (a recorded run): the position error's norm (µm) and the orientation
+    error's norm (µrad), FK of the fused legs against FK of the encoders alone (what
+    ``strut demo --hexapod`` plots).
 
     ``result`` is :func:`strut_kf.fuse_hexapod` of ``run``; its ``tool_error`` and
     ``encoder_only_tool_error`` series are the core's (``strut_kf::hexapod::run::
-    tool_error_series``), computed against the run's truth. ``ax``: one Axes (the position
-    panel only) or two (position, orientation).
+    tool_error_series_against``), its ``tool_error_reference`` names what they were taken
+    against (the title says it). ``ax``: one Axes (the position panel only) or two (position,
+    orientation).
 
     Raises:
-        ValueError: the run has no true pose (a recorded run: no truth to compare with), or
-            ``result`` is not a :func:`strut_kf.fuse_hexapod` result.
+        ValueError: the run has neither a truth nor a tracker, or ``result`` is not a
+            :func:`strut_kf.fuse_hexapod` result.
     """
-    if "tool_error" not in result or "encoder_only_tool_error" not in result:
+    keys = ("tool_error", "encoder_only_tool_error", "tool_error_reference")
+    if any(k not in result for k in keys):
         raise ValueError("pose_error takes the dict of strut_kf.fuse_hexapod(run, config)")
     fused, enc = result["tool_error"], result["encoder_only_tool_error"]
-    if run.truth is None or fused is None or enc is None:
-        raise ValueError(
-            "pose_error compares with the true pose: this run has none (a recorded run); "
-            "its tracker is what calibrate_hexapod calibrates against"
-        )
+    reference = result["tool_error_reference"]
+    if fused is None or enc is None or reference is None:
+        raise ValueError("pose_error needs a reference pose: this run has neither a truth "
+                         "nor a tracker")
     legs = run.legs
     t0 = int(legs[0].encoder_t_ns[0]) if legs[0].encoder_t_ns.size else 0
     fig, axes = _axes(ax, 2, sharex=True, figsize=(8.0, 6.0))
@@ -388,7 +390,8 @@ def pose_error(
             axes[1].plot(t, rot_urad, label=name, **style)
     name = run.geometry.get("name", "hexapod")
     axes[0].set_ylabel("tool-point position error (µm)")
-    axes[0].set_title(f"{name}: tool-point error against the true pose")
+    against = "the true pose" if reference == "truth" else "the 6-DoF tracker"
+    axes[0].set_title(f"{name}: tool-point error against {against}")
     axes[0].legend(loc="best", fontsize="small")
     if len(axes) > 1:
         axes[1].set_ylabel("orientation error (µrad)")

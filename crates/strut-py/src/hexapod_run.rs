@@ -14,7 +14,7 @@ use strut_io::hexapod as hio;
 use strut_kf::hexapod::fusion::{PoseEstimate, pose_flags};
 use strut_kf::hexapod::run::{
     HexapodRun as CoreRun, PoseStream, ScoredPose, ToolError, ToolErrors, encoder_only_poses,
-    tool_error_series,
+    error_reference, tool_error_series_against,
 };
 
 use crate::convert::times_out;
@@ -268,6 +268,7 @@ fn tool_errors_dict<'py>(py: Python<'py>, e: Option<&ToolErrors>) -> PyResult<Bo
 
 /// What `fuse_hexapod` computes without the GIL.
 struct FuseOutput {
+    reference: Option<&'static str>,
     est: Vec<PoseEstimate<f64>>,
     report: hio::HexapodReport,
     fused_errors: Option<Vec<ToolError>>,
@@ -278,7 +279,9 @@ fn fuse_core(run: &CoreRun, configs: &[ConfigFile]) -> PyResult<FuseOutput> {
     let est = hio::fuse_hexapod(run, configs).map_err(PyStrutErr)?;
     let latency = hio::report_latency_s(configs);
     let report = hio::hexapod_report(run, &est, latency);
-    let (fused_errors, encoder_errors) = if run.truth.is_some() {
+    let reference = error_reference(run);
+    let (fused_errors, encoder_errors) = if let Some((_, stream)) = reference {
+        let tcp = &run.geometry.tool_offset_m;
         let fused: Vec<ScoredPose> = est
             .iter()
             .map(|p| (p.t_ns, p.pose, Some(p.covariance)))
@@ -289,13 +292,14 @@ fn fuse_core(run: &CoreRun, configs: &[ConfigFile]) -> PyResult<FuseOutput> {
             .filter_map(|(t, p)| p.map(|p| (t, p, None)))
             .collect();
         (
-            Some(tool_error_series(run, &fused, 0.0).map_err(PyStrutErr)?),
-            Some(tool_error_series(run, &enc, 0.0).map_err(PyStrutErr)?),
+            Some(tool_error_series_against(stream, tcp, &fused, 0.0)),
+            Some(tool_error_series_against(stream, tcp, &enc, 0.0)),
         )
     } else {
         (None, None)
     };
     Ok(FuseOutput {
+        reference: reference.map(|(name, _)| name),
         est,
         report,
         fused_errors,
@@ -324,9 +328,10 @@ fn fuse_core(run: &CoreRun, configs: &[ConfigFile]) -> PyResult<FuseOutput> {
 ///     `fused` and `encoder_only` tool-point errors against the truth after the first 0.5 s:
 ///     dicts of `poses`, `position_rms_m`, `orientation_rms_rad`, `within_chi2_95`, or None
 ///     without a truth); `tool_error`, `encoder_only_tool_error`: the tool-point error of each
-///     fused pose and of FK of the encoders alone against the truth (dicts of `t_ns`,
-///     `position_m` `(n, 3)` m, `rotation_rad` `(n, 3)` rad, `mahalanobis2` (NaN without a
-///     covariance)), or None without a truth.
+///     fused pose and of FK of the encoders alone against the truth, else the tracker
+///     (`tool_error_reference` says which: `"truth"`, `"tracker"`, or None without either;
+///     dicts of `t_ns`, `position_m` `(n, 3)` m, `rotation_rad` `(n, 3)` rad, `mahalanobis2`
+///     (NaN without a covariance)), or None without either.
 ///
 /// Raises:
 ///     TypeError: `run` is a strut's `Run`; `config` is one dict or of another type.
@@ -406,6 +411,7 @@ pub fn fuse_hexapod<'py>(
             |s| tool_error_dict(py, s).map(Bound::into_any),
         )
     };
+    d.set_item("tool_error_reference", f.reference)?;
     d.set_item("tool_error", series(f.fused_errors.as_ref())?)?;
     d.set_item(
         "encoder_only_tool_error",

@@ -213,3 +213,44 @@ fn legs_on_different_clocks_are_refused() {
         expected
     );
 }
+
+#[test]
+fn errors_are_taken_against_the_tracker_where_there_is_no_truth() {
+    use strut_kf::hexapod::run::{
+        ScoredPose, error_reference, tool_error_series, tool_error_series_against,
+    };
+    let mut run = simulate_hexapod(&short_config(), 3).unwrap();
+    let poses: Vec<ScoredPose> = fuse_run(&run, &setups(&run))
+        .unwrap()
+        .iter()
+        .map(|p| (p.t_ns, p.pose, Some(p.covariance)))
+        .collect();
+    let tcp = run.geometry.tool_offset_m;
+    assert_eq!(error_reference(&run).map(|r| r.0), Some("truth"));
+    let vs_truth = tool_error_series(&run, &poses, 0.0).unwrap();
+    assert_eq!(
+        tool_error_series_against(run.truth.as_ref().unwrap(), &tcp, &poses, 0.0),
+        vs_truth
+    );
+    run.truth = None;
+    assert!(tool_error_series(&run, &poses, 0.0).is_err());
+    let (name, tracker) = error_reference(&run).unwrap();
+    assert_eq!(name, "tracker");
+    let vs_tracker = tool_error_series_against(tracker, &tcp, &poses, 0.0);
+    assert!(vs_tracker.len() > poses.len() / 2, "{}", vs_tracker.len());
+    // The tracker is the truth plus its noise (σ 5 µm, 5 µrad): the two error series differ
+    // by that noise, not by the fusion's error.
+    let (mut sq, mut n) = (0.0, 0_u32);
+    for a in &vs_tracker {
+        if let Some(b) = vs_truth.iter().find(|b| b.t_ns == a.t_ns) {
+            sq += (0..3)
+                .map(|i| (a.position_m[i] - b.position_m[i]).powi(2))
+                .sum::<f64>();
+            n += 1;
+        }
+    }
+    let rms = (sq / f64::from(n)).sqrt();
+    assert!(n > 0 && rms > 0.0 && rms < 50e-6, "{rms} over {n}");
+    run.tracker = None;
+    assert!(error_reference(&run).is_none());
+}

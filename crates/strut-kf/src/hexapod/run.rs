@@ -587,7 +587,33 @@ pub fn tool_error_series(
     let truth = run.truth.as_ref().ok_or(Error::NotFound {
         what: "the run's true pose",
     })?;
-    let tcp = run.geometry.tool_offset_m;
+    Ok(tool_error_series_against(
+        truth,
+        &run.geometry.tool_offset_m,
+        poses,
+        skip_s,
+    ))
+}
+
+/// The pose a run's errors are best taken against: its truth (`"truth"`, a simulated run),
+/// else its 6-DoF tracker (`"tracker"`, a recorded run); `None` without either.
+pub fn error_reference(run: &HexapodRun) -> Option<(&'static str, &PoseStream)> {
+    run.truth
+        .as_ref()
+        .map(|t| ("truth", t))
+        .or_else(|| run.tracker.as_ref().map(|t| ("tracker", t)))
+}
+
+/// Each pose's tool-point error (tool point `tool_offset_m` in the platform frame) against
+/// `reference` (a truth or a tracker's poses, interpolated), from `skip_s` on; poses the
+/// reference does not cover are left out.
+pub fn tool_error_series_against(
+    reference: &PoseStream,
+    tool_offset_m: &[f64; 3],
+    poses: &[ScoredPose],
+    skip_s: f64,
+) -> Vec<ToolError> {
+    let tcp = *tool_offset_m;
     let skip_ns = (skip_s.max(0.0) * 1e9) as u64;
     let zero = nalgebra::Matrix6::zeros();
     let mut out = Vec::with_capacity(poses.len());
@@ -595,7 +621,7 @@ pub fn tool_error_series(
         if *t < skip_ns {
             continue;
         }
-        let Some(tp) = interpolate_pose(truth, *t, TRACKER_MAX_GAP_NS) else {
+        let Some(tp) = interpolate_pose(reference, *t, TRACKER_MAX_GAP_NS) else {
             continue;
         };
         let (p, s3) = super::fusion::tool_point(pose, cov.as_ref().unwrap_or(&zero), &tcp);
@@ -613,7 +639,7 @@ pub fn tool_error_series(
             mahalanobis2,
         });
     }
-    Ok(out)
+    out
 }
 
 /// Tool-point errors of `poses` (time, pose, optional 6×6 pose covariance) against the run's
