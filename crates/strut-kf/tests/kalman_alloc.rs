@@ -2,10 +2,6 @@
 //! `step_unit` and the steady-state step and batch (a counting global allocator; this test crate alone needs `unsafe`).
 #![allow(unsafe_code)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use nalgebra::{Matrix1, Matrix1x3, Matrix2, Matrix2x3, Matrix3, Vector1, Vector2, Vector3};
 use strut_kf::{
     kalman::{FixedModel, KalmanFilter},
@@ -13,51 +9,8 @@ use strut_kf::{
     steady_state::SteadyStateFilter,
 };
 
-struct Counting;
-
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-std::thread_local! {
-    /// Whether this thread's allocations count: only the test's own thread, while it steps.
-    /// A process-wide count also saw the test harness's (its "has been running for over 60
-    /// seconds" notice on a loaded machine: 4 allocations, a failure in 1 of 4 runs there).
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn count() {
-    if COUNTING.try_with(Cell::get).unwrap_or(false) {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
-    }
-}
-
-/// Counts this thread's allocations from now on.
-fn start_counting() -> usize {
-    COUNTING.with(|c| c.set(true));
-    ALLOCS.load(Ordering::SeqCst)
-}
-
-/// Stops counting; the allocations counted since `start_counting`'s value.
-fn stop_counting(before: usize) -> usize {
-    COUNTING.with(|c| c.set(false));
-    ALLOCS.load(Ordering::SeqCst) - before
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+mod counting;
+use counting::{start_counting, stop_counting};
 
 #[test]
 fn hot_paths_do_not_allocate() {
