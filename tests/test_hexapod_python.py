@@ -38,7 +38,15 @@ def run(files: dict[str, Path]) -> strut_kf.HexapodRun:
 
 @pytest.fixture(scope="module")
 def configs(run: strut_kf.HexapodRun) -> list[dict[str, Any]]:
-    return strut_kf.calibrate_hexapod(run, max_evaluations=20)
+    seen: list[tuple[int, int]] = []
+    out = strut_kf.calibrate_hexapod(run, max_evaluations=20,
+                                     progress=lambda d, t: seen.append((d, t)))
+    # progress= (issue 21): the six legs' passes as one bar, ending once at (total, total).
+    total = seen[-1][1]
+    assert len(seen) > 6 * 10 and seen[-1] == (total, total)
+    dones = [d for d, _ in seen[:-1]]
+    assert dones == sorted(dones) and max(dones) < total
+    return out
 
 
 @pytest.fixture(scope="module")

@@ -1732,7 +1732,10 @@ def fuse_hexapod(
     """
 
 def calibrate_hexapod(
-    run: Union[HexapodRun, _PathLike], max_evaluations: int = 120
+    run: Union[HexapodRun, _PathLike],
+    max_evaluations: int = 120,
+    *,
+    progress: Union[bool, Callable[[int, int], object], None] = None,
 ) -> list[dict[str, Any]]:
     """Calibrates each leg of a hexapod calibration run against its tracker-derived reference
     (``strut_io::hexapod::calibrate_hexapod``, what ``strut hexapod-calibrate RUN -o DIR``
@@ -1741,6 +1744,9 @@ def calibrate_hexapod(
     Arguments:
         run: a :class:`HexapodRun` with a tracker, or a hexapod file's path.
         max_evaluations: most filter passes of each leg's search (``--max-evaluations``).
+        progress: ``True`` for a bar over the six tunings' filter passes (tqdm when
+            installed, else a line on stderr every second), or a callable ``progress(done,
+            total)`` called after each pass (``done == total`` once at the end).
 
     Returns:
         Six configuration dicts (the file's keys), leg 1 first: :func:`fuse_hexapod` takes

@@ -20,7 +20,7 @@ use strut_kf::hexapod::run::{
     Geometry, HexapodRun, PoseStream, fuse_run, keys, leg_setups, tracker_compensated_legs,
 };
 
-use crate::app::{AppError, TuneOptions, tune_run};
+use crate::app::{AppError, Progress, TuneOptions, tune_run_with_progress};
 use crate::config::ConfigFile;
 use crate::error::IoError;
 use crate::pipeline::EstimateEncoder;
@@ -576,6 +576,20 @@ pub fn calibrate_hexapod(
     source: &str,
     max_evaluations: usize,
 ) -> Result<Vec<ConfigFile>, AppError> {
+    calibrate_hexapod_with_progress(run, source, max_evaluations, &|_, _| {})
+}
+
+/// [`calibrate_hexapod`], reporting the six tunings as one [`Progress`]: leg `i`'s pass `d` of
+/// `t` planned is `i·t + d` of `6·t`.
+///
+/// # Errors
+/// As [`calibrate_hexapod`].
+pub fn calibrate_hexapod_with_progress(
+    run: &HexapodRun,
+    source: &str,
+    max_evaluations: usize,
+    progress: Progress<'_>,
+) -> Result<Vec<ConfigFile>, AppError> {
     let legs = tracker_compensated_legs(run).map_err(|error| AppError::Core {
         during: "compensating the legs with the tracker",
         error,
@@ -584,8 +598,13 @@ pub fn calibrate_hexapod(
         max_evaluations,
         ..TuneOptions::default()
     };
+    let n = legs.len();
     legs.iter()
-        .map(|leg| tune_run(leg, source, &opts).map(|t| t.file))
+        .enumerate()
+        .map(|(i, leg)| {
+            let leg_progress = |d: usize, t: usize| progress(i * t + d.min(t), n * t);
+            tune_run_with_progress(leg, source, &opts, &leg_progress).map(|t| t.file)
+        })
         .collect()
 }
 

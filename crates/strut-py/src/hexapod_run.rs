@@ -426,6 +426,10 @@ pub fn fuse_hexapod<'py>(
 /// Arguments:
 ///     run: a HexapodRun with a tracker, or a hexapod file's path.
 ///     max_evaluations: most filter passes of each leg's search (`--max-evaluations`).
+///     progress: True for a bar over the six tunings' filter passes (tqdm when it is
+///         installed, else a line on stderr every second), or a callable `progress(done,
+///         total)` called after each pass (`done == total` once at the end). None or False:
+///         silence.
 ///
 /// Returns:
 ///     list of six configuration dicts (the file's keys), leg 1 first: `fuse_hexapod(run,
@@ -437,18 +441,25 @@ pub fn fuse_hexapod<'py>(
 ///     RunFileError: a path that is not a hexapod file. NoConvergenceError, TooShortError,
 ///     InvalidParameterError: a leg that cannot be tuned.
 #[pyfunction]
-#[pyo3(signature = (run, max_evaluations = 120))]
+#[pyo3(signature = (run, max_evaluations = 120, *, progress = None))]
 pub fn calibrate_hexapod<'py>(
     py: Python<'py>,
     run: &Bound<'py, PyAny>,
     max_evaluations: usize,
+    progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
     let source = run
         .extract::<PathBuf>()
         .map_or_else(|_| "HexapodRun".to_owned(), |p| p.display().to_string());
+    let bar = crate::app::tuning_bar(py, progress, "calibrate_hexapod")?;
     let configs = with_run(py, run, "calibrate_hexapod", |r| {
-        hio::calibrate_hexapod(r, &source, max_evaluations).map_err(|e| PyStrutErr(e).into())
-    })?;
+        hio::calibrate_hexapod_with_progress(r, &source, max_evaluations, &|d, t| {
+            bar.report(d, t);
+        })
+        .map_err(|e| PyStrutErr(e).into())
+    });
+    bar.close(py)?;
+    let configs = configs?;
     configs
         .iter()
         .map(|c| crate::config::config_file_dict(py, c))
