@@ -108,6 +108,7 @@ fn to_f32(c: &FusionConfig<f64>) -> FusionConfig<f32> {
         model_error_m: f(c.model_error_m),
         accel_full_scale_mps2: f(c.accel_full_scale_mps2),
         jerk_psd_m2ps5: f(c.jerk_psd_m2ps5),
+        backlash_m: f(c.backlash_m),
     }
 }
 

@@ -87,12 +87,13 @@ fn describe(c: &FusionConfig<f64>) -> String {
         ),
     };
     format!(
-        "{q}, jerk PSD {:.3e} m²/s⁵, R = {:.4e} m² (σ {:.3} µm), compliance {:.4e} s², τ {:.2} ms, model error {:.1} µm, gate {}",
+        "{q}, jerk PSD {:.3e} m²/s⁵, R = {:.4e} m² (σ {:.3} µm), compliance {:.4e} s², τ {:.2} ms, play {:.1} µm, model error {:.1} µm, gate {}",
         c.jerk_psd_m2ps5,
         c.r_encoder_m2,
         c.r_encoder_m2.sqrt() * 1e6,
         c.compliance_s2,
         c.compliance_tau_s * 1e3,
+        c.backlash_m * 1e6,
         c.model_error_m * 1e6,
         c.gate_chi2
             .map_or_else(|| "none".to_owned(), |g| format!("χ² {g}"))

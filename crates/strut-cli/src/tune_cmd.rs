@@ -105,6 +105,12 @@ pub fn run(a: &TuneArgs) -> CmdResult {
                 c * 100.0
             );
         }
+        if cal.config.backlash_m > 0.0 {
+            println!(
+                "  play (backlash) between screw and nut: {:.2} µm",
+                cal.config.backlash_m * 1e6
+            );
+        }
         println!(
             "  NIS mean {:.3} (noise scaled by {:.3}); model error {:.2} µm; encoder latency {:.3} ms{}",
             cal.mean_nis,

@@ -1,8 +1,9 @@
 //! Scratch: a calibration's transfer in one line a machine: its accelerometer noise against
-//! the twin's, its error on its own calibration run and on the two evaluation runs (blind),
+//! the twin's, its drive and play against the twin's, its error on its own calibration run and on the two evaluation runs (blind),
 //! with their 2σ coverage.
 //!
 //! `cargo run --release -p strut-eval --example calib_check -- FAMILY_SEED M1 [M2 ...]`
+//! (environment: `BUDGET=N` sets `CalibrateOptions::budget_samples`).
 use std::fmt::Write as _;
 
 use strut_eval::family::score;
@@ -22,7 +23,11 @@ fn main() {
         let m = fam.machine(i as usize);
         let p = m.params;
         let cal_run = m.calibration_run(0).unwrap();
-        let cal = calibrate(&cal_run.run, &CalibrateOptions::default()).unwrap();
+        let mut copts = CalibrateOptions::default();
+        if let Some(b) = std::env::var("BUDGET").ok().and_then(|s| s.parse().ok()) {
+            copts.budget_samples = b;
+        }
+        let cal = calibrate(&cal_run.run, &copts).unwrap();
         let (w, k) = match cal.config.process_noise {
             ProcessNoise::Physical {
                 accel_white_psd_m2ps3,
@@ -33,7 +38,7 @@ fn main() {
         let f = fuse_run(&cal_run.run, &cal.config, &cal.fuse_options(false)).unwrap();
         let s = score(&cal_run.run, &cal_run.config.encoder_outages, &f, false).unwrap();
         let mut line = format!(
-            "m{i:<2} W/N² {:8.2e} K/Krw² {:8.2e} scale {:6.2} f {:5.1}/{:5.1} Hz | cal {:6.1}",
+            "m{i:<2} W/N² {:8.2e} K/Krw² {:8.2e} scale {:6.2} f {:5.1}/{:5.1} Hz b {:4.1}/{:4.1} um | cal {:6.1}",
             w / (p.white_density * p.white_density),
             k / (p.bias_random_walk * p.bias_random_walk).max(1e-30),
             cal.noise_scale,
@@ -43,6 +48,8 @@ fn main() {
                 f64::INFINITY
             },
             p.drive_hz,
+            cal.config.backlash_m * 1e6,
+            p.backlash_um,
             s.std_m * 1e6
         );
         for k in 0..2 {

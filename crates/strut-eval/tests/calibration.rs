@@ -13,6 +13,12 @@ use strut_sim::SimConfig;
 
 /// Position error STD (m) and 2σ coverage of the error less its mean, against the truth.
 fn score(run: &Run, f: &FusedRun) -> (f64, f64) {
+    let (std, cov, _) = scored(run, f);
+    (std, cov)
+}
+
+/// [`score`] and the number of estimates compared.
+fn scored(run: &Run, f: &FusedRun) -> (f64, f64, usize) {
     let t = run.truth.as_ref().expect("truth");
     let mut errs = Vec::new();
     let mut j = 0;
@@ -31,7 +37,7 @@ fn score(run: &Run, f: &FusedRun) -> (f64, f64) {
     let mean = errs.iter().map(|x| x.0).sum::<f64>() / n;
     let centred: Vec<(f64, f64)> = errs.iter().map(|(e, s)| (e - mean, s * s)).collect();
     let std = (centred.iter().map(|(e, _)| e * e).sum::<f64>() / n).sqrt();
-    (std, coverage(&centred, 0.0))
+    (std, coverage(&centred, 0.0), centred.len())
 }
 
 fn machine() -> SimConfig {
@@ -53,22 +59,38 @@ fn a_calibration_carries_over_to_a_held_out_run_with_an_honest_sigma() {
     assert_eq!(cal.method, Method::Reference);
     assert!(cal.config.model_error_m >= 0.0);
     let c = cal.coverage_2sigma.unwrap();
-    assert!((0.95..=0.96).contains(&c), "calibration coverage {c}");
+    // The model-error term lifts the coverage to the target (95.5 %) where the filter's own
+    // P falls short; where P alone covers more (this preset with its play modelled: 98.7 %),
+    // it is 0 and the coverage stays above the target, within the issue's 99 %.
+    assert!((0.95..=0.99).contains(&c), "calibration coverage {c}");
+    // The preset's play is 20 µm: the reference measures it.
+    let b = cal.config.backlash_m;
+    assert!((10e-6..=30e-6).contains(&b), "play {b:e} m");
+    let (mut covered, mut compared) = (0.0, 0usize);
     for seed in [1, 7] {
         let mut run = strut_sim::simulate(&cfg, seed).unwrap();
         run.reference = None; // the workflow: no laser after calibration
         let fused = fuse_run(&run, &cal.config, &cal.fuse_options(false)).unwrap();
+        let no_play = FusionConfig {
+            backlash_m: 0.0,
+            ..cal.config
+        };
+        let without = fuse_run(&run, &no_play, &cal.fuse_options(false)).unwrap();
+        let (std_with, _) = score(&run, &fused);
+        let (std_without, _) = score(&run, &without);
+        assert!(
+            std_with < std_without,
+            "seed {seed}: with the play {std_with:e} m, without {std_without:e} m"
+        );
         let paper = fuse_run(&run, &FusionConfig::paper(), &FuseOptions::default()).unwrap();
-        let (std_cal, cov_cal) = score(&run, &fused);
+        let (std_cal, cov_cal, n) = scored(&run, &fused);
         let (std_paper, _) = score(&run, &paper);
         assert!(
             std_cal < 0.2 * std_paper,
             "seed {seed}: calibrated {std_cal:e} m vs paper {std_paper:e} m"
         );
-        assert!(
-            (0.90..=0.99).contains(&cov_cal),
-            "seed {seed}: held-out 2σ coverage {cov_cal}"
-        );
+        covered += cov_cal * n as f64;
+        compared += n;
         // Seed 7 has an encoder dropout during a move: the coast's error (the scale-factor
         // error the model lacks) gives a few huge innovations after it, NIS mean ≈ 8.
         if seed == 1 {
@@ -79,6 +101,13 @@ fn a_calibration_carries_over_to_a_held_out_run_with_an_honest_sigma() {
             );
         }
     }
+    // Pooled over the held-out runs, as the accuracy issue scores it (errors within one run
+    // are strongly correlated).
+    let pooled = covered / compared as f64;
+    assert!(
+        (0.90..=0.99).contains(&pooled),
+        "held-out pooled 2σ coverage {pooled}"
+    );
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! plus the pre-correction offset a calibration found, as `strut calibrate -o` writes them and
 //! `strut fuse --config FILE` reads them.
 //!
-//! # Schema (format version 1)
+//! # Schema (format version 3; the full table is in docs/cli.md)
 //!
 //! ```json
 //! {
@@ -25,7 +25,7 @@
 //!
 //! | key | unit | meaning ([`FusionConfig`] field) |
 //! |---|---|---|
-//! | `format`, `version` | – | optional; when present they must be `"strut_kf.fusion_config"` and `1` |
+//! | `format`, `version` | – | optional; when present they must be `"strut_kf.fusion_config"` and 1 to 3 |
 //! | `process_noise` | – | `{"model": "paper", "q0_m2ps4"}` ([`ProcessNoise::Paper`], m²/s⁴ per step) or `{"model": "physical", "accel_white_psd_m2ps3", "bias_rw_psd_m2ps5"}` ([`ProcessNoise::Physical`]) |
 //! | `r_encoder_m2` | m² | variance of an encoder fix (`R`) |
 //! | `p0_diag` | m², m²/s², m²/s⁴ | initial covariance diagonal |
@@ -36,6 +36,7 @@
 //! | `compliance_tau_s` | s | low-pass of the compliance term's acceleration |
 //! | `max_gap_s` | s | optional (default 60): a longer gap re-initialises the filter |
 //! | `reacquire_after` | – | optional (default 0 = never): gated fixes in a row after which the next re-acquires the encoder |
+//! | `backlash_m` | m | optional (default 0; version 3): the play between screw and nut ([`FusionConfig::backlash_m`]) |
 //! | `accel_offset_mps2` | m/s² | optional: pre-correction δa_p subtracted from every accelerometer sample before fusion |
 //! | `notes` | – | optional free text (where the values came from) |
 //!
@@ -54,7 +55,7 @@ use crate::error::IoError;
 /// The value of the `format` key.
 pub const CONFIG_FORMAT: &str = "strut_kf.fusion_config";
 /// The format version this module writes and reads.
-pub const CONFIG_VERSION: u32 = 2;
+pub const CONFIG_VERSION: u32 = 3;
 
 /// A configuration file: the filter's configuration and what else a calibration found.
 #[derive(Debug, Clone, PartialEq)]
@@ -258,6 +259,8 @@ struct ConfigJson {
     #[serde(default)]
     jerk_psd_m2ps5: f64,
     #[serde(default)]
+    backlash_m: f64,
+    #[serde(default)]
     model_error_m: f64,
     #[serde(default = "default_full_scale")]
     accel_full_scale_mps2: f64,
@@ -313,6 +316,7 @@ fn to_json(cfg: &ConfigFile) -> ConfigJson {
         jerk_psd_m2ps5: c.jerk_psd_m2ps5,
         model_error_m: c.model_error_m,
         accel_full_scale_mps2: c.accel_full_scale_mps2,
+        backlash_m: c.backlash_m,
         accel_offset_mps2: cfg.accel_offset_mps2,
         encoder_latency_s: cfg.encoder_latency_s,
         calibration: cfg.calibration.clone(),
@@ -362,6 +366,7 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
         model_error_m: j.model_error_m,
         accel_full_scale_mps2: j.accel_full_scale_mps2,
         jerk_psd_m2ps5: j.jerk_psd_m2ps5,
+        backlash_m: j.backlash_m,
     };
     fusion.validate().map_err(|e| invalid(e.to_string()))?;
     if let Some(o) = j.accel_offset_mps2
@@ -556,16 +561,24 @@ mod tests {
             matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("dropout"),
             "{e}"
         );
-        let v3 = good.replace("\"version\": 2", "\"version\": 3");
-        assert!(matches!(
-            config_from_json(&v3),
-            Err(ConfigError::Invalid { .. })
-        ));
-        // A version-1 file (no model error, full scale, latency) still reads, with defaults.
-        let v1 = good.replace("\"version\": 2", "\"version\": 1");
+        let v4 = good.replace("\"version\": 3", "\"version\": 4");
+        let e = config_from_json(&v4).unwrap_err();
+        assert!(
+            matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("version 4"),
+            "{e}"
+        );
+        // A version-1 file (no model error, full scale, latency, play) still reads, with
+        // defaults; so does a version-2 file (no play).
+        let v2 = good.replace("\"version\": 3", "\"version\": 2");
+        let v2 = v2.replace("  \"backlash_m\": 0.0,\n", "");
+        assert_eq!(config_from_json(&v2).unwrap(), FusionConfig::paper());
+        let v1 = v2.replace("\"version\": 2", "\"version\": 1");
         let v1 = v1.replace("  \"model_error_m\": 0.0,\n", "");
         let v1 = v1.replace("  \"jerk_psd_m2ps5\": 0.0,\n", "");
         assert_eq!(config_from_json(&v1).unwrap(), FusionConfig::paper());
+        let play = good.replace("\"backlash_m\": 0.0", "\"backlash_m\": -1e-6");
+        let e = config_from_json(&play).unwrap_err();
+        assert!(e.to_string().contains("backlash_m"), "{e}");
         let unknown = good.replace("\"max_gap_s\"", "\"max_gapp_s\"");
         let e = config_from_json(&unknown).unwrap_err();
         assert!(e.to_string().contains("max_gapp_s"), "{e}");

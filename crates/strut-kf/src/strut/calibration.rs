@@ -243,11 +243,11 @@ pub fn calibrate_with_progress(
         } else {
             SCAN_LATENCY_S.len()
         };
-    // The scan, the search's budget, the starts' selection, the start's check and `finish`'s
-    // passes, and the model error's.
+    // The scan, the search's budget, the starts' selection, the start's check, the play's
+    // estimate and refinement, `finish`'s passes, and the model error's.
     let m = Meter::new(
         progress,
-        scan.max(opts.max_evaluations) + REFERENCE_STARTS + 4,
+        scan.max(opts.max_evaluations) + REFERENCE_STARTS + 4 + PLAY_EVALUATIONS + 3,
     );
     let out = calibrate_metered(run, opts, &m);
     m.end();
@@ -300,6 +300,15 @@ fn calibrate_metered(run: &Run, opts: &CalibrateOptions, m: &Meter<'_>) -> Resul
         REFERENCE_TOL,
         ALL_FREE,
         Some((run, Objective::Fused(&whole))),
+        m,
+    )?;
+    let search = with_play(
+        run,
+        &w,
+        &search,
+        &objective_w(&w, max_gap_ns),
+        &whole,
+        max_gap_ns,
         m,
     )?;
     let span_s = span_s(&w);
@@ -447,9 +456,13 @@ fn auto_metered(run: &Run, opts: &AutoOptions, m: &Meter<'_>) -> Result<Calibrat
         converged: search.converged && noise.converged,
     };
     let span = span_s(&w);
-    // The noise scale at the run's own rate (its NIS is what the fuse reports).
-    let end = w.accel.t_ns.last().map_or(0, |t| t + 1);
-    let mut full = run.window(end);
+    // The noise scale at the run's own rate (its NIS is what the fuse reports), over the
+    // whole window the options allow rather than the search's budget-cut part: the scale is
+    // one number that two passes fit, and on the family's runs the NIS of the search's
+    // window (the first 6–13 s, often a rest and the first moves) did not hold over the
+    // rest of the run (family 1, machines 0–9: 0.62–3.49 after the window; see
+    // docs/fusion.md).
+    let mut full = noise_window(run, opts.window_s, w.accel.t_ns.last().copied())?;
     full.reference = None;
     let mut cal = finish(&full, search, Method::Likelihood, span, m)?;
     let defl = UNCALIBRATED_DEFLECTION_SHARE * rms_deflection(&w, &cal.config);
@@ -583,6 +596,30 @@ fn window(run: &Run, window_s: f64, budget_samples: f64, max_evaluations: usize)
     let steps_per_s = 1.0 / dt + run.encoder_period_s().map_or(0.0, |p| 1.0 / p);
     let budget_s = budget_samples / passes / steps_per_s;
     Ok(cut(run, window_s.min(budget_s)))
+}
+
+/// Most filter steps (accelerometer samples and encoder fixes) of the window [`auto`] fits
+/// its noise scale on: two passes of 10⁶ steps, about a second of one core; 60 s of a 10 kHz
+/// run fit in it.
+const NOISE_SCALE_STEPS: f64 = 1e6;
+
+/// The window [`auto`] fits its noise scale on: the first `window_s` of `run` within
+/// [`NOISE_SCALE_STEPS`], and never shorter than the search's window (which ends at
+/// `search_end_ns`).
+fn noise_window(run: &Run, window_s: f64, search_end_ns: Option<u64>) -> Result<Run> {
+    let dt = run.accel_period_s().ok_or(Error::TooShort {
+        needed: 2,
+        got: run.accel.len(),
+    })?;
+    let steps_per_s = 1.0 / dt + run.encoder_period_s().map_or(0.0, |p| 1.0 / p);
+    let t0 = run.accel.t_ns.first().copied().unwrap_or(0);
+    let searched_s = search_end_ns.map_or(0.0, |t| (t.saturating_sub(t0) + 1) as f64 * 1e-9);
+    Ok(cut(
+        run,
+        window_s
+            .min(NOISE_SCALE_STEPS / steps_per_s)
+            .max(searched_s),
+    ))
 }
 
 /// The first `window_s` of `run` (the whole run when it is not longer).
@@ -966,6 +1003,7 @@ fn holdout_mse(run: &Run, cfg: &FusionConfig<f64>, latency_s: f64, held: &[bool]
             return;
         }
         if held[j] {
+            let z = f.take_up_play(z);
             if f.is_initialised()
                 && f.time_ns().is_some_and(|now| t >= now)
                 && f.advance_to(t).is_ok()
@@ -1325,6 +1363,110 @@ pub fn scale_noise(cfg: &mut FusionConfig<f64>, s: f64) {
     }
 }
 
+/// Largest play [`calibrate`] accepts from a reference, m.
+const MAX_BACKLASH_M: f64 = 1e-3;
+
+/// Passes of the refinement after the play is set.
+const PLAY_EVALUATIONS: usize = 60;
+
+/// The play (backlash, [`FusionConfig::backlash_m`]) that `fused` — a pass without it —
+/// shows against the run's reference, m: the mean error (estimate − reference) while the
+/// strut moves out less its mean while it moves in (|v| above a tenth of its 95th
+/// percentile). Moving out the nut trails the screw by `b/2`, so a filter that takes the
+/// screw for the nut is `b/2` ahead; moving in, `b/2` behind. (A least-squares fit on
+/// `[1, sign(v), v]`, to keep a left-over latency's error `∝ v` out, was tried: on runs that
+/// move at one speed `sign(v)` and `v` are collinear, and it gave 0 where the difference gave
+/// 13.1 µm for 11.0 µm of play, family 2's machine 6.) 0 without moves both ways or where the
+/// sign is the other one (no play a dragged nut could have).
+fn backlash_from_reference(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> f64 {
+    let es = &fused.estimates;
+    let mut speeds: Vec<f64> = es
+        .iter()
+        .map(|e| e.velocity_mps.abs())
+        .filter(|v| f64::is_finite(*v))
+        .collect();
+    if speeds.len() < 10 {
+        return 0.0;
+    }
+    let k = (speeds.len() * 95) / 100;
+    let (_, p95, _) = speeds.select_nth_unstable_by(k, f64::total_cmp);
+    let thr = 0.1 * *p95;
+    let (mut out_sum, mut out_n, mut in_sum, mut in_n) = (0.0, 0usize, 0.0, 0usize);
+    for_each_error(run, fused, max_gap_ns, |i, e| {
+        let v = es[i].velocity_mps;
+        if v > thr {
+            out_sum += e;
+            out_n += 1;
+        } else if v < -thr {
+            in_sum += e;
+            in_n += 1;
+        }
+    });
+    if out_n < 10 || in_n < 10 {
+        return 0.0;
+    }
+    let b = out_sum / out_n as f64 - in_sum / in_n as f64;
+    if b.is_finite() {
+        b.clamp(0.0, MAX_BACKLASH_M)
+    } else {
+        0.0
+    }
+}
+
+/// The search's point with the play the reference shows ([`backlash_from_reference`]) and
+/// the model refined with it on the window `w` (the drive, the noise and the latency had
+/// absorbed what they could of the play's square wave: `R` most of all). The refined point
+/// stands only where it lowers the whole run's error (`whole`).
+fn with_play(
+    run: &Run,
+    w: &Run,
+    s: &Searched,
+    objective: &dyn Fn(&FusedRun) -> f64,
+    whole: &dyn Fn(&FusedRun) -> f64,
+    max_gap_ns: u64,
+    m: &Meter<'_>,
+) -> Result<Searched> {
+    let opts = FuseOptions {
+        smooth: false,
+        encoder_latency_s: s.point.latency_s,
+    };
+    let fused = m.pass(|| fuse_run(run, &s.point.cfg, &opts))?;
+    let b = backlash_from_reference(run, &fused, max_gap_ns);
+    if b <= 0.0 {
+        return Ok(Searched {
+            evaluations: s.evaluations + 1,
+            ..*s
+        });
+    }
+    let before = whole(&fused);
+    let mut p = s.point;
+    p.cfg.backlash_m = b;
+    let v0 = eval(w, &p, Objective::Fused(objective), m);
+    let r = refine(
+        w,
+        (v0, p),
+        s.latency_tuned,
+        PLAY_EVALUATIONS,
+        Objective::Fused(objective),
+        REFERENCE_TOL,
+        ALL_FREE,
+        m,
+    );
+    let after = eval(run, &r.point, Objective::Fused(whole), m);
+    let evaluations = s.evaluations + r.evaluations + 3;
+    Ok(if after < before {
+        Searched {
+            point: r.point,
+            value: after,
+            latency_tuned: s.latency_tuned,
+            evaluations,
+            converged: s.converged && r.converged,
+        }
+    } else {
+        Searched { evaluations, ..*s }
+    })
+}
+
 /// Forward position error STD against the run's reference.
 fn reference_std(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> Option<f64> {
     let e = centred_errors(run, fused, max_gap_ns, 0.0);
@@ -1335,23 +1477,15 @@ fn reference_std(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> Option<f64> {
     Some(ComplexField::sqrt(v))
 }
 
-/// The errors against the reference, less their mean, each with the filter's own position
-/// variance (the σ² less the model-error term `model_error_m` the run was fused with).
-/// Estimates before the filter is initialised are left out.
-fn centred_errors(
-    run: &Run,
-    fused: &FusedRun,
-    max_gap_ns: u64,
-    model_error_m: f64,
-) -> Vec<(f64, f64)> {
+/// Calls `f(i, error)` for every initialised estimate `i` of `fused` with a finite error
+/// (estimate − reference) against `run`'s reference; nothing without a reference.
+fn for_each_error(run: &Run, fused: &FusedRun, max_gap_ns: u64, mut f: impl FnMut(usize, f64)) {
     let Some(r) = run.reference.as_ref() else {
-        return Vec::new();
+        return;
     };
     let es = &fused.estimates;
     let t: Vec<u64> = es.iter().map(|e| e.t_ns).collect();
     let p: Vec<f64> = es.iter().map(|e| e.position_m).collect();
-    let m2 = model_error_m * model_error_m;
-    let mut out = Vec::with_capacity(es.len());
     for_each_reference_error(
         &t,
         &p,
@@ -1364,11 +1498,28 @@ fn centred_errors(
                 && es[i].flags & flags::UNINITIALISED == 0
                 && e.is_finite()
             {
-                let s = es[i].sigma_position_m;
-                out.push((e, (s * s - m2).max(0.0)));
+                f(i, e);
             }
         },
     );
+}
+
+/// The errors against the reference, less their mean, each with the filter's own position
+/// variance (the σ² less the model-error term `model_error_m` the run was fused with).
+/// Estimates before the filter is initialised are left out.
+fn centred_errors(
+    run: &Run,
+    fused: &FusedRun,
+    max_gap_ns: u64,
+    model_error_m: f64,
+) -> Vec<(f64, f64)> {
+    let es = &fused.estimates;
+    let m2 = model_error_m * model_error_m;
+    let mut out = Vec::with_capacity(es.len());
+    for_each_error(run, fused, max_gap_ns, |i, e| {
+        let s = es[i].sigma_position_m;
+        out.push((e, (s * s - m2).max(0.0)));
+    });
     if out.is_empty() {
         return out;
     }

@@ -134,6 +134,19 @@ pub struct FusionConfig<T> {
     /// skipped like a non-finite one (one spike of 1e6 m/s² must not wreck the run). The
     /// default is ±16 g = 156.9 m/s², the largest range of common MEMS parts.
     pub accel_full_scale_mps2: T,
+    /// Width `b` of the play (backlash) between the screw the encoder reads and the nut that
+    /// carries the strut, m (0 = none, the paper's assumption).
+    ///
+    /// A dragged nut trails the screw by the play: moving out it sits `b/2` behind the
+    /// screw's centre of play, moving in `b/2` ahead, and across a reversal it stands while
+    /// the screw crosses the play. So the nut's position follows from the encoder's readings
+    /// `z` alone, `u ← clamp(u, z − b/2, z + b/2)` (starting at `u = z`), and every encoder fix
+    /// applies `u` instead of `z` ([`StrutFusion::fix_encoder`](super::fusion::StrutFusion::fix_encoder)). Without it the
+    /// encoder is wrong by `±b/2` after every reversal, and a tuned `R` grows to absorb that
+    /// square wave, which then misweights the encoder against the accelerometer on runs that
+    /// reverse more or less often than the one tuned on. `calibration::calibrate` measures it
+    /// against a reference; the twin's backlash (`strut_sim::structure`) is this model.
+    pub backlash_m: T,
 }
 
 /// The default accelerometer full scale, m/s²: ±16 g.
@@ -167,6 +180,7 @@ impl<T: RealField + Copy> FusionConfig<T> {
             model_error_m: T::zero(),
             accel_full_scale_mps2: c(DEFAULT_ACCEL_FULL_SCALE_MPS2),
             jerk_psd_m2ps5: T::zero(),
+            backlash_m: T::zero(),
         }
     }
 
@@ -249,6 +263,11 @@ impl<T: RealField + Copy> FusionConfig<T> {
         if !ok(self.model_error_m) {
             return Err(Error::InvalidParameter {
                 what: "model_error_m must be finite and >= 0",
+            });
+        }
+        if !ok(self.backlash_m) {
+            return Err(Error::InvalidParameter {
+                what: "backlash_m must be finite and >= 0",
             });
         }
         if !(self.accel_full_scale_mps2.is_finite() && self.accel_full_scale_mps2 > T::zero()) {

@@ -589,6 +589,9 @@ pub struct StrutFusion<T: RealField + Copy> {
     pre_sum: T,
     pre_n: u32,
     pre_dt_ns: u64,
+    /// The nut's position behind the play, m ([`FusionConfig::backlash_m`]; None before the
+    /// first valid encoder reading).
+    nut_m: Option<T>,
 }
 
 impl<T: RealField + Copy> StrutFusion<T> {
@@ -612,6 +615,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
             pre_sum: T::zero(),
             pre_n: 0,
             pre_dt_ns: 0,
+            nut_m: None,
         })
     }
 
@@ -673,7 +677,24 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.pre_sum = T::zero();
         self.pre_n = 0;
         self.pre_dt_ns = 0;
+        self.nut_m = None;
         Ok(())
+    }
+
+    /// The nut's position (m) that the encoder reading `screw_m` implies through the play
+    /// [`FusionConfig::backlash_m`]: `u ← clamp(u, z − b/2, z + b/2)`, from `u = z` (the
+    /// reading itself without play). Every [`Self::fix_encoder`] applies it; a caller that
+    /// skips a fix (a held-out one, say) calls it to keep the play's state.
+    pub fn take_up_play(&mut self, screw_m: T) -> T {
+        let half = self.cfg.backlash_m * c(0.5);
+        if half <= T::zero() || !screw_m.is_finite() {
+            return screw_m;
+        }
+        let u = self
+            .nut_m
+            .map_or(screw_m, |u| u.max(screw_m - half).min(screw_m + half));
+        self.nut_m = Some(u);
+        u
     }
 
     /// The current estimate.
@@ -914,6 +935,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 what: "encoder position",
             });
         }
+        let position_m = self.take_up_play(position_m);
         if !self.initialised {
             // First fix (or the first after a long gap): position from the encoder, velocity
             // zero, the bias kept (zero on a new filter; in the measurement form minus the mean
@@ -1013,6 +1035,40 @@ mod tests {
     use nalgebra::{Matrix3, Vector3};
 
     const MS: u64 = 1_000_000;
+
+    #[test]
+    #[allow(clippy::float_cmp)] // the play passes readings on unchanged: exact copies
+    fn the_play_follows_the_screw_a_half_width_behind_and_stands_across_a_reversal() {
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.backlash_m = 10e-6;
+        let mut f = StrutFusion::new(cfg).unwrap();
+        let um = |x: f64| x * 1e-6;
+        // From u = z, the nut stands until the screw has crossed half the play.
+        assert_eq!(f.take_up_play(0.0), 0.0);
+        assert_eq!(f.take_up_play(um(3.0)), 0.0);
+        // Moving out it trails by b/2 ...
+        assert!((f.take_up_play(um(20.0)) - um(15.0)).abs() < 1e-15);
+        // ... stands while the screw reverses through the play ...
+        assert!((f.take_up_play(um(12.0)) - um(15.0)).abs() < 1e-15);
+        assert!((f.take_up_play(um(10.0)) - um(15.0)).abs() < 1e-15);
+        // ... and moving in leads by b/2.
+        assert!((f.take_up_play(um(0.0)) - um(5.0)).abs() < 1e-15);
+        // A non-finite reading is passed on untouched, the state kept.
+        assert!(f.take_up_play(f64::NAN).is_nan());
+        assert!((f.take_up_play(um(1.0)) - um(5.0)).abs() < 1e-15);
+        // reset() starts the play again from the next reading.
+        f.reset().unwrap();
+        assert_eq!(f.take_up_play(um(40.0)), um(40.0));
+        // Without play the reading is the nut's position.
+        let mut rigid = StrutFusion::new(FusionConfig::<f64>::paper()).unwrap();
+        assert_eq!(rigid.take_up_play(um(3.0)), um(3.0));
+        assert_eq!(rigid.take_up_play(um(-7.0)), um(-7.0));
+        let mut bad = FusionConfig::<f64>::paper();
+        bad.backlash_m = -1e-6;
+        assert!(StrutFusion::new(bad).is_err());
+        bad.backlash_m = f64::NAN;
+        assert!(StrutFusion::new(bad).is_err());
+    }
 
     /// A literal open-loop (feed-forward) implementation of the paper's error-state filter: the
     /// inertial integration runs uncorrected, the filter estimates its error x = [x_p, x_v, x_a]
