@@ -506,9 +506,15 @@ pub fn fuse_input_with_tuning(
         let resolved =
             resolve_for_run_with_progress(&run, &req.config, req.encoder_latency_s, tuning)?;
         let t0 = Instant::now();
-        let fused = fuse_resolved(&run, &resolved, true)?;
+        let mut fused = fuse_resolved(&run, &resolved, true)?;
+        // A bag's samples whose stamp went backwards, dropped by its reader (docs/ros2.md):
+        // flagged where the streaming pass flags them, and counted.
+        let latency_ns = (resolved.encoder_latency_s * 1e9).round() as u64;
+        input.flag_out_of_order(&mut fused.estimates, latency_ns);
+        if let Some(s) = fused.smoothed.as_mut() {
+            input.flag_out_of_order(s, latency_ns);
+        }
         let mut report = report_of_run(&run, &fused, req.max_reference_gap_ns);
-        // A bag's samples whose stamp went backwards, dropped by its reader (docs/ros2.md).
         report.counters.out_of_order += input.out_of_order();
         report.truncated = truncated;
         report.messages = write_smoothed(req, run, &fused, &resolved)?;
@@ -531,13 +537,12 @@ pub fn fuse_input_with_tuning(
     opts.input_label = Some(req.input.display().to_string());
     opts.config_label.clone_from(&resolved.label);
     let t0 = Instant::now();
-    let (mut report, error) =
+    let (report, error) =
         match crate::pipeline::fuse_input_with_progress(input, &req.output, &opts, progress) {
             Ok(rep) => (rep, None),
             Err(PipelineError::Input { error, report }) => (*report, Some(error.to_string())),
             Err(e) => return Err(AppError::Pipeline(Box::new(e))),
         };
-    report.counters.out_of_order += input.out_of_order();
     Ok(FuseOutcome {
         report,
         resolved,

@@ -180,9 +180,25 @@ impl Input {
     }
 
     /// Samples the last reading of a bag dropped because their stamp went backwards (every
-    /// stream): the reader's share of a fused report's `out_of_order` (0 for a run file).
+    /// stream): the reader's share of a fused report's `out_of_order` (0 for a run file). The
+    /// streaming fuse counts them itself ([`crate::Event::OutOfOrder`]); a fuse of the run read
+    /// whole (`smooth`) adds these.
     pub fn out_of_order(&self) -> u64 {
         self.last_report().map_or(0, |r| r.backwards.iter().sum())
+    }
+
+    /// Flags [`strut_kf::strut::fusion::flags::OUT_OF_ORDER`] on the estimates of the run
+    /// [`Self::read_run_with`] read (one per accelerometer sample, the encoder latency
+    /// `latency_ns` removed) where a bag's reader dropped samples for a backwards stamp, as the
+    /// streaming fuse flags them; nothing for a run file.
+    pub fn flag_out_of_order(
+        &self,
+        estimates: &mut [strut_kf::strut::fusion::Estimate<f64>],
+        latency_ns: u64,
+    ) {
+        if let Some(b) = self.bag.get() {
+            pipeline::flag_dropped(estimates, &b.dropped, latency_ns);
+        }
     }
 
     /// The strut name of a bag is its mapping's.

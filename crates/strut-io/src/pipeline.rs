@@ -53,7 +53,7 @@ use strut_kf::strut::run::{PositionStream, Run};
 use crate::config::config_to_json;
 use crate::{
     AccelLayout, Compression, EstimateLayout, EstimateSample, Event, IoError, ReadOptions,
-    RunWriter, WriterOptions,
+    RunWriter, TopicKind, WriterOptions,
 };
 
 /// Estimates a streaming comparator holds while it waits for the next reference sample; the
@@ -398,6 +398,52 @@ struct Pass<'a> {
     /// the rate).
     held: VecDeque<(u64, f64, bool)>,
     latency_ns: u64,
+    /// The estimates to flag [`flags::OUT_OF_ORDER`] for the samples the reader dropped
+    /// ([`Event::OutOfOrder`]; a bag's backwards stamps, rare).
+    out_of_order: Vec<FlagAt>,
+    /// Samples the reader dropped, counted in the report's `out_of_order`.
+    dropped: u64,
+}
+
+/// Which estimate a dropped sample flags, as the core's driver flags an event it drops
+/// (`RunDriver::accel`, `RunDriver::encoder`).
+#[derive(Debug, Clone, Copy)]
+enum FlagAt {
+    /// An accelerometer sample: the estimate of the next one, the `i`-th of the input (from 0).
+    Sample(u64),
+    /// An encoder fix: the first estimate at or after the previous fix's corrected time `t`
+    /// (the estimate of that instant, else the next one).
+    From(u64),
+}
+
+impl FlagAt {
+    fn due(self, k: u64, t_ns: u64) -> bool {
+        match self {
+            FlagAt::Sample(i) => k >= i,
+            FlagAt::From(t) => t_ns >= t,
+        }
+    }
+}
+
+/// Flags [`flags::OUT_OF_ORDER`] on the estimates of a run's accelerometer samples (one each,
+/// in order) where a bag's reader dropped samples for a backwards stamp, as the streaming pass
+/// does ([`FlagAt`]); `latency_ns` is the encoder latency the fuse removed.
+pub(crate) fn flag_dropped(
+    estimates: &mut [Estimate<f64>],
+    at: &crate::ros2::DroppedAt,
+    latency_ns: u64,
+) {
+    let accel = at.accel_before.iter().copied();
+    let encoder = at.encoder_after_ns.iter().map(|&t| {
+        let t = t.saturating_sub(latency_ns);
+        estimates.partition_point(|e| e.t_ns < t)
+    });
+    let marks: Vec<usize> = accel.chain(encoder).collect();
+    for i in marks {
+        if let Some(e) = estimates.get_mut(i) {
+            e.flags |= flags::OUT_OF_ORDER;
+        }
+    }
 }
 
 /// Flags that make an estimate written whatever `estimate_every` says.
@@ -409,8 +455,16 @@ const EVENT_FLAGS: u16 = flags::GATED
 
 impl Pass<'_> {
     fn output(&mut self, o: Option<Output<f64>>) -> Result<(), IoError> {
-        let Some(o) = o else { return Ok(()) };
+        let Some(mut o) = o else { return Ok(()) };
         let t = o.estimate.t_ns;
+        if !self.out_of_order.is_empty() {
+            let n = self.out_of_order.len();
+            let k = self.k;
+            self.out_of_order.retain(|f| !f.due(k, t));
+            if self.out_of_order.len() < n {
+                o.estimate.flags |= flags::OUT_OF_ORDER;
+            }
+        }
         // Reference samples up to the estimate's time first (the comparator's order).
         while let Some(&(tr, v, ok)) = self.ref_q.front() {
             if tr > t {
@@ -501,6 +555,18 @@ impl Pass<'_> {
                 rep.truth += 1;
                 self.w.write_truth(strut, t_ns, &sample)?;
                 self.truth_q.push_back((t_ns, sample.velocity_mps));
+            }
+            // Not a sample: nothing is written; flagged where the driver flags what it drops
+            // (a reference sample is not fused: counted only).
+            Event::OutOfOrder { t_ns, stream } => {
+                self.dropped += 1;
+                match stream {
+                    TopicKind::Accel => self.out_of_order.push(FlagAt::Sample(rep.accel)),
+                    TopicKind::Encoder => self
+                        .out_of_order
+                        .push(FlagAt::From(t_ns.saturating_sub(self.latency_ns))),
+                    _ => {}
+                }
             }
         }
         Ok(())
@@ -623,6 +689,8 @@ pub fn fuse_input_with_progress(
         k: 0,
         held: VecDeque::new(),
         latency_ns: (latency * 1e9).round() as u64,
+        out_of_order: Vec::new(),
+        dropped: 0,
     };
     let mut rep = PipelineReport {
         strut: strut.to_owned(),
@@ -662,6 +730,7 @@ pub fn fuse_input_with_progress(
     p.flush_refs();
     rep.truncated = ev.truncated();
     rep.counters = p.driver.counters();
+    rep.counters.out_of_order += p.dropped;
     rep.mean_nis = p.driver.mean_nis();
     rep.log_likelihood = p.driver.log_likelihood();
     if rep.reference > 0 {
@@ -742,7 +811,7 @@ pub fn read_window(
                 r.position_m.push(sample.position_m);
                 r.valid.push(sample.valid);
             }
-            Event::Truth { .. } => {}
+            Event::Truth { .. } | Event::OutOfOrder { .. } => {}
         }
     }
     if run.metadata.is_empty() {

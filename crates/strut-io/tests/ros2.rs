@@ -510,6 +510,11 @@ const T0: u64 = 1_700_000_000_000_000_000;
 /// A bag of `n` IMU messages at 1 kHz on `imu_topic` and a JointState (joint `strut1`) every
 /// 10th, whose header stamp lags its log_time by 3 ms (the file is in log_time order).
 fn write_bag(path: &Path, imu_topic: &str, n: u64) {
+    write_bag_with(path, imu_topic, n, &|_| 0);
+}
+
+/// [`write_bag`] with the header stamp of JointState message `j` moved back `back(j)` ns more.
+fn write_bag_with(path: &Path, imu_topic: &str, n: u64, back: &dyn Fn(u64) -> u64) {
     let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut w = mcap::WriteOptions::new()
         .profile("ros2")
@@ -557,7 +562,7 @@ fn write_bag(path: &Path, imu_topic: &str, n: u64) {
         w.write_to_known_channel(&h, &data).unwrap();
         if i % 10 == 0 {
             let js = JointMsg(
-                hdr(t.saturating_sub(3_000_000)),
+                hdr(t.saturating_sub(3_000_000 + back(i / 10))),
                 vec!["strut1".into()],
                 vec![1e-3 * a],
                 vec![],
@@ -685,6 +690,119 @@ fn backwards_stamps_are_counted_in_the_fused_report_out_of_order() {
             "smooth {smooth}"
         );
     }
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+/// The times of the estimates flagged `out_of_order` in a fused file.
+fn out_of_order_times(out: &Path) -> Vec<u64> {
+    strut_io::read_estimates(out, "strut")
+        .unwrap()
+        .into_iter()
+        .filter(|(_, e)| e.flags.iter().any(|f| f == "out_of_order"))
+        .map(|(t, _)| t)
+        .collect()
+}
+
+/// The times of the estimates the core's driver flags `OUT_OF_ORDER` when it is given the
+/// bag's events with each dropped sample itself (at a time before its stream's last one).
+fn core_out_of_order_times(input: &Input) -> Vec<u64> {
+    use strut_io::TopicKind;
+    use strut_kf::strut::driver::{Output, RunDriver};
+    use strut_kf::strut::fusion::{FusionConfig, flags};
+    let mut d = RunDriver::new(FusionConfig::paper()).unwrap();
+    let mut out = Vec::new();
+    let mut take = |o: Option<Output<f64>>| {
+        if let Some(o) = o
+            && o.estimate.flags & flags::OUT_OF_ORDER != 0
+        {
+            out.push(o.estimate.t_ns);
+        }
+    };
+    let mut dropped = 0;
+    for e in input.events("strut", &ReadOptions::default()).unwrap() {
+        match e.unwrap() {
+            Event::Accel { t_ns, sample } => {
+                take(d.accel(t_ns, sample.accel_mps2, sample.valid, &mut ()));
+            }
+            Event::Encoder { t_ns, sample } => {
+                take(d.encoder(t_ns, sample.position_m, sample.valid, &mut ()));
+            }
+            Event::OutOfOrder { t_ns, stream } => {
+                dropped += 1;
+                if stream == TopicKind::Accel {
+                    take(d.accel(t_ns - 1, 0.0, true, &mut ()));
+                } else if stream == TopicKind::Encoder {
+                    take(d.encoder(t_ns - 1, 0.0, true, &mut ()));
+                }
+            }
+            _ => {}
+        }
+    }
+    take(d.finish());
+    assert_eq!(d.counters().out_of_order, dropped);
+    out
+}
+
+#[test]
+fn a_dropped_backwards_accel_sample_flags_the_next_estimate_as_the_core_does() {
+    let d = scratch("flag-accel");
+    let input = Input::open(
+        data("odd.mcap"),
+        Some(imu_joint_mapping()),
+        Ros2Options::default(),
+    )
+    .unwrap();
+    let core = core_out_of_order_times(&input);
+    // The generator moved the stamps of IMU messages 10 and 30 (1 kHz) back 3 ms: the
+    // estimates of messages 11 and 31 are the next ones.
+    assert_eq!(core, [11_000_000, 31_000_000]);
+    for smooth in [false, true] {
+        let out = d.join(format!("o{smooth}.mcap"));
+        fuse_odd(imu_joint_mapping(), smooth, &out);
+        assert_eq!(out_of_order_times(&out), core, "smooth {smooth}");
+    }
+    // On the recorder's clock nothing went back: nothing flagged.
+    let mut log = imu_joint_mapping();
+    log.stamp = Stamping::LogTime;
+    let out = d.join("log.mcap");
+    fuse_odd(log, false, &out);
+    assert_eq!(out_of_order_times(&out), Vec::<u64>::new());
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn a_dropped_backwards_encoder_fix_flags_the_estimate_the_core_flags_and_is_written() {
+    use strut_io::pipeline::{PipelineOptions, fuse_input_with_progress};
+    use strut_kf::strut::fusion::FusionConfig;
+    let d = scratch("flag-encoder");
+    let bag = d.join("bag.mcap");
+    // JointState 5 stamped 15 ms further back: 35 ms after the run's start, before
+    // JointState 4's 40 ms (the run starts at JointState 0's stamp, 3 ms before the IMU's).
+    write_bag_with(&bag, "/imu", 100, &|j| if j == 5 { 15_000_000 } else { 0 });
+    let input = Input::open(&bag, Some(joint_mapping()), Ros2Options::default()).unwrap();
+    let core = core_out_of_order_times(&input);
+    // The driver flags the estimate at the last fix's time, 40 ms (IMU message 37).
+    assert_eq!(core, [40_000_000]);
+    let mut opts = PipelineOptions::new("strut", FusionConfig::paper(), 20_000_000);
+    // Decimated output: the flagged estimate is written all the same.
+    opts.estimate_every = 7;
+    let out = d.join("o.mcap");
+    let rep = fuse_input_with_progress(&input, &out, &opts, &mut |_| {}).unwrap();
+    assert_eq!(rep.counters.out_of_order, 1);
+    assert_eq!(rep.encoder, 9);
+    assert_eq!(out_of_order_times(&out), core);
+    let mut req = FuseRequest::new(&bag, d.join("s.mcap"));
+    req.config = ConfigChoice::Paper;
+    req.smooth = true;
+    let o = fuse_input(&input, &req, &mut |_| {}).unwrap();
+    assert_eq!(o.report.counters.out_of_order, 1);
+    assert_eq!(out_of_order_times(&d.join("s.mcap")), core);
+    // Strict: an error at the fix.
+    let mut strict = Ros2Options::default();
+    strict.strict = true;
+    let input = Input::open(&bag, Some(joint_mapping()), strict).unwrap();
+    let err = fuse_input_with_progress(&input, &out, &opts, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("went backwards"), "{err}");
     std::fs::remove_dir_all(&d).unwrap();
 }
 

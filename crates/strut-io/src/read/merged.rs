@@ -52,6 +52,18 @@ pub enum Event {
         /// The sample.
         sample: TruthSample,
     },
+    /// A sample its reader dropped because its stamp went back on its stream (a ROS 2 bag's
+    /// stamps, `docs/ros2.md`; a strut run file has none): not a sample of the run, nothing to
+    /// write. It comes right after the last sample kept on its stream, whose time `t_ns` is.
+    /// The streaming fuse counts it in `out_of_order` and flags the estimate that the core's
+    /// driver flags when it drops an out-of-order event (`flags::OUT_OF_ORDER`).
+    OutOfOrder {
+        /// The time of the last sample kept on the stream, ns.
+        t_ns: u64,
+        /// Its stream: [`TopicKind::Accel`], [`TopicKind::Encoder`] or
+        /// [`TopicKind::Reference`].
+        stream: TopicKind,
+    },
 }
 
 impl Event {
@@ -61,7 +73,8 @@ impl Event {
             Event::Accel { t_ns, .. }
             | Event::Encoder { t_ns, .. }
             | Event::Reference { t_ns, .. }
-            | Event::Truth { t_ns, .. } => *t_ns,
+            | Event::Truth { t_ns, .. }
+            | Event::OutOfOrder { t_ns, .. } => *t_ns,
         }
     }
 }

@@ -23,8 +23,8 @@ pub use mapping::{
 pub use msgdef::check as check_schema;
 pub(crate) use reader::read_bag;
 pub use reader::{
-    ROS2_MESSAGE_ENCODING, ROS2_SCHEMA_ENCODING, Ros2Options, Ros2Report, Ros2Run, STREAM_NAMES,
-    is_ros2_file, read_ros2,
+    DroppedAt, ROS2_MESSAGE_ENCODING, ROS2_SCHEMA_ENCODING, Ros2Options, Ros2Report, Ros2Run,
+    STREAM_NAMES, is_ros2_file, read_ros2,
 };
 pub(crate) use stream::ReportSlot;
 pub use stream::Ros2Events;

@@ -92,6 +92,21 @@ pub struct Ros2Run {
     pub report: Ros2Report,
     /// With [`Ros2Options::allow_truncated`]: the cut that ended reading.
     pub truncated: Option<IoError>,
+    /// Where the samples dropped for a backwards stamp were, in the run's terms.
+    pub dropped: DroppedAt,
+}
+
+/// Where a bag's reader dropped samples because their stamp went backwards, in the terms of
+/// the run read (the samples kept): the estimates a fuse of the run flags out of order, as the
+/// streaming fuse does ([`crate::Event::OutOfOrder`]).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[non_exhaustive]
+pub struct DroppedAt {
+    /// For each accelerometer sample dropped, the index of the accelerometer sample kept after
+    /// it (the run's length when none was).
+    pub accel_before: Vec<usize>,
+    /// For each encoder fix dropped, the run time of the fix kept before it, ns.
+    pub encoder_after_ns: Vec<u64>,
 }
 
 /// A channel checked against the mapping: its type and the streams it feeds (accelerometer,
@@ -107,6 +122,8 @@ struct Streams {
     t: [Vec<u64>; 3],
     v: [Vec<f64>; 3],
     ok: [Vec<bool>; 3],
+    /// [`DroppedAt`], the encoder's stamps absolute.
+    dropped: DroppedAt,
 }
 
 pub(super) fn decode_err(
@@ -268,6 +285,7 @@ pub(crate) fn read_bag(
         t: Default::default(),
         v: Default::default(),
         ok: Default::default(),
+        dropped: DroppedAt::default(),
     };
     let mut finished = [false, false, mapping.reference.is_none()];
     let mut out = Vec::new();
@@ -286,6 +304,10 @@ pub(crate) fn read_bag(
                     s.v[k].push(value);
                     s.ok[k].push(valid);
                 }
+                // The run holds the samples kept; where the others were is kept aside.
+                Decoded::Dropped { k: 0, .. } => s.dropped.accel_before.push(s.t[0].len()),
+                Decoded::Dropped { k: 1, t_ns } => s.dropped.encoder_after_ns.push(t_ns),
+                Decoded::Dropped { .. } => {}
                 Decoded::Finished(k) => finished[k] = true,
                 Decoded::Done(e) => end = Some(*e),
             }
@@ -303,6 +325,9 @@ pub(crate) fn read_bag(
                 s.v[k].truncate(n);
                 s.ok[k].truncate(n);
             }
+            let n = s.t[0].len();
+            s.dropped.accel_before.retain(|&i| i < n);
+            s.dropped.encoder_after_ns.retain(|&t| t < cut);
             break None;
         }
     };
@@ -360,7 +385,15 @@ fn assemble(
             .min()
             .unwrap_or(0);
     rep.time_origin_ns = origin;
-    let Streams { t, v, ok } = s;
+    let Streams {
+        t,
+        v,
+        ok,
+        mut dropped,
+    } = s;
+    for t in &mut dropped.encoder_after_ns {
+        *t = t.saturating_sub(origin);
+    }
     let [ta, te, tr] = t.map(|mut t| {
         for x in &mut t {
             *x -= origin;
@@ -404,6 +437,7 @@ fn assemble(
         run,
         report: rep,
         truncated,
+        dropped,
     }
 }
 

@@ -17,7 +17,7 @@ use super::reader::{
 use crate::Event;
 use crate::error::IoError;
 use crate::read::{Batches, ChannelInfo, Produce, Raw, RawReader, ReadOptions, spawn};
-use crate::schema::{AccelSample, EncoderSample, ReferenceSample};
+use crate::schema::{AccelSample, EncoderSample, ReferenceSample, TopicKind};
 
 /// What the decoder hands over, in file order.
 pub(super) enum Decoded {
@@ -28,6 +28,9 @@ pub(super) enum Decoded {
         value: f64,
         valid: bool,
     },
+    /// A sample of stream `k` dropped because its stamp went back; `t_ns` is the stamp of the
+    /// last sample kept on the stream (the drop's place in the merged order).
+    Dropped { k: usize, t_ns: u64 },
     /// No message of stream `k` is left in the bag (known from the files' summaries).
     Finished(usize),
     /// The end of the bag, or what stopped the reading.
@@ -245,6 +248,7 @@ impl BagDecoder {
                 }));
             }
             self.rep.backwards[k] += 1;
+            out.push(Decoded::Dropped { k, t_ns: prev });
             return Ok(0);
         }
         let valid = value.is_finite();
@@ -630,6 +634,17 @@ impl Source {
     }
 }
 
+/// A sample waiting in the merge: its absolute stamp, value and validity, or (`dropped`) the
+/// place of a sample dropped after the one before it ([`Decoded::Dropped`], at that one's
+/// stamp).
+#[derive(Clone, Copy)]
+struct Queued {
+    t: u64,
+    value: f64,
+    valid: bool,
+    dropped: bool,
+}
+
 /// Where a bag's reading report goes when its events are done: the [`crate::Input`] that
 /// opened them.
 pub(crate) type ReportSlot = Arc<Mutex<Option<Ros2Report>>>;
@@ -645,12 +660,14 @@ pub(crate) type ReportSlot = Arc<Mutex<Option<Ros2Report>>>;
 /// stream is over, so a stream that stops early makes the others wait in memory.
 ///
 /// A stamp that goes backwards on a stream drops the sample and counts it
-/// ([`Ros2Report::backwards`], the fused report's `out_of_order`), or ends the iteration with
+/// ([`Ros2Report::backwards`]); the drop is yielded as [`Event::OutOfOrder`] right after the
+/// stream's sample before it, so that the streaming fuse counts it in `out_of_order` and flags
+/// the estimate the core's driver flags. Or it ends the iteration with
 /// [`IoError::TimeWentBack`] under [`Ros2Options::strict`], after every sample before it.
 /// A mapping error (a topic's type, a topic or a joint the bag lacks) yields no sample.
 pub struct Ros2Events {
     src: Source,
-    queues: [VecDeque<(u64, f64, bool)>; 3],
+    queues: [VecDeque<Queued>; 3],
     last_t: [Option<u64>; 3],
     finished: [bool; 3],
     origin: Option<u64>,
@@ -731,7 +748,7 @@ impl Ros2Events {
 
     fn emit(&mut self) -> Option<Event> {
         let (t, k) = (0..3)
-            .filter_map(|k| self.queues[k].front().map(|s| (s.0, k)))
+            .filter_map(|k| self.queues[k].front().map(|s| (s.t, k)))
             .min()?;
         // Another stream could still bring an earlier sample (or an equal one that goes first).
         let waits = |j: usize| {
@@ -743,9 +760,18 @@ impl Ros2Events {
         if !self.ended && (0..3).any(waits) {
             return None;
         }
-        let (t_abs, value, valid) = self.queues[k].pop_front()?;
+        let Queued {
+            t: t_abs,
+            value,
+            valid,
+            dropped,
+        } = self.queues[k].pop_front()?;
         let origin = *self.origin.get_or_insert(t);
         let t_ns = t_abs - origin;
+        if dropped {
+            let stream = [TopicKind::Accel, TopicKind::Encoder, TopicKind::Reference][k];
+            return Some(Event::OutOfOrder { t_ns, stream });
+        }
         Some(match k {
             0 => Event::Accel {
                 t_ns,
@@ -788,7 +814,7 @@ impl Ros2Events {
         rep.time_origin_ns = self.origin.unwrap_or_else(|| {
             self.queues
                 .iter()
-                .filter_map(|q| q.front().map(|s| s.0))
+                .filter_map(|q| q.front().map(|s| s.t))
                 .min()
                 .unwrap_or(0)
         });
@@ -819,9 +845,20 @@ impl Iterator for Ros2Events {
                     value,
                     valid,
                 }) => {
-                    self.queues[k].push_back((t_ns, value, valid));
+                    self.queues[k].push_back(Queued {
+                        t: t_ns,
+                        value,
+                        valid,
+                        dropped: false,
+                    });
                     self.last_t[k] = Some(t_ns);
                 }
+                Some(Decoded::Dropped { k, t_ns }) => self.queues[k].push_back(Queued {
+                    t: t_ns,
+                    value: f64::NAN,
+                    valid: false,
+                    dropped: true,
+                }),
                 Some(Decoded::Finished(k)) => self.finished[k] = true,
                 Some(Decoded::Done(end)) => self.done(*end),
                 // The decoding thread went away without its end (it panicked).
