@@ -3,12 +3,15 @@
 //!
 //! Input: `[selector][payload]`. The selector's low two bits pick the type (Imu, JointState,
 //! Float64, Float64MultiArray); the payload is one CDR message (with its encapsulation
-//! header). Bit 2: the payload is also checked as a `ros2msg` schema text. Seeds:
+//! header); an Imu is decoded both whole and by the reader's `decode_imu`, which must agree.
+//! Bit 2: the payload is also checked as a `ros2msg` schema text. Seeds:
 //! `fuzz/seeds/ros2_cdr/` (messages of the committed bags, `tools/ros2_fixtures/generate.py`).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use strut_io::ros2::msgs::{Float64, Float64MultiArray, Imu, JointState, MsgType, decode};
+use strut_io::ros2::msgs::{
+    Float64, Float64MultiArray, Imu, JointState, MsgType, decode, decode_imu,
+};
 use strut_io::ros2::{Ros2Mapping, Ros2Options, check_schema, read_ros2};
 
 const DEFS: [&str; 4] = [
@@ -48,7 +51,21 @@ fuzz_target!(|data: &[u8]| {
     let k = usize::from(sel & 3);
     let ty = MsgType::ALL[k];
     match ty {
-        MsgType::Imu => drop(decode::<Imu>(payload)),
+        MsgType::Imu => {
+            // The reader's decoder of the fields it uses takes and refuses what the whole
+            // message's does, with the same values.
+            let (whole, fast) = (decode::<Imu>(payload), decode_imu(payload));
+            assert_eq!(whole.is_ok(), fast.is_ok(), "{whole:?} / {fast:?}");
+            if let (Ok(w), Ok(f)) = (whole, fast) {
+                let a = w.linear_acceleration;
+                let b = f.linear_acceleration;
+                assert_eq!(w.header.stamp, f.stamp);
+                assert_eq!(
+                    [a.x, a.y, a.z].map(f64::to_bits),
+                    [b.x, b.y, b.z].map(f64::to_bits)
+                );
+            }
+        }
         MsgType::JointState => drop(decode::<JointState>(payload)),
         MsgType::Float64 => drop(decode::<Float64>(payload)),
         MsgType::Float64MultiArray => drop(decode::<Float64MultiArray>(payload)),

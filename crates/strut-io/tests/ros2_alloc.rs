@@ -6,7 +6,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use strut_io::ros2::msgs::{Float64MultiArray, Imu, JointState, decode};
+use strut_io::ros2::msgs::{Float64MultiArray, Imu, JointState, decode, decode_imu};
 
 struct Largest;
 
@@ -99,4 +99,19 @@ fn length_fields_do_not_allocate_without_bound() {
             msg.len()
         );
     }
+    // The reader's Imu decoder (one test: the allocator's record is shared): a frame_id that
+    // claims 4 GiB is an error that allocates only its message; a whole Imu (frame "imu", then
+    // 37 float64, 8-aligned) decodes without allocating at all.
+    LARGEST.store(0, Ordering::SeqCst);
+    assert!(decode_imu(&cdr_le(&header(0xFFFF_FFF0, b"imu"))).is_err());
+    assert!(LARGEST.load(Ordering::SeqCst) <= 1024);
+    let mut imu = header(4, b"imu\0");
+    for i in 0..37u32 {
+        imu.extend_from_slice(&f64::from(i).to_le_bytes());
+    }
+    let imu = cdr_le(&imu);
+    LARGEST.store(0, Ordering::SeqCst);
+    let a = decode_imu(&imu).unwrap().linear_acceleration;
+    assert_eq!(LARGEST.load(Ordering::SeqCst), 0, "decode_imu allocated");
+    assert_eq!((a.x, a.y, a.z), (25.0, 26.0, 27.0));
 }

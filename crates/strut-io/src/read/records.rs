@@ -85,6 +85,19 @@ pub(super) fn record_length_limit(file_len: u64) -> usize {
     usize::try_from(file_len.saturating_mul(64).clamp(MIN, MAX)).unwrap_or(usize::MAX)
 }
 
+/// The channel `id` of `channels` (indexed by id).
+fn channel(channels: &[Option<Arc<ChannelInfo>>], id: u16) -> Option<&Arc<ChannelInfo>> {
+    channels.get(usize::from(id))?.as_ref()
+}
+
+fn set_channel(channels: &mut Vec<Option<Arc<ChannelInfo>>>, id: u16, info: Arc<ChannelInfo>) {
+    let i = usize::from(id);
+    if channels.len() <= i {
+        channels.resize(i + 1, None);
+    }
+    channels[i] = Some(info);
+}
+
 /// Streams the records of a file in file order; memory is bounded by the largest chunk.
 #[allow(clippy::struct_excessive_bools)] // independent states of the reader
 pub(crate) struct RawReader {
@@ -96,7 +109,9 @@ pub(crate) struct RawReader {
     schema_data: HashMap<u16, Arc<[u8]>>,
     /// A reader of a foreign format (ROS 2): no topic is taken as a strut topic.
     foreign: bool,
-    channels: HashMap<u16, Arc<ChannelInfo>>,
+    /// Each channel by its id (a file has a few, numbered from 0 or 1: indexed, not hashed,
+    /// as every message looks its channel up).
+    channels: Vec<Option<Arc<ChannelInfo>>>,
     pub bytes_read: u64,
     /// Length of the file when opened: no read request is granted more than what is left,
     /// so a corrupt record length cannot make the reader allocate beyond the file's size.
@@ -104,7 +119,9 @@ pub(crate) struct RawReader {
     eof: bool,
     done: bool,
     past_data_end: bool,
-    pub last: Option<(String, u32, u64)>,
+    /// The last message: its channel, sequence and log time (the topic is copied only into an
+    /// error's [`Location`]).
+    last: Option<(Arc<ChannelInfo>, u32, u64)>,
     /// Every channel seen, in file order.
     pub seen: Vec<Arc<ChannelInfo>>,
 }
@@ -124,7 +141,7 @@ impl RawReader {
             schemas: HashMap::new(),
             schema_data: HashMap::new(),
             foreign: false,
-            channels: HashMap::new(),
+            channels: Vec::new(),
             bytes_read: 0,
             file_len,
             eof: false,
@@ -146,8 +163,14 @@ impl RawReader {
     pub fn location(&self) -> Location {
         Location {
             bytes_read: self.bytes_read,
-            last_message: self.last.clone(),
+            last_message: self.last_message(),
         }
+    }
+
+    fn last_message(&self) -> Option<(String, u32, u64)> {
+        self.last
+            .as_ref()
+            .map(|(c, seq, t)| (c.topic.clone(), *seq, *t))
     }
 
     pub(super) fn mcap_error(&self, source: McapError) -> IoError {
@@ -313,7 +336,7 @@ impl RawReader {
                                 path: self.path.clone(),
                                 at: Location {
                                     bytes_read: self.bytes_read,
-                                    last_message: self.last.clone(),
+                                    last_message: self.last_message(),
                                 },
                                 source: e,
                             };
@@ -331,7 +354,7 @@ impl RawReader {
                                 .or_insert((header.name, header.encoding));
                         }
                         Record::Channel(c) => {
-                            if self.channels.contains_key(&c.id) {
+                            if channel(&self.channels, c.id).is_some() {
                                 continue;
                             }
                             let info = match self.classify(
@@ -345,10 +368,10 @@ impl RawReader {
                                 Err(e) => return Some(Err(e)),
                             };
                             self.seen.push(Arc::clone(&info));
-                            self.channels.insert(c.id, info);
+                            set_channel(&mut self.channels, c.id, info);
                         }
                         Record::Message { header, data } => {
-                            let Some(chan) = self.channels.get(&header.channel_id) else {
+                            let Some(chan) = channel(&self.channels, header.channel_id) else {
                                 return Some(Err(self.mcap_error(McapError::UnknownChannel(
                                     header.sequence,
                                     header.channel_id,
@@ -357,8 +380,7 @@ impl RawReader {
                             let chan = Arc::clone(chan);
                             buf.clear();
                             buf.extend_from_slice(&data);
-                            self.last =
-                                Some((chan.topic.clone(), header.sequence, header.log_time));
+                            self.last = Some((Arc::clone(&chan), header.sequence, header.log_time));
                             return Some(Ok(Raw::Message {
                                 chan,
                                 sequence: header.sequence,

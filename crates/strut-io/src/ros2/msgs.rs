@@ -168,6 +168,142 @@ pub struct Float64MultiArray {
     pub data: Vec<f64>,
 }
 
+/// `sensor_msgs/msg/Imu` as the reader uses it: the header's stamp and the linear
+/// acceleration, decoded by [`decode_imu`] without an allocation or a copy of the fields it
+/// does not keep. It reads the same bytes [`Imu`] does, with the same checks: the frame is
+/// UTF-8, the orientation, the angular velocity and their covariances are there (read past),
+/// and so is the trailing `linear_acceleration_covariance` (its length checked).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImuAccel {
+    /// The header's stamp.
+    pub stamp: Time,
+    /// Linear acceleration in the IMU frame, m/s².
+    pub linear_acceleration: Vector3,
+}
+
+/// `N` float64 read past (a fixed array or a message of them).
+struct Skip<const N: usize>;
+
+impl<'de, const N: usize> Deserialize<'de> for Skip<N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<const N: usize>;
+        impl<'de, const N: usize> Visitor<'de> for V<N> {
+            type Value = Skip<N>;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, "{N} float64")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Skip<N>, A::Error> {
+                for i in 0..N {
+                    if seq.next_element::<f64>()?.is_none() {
+                        return Err(de::Error::invalid_length(i, &self));
+                    }
+                }
+                Ok(Skip)
+            }
+        }
+        d.deserialize_tuple(N, V::<N>)
+    }
+}
+
+/// A CDR `string` checked to be UTF-8 as [`CdrString`] reads it, without keeping it: its
+/// octets are validated a window at a time.
+struct SkipString;
+
+impl<'de> Deserialize<'de> for SkipString {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = SkipString;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a CDR string")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<SkipString, A::Error> {
+                let mut win = [0u8; 64];
+                let mut n = 0;
+                let mut at = 0usize;
+                loop {
+                    let b = seq.next_element::<u8>()?;
+                    if let Some(b) = b {
+                        win[n] = b;
+                        n += 1;
+                        if n < win.len() {
+                            continue;
+                        }
+                    }
+                    // A terminating NUL is valid UTF-8: the check is the same with it.
+                    let keep = match std::str::from_utf8(&win[..n]) {
+                        Ok(_) => 0,
+                        // A character cut by the window's end: carried over (3 bytes at most).
+                        Err(e) if e.error_len().is_none() && b.is_some() => n - e.valid_up_to(),
+                        Err(e) => {
+                            return Err(de::Error::custom(format!(
+                                "string is not UTF-8: invalid utf-8 sequence from index {}",
+                                at + e.valid_up_to()
+                            )));
+                        }
+                    };
+                    if b.is_none() {
+                        return Ok(SkipString);
+                    }
+                    win.copy_within(n - keep..n, 0);
+                    at += n - keep;
+                    n = keep;
+                }
+            }
+        }
+        d.deserialize_seq(V)
+    }
+}
+
+impl<'de> Deserialize<'de> for ImuAccel {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = ImuAccel;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a sensor_msgs/msg/Imu")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<ImuAccel, A::Error> {
+                let short = |i| de::Error::invalid_length(i, &"a sensor_msgs/msg/Imu");
+                // header: stamp, frame_id
+                let stamp: Time = seq.next_element()?.ok_or_else(|| short(0))?;
+                seq.next_element::<SkipString>()?.ok_or_else(|| short(1))?;
+                // orientation, its covariance, angular velocity, its covariance
+                seq.next_element::<Skip<4>>()?.ok_or_else(|| short(2))?;
+                seq.next_element::<Skip<9>>()?.ok_or_else(|| short(3))?;
+                seq.next_element::<Skip<3>>()?.ok_or_else(|| short(4))?;
+                seq.next_element::<Skip<9>>()?.ok_or_else(|| short(5))?;
+                let linear_acceleration = seq.next_element()?.ok_or_else(|| short(6))?;
+                Ok(ImuAccel {
+                    stamp,
+                    linear_acceleration,
+                })
+            }
+        }
+        // The fields up to the linear acceleration, in wire order (`Header` is a struct of
+        // two: read flat here, as CDR has no framing).
+        d.deserialize_tuple(7, V)
+    }
+}
+
+/// Bytes of the `float64[9]` covariance that ends an `Imu` (8-aligned after the acceleration).
+const COVARIANCE_BYTES: usize = 9 * 8;
+
+/// [`decode`] of a `sensor_msgs/msg/Imu` into [`ImuAccel`]: the same bytes read and the same
+/// errors as `decode::<Imu>`, the trailing covariance's length checked rather than read.
+pub fn decode_imu(data: &[u8]) -> Result<ImuAccel, String> {
+    let mut rest = data;
+    let m: ImuAccel = cdr::deserialize_from(&mut rest, cdr::Bounded(data.len() as u64))
+        .map_err(|e| format!("CDR: {e}"))?;
+    if rest.len() < COVARIANCE_BYTES {
+        return Err(format!(
+            "CDR: the message ends {} bytes into linear_acceleration_covariance (float64[9], {COVARIANCE_BYTES} bytes)",
+            rest.len()
+        ));
+    }
+    Ok(m)
+}
+
 /// Decodes one CDR message (with its 4-byte encapsulation header) into `T`, reading at most
 /// the message's own length.
 pub fn decode<'de, T: Deserialize<'de>>(data: &[u8]) -> Result<T, String> {
@@ -311,6 +447,75 @@ mod tests {
         data.extend_from_slice(b"abc");
         let r = decode::<Float64MultiArray>(&data);
         assert!(r.is_err(), "{r:?}");
+    }
+
+    /// An `Imu` as the `cdr` crate serialises it, little- or big-endian: the stamp, the frame
+    /// (raw octets, possibly not UTF-8), then its 37 float64 in two arrays (the same bytes as
+    /// the fields: every float64 is 8-aligned): orientation, its covariance, angular velocity,
+    /// its covariance (25), then linear acceleration (0.25, -9.5, 9.81) and its covariance.
+    fn imu_bytes(frame: &[u8], big: bool) -> Vec<u8> {
+        /// A CDR string of raw octets: its length with the NUL, the octets, the NUL.
+        struct Octets(Vec<u8>);
+        impl serde::Serialize for Octets {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                use serde::ser::SerializeSeq;
+                let mut q = s.serialize_seq(Some(self.0.len() + 1))?;
+                for b in self.0.iter().chain([&0u8]) {
+                    q.serialize_element(b)?;
+                }
+                q.end()
+            }
+        }
+        #[derive(serde::Serialize)]
+        struct Msg(i32, u32, Octets, [f64; 25], [f64; 12]);
+        let mut tail = [0.5; 12];
+        tail[..3].copy_from_slice(&[0.25, -9.5, 9.81]);
+        let m = Msg(12, 345, Octets(frame.to_vec()), [1.5; 25], tail);
+        if big {
+            cdr::serialize::<_, _, cdr::CdrBe>(&m, cdr::Infinite).unwrap()
+        } else {
+            cdr::serialize::<_, _, cdr::CdrLe>(&m, cdr::Infinite).unwrap()
+        }
+    }
+
+    #[test]
+    fn decode_imu_reads_what_the_whole_imu_reads_and_refuses_what_it_refuses() {
+        let long = "ü".repeat(40);
+        for (frame, big) in [
+            (&b"imu_link"[..], false),
+            (b"", false),
+            (b"a frame named at some length, longer than one window of sixty-four bytes \xc3\xa9", true),
+            (long.as_bytes(), false),
+        ] {
+            let data = imu_bytes(frame, big);
+            let whole = decode::<Imu>(&data).unwrap();
+            let fast = decode_imu(&data).unwrap();
+            assert_eq!(fast.stamp, whole.header.stamp);
+            assert_eq!(fast.linear_acceleration, whole.linear_acceleration);
+            assert_eq!(fast.linear_acceleration, Vector3 { x: 0.25, y: -9.5, z: 9.81 });
+            // Cut anywhere: both refuse.
+            for n in 0..data.len() {
+                assert_eq!(
+                    decode_imu(&data[..n]).is_ok(),
+                    decode::<Imu>(&data[..n]).is_ok(),
+                    "{n} of {} bytes",
+                    data.len()
+                );
+                assert!(decode_imu(&data[..n]).is_err(), "{n}");
+            }
+        }
+        // A frame that is not UTF-8, at the start, across a window's end, at the end.
+        let across: Vec<u8> = [b'x'; 63].into_iter().chain([0xc3, 0x28]).collect();
+        for frame in [&b"\xff imu"[..], &across[..], b"imu\xe2\x82"] {
+            let data = imu_bytes(frame, false);
+            assert!(decode::<Imu>(&data).is_err());
+            let e = decode_imu(&data).unwrap_err();
+            assert!(e.contains("UTF-8"), "{e}");
+        }
+        // A length field that claims more than the message: an error, not an allocation.
+        let mut data = imu_bytes(b"imu", false);
+        data[12..16].copy_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+        assert!(decode_imu(&data).is_err());
     }
 
     #[test]

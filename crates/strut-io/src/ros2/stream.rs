@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 
 use super::bag::recording_files;
 use super::mapping::Ros2Mapping;
-use super::msgs::{self, Float64, Float64MultiArray, Imu, JointState, MsgType};
+use super::msgs::{self, Float64, Float64MultiArray, JointState, MsgType};
 use super::reader::{
     Plan, Ros2Options, Ros2Report, STREAM_NAMES, decode_err, mapping_metadata, plan,
     position_mappings, topic_list,
@@ -268,12 +268,12 @@ impl BagDecoder {
 
     fn stamp(
         &self,
-        header: Option<&msgs::Header>,
+        stamp: Option<msgs::Time>,
         log_time: u64,
         at: (&Path, &ChannelInfo, u32),
     ) -> Result<u64, Fail> {
-        match (self.m.stamp, header) {
-            (super::mapping::Stamping::Header, Some(h)) => h.stamp.to_ns().ok_or_else(|| {
+        match (self.m.stamp, stamp) {
+            (super::mapping::Stamping::Header, Some(s)) => s.to_ns().ok_or_else(|| {
                 fail(decode_err(
                     at.0,
                     at.1,
@@ -281,7 +281,7 @@ impl BagDecoder {
                     log_time,
                     format!(
                         "header stamp {{sec: {}, nanosec: {}}} is before the epoch or not a time",
-                        h.stamp.sec, h.stamp.nanosec
+                        s.sec, s.nanosec
                     ),
                 ))
             }),
@@ -324,15 +324,15 @@ impl BagDecoder {
             let mut n = 0;
             match ty {
                 MsgType::Imu => {
-                    let msg: Imu = msgs::decode(&data).map_err(derr)?;
-                    let t = self.stamp(Some(&msg.header), log_time, at)?;
+                    let msg = msgs::decode_imu(&data).map_err(derr)?;
+                    let t = self.stamp(Some(msg.stamp), log_time, at)?;
                     let la = msg.linear_acceleration;
                     let a = self.m.accel.axis.project(la.x, la.y, la.z);
                     n += self.push(out, 0, t, a, at)?;
                 }
                 MsgType::JointState => {
                     let msg: JointState = msgs::decode(&data).map_err(derr)?;
-                    let t = self.stamp(Some(&msg.header), log_time, at)?;
+                    let t = self.stamp(Some(msg.header.stamp), log_time, at)?;
                     for k in (1..3).filter(|&k| roles[k]) {
                         let Some(p) = position_mappings(&self.m)[k] else {
                             continue;
