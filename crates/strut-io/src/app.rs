@@ -40,7 +40,7 @@ use crate::config::{
 use crate::error::IoError;
 use crate::pipeline::{
     EstimateEncoder, FuseMetadata, PipelineError, PipelineOptions, PipelineReport, estimate_layout,
-    write_fuse_metadata, writer_options,
+    fused_writer_options, write_fuse_metadata,
 };
 use crate::{Compression, Input, ReadOptions, RunWriter};
 
@@ -393,7 +393,7 @@ pub struct FuseRequest {
     /// Estimates per `/S/estimate_block` message (`None`: the rule of [`estimate_layout`]).
     pub estimate_block: Option<usize>,
     /// Accelerometer samples per `/S/accel_block` message (`None`: the rule of
-    /// [`writer_options`]).
+    /// [`crate::pipeline::writer_options`]).
     pub accel_block: Option<usize>,
     /// Chunk compression of the output.
     pub compression: Compression,
@@ -617,8 +617,12 @@ fn write_smoothed(
         .map(|(e, f)| (e.t_ns, enc.sample(e, f.as_ref()).clone()))
         .collect();
     let rate = run.accel_period_s().map(|d| 1.0 / d);
-    let opts = writer_options(req.compression, req.accel_block, rate)
-        .estimate_layout(estimate_layout(req.estimate_block, rate, 1));
+    let opts = fused_writer_options(
+        req.compression,
+        req.accel_block,
+        rate,
+        estimate_layout(req.estimate_block, rate, 1),
+    );
     let mut w = RunWriter::create(&req.output, &opts)?;
     w.add_strut(&run.strut)?;
     let meta = std::mem::take(&mut run.metadata);

@@ -117,6 +117,27 @@ fn block_len(block: Option<usize>, rate_hz: Option<f64>) -> usize {
     })
 }
 
+/// The zstd level of a fused output (`strut fuse`, streaming or smoothed): zstd's fast level 3
+/// (`zstd --fast=3`), the same zstd frames as level 1, written with about half its CPU and
+/// about 1.75 times larger (BENCHMARKS.md, issue 18: the writer's compression was the largest
+/// cost of a fuse beside the reading).
+pub const FUSED_ZSTD_LEVEL: i32 = -3;
+
+/// The writer options of a fused output: [`writer_options`] with `estimates` as the estimate
+/// layout and zstd at [`FUSED_ZSTD_LEVEL`].
+pub fn fused_writer_options(
+    compression: Compression,
+    block: Option<usize>,
+    rate_hz: Option<f64>,
+    estimates: EstimateLayout,
+) -> WriterOptions {
+    let mut o = writer_options(compression, block, rate_hz).estimate_layout(estimates);
+    if compression == Compression::Zstd {
+        o.compression_level = FUSED_ZSTD_LEVEL;
+    }
+    o
+}
+
 /// Writer options of the project's commands: `compression`, and the accelerometer layout for
 /// `rate_hz` (or as `block` asks: 0 = one sample a message). By default blocks of 1000 (with a
 /// plotting copy at about 1 kHz) when the accelerometer runs above 2 kHz, else one sample a
@@ -654,7 +675,10 @@ pub fn fuse_input_with_progress(
         [a0, a1, ..] if a1 > a0 => Some(1e9 / (a1 - a0) as f64),
         _ => None,
     };
-    let wopts = writer_options(opts.compression, opts.accel_block, rate).estimate_layout(
+    let wopts = fused_writer_options(
+        opts.compression,
+        opts.accel_block,
+        rate,
         estimate_layout(opts.estimate_block, rate, opts.estimate_every),
     );
     let mut w = RunWriter::create(output, &wopts)?;

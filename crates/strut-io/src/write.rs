@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 /// zstd level used when [`WriterOptions::compression_level`] is 0. On `strut fuse` output
 /// (1 MiB chunks of this format's JSON) level 1 compressed at 490 MB/s to 4.28:1, level 3
 /// (zstd's default) at 261 MB/s to 4.07:1.
-const ZSTD_DEFAULT_LEVEL: u32 = 1;
+const ZSTD_DEFAULT_LEVEL: i32 = 1;
 
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -71,8 +71,9 @@ pub struct WriterOptions {
     pub chunk_size: u64,
     /// Compression level; 0 = the format's default: zstd level 1 (about twice as fast as zstd's
     /// own default, level 3, and as small on this format's JSON, measured on `strut fuse`
-    /// output), lz4's default.
-    pub compression_level: u32,
+    /// output), lz4's default. A negative level is one of zstd's fast levels (`zstd --fast=N`
+    /// is −N: faster, larger, the same zstd frames); lz4 takes it as its default.
+    pub compression_level: i32,
     /// zstd worker threads; 0 (default) compresses on the calling thread, which keeps a
     /// controller's thread budget and makes the output deterministic.
     pub compression_threads: u32,

@@ -40,6 +40,31 @@ fn one_strut_round_trips_bit_identical_for_every_compression_and_layout() {
 }
 
 #[test]
+fn a_fast_zstd_level_writes_larger_valid_files_faster() {
+    // Negative levels are zstd's fast levels (what a fused output uses,
+    // `pipeline::FUSED_ZSTD_LEVEL`): the same run back bit for bit, from a larger file than
+    // level 1's, which a level misread as a large positive one (the slowest, smallest) would
+    // not give.
+    let run = make_run("strut", 50_000, 1000, 3);
+    let mut size = Vec::new();
+    for level in [1, strut_io::pipeline::FUSED_ZSTD_LEVEL] {
+        let path = tmp(&format!("level{level}.mcap"));
+        let mut opts = WriterOptions::with_compression(Compression::Zstd).accel_layout(BLOCKS);
+        opts.compression_level = level;
+        write_run(&path, &run, &opts).unwrap();
+        assert_runs_bit_identical(&run, &read_run(&path, "strut").unwrap());
+        size.push(std::fs::metadata(&path).unwrap().len());
+    }
+    assert!(size[1] > size[0] * 5 / 4, "{size:?}");
+    // lz4 has no negative levels: its default.
+    let path = tmp("lz4-negative.mcap");
+    let mut opts = WriterOptions::with_compression(Compression::Lz4);
+    opts.compression_level = -3;
+    write_run(&path, &run, &opts).unwrap();
+    assert_runs_bit_identical(&run, &read_run(&path, "strut").unwrap());
+}
+
+#[test]
 fn several_struts_round_trip() {
     let runs: Vec<_> = (1..=6)
         .map(|i| make_run(&format!("leg{i}"), 700, 2000, i))

@@ -142,8 +142,11 @@ impl RunWriter {
             .emit_message_indexes(true)
             .emit_chunk_indexes(true)
             .compression_level(match (opts.compression, opts.compression_level) {
-                (Compression::Zstd, 0) => ZSTD_DEFAULT_LEVEL,
-                (_, level) => level,
+                (Compression::Zstd, 0) => ZSTD_DEFAULT_LEVEL as u32,
+                // mcap hands zstd its level as the i32 it was: a negative one is a fast level
+                // (tested: `a_fast_zstd_level_writes_larger_valid_files_faster`).
+                (Compression::Zstd, level) => level as u32,
+                (_, level) => u32::try_from(level).unwrap_or(0),
             })
             .compression_threads(opts.compression_threads)
             .library(format!(
