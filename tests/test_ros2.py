@@ -12,6 +12,7 @@ from typing import Any, Callable, TypeVar
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 import strut_kf
 
@@ -92,6 +93,17 @@ def test_a_bag_directory_is_one_run() -> None:
     assert np.array_equal(split.accel_mps2, whole.accel_mps2)
 
 
+def out_of_order_estimates(path: Path) -> int:
+    """The estimates of a fused file flagged ``out_of_order`` (read with the ``mcap``
+    package)."""
+    with path.open("rb") as f:
+        return sum(
+            "out_of_order" in json.loads(m.data)["flags"]
+            for _, c, m in make_reader(f).iter_messages()
+            if c.topic == "/strut/estimate"
+        )
+
+
 def test_fuse_file_fuses_a_bag_and_counts_backwards_stamps(tmp_path: Path) -> None:
     backwards = EXPECTED["odd"]["backwards"]
     out = tmp_path / "fused.mcap"
@@ -109,6 +121,9 @@ def test_fuse_file_fuses_a_bag_and_counts_backwards_stamps(tmp_path: Path) -> No
     assert not any("went backwards" in n for n in notes), notes
     assert rep["counters"]["out_of_order"] == log["counters"]["out_of_order"] + backwards
     assert rep["samples"]["accel"] == EXPECTED["odd"]["accel_messages"] - backwards
+    # Each dropped sample flags the next estimate, as the core flags an out-of-order sample.
+    assert out_of_order_estimates(out) == backwards
+    assert out_of_order_estimates(tmp_path / "log.mcap") == 0
     fused = strut_kf.read_run(out)
     assert len(fused.accel_t_ns) == rep["samples"]["accel"]
     assert fused.metadata["ros2.accel_topic"] == "/imu"
