@@ -162,7 +162,7 @@ impl StrutFusion {
                 innovation_m: o.innovation_m,
                 innovation_var_m2: o.innovation_var_m2,
                 nis: o.nis,
-                log_likelihood: o.log_likelihood,
+                log_likelihood: o.log_likelihood(),
             })),
             // Skipped, counted and flagged by the core (its documented policy for NaN).
             Err(strut_kf::Error::NonFinite { .. }) => Ok(None),

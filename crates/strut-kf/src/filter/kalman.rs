@@ -146,6 +146,27 @@ pub(crate) fn read_state<T: RealField + Copy, const N: usize>(
     )
 }
 
+/// `dst ← src` for the state's storage. Up to 4 × 4 a plain assignment (LLVM copies it in
+/// registers). From 5 × 5 on, LLVM copies a matrix through `memcpy`, whose wide loads of the
+/// freshly computed entries cannot be served from the kernel's scalar stores and wait until
+/// they retire (perf: `memmove` 14 % of the measurement-form fusion step, and the 6 × 6 and
+/// 9 × 9 fast paths); it is copied entry by entry then, compiler fences between the entries
+/// keeping LLVM from turning the loop back into `memcpy` (they emit no instruction).
+#[inline(always)]
+pub(crate) fn store<T: RealField + Copy, const R: usize, const C: usize>(
+    dst: &mut SMatrix<T, R, C>,
+    src: &SMatrix<T, R, C>,
+) {
+    if R * C <= 16 {
+        *dst = *src;
+        return;
+    }
+    for (d, v) in dst.as_mut_slice().iter_mut().zip(src.as_slice()) {
+        *d = *v;
+        core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
+    }
+}
+
 /// `[f(0), …, f(N − 1)]` in a plain loop (LLVM kept `core::array::from_fn` out of line in
 /// the general path and returned its arrays through `memcpy`, perf).
 #[inline(always)]
@@ -471,6 +492,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         self.gate
     }
 
+    /// Commits a new state (see [`store`]).
+    #[inline(always)]
+    fn store_state(&mut self, x: &SVector<T, N>, p: &SMatrix<T, N, N>) {
+        store(&mut self.x, x);
+        store(&mut self.p, p);
+    }
+
     /// Replaces the estimate and its covariance (checked as in [`new`](Self::new)).
     pub fn set_state(&mut self, x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<()> {
         let p = Self::checked_state(&x, &p)?;
@@ -586,8 +614,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     #[inline]
     pub fn predict(&mut self, f: &SMatrix<T, N, N>, q: &SMatrix<T, N, N>) -> Result<()> {
         let (x, p) = self.predicted(f, q)?;
-        self.x = x;
-        self.p = p;
+        self.store_state(&x, &p);
         Ok(())
     }
 
@@ -626,8 +653,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         let (fx, p) = self.propagate(f, q); // eq. (7)–(8)
         let x = fx + mat_vec(b, u); // eq. (4)–(5): the control input
         Self::check_predicted(&x, &p)?;
-        self.x = x;
-        self.p = p;
+        self.store_state(&x, &p);
         Ok(())
     }
 
@@ -707,16 +733,15 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
             let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h);
             scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?
         };
-        self.x = x;
-        self.p = p;
+        self.store_state(&x, &p);
         for i in 0..N {
             self.gain[(i, 0)] = k[i];
         }
         Ok(Innovation {
-            y: SVector::from_element(inn.y[0]),
-            s: SMatrix::from_element(inn.s[(0, 0)]),
+            y: SVector::from_element(inn.y),
+            s: SMatrix::from_element(inn.s),
             nis: inn.nis,
-            log_likelihood: inn.log_likelihood,
+            log_likelihood: inn.log_likelihood(),
         })
     }
 
@@ -818,8 +843,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
         if lost_psd(&p) {
             return Err(Error::NotPositiveDefinite { what: LOST_PSD });
         }
-        self.x = x;
-        self.p = p;
+        self.store_state(&x, &p);
         self.gain = K;
         let m: T = nalgebra::convert(present as f64);
         let half: T = nalgebra::convert(0.5);
@@ -838,6 +862,21 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
     /// as [`update`](Self::update) in vector operations only.
     #[inline]
     pub fn update_scalar(&mut self, z: T, h: &SMatrix<T, 1, N>, r: T) -> Result<Innovation<T, 1>> {
+        self.update_scalar_lean(z, h, r)
+            .map(ScalarInnovation::into_innovation)
+    }
+
+    /// [`update_scalar`](Self::update_scalar) returning the innovation without its
+    /// log-likelihood (computed when [`ScalarInnovation::log_likelihood`] is asked for): the
+    /// per-sample updates of [`crate::strut::fusion`], which need the `ln` only when a
+    /// likelihood is accumulated.
+    #[inline]
+    pub(crate) fn update_scalar_lean(
+        &mut self,
+        z: T,
+        h: &SMatrix<T, 1, N>,
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
         if !(z.is_finite()) {
             return Err(Error::NonFinite { what: "z" });
         }
@@ -858,6 +897,13 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
     /// `index ≥ N` is [`Error::InvalidParameter`].
     #[inline]
     pub fn update_unit(&mut self, z: T, index: usize, r: T) -> Result<Innovation<T, 1>> {
+        self.update_unit_exact(z, index, r)
+            .map(ScalarInnovation::into_innovation)
+    }
+
+    /// [`update_unit`](Self::update_unit) without the log-likelihood.
+    #[inline(always)]
+    fn update_unit_exact(&mut self, z: T, index: usize, r: T) -> Result<ScalarInnovation<T>> {
         let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
         let (x, p, k, innovation) = unit_step(&x0, &p0, self.gate, z, index, r)?;
         self.commit(x, p, k);
@@ -886,7 +932,7 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         match unit_step(&x_prior, &p_prior, self.gate, z, index, r) {
             Ok((x, p, k, innovation)) => {
                 self.commit(x, p, k);
-                Ok(innovation)
+                Ok(innovation.into_innovation())
             }
             Err(e) => {
                 self.x = x_prior;
@@ -898,9 +944,8 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
 
     #[inline(always)]
     fn commit(&mut self, x: SVector<T, N>, p: SMatrix<T, N, N>, k: SVector<T, N>) {
-        self.x = x;
-        self.p = p;
-        self.gain = k;
+        self.store_state(&x, &p);
+        store(&mut self.gain, &k);
     }
 }
 
@@ -951,7 +996,7 @@ fn unit_step<T: RealField + Copy, const N: usize>(
     SVector<T, N>,
     SMatrix<T, N, N>,
     SVector<T, N>,
-    Innovation<T, 1>,
+    ScalarInnovation<T>,
 )> {
     if index >= N {
         return Err(Error::InvalidParameter {
@@ -984,15 +1029,7 @@ fn unit_step<T: RealField + Copy, const N: usize>(
     if !posterior_ok(&x_new, &p_new) {
         check_posterior_exactly(&x_new, &p_new)?;
     }
-    let half: T = nalgebra::convert(0.5);
-    let ln_2pi: T = nalgebra::convert(LN_2PI);
-    let innovation = Innovation {
-        y: SVector::<T, 1>::new(y),
-        s: SMatrix::<T, 1, 1>::new(s),
-        nis,
-        log_likelihood: -half * (nis + s.ln() + ln_2pi),
-    };
-    Ok((x_new, p_new, k, innovation))
+    Ok((x_new, p_new, k, ScalarInnovation { y, s, nis }))
 }
 
 /// The scalar measurement update of `(x, P)` given `hx = h x`, `ph = P hᵀ`, `hph = h P hᵀ`:
@@ -1013,7 +1050,7 @@ fn scalar_step<T: RealField + Copy, const N: usize>(
     SVector<T, N>,
     SMatrix<T, N, N>,
     SVector<T, N>,
-    Innovation<T, 1>,
+    ScalarInnovation<T>,
 )> {
     if !r.is_finite() {
         return Err(Error::NonFinite { what: "R" });
@@ -1041,15 +1078,7 @@ fn scalar_step<T: RealField + Copy, const N: usize>(
     if !posterior_ok(&x_new, &p_new) {
         check_posterior_exactly(&x_new, &p_new)?;
     }
-    let half: T = nalgebra::convert(0.5);
-    let ln_2pi: T = nalgebra::convert(LN_2PI);
-    let innovation = Innovation {
-        y: SVector::<T, 1>::new(y),
-        s: SMatrix::<T, 1, 1>::new(s),
-        nis,
-        log_likelihood: -half * (nis + s.ln() + ln_2pi),
-    };
-    Ok((x_new, p_new, k, innovation))
+    Ok((x_new, p_new, k, ScalarInnovation { y, s, nis }))
 }
 
 #[cfg(test)]

@@ -209,7 +209,7 @@ impl<T: RealField + Copy> RunDriver<T> {
                 // The first fix initialises the filter and has no innovation.
                 if was_initialised {
                     self.innovations += 1;
-                    self.log_likelihood += to_f64(o.log_likelihood);
+                    self.log_likelihood += to_f64(o.log_likelihood());
                     self.nis_sum += to_f64(o.nis);
                 }
                 obs.updated(&self.filter);

@@ -62,7 +62,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 pub use super::config::{DEFAULT_ACCEL_FULL_SCALE_MPS2, FusionConfig, ProcessNoise};
 use crate::error::{Error, Result};
-use crate::filter::kalman::{Innovation, KalmanFilter};
+use crate::filter::kalman::{FixedModel, KalmanFilter, ScalarInnovation, all_finite};
 use crate::filter::models;
 
 /// Bit flags of an [`Estimate`] (and of the MCAP `StrutEstimate.flags`).
@@ -158,17 +158,46 @@ pub struct FixOutcome<T> {
     pub innovation_var_m2: T,
     /// Normalised innovation squared (χ², 1 degree of freedom).
     pub nis: T,
-    /// Log-likelihood of the prior innovation.
-    pub log_likelihood: T,
+    /// Whether the fix was a filter update with a prior innovation (false for the fix that
+    /// initialises the filter and for a re-acquisition, whose log-likelihood is 0).
+    scored: bool,
 }
 
-impl<T: RealField + Copy> From<Innovation<T, 1>> for FixOutcome<T> {
-    fn from(i: Innovation<T, 1>) -> Self {
+impl<T: RealField + Copy> FixOutcome<T> {
+    /// Log-likelihood of the prior innovation, `ln N(y; 0, s) = −½ (nis + ln s + ln 2π)`
+    /// (0 for the fix that initialises the filter and for a re-acquisition). Computed when asked
+    /// for (one `ln`): the per-sample path does not pay for it.
+    pub fn log_likelihood(&self) -> T {
+        if self.scored {
+            ScalarInnovation {
+                y: self.innovation_m,
+                s: self.innovation_var_m2,
+                nis: self.nis,
+            }
+            .log_likelihood()
+        } else {
+            T::zero()
+        }
+    }
+
+    /// An outcome without a prior innovation (log-likelihood 0).
+    fn unscored(innovation_m: T, innovation_var_m2: T, nis: T) -> Self {
         Self {
-            innovation_m: i.y[0],
-            innovation_var_m2: i.s[(0, 0)],
+            innovation_m,
+            innovation_var_m2,
+            nis,
+            scored: false,
+        }
+    }
+}
+
+impl<T: RealField + Copy> From<ScalarInnovation<T>> for FixOutcome<T> {
+    fn from(i: ScalarInnovation<T>) -> Self {
+        Self {
+            innovation_m: i.y,
+            innovation_var_m2: i.s,
             nis: i.nis,
-            log_likelihood: i.log_likelihood,
+            scored: true,
         }
     }
 }
@@ -419,6 +448,10 @@ enum Core<T: RealField + Copy> {
         kf: KalmanFilter<T, 3, 1>,
         /// The top-left blocks of the 5-state model `(F, B, Q)`.
         model: (SMatrix<T, 3, 3>, SMatrix<T, 3, 1>, SMatrix<T, 3, 3>),
+        /// The same `F` and `Q` validated once (and `B`, finite), for the per-sample
+        /// prediction without the per-call checks of `F`, `B` and `Q`; `None` when they fail
+        /// the checks (then [`KalmanFilter::predict_with_control`] runs and reports them).
+        fixed: Option<FixedModel<T, 3>>,
         x: SVector<T, STATES>,
         p: SMatrix<T, STATES, STATES>,
     },
@@ -432,6 +465,7 @@ impl<T: RealField + Copy> Core<T> {
             Self::Three {
                 kf: KalmanFilter::new(SVector::zeros(), p0.fixed_view::<3, 3>(0, 0).into_owned())?,
                 model: (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros()),
+                fixed: None,
                 x: SVector::zeros(),
                 p: SMatrix::zeros(),
             }
@@ -491,12 +525,17 @@ impl<T: RealField + Copy> Core<T> {
 
     /// A new model of one interval (the 3-state filter keeps its top-left blocks).
     fn set_model(&mut self, m: &Model<T>) {
-        if let Self::Three { model, .. } = self {
+        if let Self::Three { model, fixed, .. } = self {
             *model = (
                 m.0.fixed_view::<3, 3>(0, 0).into_owned(),
                 m.1.fixed_view::<3, 1>(0, 0).into_owned(),
                 m.2.fixed_view::<3, 3>(0, 0).into_owned(),
             );
+            *fixed = if all_finite(&model.1) {
+                FixedModel::new(model.0, model.2).ok()
+            } else {
+                None
+            };
         }
     }
 
@@ -506,8 +545,19 @@ impl<T: RealField + Copy> Core<T> {
         let u = SVector::<T, 1>::new(u);
         match self {
             Self::Five(kf) => kf.predict_with_control(&m.0, &m.2, &m.1, &u),
-            Self::Three { kf, model, x, p } => {
-                let r = kf.predict_with_control(&model.0, &model.2, &model.1, &u);
+            Self::Three {
+                kf,
+                model,
+                fixed,
+                x,
+                p,
+            } => {
+                let r = match fixed {
+                    // `B u` as `predict_with_control` forms it; a non-finite `u` makes it
+                    // non-finite (B is finite and nonzero in its first two rows).
+                    Some(fm) => kf.predict_fixed(fm, &(model.1 * u[0])),
+                    None => kf.predict_with_control(&model.0, &model.2, &model.1, &u),
+                };
                 Self::sync(kf, x, p);
                 r
             }
@@ -516,11 +566,11 @@ impl<T: RealField + Copy> Core<T> {
 
     /// The encoder fix `H = e_0ᵀ` (eq. 9).
     #[inline]
-    fn update_position(&mut self, z: T, r: T) -> Result<Innovation<T, 1>> {
+    fn update_position(&mut self, z: T, r: T) -> Result<ScalarInnovation<T>> {
         match self {
-            Self::Five(kf) => kf.update_unit(z, 0, r),
+            Self::Five(kf) => kf.update_unit_fast(z, 0, r),
             Self::Three { kf, x, p, .. } => {
-                let inn = kf.update_unit(z, 0, r);
+                let inn = kf.update_unit_fast(z, 0, r);
                 Self::sync(kf, x, p);
                 inn
             }
@@ -528,11 +578,16 @@ impl<T: RealField + Copy> Core<T> {
     }
 
     /// A scalar fix with row `h` (for the 3-state filter, `h` is zero on the idle states).
-    fn update_scalar(&mut self, z: T, h: &SMatrix<T, 1, STATES>, r: T) -> Result<Innovation<T, 1>> {
+    fn update_scalar(
+        &mut self,
+        z: T,
+        h: &SMatrix<T, 1, STATES>,
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
         match self {
-            Self::Five(kf) => kf.update_scalar(z, h, r),
+            Self::Five(kf) => kf.update_scalar_lean(z, h, r),
             Self::Three { kf, x, p, .. } => {
-                let inn = kf.update_scalar(z, &h.fixed_columns::<3>(0).into_owned(), r);
+                let inn = kf.update_scalar_lean(z, &h.fixed_columns::<3>(0).into_owned(), r);
                 Self::sync(kf, x, p);
                 inn
             }
@@ -702,7 +757,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
         if dt_ns == 0 {
             return Ok(());
         }
-        if c::<T>(dt_ns as f64 * 1e-9) > self.cfg.max_gap_s {
+        // The cached interval passed this test when it was cached (the configuration does not
+        // change): only a new interval needs the conversion and the comparison.
+        if dt_ns != self.cache_dt_ns && c::<T>(dt_ns as f64 * 1e-9) > self.cfg.max_gap_s {
             // Too long to predict across: start again from the next fix.
             self.initialised = false;
             self.t_ns = Some(t_ns);
@@ -745,12 +802,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.counters.reinitialised += 1;
         self.flags |= flags::FIX | flags::REINITIALISED;
         self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
-        Ok(FixOutcome {
-            innovation_m,
-            innovation_var_m2: p_new[(0, 0)],
-            nis: c(nis),
-            log_likelihood: T::zero(),
-        })
+        Ok(FixOutcome::unscored(innovation_m, p_new[(0, 0)], c(nis)))
     }
 
     /// Whether the accelerometer is a measurement ([`FusionConfig::jerk_psd_m2ps5`] > 0).
@@ -933,12 +985,11 @@ impl<T: RealField + Copy> StrutFusion<T> {
             self.last_fix_ns = Some(t_ns);
             self.counters.fixes += 1;
             self.flags = (self.flags & !flags::UNINITIALISED) | flags::FIX;
-            return Ok(FixOutcome {
-                innovation_m: T::zero(),
-                innovation_var_m2: self.cfg.p0_diag[0] + self.cfg.r_encoder_m2,
-                nis: T::zero(),
-                log_likelihood: T::zero(),
-            });
+            return Ok(FixOutcome::unscored(
+                T::zero(),
+                self.cfg.p0_diag[0] + self.cfg.r_encoder_m2,
+                T::zero(),
+            ));
         }
         let now = self.t_ns.unwrap_or(t_ns);
         let r = self.cfg.r_encoder_m2;
@@ -955,9 +1006,11 @@ impl<T: RealField + Copy> StrutFusion<T> {
                     T::one(),
                     T::zero(),
                 );
-                self.kf.update_scalar(position_m, &H, r)
+                self.kf
+                    .update_scalar(position_m, &H, r)
+                    .map(FixOutcome::from)
             } else {
-                self.kf.update_position(position_m, r) // eq. (9)
+                self.kf.update_position(position_m, r).map(FixOutcome::from) // eq. (9)
             }
         } else {
             let lag_s: T = c((now - t_ns) as f64 * 1e-9);
@@ -974,19 +1027,23 @@ impl<T: RealField + Copy> StrutFusion<T> {
             let d = if compliant { T::one() } else { T::zero() };
             if self.measurement_form() {
                 let H = SMatrix::<T, 1, STATES>::new(T::one(), -lag_s, T::zero(), d, half_l2);
-                self.kf.update_scalar(position_m, &H, r)
+                self.kf
+                    .update_scalar(position_m, &H, r)
+                    .map(FixOutcome::from)
             } else {
                 let H = SMatrix::<T, 1, STATES>::new(T::one(), -lag_s, half_l2, d, T::zero());
-                self.kf.update_scalar(position_m - half_l2 * a, &H, r)
+                self.kf
+                    .update_scalar(position_m - half_l2 * a, &H, r)
+                    .map(FixOutcome::from)
             }
         };
         match result {
-            Ok(innov) => {
+            Ok(outcome) => {
                 self.gated_in_row = 0;
                 self.counters.fixes += 1;
                 self.flags |= flags::FIX;
                 self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
-                Ok(innov.into())
+                Ok(outcome)
             }
             Err(e) => {
                 if let Error::Gated { nis } = e {

@@ -106,20 +106,36 @@ fn compare_paths_n<const N: usize>(index: usize, steps: u32) -> f64 {
             0.0
         }
     });
+    compare_model(&f, &q, p0, index, steps, 10f64.powi(index as i32))
+}
+
+/// `step_unit` with the model `(f, q)` from `(0, p0)` against `predict` + `update_unit`, the
+/// encoder-like stream scaled by `z_scale`: the worst scaled difference of `P`, the gain, `x`,
+/// `s`, the NIS and the log-likelihood (as [`compare_paths`]).
+fn compare_model<const N: usize>(
+    f: &SMatrix<f64, N, N>,
+    q: &SMatrix<f64, N, N>,
+    p0: SMatrix<f64, N, N>,
+    index: usize,
+    steps: u32,
+    z_scale: f64,
+) -> f64 {
+    let model = FixedModel::new(*f, *q).unwrap();
     let mut fast = KalmanFilter::<f64, N, 1>::new(SVector::zeros(), p0).unwrap();
     let mut slow = fast.clone();
     let mut worst = 0.0_f64;
     for k in 0..steps {
-        let zk = z(k) * 10f64.powi(index as i32);
+        let zk = z(k) * z_scale;
         let a = fast.step_unit(&model, zk, index, 9e-12).unwrap();
-        slow.predict(&f, &q).unwrap();
+        slow.predict(f, q).unwrap();
         let b = slow.update_unit(zk, index, 9e-12).unwrap();
-        let rel_n = |a: &SMatrix<f64, N, N>, b: &SMatrix<f64, N, N>| (a - b).amax() / b.amax();
         worst = worst
-            .max(rel_n(fast.p(), slow.p()))
+            .max(rel(fast.p(), slow.p()))
+            .max(rel(fast.last_gain(), slow.last_gain()))
             .max((fast.x() - slow.x()).amax() / slow.x().amax().max(1e-300) * 1e-2)
             .max((a.s - b.s[(0, 0)]).abs() / b.s[(0, 0)])
-            .max((a.nis - b.nis).abs() * 1e-6);
+            .max((a.nis - b.nis).abs() * 1e-6)
+            .max((a.log_likelihood() - b.log_likelihood).abs() * 1e-6);
         assert_eq!(fast.p(), &fast.p().transpose(), "P stays exactly symmetric");
     }
     worst
@@ -146,6 +162,63 @@ fn fast_path_matches_the_reference_for_every_size_and_index() {
     all::<3>();
     all::<4>();
     all::<5>();
+}
+
+/// A block-diagonal model of `N / B` axes, each block a unit upper-triangular Taylor model of
+/// `B` states with its own step (so the blocks differ), and a `Q` and `P0` that couple the
+/// axes (the block kernel must not assume they are block diagonal).
+fn blocks<const N: usize, const B: usize>()
+-> (SMatrix<f64, N, N>, SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+    let f = SMatrix::<f64, N, N>::from_fn(|i, j| {
+        if i / B != j / B || j < i {
+            0.0
+        } else {
+            let dt = 1e-3 * (1.0 + (i / B) as f64);
+            let n = (j - i) as i32;
+            dt.powi(n) / (1..=n).map(f64::from).product::<f64>()
+        }
+    });
+    let g = SVector::<f64, N>::from_fn(|i, _| {
+        1e-3f64.powi((B - i % B) as i32) * (1.0 + 0.1 * i as f64)
+    });
+    let q = g * g.transpose() * 0.09 + SMatrix::<f64, N, N>::identity() * 1e-18;
+    let d = SVector::<f64, N>::from_fn(|i, _| 1e-6 * 10f64.powi((i % B) as i32));
+    let p0 = SMatrix::<f64, N, N>::from_fn(|i, j| {
+        if i == j {
+            d[i]
+        } else {
+            0.3 * (d[i] * d[j]).sqrt() // correlated axes
+        }
+    });
+    (f, q, p0)
+}
+
+/// `step_unit` on a block-diagonal model (its block kernel, `N > 4`) against `predict` +
+/// `update_unit`: the same sums in the same order without the zero terms, so the same numbers.
+fn compare_blocks<const N: usize, const B: usize>(index: usize, steps: u32) -> f64 {
+    let (f, q, p0) = blocks::<N, B>();
+    compare_model(&f, &q, p0, index, steps, 10f64.powi((index % B) as i32))
+}
+
+#[test]
+fn fast_path_matches_the_reference_on_block_diagonal_models() {
+    for index in 0..9 {
+        let w6 = if index < 6 {
+            compare_blocks::<6, 3>(index, 3_000)
+        } else {
+            0.0
+        };
+        let w9 = compare_blocks::<9, 3>(index, 3_000);
+        let w8 = if index < 8 {
+            compare_blocks::<8, 2>(index, 3_000)
+        } else {
+            0.0
+        };
+        // Measured: 0 (the same operations on the same values).
+        for (n, w) in [(6, w6), (9, w9), (8, w8)] {
+            assert!(w <= 1e-15, "N {n}, index {index}: scaled difference {w:e}");
+        }
+    }
 }
 
 #[test]

@@ -14,7 +14,14 @@
 //!   [`FixedModel::new`] (`predict_kron`): one multiplication and a balanced sum deep instead of
 //!   two multiply–add levels, and `s = P⁻_mm + r` with `r` inside that sum. The prediction is on
 //!   the step-to-step chain `P → P⁻ → s → 1/s → P⁺`; this took the paper-model step from 19.9
-//!   to 17.3 ns (BENCHMARKS.md).
+//!   to 17.3 ns (BENCHMARKS.md). For `N > 4` and an `F` that is block diagonal with 2 × 2 or
+//!   3 × 3 blocks (several constant-velocity or constant-acceleration axes, `ca6`, `ca9`) the
+//!   prediction runs block pair by block pair (`predict_blocks_into`: the zeros outside the
+//!   blocks skipped, the same sums in the same order, so the same numbers), written into one
+//!   scratch state that the update then changes in place (`unit_kernel_in_place`) and that is
+//!   committed entry by entry (`store`): LLVM keeps 6 × 6 and 9 × 9 matrices in memory and
+//!   moved each of them through `memcpy`, whose wide loads wait for the kernel's scalar stores
+//!   to retire. `ca9`: 340–350 → 146–150 ns a step (docs/bench-log.md).
 //! - **Update** with `H = e_mᵀ` (eq. 9): `s = P⁻_mm + r`, `k = P⁻ e_m / s`. For a unit `H` the
 //!   Joseph form `(I − k h) P⁻ (I − k h)ᵀ + r k kᵀ` equals `P⁻ − k kᵀ s` exactly; it is evaluated
 //!   in the form that cancels nothing where cancellation hurts: row `m` as `P⁻_mj · r/s` (so
@@ -45,7 +52,9 @@
 
 use nalgebra::{RealField, SMatrix, SVector};
 
-use super::{KalmanFilter, LN_2PI, all_finite, check_q, read_state, tree_sum, unit_step};
+use super::{
+    Innovation, KalmanFilter, LN_2PI, all_finite, check_q, read_state, store, tree_sum, unit_step,
+};
 use crate::error::{Error, Result};
 
 /// A time-invariant model `(F, Q)` for [`KalmanFilter::step_unit`], validated once.
@@ -79,6 +88,10 @@ pub struct FixedModel<T: RealField + Copy, const N: usize> {
     /// weights on the upper triangle of `P` (row: the entry `(i, j)` of the prediction, column:
     /// `P_kl`, both in [`tri_index`] order), used by [`predict_kron`]. Zero otherwise.
     kron: [[T; KRON_LEN]; KRON_LEN],
+    /// For a unit upper-triangular `F` with `N > KRON_MAX_N` that is block diagonal with
+    /// square blocks of this size (2 or 3: the constant-velocity and constant-acceleration
+    /// models of several axes), the size, used by [`predict_blocks`]; 0 otherwise.
+    block: u8,
 }
 
 /// `F`, `Q` and the structure flag; the precomputed weights are derived from `F` and left out.
@@ -120,7 +133,21 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
                 }
             }
         }
-        Ok(Self { f, q, upper, kron })
+        let block = if upper && N > KRON_MAX_N {
+            [2u8, 3]
+                .into_iter()
+                .find(|&b| block_diagonal(&f, usize::from(b)))
+                .unwrap_or(0)
+        } else {
+            0
+        };
+        Ok(Self {
+            f,
+            q,
+            upper,
+            kron,
+            block,
+        })
     }
 
     /// The transition `F`.
@@ -136,6 +163,28 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
     /// Whether `F` has ones on its diagonal and zeros below it (the kernel then skips them).
     pub fn is_unit_upper_triangular(&self) -> bool {
         self.upper
+    }
+
+    /// `(F x, F P Fᵀ + Q)` by the kernel for the structure of `F`: [`predict_kron`] for a unit
+    /// upper-triangular `F` with `N ≤ KRON_MAX_N`, [`predict_blocks`] for a larger
+    /// block-diagonal one, [`predict_kernel`] otherwise.
+    #[inline(always)]
+    fn predict(
+        &self,
+        x: &SVector<T, N>,
+        p: &SMatrix<T, N, N>,
+    ) -> (SVector<T, N>, SMatrix<T, N, N>) {
+        if self.upper && N <= KRON_MAX_N {
+            predict_kron(self, x, p)
+        } else if self.block == 3 {
+            predict_blocks::<T, N, 3>(self, x, p)
+        } else if self.block == 2 {
+            predict_blocks::<T, N, 2>(self, x, p)
+        } else if self.upper {
+            predict_kernel::<T, N, UNIT_UPPER>(&self.f, &self.q, x, p)
+        } else {
+            predict_kernel::<T, N, DENSE>(&self.f, &self.q, x, p)
+        }
     }
 }
 
@@ -156,6 +205,17 @@ impl<T: RealField + Copy> ScalarInnovation<T> {
         let half: T = nalgebra::convert(0.5);
         let ln_2pi: T = nalgebra::convert(LN_2PI);
         -half * (self.nis + self.s.ln() + ln_2pi)
+    }
+
+    /// The [`Innovation`] of this scalar update, its log-likelihood computed.
+    #[inline]
+    pub(super) fn into_innovation(self) -> Innovation<T, 1> {
+        Innovation {
+            y: SVector::<T, 1>::new(self.y),
+            s: SMatrix::<T, 1, 1>::new(self.s),
+            nis: self.nis,
+            log_likelihood: self.log_likelihood(),
+        }
     }
 }
 
@@ -311,6 +371,132 @@ fn predict_kron<T: RealField + Copy, const N: usize>(
     (xn, pn)
 }
 
+/// Whether `F` is block diagonal with square blocks of size `b` (`b` divides `N`).
+fn block_diagonal<T: RealField + Copy, const N: usize>(f: &SMatrix<T, N, N>, b: usize) -> bool {
+    N.is_multiple_of(b) && (0..N).all(|i| (0..N).all(|k| i / b == k / b || f[(i, k)] == T::zero()))
+}
+
+/// `x⁻ = F x`, `P⁻ = F P Fᵀ + Q` for a unit upper-triangular `F` that is block diagonal with
+/// `B × B` blocks ([`FixedModel`]'s `block`; `Q` may be anything): the two levels of
+/// [`predict_kernel`] block pair by block pair, `P⁻_ab = F_a P_ab F_bᵀ + Q_ab` with
+/// `F_a P_ab` formed in a `B × B` scratch, so the products with the zeros outside the blocks
+/// are skipped and the fixed-size inner loops unroll. Every sum runs in [`predict_kernel`]'s
+/// order without its zero terms, so the numbers are its numbers (a zero term adds `±0`).
+/// For `ca9` (three 3-state axes) that is 6 block pairs of at most 18 multiply–adds instead of
+/// the ≈ 240 multiply–adds of the triangular kernel.
+#[inline(always)]
+fn predict_blocks<T: RealField + Copy, const N: usize, const B: usize>(
+    m: &FixedModel<T, N>,
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> (SVector<T, N>, SMatrix<T, N, N>) {
+    let mut xn = SVector::<T, N>::zeros();
+    let mut pn = SMatrix::<T, N, N>::zeros();
+    predict_blocks_into::<T, N, B>(m, x, p, &mut xn, &mut pn);
+    (xn, pn)
+}
+
+/// [`predict_blocks`] into `xn`, `pn` (every entry written), reading `x` and `P` entry by
+/// entry (compiler fences, see [`read_state`]: they may be the filter's own storage, just
+/// written by the previous step) and without moving a matrix: for `N = 6` and `9` LLVM keeps
+/// these matrices in memory, and every move is a `memcpy` (callgrind).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn predict_blocks_into<T: RealField + Copy, const N: usize, const B: usize>(
+    m: &FixedModel<T, N>,
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+    xn: &mut SVector<T, N>,
+    pn: &mut SMatrix<T, N, N>,
+) {
+    let read = |v: T| {
+        core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
+        v
+    };
+    let (f, q) = (&m.f, &m.q);
+    for a in 0..N / B {
+        let oa = a * B;
+        for i in 0..B {
+            let mut acc = read(x[oa + i]);
+            for k in i + 1..B {
+                acc += f[(oa + i, oa + k)] * read(x[oa + k]);
+            }
+            xn[oa + i] = acc; // eq. (7)
+        }
+        for b in a..N / B {
+            let ob = b * B;
+            // Row i of F_a P_ab (on a diagonal block, only the columns j ≥ i are read).
+            let mut fp = [[T::zero(); B]; B];
+            for i in 0..B {
+                for j in 0..B {
+                    if a == b && j < i {
+                        continue;
+                    }
+                    let mut acc = read(p[(oa + i, ob + j)]);
+                    for k in i + 1..B {
+                        acc += f[(oa + i, oa + k)] * read(p[(oa + k, ob + j)]);
+                    }
+                    fp[i][j] = acc;
+                }
+            }
+            for i in 0..B {
+                for j in 0..B {
+                    if a == b && j < i {
+                        continue;
+                    }
+                    let mut acc = fp[i][j] + q[(oa + i, ob + j)]; // eq. (8)
+                    for k in j + 1..B {
+                        acc += fp[i][k] * f[(ob + j, ob + k)];
+                    }
+                    pn[(oa + i, ob + j)] = acc;
+                    pn[(ob + j, oa + i)] = acc;
+                }
+            }
+        }
+    }
+}
+
+/// [`unit_kernel`] in place: `(x, P)` the prior on entry, the posterior on return, `k` the
+/// gain; returns `(y, nis)`. The same operations on the same values (column `mi` of the prior
+/// is kept aside first), so the same numbers, without the matrix moves of the by-value form.
+#[inline(always)]
+fn unit_kernel_in_place<T: RealField + Copy, const N: usize>(
+    x: &mut SVector<T, N>,
+    p: &mut SMatrix<T, N, N>,
+    k: &mut SVector<T, N>,
+    mi: usize,
+    z: T,
+    r: T,
+    s: T,
+) -> (T, T) {
+    let y = z - x[mi]; // eq. (9)
+    let inv = T::one() / s;
+    let nis = y * y * inv;
+    let col: [T; N] = core::array::from_fn(|i| p[(i, mi)]);
+    for i in 0..N {
+        k[i] = col[i] * inv;
+        x[i] += (col[i] * y) * inv;
+    }
+    // Every entry in the general form first (constant trip counts: the loops unroll and have no
+    // branch), then row and column `mi` overwritten with `P⁻_mj r / s` (`P⁻_mj = col[j]`, `P`
+    // being exactly symmetric): the values of `unit_kernel`.
+    for j in 0..N {
+        for i in 0..N {
+            if i <= j {
+                let v = p[(i, j)] - (col[i] * col[j]) * inv;
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+    }
+    for j in 0..N {
+        let v = (col[j] * r) * inv; // no cancellation
+        p[(mi, j)] = v;
+        p[(j, mi)] = v;
+    }
+    (y, nis)
+}
+
 /// `base + Σ w_kl P_kl` for the entry `(i, j)`, `i ≤ j`, of [`predict_kron`] (`base` holds the
 /// product-free term `P_ij`).
 #[inline(always)]
@@ -419,6 +605,28 @@ pub(super) fn posterior_ok<T: RealField + Copy, const N: usize>(
     finite & diag_ok & (worst <= slack)
 }
 
+/// The fast paths' one combined test (`&`, no branch per check) of an update with a direct
+/// measurement: `z` and `r` finite, `r > 0`, `s > 0`, the gate, the posterior finite and not
+/// visibly indefinite ([`posterior_ok`]). False sends the step to its exact cold path.
+#[inline(always)]
+#[allow(clippy::eq_op, clippy::needless_bitwise_bool)]
+fn fast_accept<T: RealField + Copy, const N: usize>(
+    gate: Option<T>,
+    z: T,
+    r: T,
+    s: T,
+    nis: T,
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> bool {
+    let zero = T::zero();
+    let gate_ok = match gate {
+        Some(t) => nis <= t,
+        None => true,
+    };
+    (z - z == zero) & (r - r == zero) & (r > zero) & (s > zero) & gate_ok & posterior_ok(x, p)
+}
+
 /// `max(a, b)` as a compare-and-select, one `maxsd` (`T::max` is NaN-aware and costs five
 /// instructions; NaNs are caught by the finiteness test beside it).
 #[inline(always)]
@@ -470,6 +678,26 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         if index >= N {
             return self.step_unit_failed(model, z, index, r);
         }
+        if N > KRON_MAX_N && model.block != 0 {
+            // A block-diagonal `F` (`ca6`, `ca9`): the prediction written into one scratch
+            // state ([`predict_blocks_into`]), updated there in place ([`unit_kernel_in_place`])
+            // and committed entry by entry ([`store`]), so no matrix is moved through `memcpy`.
+            let mut x = SVector::<T, N>::zeros();
+            let mut p = SMatrix::<T, N, N>::zeros();
+            if model.block == 3 {
+                predict_blocks_into::<T, N, 3>(model, &self.x, &self.p, &mut x, &mut p);
+            } else {
+                predict_blocks_into::<T, N, 2>(model, &self.x, &self.p, &mut x, &mut p);
+            }
+            let s = p[(index, index)] + r;
+            let mut k = SVector::<T, N>::zeros();
+            let (y, nis) = unit_kernel_in_place(&mut x, &mut p, &mut k, index, z, r, s);
+            let inn = ScalarInnovation { y, s, nis };
+            if self.commit_checked(z, r, &inn, (&x, &p, &k)) {
+                return Ok(inn);
+            }
+            return self.step_unit_failed(model, z, index, r);
+        }
         let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
         let ((xp, pp), s) = if model.upper && N <= KRON_MAX_N {
             // s = P⁻_mm + r with r inside the balanced sum: one addition less on the chain.
@@ -482,36 +710,97 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
             );
             (predict_kron(model, &x0, &p0), s)
         } else {
-            let pred = if model.upper {
-                predict_kernel::<T, N, UNIT_UPPER>(&model.f, &model.q, &x0, &p0)
-            } else {
-                predict_kernel::<T, N, DENSE>(&model.f, &model.q, &x0, &p0)
-            };
+            let pred = model.predict(&x0, &p0);
             let s = pred.1[(index, index)] + r;
             (pred, s)
         };
         let (x, p, k, y, s, nis) = unit_kernel(&xp, &pp, index, z, r, s);
-        let zero = T::zero();
-        let gate_ok = match self.gate {
-            Some(t) => nis <= t,
-            None => true,
-        };
-        // One combined test (`&`, no branch per check): z and r finite, r > 0, s > 0, gate,
-        // posterior finite and not visibly indefinite.
-        #[allow(clippy::eq_op, clippy::needless_bitwise_bool)]
-        let ok = (z - z == zero)
-            & (r - r == zero)
-            & (r > zero)
-            & (s > zero)
-            & gate_ok
-            & posterior_ok(&x, &p);
-        if !ok {
-            return self.step_unit_failed(model, z, index, r);
+        let inn = ScalarInnovation { y, s, nis };
+        if self.commit_checked(z, r, &inn, (&x, &p, &k)) {
+            Ok(inn)
+        } else {
+            self.step_unit_failed(model, z, index, r)
         }
-        self.x = x;
-        self.p = p;
-        self.gain = k;
-        Ok(ScalarInnovation { y, s, nis })
+    }
+
+    /// The time update `x ← F x + b`, `P ← F P Fᵀ + Q` with a [`FixedModel`] (validated once)
+    /// and a control term `b = B u` (the caller's, e.g. [`crate::strut::fusion`]'s
+    /// accelerometer input): the kernel of [`step_unit`](Self::step_unit)'s prediction without
+    /// the per-call comparisons of `F` and `Q` that [`predict_with_control`](Self::predict_with_control)
+    /// does. The numbers are those of `predict_with_control(F, Q, B, u)` to rounding, and so
+    /// are its checks: a non-finite `b` is [`Error::NonFinite`] (`"u"`), and the predicted
+    /// state gets the same test ([`posterior_ok`], then the exact checks). On an error nothing
+    /// changes.
+    #[inline]
+    pub(crate) fn predict_fixed(
+        &mut self,
+        model: &FixedModel<T, N>,
+        b: &SVector<T, N>,
+    ) -> Result<()> {
+        if !all_finite(b) {
+            return Err(Error::NonFinite { what: "u" });
+        }
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let (mut x, p) = model.predict(&x0, &p0);
+        for i in 0..N {
+            x[i] += b[i]; // eq. (4)–(5)
+        }
+        Self::check_predicted(&x, &p)?;
+        self.store_state(&x, &p);
+        Ok(())
+    }
+
+    /// [`update_unit`](Self::update_unit) with one combined test of the result instead of a
+    /// branch per check (as in [`step_unit`](Self::step_unit)), returning the innovation without
+    /// its log-likelihood (the `ln` is computed when [`ScalarInnovation::log_likelihood`] is
+    /// asked for). The numbers, the errors and the state afterwards are `update_unit`'s: when
+    /// the test refuses, `update_unit` itself runs.
+    #[inline]
+    pub(crate) fn update_unit_fast(
+        &mut self,
+        z: T,
+        index: usize,
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
+        if index >= N {
+            return self.update_unit_failed(z, index, r);
+        }
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let s = p0[(index, index)] + r;
+        let (x, p, k, y, s, nis) = unit_kernel(&x0, &p0, index, z, r, s);
+        let inn = ScalarInnovation { y, s, nis };
+        if self.commit_checked(z, r, &inn, (&x, &p, &k)) {
+            Ok(inn)
+        } else {
+            self.update_unit_failed(z, index, r)
+        }
+    }
+
+    /// The cold path of [`update_unit_fast`](Self::update_unit_fast): `update_unit`.
+    #[cold]
+    #[inline(never)]
+    fn update_unit_failed(&mut self, z: T, index: usize, r: T) -> Result<ScalarInnovation<T>> {
+        self.update_unit_exact(z, index, r)
+    }
+
+    /// Commits the posterior `(x, P, k)` of a fast step when [`fast_accept`] passes it (for
+    /// the measurement `z` with variance `r` and the innovation `inn`); false leaves the filter
+    /// untouched, for the caller's cold path.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn commit_checked(
+        &mut self,
+        z: T,
+        r: T,
+        inn: &ScalarInnovation<T>,
+        (x, p, k): (&SVector<T, N>, &SMatrix<T, N, N>, &SVector<T, N>),
+    ) -> bool {
+        if !fast_accept(self.gate, z, r, inn.s, inn.nis, x, p) {
+            return false;
+        }
+        self.store_state(x, p);
+        store(&mut self.gain, k);
+        true
     }
 
     /// The cold path of [`step_unit`](Self::step_unit): the exact checks of
@@ -531,11 +820,7 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         match unit_step(&xp, &pp, self.gate, z, index, r) {
             Ok((x, p, k, inn)) => {
                 self.commit(x, p, k);
-                Ok(ScalarInnovation {
-                    y: inn.y[0],
-                    s: inn.s[(0, 0)],
-                    nis: inn.nis,
-                })
+                Ok(inn)
             }
             Err(e) => {
                 self.x = xp;
