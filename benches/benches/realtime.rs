@@ -7,8 +7,17 @@
 //! bench prints the fraction of one core used (total step time / simulated time), the median,
 //! p99.9 and largest step time, the p99.9/median ratio, and the heap allocations counted by a
 //! counting global allocator while the steps ran. Twice: played at 10 kHz (each step starts on
-//! a 100 µs tick, as in a controller: 10 s of wall time a repetition) and back to back. Nothing
-//! is asserted. Run: `cargo bench -p strut-benches --bench realtime`.
+//! a 100 µs tick, as in a controller: 10 s of wall time a repetition) and back to back.
+//!
+//! Then (issue 17) a hexapod: `hexapod::fusion::HexapodFusion<f64>` (six leg filters in
+//! lockstep, forward kinematics, twist and pose covariance every sample) on the twin's
+//! `hexapod-gough` preset (`strut_sim::hexapod`) with its accelerometers and encoders at
+//! 10 kHz, 3.3 s of a tilted circle, simulated before the timing; each accelerometer instant
+//! (with the encoder fixes up to it) is one timed step, back to back. The same figures: ns a
+//! 6-leg step, the share of one core at 10 kHz, allocations.
+//!
+//! Nothing is asserted. Run: `cargo bench -p strut-benches --bench realtime` (`-- hexapod` or
+//! `-- struts` for one part).
 #![allow(missing_docs, unsafe_code)] // unsafe: the counting allocator only
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -20,6 +29,7 @@ use nalgebra::{Matrix3, SVector, Vector3};
 use strut_benches::{Q0_M2PS4, R_M2, lcg_uniform};
 use strut_kf::filter::bank::FilterBank;
 use strut_kf::filter::models;
+use strut_kf::hexapod::fusion::{HexapodFusion, LegSetup};
 use strut_kf::strut::fusion::{FusionConfig, StrutFusion};
 
 struct Counting;
@@ -214,8 +224,143 @@ fn run_bank(inp: &Inputs, ns: &mut Vec<u64>, paced: bool) -> (usize, [f64; STRUT
     )
 }
 
+/// One accelerometer instant of the hexapod run: the encoder fixes up to it
+/// (`(leg, t_ns, extension m, valid)`, the range `enc` of [`HexSteps::fixes`]), then the six
+/// specific forces.
+struct HexStep {
+    t_ns: u64,
+    force: [f64; STRUTS],
+    valid: [bool; STRUTS],
+    enc: core::ops::Range<usize>,
+}
+
+struct HexSteps {
+    steps: Vec<HexStep>,
+    fixes: Vec<(usize, u64, f64, bool)>,
+    fusion: HexapodFusion<f64>,
+}
+
+/// The `hexapod-gough` twin at 10 kHz (accelerometers and encoders), merged into time order as
+/// `hexapod::run::fuse_run` does; everything before the timing.
+fn hexapod_steps() -> HexSteps {
+    use strut_kf::hexapod::run::{Event, events};
+    use strut_sim::hexapod::{preset, simulate_hexapod};
+    let mut cfg = preset("hexapod-gough").expect("preset");
+    cfg.accel.timing.rate_hz = RATE_HZ;
+    cfg.accel.anti_alias_cutoff_hz = Some(2000.0);
+    cfg.encoder.timing.rate_hz = RATE_HZ;
+    cfg.path.truncate(2); // the dwell and the first tilted circle (≈ 6 s)
+    let run = simulate_hexapod(&cfg, 7).expect("simulated run");
+    let setups: [LegSetup<f64>; STRUTS] = core::array::from_fn(|i| LegSetup {
+        config: FusionConfig::paper(),
+        encoder_latency_ns: (cfg.encoder.latency_s * 1e9) as u64,
+        home_length_m: run.geometry.home_length_m[i],
+        sensor_offset_m: run.geometry.sensor_offset_m[i],
+    });
+    let fusion = HexapodFusion::new(
+        run.geometry.kinematics().expect("kinematics"),
+        &setups,
+        run.geometry.home_pose().expect("home pose"),
+    )
+    .expect("fusion");
+    let (mut steps, mut fixes) = (Vec::new(), Vec::new());
+    let mut start = 0;
+    for ev in events(&run) {
+        match ev {
+            Event::Encoder(i, j) => {
+                let e = &run.legs[i].encoder;
+                fixes.push((i, e.t_ns[j], e.position_m[j], e.valid[j]));
+            }
+            Event::Accel(k) => {
+                steps.push(HexStep {
+                    t_ns: run.legs[0].accel.t_ns[k],
+                    force: core::array::from_fn(|i| run.legs[i].accel.accel_mps2[k]),
+                    valid: core::array::from_fn(|i| run.legs[i].accel.valid[k]),
+                    enc: start..fixes.len(),
+                });
+                start = fixes.len();
+            }
+        }
+    }
+    HexSteps {
+        steps,
+        fixes,
+        fusion,
+    }
+}
+
+/// (c) the hexapod: one timed step per accelerometer instant. Returns the allocations, the
+/// poses emitted and the forward-kinematics failures flagged.
+fn run_hexapod(h: &HexSteps, ns: &mut Vec<u64>) -> (usize, usize, usize) {
+    let mut f = h.fusion.clone();
+    ns.clear();
+    let (mut poses, mut failed) = (0, 0);
+    let before = ALLOCS.load(Ordering::Relaxed);
+    for st in &h.steps {
+        let t0 = Instant::now();
+        for &(leg, t, pos, ok) in &h.fixes[st.enc.clone()] {
+            if let Some(p) = f.encoder_leg(leg, t, pos, ok) {
+                poses += 1;
+                failed +=
+                    usize::from(p.flags & strut_kf::hexapod::fusion::pose_flags::FK_FAILED != 0);
+                black_box(&p);
+            }
+        }
+        if let Some(p) = f.accel(st.t_ns, &st.force, &st.valid) {
+            poses += 1;
+            failed += usize::from(p.flags & strut_kf::hexapod::fusion::pose_flags::FK_FAILED != 0);
+            black_box(&p);
+        }
+        ns.push(t0.elapsed().as_nanos() as u64);
+    }
+    (ALLOCS.load(Ordering::Relaxed) - before, poses, failed)
+}
+
+fn hexapod_main() {
+    let h = hexapod_steps();
+    let simulated_s = h.steps.len() as f64 / RATE_HZ;
+    println!(
+        "hexapod: HexapodFusion<f64>, hexapod-gough twin, accelerometers and encoders at {RATE_HZ} Hz, {simulated_s:.2} s ({} steps, {} encoder fixes), back to back; 5 repetitions",
+        h.steps.len(),
+        h.fixes.len()
+    );
+    let mut ns = vec![0; h.steps.len()];
+    for rep in 0..5 {
+        let (allocs, poses, failed) = run_hexapod(&h, &mut ns);
+        let total: u64 = ns.iter().sum();
+        let s = stats("HexapodFusion<f64> (6 legs)", &mut ns, allocs);
+        println!(
+            "-- repetition {}: core used at 10 kHz {:>6.3} %  mean {:>8.1} ns  median {:>8.1} ns  p99.9 {:>8.1} ns  max {:>10.1} ns  allocations {}  poses {}  FK failed {}",
+            rep + 1,
+            100.0 * total as f64 * 1e-9 / simulated_s,
+            total as f64 / s.steps as f64,
+            s.median_ns,
+            s.p999_ns,
+            s.max_ns,
+            s.allocs,
+            poses,
+            failed
+        );
+    }
+}
+
 fn main() {
-    // criterion-style arguments (`--bench`, filters) are ignored.
+    // criterion-style arguments (`--bench`) are ignored; `hexapod` or `struts` picks one part.
+    let args: Vec<String> = std::env::args().collect();
+    let only = |part: &str| args.iter().any(|a| a == part);
+    let (struts, hexapod) = match (only("struts"), only("hexapod")) {
+        (false, false) => (true, true),
+        picked => picked,
+    };
+    if struts {
+        struts_main();
+    }
+    if hexapod {
+        hexapod_main();
+    }
+}
+
+fn struts_main() {
     let steps = (RATE_HZ * SECONDS) as usize + 1;
     let inp = inputs(steps);
     let mut ns = Vec::with_capacity(steps);

@@ -295,14 +295,20 @@ impl<T: RealField + Copy> HexapodFusion<T> {
                 fl |= pose_flags::LEG_DEGRADED;
             }
         }
-        let solved = self.kinematics.forward(&lengths, &self.pose, &self.fk);
-        let covariance = if let Ok(sol) = solved {
-            self.pose = sol.pose;
-            if let Some(tw) = self.twist_of(&rates) {
+        // FK, then the twist and the covariance from the Jacobian at the solution (computed
+        // once; the SVD of the singularity test only near the limit): the numbers of
+        // `forward`, `jacobian` + LU solve and `pose_covariance_diagonal` at the new pose.
+        let solved = self
+            .kinematics
+            .forward_with_jacobian(&lengths, &self.pose, &self.fk);
+        let covariance = if let Ok((pose, j, inv)) = solved {
+            self.pose = pose;
+            if let Some(tw) = twist_of(&j, &rates) {
                 self.twist = tw;
             }
-            self.kinematics
-                .pose_covariance_diagonal(&self.pose, &var)
+            let d = Matrix6::from_diagonal(&Vector6::from_column_slice(&var));
+            Hexapod::check_leg_covariance(&d)
+                .and_then(|()| Hexapod::pose_covariance_with(&j, inv.as_ref(), &d))
                 .unwrap_or_else(|_| failed_covariance())
         } else {
             fl |= pose_flags::FK_FAILED;
@@ -318,14 +324,13 @@ impl<T: RealField + Copy> HexapodFusion<T> {
             flags: fl,
         }
     }
+}
 
-    /// `J⁻¹ l̇` at the current pose.
-    fn twist_of(&self, rates: &[T; 6]) -> Option<[T; 6]> {
-        let j = self.kinematics.jacobian(&self.pose).ok()?;
-        let x = j.lu().solve(&Vector6::from_column_slice(rates))?;
-        let out = [x[0], x[1], x[2], x[3], x[4], x[5]];
-        out.iter().all(|v| T::is_finite(v)).then_some(out)
-    }
+/// `J⁻¹ l̇` with the Jacobian `j` at the current pose.
+fn twist_of<T: RealField + Copy>(j: &Matrix6<T>, rates: &[T; 6]) -> Option<[T; 6]> {
+    let x = j.lu().solve(&Vector6::from_column_slice(rates))?;
+    let out = [x[0], x[1], x[2], x[3], x[4], x[5]];
+    out.iter().all(|v| T::is_finite(v)).then_some(out)
 }
 
 /// Each leg's axial acceleration `l̈ = f + u·g + (l − d)|u̇|²` from its accelerometer's

@@ -321,6 +321,31 @@ pub fn condition_number<T: RealField + Copy>(m: &Matrix6<T>) -> T {
     if lo > T::zero() { hi / lo } else { inf }
 }
 
+/// The singularity test `cond₂(J) ≤ limit` ([`condition_number`], the SVD) with `J⁻¹` at
+/// hand (`None`: `J` could not be inverted): `‖J‖_F ‖J⁻¹‖_F ≥ cond₂(J)` (strictly, for a 6 × 6
+/// matrix of rank > 1), so when that product is within the limit the test passes without the
+/// SVD (≈ 3 µs, most of a forward solve at 10 kHz); otherwise the SVD decides, so the outcome
+/// is the SVD's. [`Error::SingularJacobian`] with the SVD's condition number when it fails.
+fn condition_within<T: RealField + Copy>(
+    j: &Matrix6<T>,
+    inv: Option<&Matrix6<T>>,
+    limit: T,
+) -> Result<()> {
+    if let Some(inv) = inv
+        && j.norm() * inv.norm() <= limit
+    {
+        return Ok(());
+    }
+    let condition = condition_number(j);
+    if condition <= limit {
+        Ok(())
+    } else {
+        Err(Error::SingularJacobian {
+            condition: to_f64(condition),
+        })
+    }
+}
+
 /// A six-strut hexapod: six base joints and six platform joints (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hexapod<T: RealField + Copy> {
@@ -561,6 +586,48 @@ impl<T: RealField + Copy> Hexapod<T> {
         guess: &Pose<T>,
         options: &FkOptions<T>,
     ) -> Result<FkSolution<T>> {
+        let (pose, g, iterations, worst) = self.newton(lengths_m, guess, options)?;
+        let condition = condition_number(&g.jacobian());
+        if !(condition <= options.condition_limit) {
+            return Err(Error::SingularJacobian {
+                condition: to_f64(condition),
+            });
+        }
+        Ok(FkSolution {
+            pose,
+            iterations,
+            residual_m: worst,
+            condition,
+        })
+    }
+
+    /// [`Hexapod::forward`] for a caller that needs the Jacobian at the solution and its
+    /// inverse (the lockstep fusion's twist and pose covariance) but not the condition number
+    /// itself: the same pose and the same errors, with `(pose, J, J⁻¹)` (`J⁻¹` from
+    /// `try_inverse`, `None` when it fails). The singularity test is
+    /// [`condition_within`]: no SVD while `J` is well away from the limit.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn forward_with_jacobian(
+        &self,
+        lengths_m: &[T; 6],
+        guess: &Pose<T>,
+        options: &FkOptions<T>,
+    ) -> Result<(Pose<T>, Matrix6<T>, Option<Matrix6<T>>)> {
+        let (pose, g, _, _) = self.newton(lengths_m, guess, options)?;
+        let j = g.jacobian();
+        let inv = j.try_inverse();
+        condition_within(&j, inv.as_ref(), options.condition_limit)?;
+        Ok((pose, j, inv))
+    }
+
+    /// The Newton iteration of [`Hexapod::forward`]: the pose, its geometry, the iterations and
+    /// the residual, before the singularity test.
+    fn newton(
+        &self,
+        lengths_m: &[T; 6],
+        guess: &Pose<T>,
+        options: &FkOptions<T>,
+    ) -> Result<(Pose<T>, LegGeometry<T>, usize, T)> {
         if !finite(lengths_m) {
             return Err(Error::NonFinite {
                 what: "leg lengths",
@@ -593,18 +660,7 @@ impl<T: RealField + Copy> Hexapod<T> {
             (pose, g) = next;
             (r, worst) = g.residual(lengths_m);
         }
-        let condition = condition_number(&g.jacobian());
-        if !(condition <= options.condition_limit) {
-            return Err(Error::SingularJacobian {
-                condition: to_f64(condition),
-            });
-        }
-        Ok(FkSolution {
-            pose,
-            iterations,
-            residual_m: worst,
-            condition,
-        })
+        Ok((pose, g, iterations, worst))
     }
 
     /// Forward kinematics along a track of samples (a recorded trajectory): row `k` starts
@@ -685,6 +741,32 @@ impl<T: RealField + Copy> Hexapod<T> {
     /// `leg_cov_m2` (m², symmetric, non-negative variances). Ordered `[x, y, z, θx, θy, θz]`:
     /// m² for position, rad² for the rotation vector, m·rad across; rotation in the base frame.
     pub fn pose_covariance(&self, pose: &Pose<T>, leg_cov_m2: &Matrix6<T>) -> Result<Matrix6<T>> {
+        Self::check_leg_covariance(leg_cov_m2)?;
+        let j = self.jacobian(pose)?;
+        let inv = j.try_inverse();
+        Self::pose_covariance_with(&j, inv.as_ref(), leg_cov_m2)
+    }
+
+    /// [`Hexapod::pose_covariance`] from the Jacobian at the pose and its inverse
+    /// (`try_inverse`), the leg covariance checked: the singularity test
+    /// ([`condition_within`], the default limit), then `J⁻¹ Σ_L J⁻ᵀ`, symmetrised.
+    pub(crate) fn pose_covariance_with(
+        j: &Matrix6<T>,
+        inv: Option<&Matrix6<T>>,
+        leg_cov_m2: &Matrix6<T>,
+    ) -> Result<Matrix6<T>> {
+        condition_within(j, inv, cond_limit::<T>())?;
+        let Some(inv) = inv else {
+            return Err(Error::SingularJacobian {
+                condition: to_f64(condition_number(j)),
+            });
+        };
+        let s = inv * leg_cov_m2 * inv.transpose();
+        Ok((s + s.transpose()) * c::<T>(0.5))
+    }
+
+    /// The checks of [`Hexapod::pose_covariance`]'s leg covariance.
+    pub(crate) fn check_leg_covariance(leg_cov_m2: &Matrix6<T>) -> Result<()> {
         if !finite(leg_cov_m2.as_slice()) {
             return Err(Error::NonFinite {
                 what: "leg covariance",
@@ -706,20 +788,7 @@ impl<T: RealField + Copy> Hexapod<T> {
                 }
             }
         }
-        let j = self.jacobian(pose)?;
-        let condition = condition_number(&j);
-        let inv = if condition <= cond_limit::<T>() {
-            j.try_inverse()
-        } else {
-            None
-        };
-        let Some(inv) = inv else {
-            return Err(Error::SingularJacobian {
-                condition: to_f64(condition),
-            });
-        };
-        let s = inv * leg_cov_m2 * inv.transpose();
-        Ok((s + s.transpose()) * c::<T>(0.5))
+        Ok(())
     }
 
     /// [`Hexapod::pose_covariance`] for independent legs with variances `leg_var_m2` (m²).
@@ -909,6 +978,74 @@ mod tests {
             assert!((v - l[0]).abs() < 2e-4, "{l:?}");
             assert!((v - 0.8032).abs() < 1e-3, "{l:?}");
         }
+    }
+
+    /// The lockstep fusion's forward solve and covariance (Jacobian computed once, the SVD only
+    /// near the limit) give `forward`'s and `pose_covariance_diagonal`'s numbers and errors,
+    /// bit for bit: along a path, with limits on either side of the true condition number
+    /// (the SVD fallback decides there) and on a pose that is too far to reach.
+    #[test]
+    fn forward_with_jacobian_equals_forward_and_covariance() {
+        let p = preset("gough_stewart_6_6").unwrap();
+        let hex = Hexapod::<f64>::from_preset(p).unwrap();
+        let home = p.home_pose::<f64>().unwrap();
+        let var = [4e-12, 9e-12, 1e-12, 2.5e-11, 4e-12, 1.6e-11];
+        let d = Matrix6::from_diagonal(&nalgebra::Vector6::from_column_slice(&var));
+        let mut guess = home;
+        let (mut fallback, mut refused) = (0, 0);
+        for k in 0..400 {
+            let t = f64::from(k) * 0.02;
+            let target = home.retract(&[
+                0.05 * t.sin(),
+                0.04 * t.cos() - 0.04,
+                0.01 * t,
+                0.3 * t.sin(),
+                -0.2 * t,
+                0.4 * t.cos(),
+            ]);
+            let lengths = hex.leg_lengths(&target).unwrap();
+            let cond = hex.condition_number(&target).unwrap();
+            for limit in [
+                cond_limit::<f64>(),
+                cond * (1.0 + 1e-9),
+                cond * (1.0 - 1e-9),
+            ] {
+                let opts = FkOptions {
+                    condition_limit: limit,
+                    ..FkOptions::default()
+                };
+                let a = hex.forward(&lengths, &guess, &opts);
+                let b = hex.forward_with_jacobian(&lengths, &guess, &opts);
+                match (&a, &b) {
+                    (Ok(sa), Ok((pose, j, inv))) => {
+                        assert_eq!(sa.pose, *pose, "pose at {k}");
+                        assert_eq!(*j, hex.jacobian(pose).unwrap());
+                        let ca = hex.pose_covariance_diagonal(pose, &var);
+                        let cb = Hexapod::pose_covariance_with(j, inv.as_ref(), &d);
+                        assert_eq!(ca, cb, "covariance at {k}");
+                        fallback += usize::from(j.norm() * inv.unwrap().norm() > limit);
+                    }
+                    (Err(ea), Err(eb)) => {
+                        assert_eq!(ea, eb, "error at {k}");
+                        refused += 1;
+                    }
+                    _ => panic!("at {k}, limit {limit}: {a:?} vs {b:?}"),
+                }
+            }
+            guess = hex
+                .forward(&lengths, &guess, &FkOptions::default())
+                .unwrap()
+                .pose;
+        }
+        // Both sides of the limit were exercised (the solution's condition is the target's to
+        // about the tolerance, so a margin of 1e-9 does not always fall on the same side).
+        assert!(fallback > 100 && refused > 100, "{fallback} {refused}");
+        let far = [10.0; 6];
+        let opts = FkOptions::default();
+        assert_eq!(
+            hex.forward(&far, &home, &opts).map(|_| ()),
+            hex.forward_with_jacobian(&far, &home, &opts).map(|_| ())
+        );
     }
 
     #[test]

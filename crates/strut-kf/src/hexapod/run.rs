@@ -301,10 +301,46 @@ impl HexapodRun {
     }
 }
 
-/// One time-ordered event of the six legs.
-enum Event {
+/// One time-ordered event of the six legs ([`events`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Event {
+    /// Accelerometer sample `k` of every leg (one DAQ clock).
     Accel(usize),
+    /// Encoder fix `j` of leg `i`: `Encoder(i, j)`.
     Encoder(usize, usize),
+}
+
+/// The run's events in time order, as [`fuse_run`] feeds them: before each accelerometer
+/// instant, every leg's encoder fixes up to it (earliest first; a tie goes to the lower leg).
+/// The accelerometer stamps are leg 1's.
+pub fn events(run: &HexapodRun) -> Vec<Event> {
+    let Some(first) = run.legs.first() else {
+        return Vec::new();
+    };
+    let t_accel = &first.accel.t_ns;
+    let mut next_enc = [0_usize; 6];
+    let mut events = Vec::new();
+    for k in 0..=t_accel.len() {
+        let t_a = t_accel.get(k).copied().unwrap_or(u64::MAX);
+        loop {
+            let mut best: Option<(u64, usize)> = None;
+            for (i, leg) in run.legs.iter().enumerate().take(6) {
+                if let Some(&t) = leg.encoder.t_ns.get(next_enc[i])
+                    && t <= t_a
+                    && best.is_none_or(|(tb, _)| t < tb)
+                {
+                    best = Some((t, i));
+                }
+            }
+            let Some((_, i)) = best else { break };
+            events.push(Event::Encoder(i, next_enc[i]));
+            next_enc[i] += 1;
+        }
+        if k < t_accel.len() {
+            events.push(Event::Accel(k));
+        }
+    }
+    events
 }
 
 /// Fuses a whole run: every leg's events in time order through one [`HexapodFusion`]
@@ -326,28 +362,7 @@ pub fn fuse_run(run: &HexapodRun, legs: &[LegSetup<f64>; 6]) -> Result<Vec<PoseE
     let mut fusion = HexapodFusion::new(geometry.kinematics()?, legs, geometry.home_pose()?)?;
     let mut out = Vec::with_capacity(t_accel.len());
     // Merge: accel samples, and each leg's encoder fixes (each leg may have its own stamps).
-    let mut next_enc = [0_usize; 6];
-    let mut events = Vec::new();
-    for k in 0..=t_accel.len() {
-        let t_a = t_accel.get(k).copied().unwrap_or(u64::MAX);
-        loop {
-            let mut best: Option<(u64, usize)> = None;
-            for (i, leg) in run.legs.iter().enumerate() {
-                if let Some(&t) = leg.encoder.t_ns.get(next_enc[i])
-                    && t <= t_a
-                    && best.is_none_or(|(tb, _)| t < tb)
-                {
-                    best = Some((t, i));
-                }
-            }
-            let Some((_, i)) = best else { break };
-            events.push(Event::Encoder(i, next_enc[i]));
-            next_enc[i] += 1;
-        }
-        if k < t_accel.len() {
-            events.push(Event::Accel(k));
-        }
-    }
+    let events = events(run);
     let mut e = 0;
     while e < events.len() {
         match events[e] {
