@@ -12,7 +12,8 @@
 //! Then (issue 17) a hexapod: `hexapod::fusion::HexapodFusion<f64>` (six leg filters in
 //! lockstep, forward kinematics, twist and pose covariance every sample) on the twin's
 //! `hexapod-gough` preset (`strut_sim::hexapod`) with its accelerometers and encoders at
-//! 10 kHz, 3.3 s of a tilted circle, simulated before the timing; each accelerometer instant
+//! 10 kHz, the dwell and the first tilted circle of its path (≈ 6.5 s), simulated before the
+//! timing; each accelerometer instant
 //! (with the encoder fixes up to it) is one timed step, back to back. The same figures: ns a
 //! 6-leg step, the share of one core at 10 kHz, allocations.
 //!
