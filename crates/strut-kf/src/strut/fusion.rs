@@ -432,6 +432,31 @@ fn measurement_model<T: RealField + Copy>(cfg: &FusionConfig<T>, dt_s: T) -> Res
     Ok((F, SMatrix::zeros(), Q))
 }
 
+/// `(x, P)` of a filter into the top-left of `(x_out, P_out)` (`N ≤ STATES`), entry by entry
+/// with compiler fences between the reads (as the filter's `read_state`): the filter has just
+/// stored these entries one by one, and the wide loads of `copy_from` or of a `memcpy` cannot
+/// be served from those stores, so they waited for them to retire (perf: 30 % of
+/// `fix_encoder`'s samples on one such load; 45 → 36 ns a paper-config sample, best rounds).
+#[inline(always)]
+#[allow(clippy::inline_always)] // on the per-sample path, like the filter's `read_state`
+fn copy_state<T: RealField + Copy, const N: usize>(
+    x: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+    x_out: &mut SVector<T, STATES>,
+    p_out: &mut SMatrix<T, STATES, STATES>,
+) {
+    let read = |v: T| {
+        core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
+        v
+    };
+    for i in 0..N {
+        x_out[i] = read(x[i]);
+        for j in 0..N {
+            p_out[(i, j)] = read(p[(i, j)]);
+        }
+    }
+}
+
 /// The Kalman filter behind [`StrutFusion`], its dimension chosen once from the configuration.
 ///
 /// Without a compliant drive ([`FusionConfig::compliance_s2`] = 0) and in the control form
@@ -503,8 +528,7 @@ impl<T: RealField + Copy> Core<T> {
         x: &mut SVector<T, STATES>,
         p: &mut SMatrix<T, STATES, STATES>,
     ) {
-        x.fixed_rows_mut::<3>(0).copy_from(kf.x());
-        p.fixed_view_mut::<3, 3>(0, 0).copy_from(kf.p());
+        copy_state(kf.x(), kf.p(), x, p);
     }
 
     /// [`KalmanFilter::set_state`]; the 3-state filter takes the top-left block (the idle
@@ -837,7 +861,12 @@ impl<T: RealField + Copy> StrutFusion<T> {
         if !(r > T::zero() && r.is_finite()) {
             return;
         }
-        self.accel_prior = Some((t_ns, *self.kf.x(), *self.kf.p()));
+        // Copied entry by entry (`copy_state`): `*self.kf.p()` is a `memcpy` whose wide loads
+        // wait for the filter's scalar stores of the same entries to retire.
+        let slot = self
+            .accel_prior
+            .insert((t_ns, SVector::zeros(), SMatrix::zeros()));
+        copy_state(self.kf.x(), self.kf.p(), &mut slot.1, &mut slot.2);
         let H = SMatrix::<T, 1, STATES>::new(T::zero(), T::zero(), -T::one(), T::zero(), T::one());
         if self.kf.update_scalar(accel_mps2, &H, r).is_err() {
             self.accel_prior = None;
