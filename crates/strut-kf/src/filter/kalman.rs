@@ -119,6 +119,14 @@ pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra
     }
 }
 
+/// `v`, behind a compiler fence: a read that LLVM cannot merge with its neighbours into one
+/// wide load (see [`read_state`]); it emits no instruction and changes no value.
+#[inline(always)]
+pub(crate) fn fenced<T>(v: T) -> T {
+    core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
+    v
+}
+
 /// The state `(x, P)` read entry by entry (`P` from its upper triangle), for the fast path
 /// [`KalmanFilter::step_unit`]. The previous step stored it entry by entry; a wide load that
 /// spans two of those stores cannot be served from the store buffer and waits until they
@@ -132,10 +140,7 @@ pub(crate) fn read_state<T: RealField + Copy, const N: usize>(
     x: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
 ) -> (SVector<T, N>, SMatrix<T, N, N>) {
-    let read = |v: T| {
-        core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
-        v
-    };
+    let read = fenced;
     // One read per entry of the upper triangle.
     let up: [[T; N]; N] = core::array::from_fn(|j| {
         core::array::from_fn(|i| if i <= j { read(p[(i, j)]) } else { T::zero() })

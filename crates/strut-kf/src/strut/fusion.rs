@@ -62,7 +62,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 pub use super::config::{DEFAULT_ACCEL_FULL_SCALE_MPS2, FusionConfig, ProcessNoise};
 use crate::error::{Error, Result};
-use crate::filter::kalman::{FixedModel, KalmanFilter, ScalarInnovation, all_finite};
+use crate::filter::kalman::{FixedModel, KalmanFilter, ScalarInnovation, all_finite, fenced};
 use crate::filter::models;
 
 /// Bit flags of an [`Estimate`] (and of the MCAP `StrutEstimate.flags`).
@@ -445,14 +445,10 @@ fn copy_state<T: RealField + Copy, const N: usize>(
     x_out: &mut SVector<T, STATES>,
     p_out: &mut SMatrix<T, STATES, STATES>,
 ) {
-    let read = |v: T| {
-        core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
-        v
-    };
     for i in 0..N {
-        x_out[i] = read(x[i]);
+        x_out[i] = fenced(x[i]);
         for j in 0..N {
-            p_out[(i, j)] = read(p[(i, j)]);
+            p_out[(i, j)] = fenced(p[(i, j)]);
         }
     }
 }

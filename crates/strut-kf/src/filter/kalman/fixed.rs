@@ -53,7 +53,8 @@
 use nalgebra::{RealField, SMatrix, SVector};
 
 use super::{
-    Innovation, KalmanFilter, LN_2PI, all_finite, check_q, read_state, store, tree_sum, unit_step,
+    Innovation, KalmanFilter, LN_2PI, all_finite, check_q, fenced, read_state, store, tree_sum,
+    unit_step,
 };
 use crate::error::{Error, Result};
 
@@ -409,10 +410,7 @@ fn predict_blocks_into<T: RealField + Copy, const N: usize, const B: usize>(
     xn: &mut SVector<T, N>,
     pn: &mut SMatrix<T, N, N>,
 ) {
-    let read = |v: T| {
-        core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
-        v
-    };
+    let read = fenced;
     let (f, q) = (&m.f, &m.q);
     for a in 0..N / B {
         let oa = a * B;
