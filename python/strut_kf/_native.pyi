@@ -1733,7 +1733,7 @@ def fuse_hexapod(
 
 def calibrate_hexapod(
     run: Union[HexapodRun, _PathLike],
-    max_evaluations: int = 120,
+    max_evaluations: Optional[int] = None,
     *,
     progress: Union[bool, Callable[[int, int], object], None] = None,
 ) -> list[dict[str, Any]]:
@@ -1743,7 +1743,8 @@ def calibrate_hexapod(
 
     Arguments:
         run: a :class:`HexapodRun` with a tracker, or a hexapod file's path.
-        max_evaluations: most filter passes of each leg's search (``--max-evaluations``).
+        max_evaluations: most filter passes of each leg's search (``--max-evaluations``);
+            ``None``: strut-io's default (120), as the CLI's.
         progress: ``True`` for a bar over the six tunings' filter passes (tqdm when
             installed, else a line on stderr every second), or a callable ``progress(done,
             total)`` called after each pass (``done == total`` once at the end).

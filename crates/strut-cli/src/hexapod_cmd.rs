@@ -87,7 +87,7 @@ pub struct HexapodCalibrateArgs {
     #[arg(short, long, value_name = "DIR")]
     pub output: PathBuf,
     /// Most filter passes of each leg's search.
-    #[arg(long, default_value_t = 120, value_name = "N")]
+    #[arg(long, default_value_t = strut_io::hexapod::LEG_EVALUATIONS, value_name = "N")]
     pub max_evaluations: usize,
 }
 
@@ -247,7 +247,7 @@ pub fn demo(a: &DemoArgs) -> CmdResult {
         ("hexapod-gough", a.calibration_seed),
         &PRESET_NAMES,
         &seeds,
-        120,
+        strut_io::hexapod::LEG_EVALUATIONS,
         &mut |p, s, r| {
             eprintln!(
                 "  {p} seed {s}: encoder-only {:.2} µm, fused {:.2} µm",

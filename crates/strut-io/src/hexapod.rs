@@ -566,6 +566,12 @@ pub fn read_hexapod(path: impl AsRef<Path>) -> Result<HexapodRun, IoError> {
     Ok(run)
 }
 
+/// Most filter passes of each leg's search when the caller gives none: the default of
+/// `strut hexapod-calibrate --max-evaluations` and of Python's `calibrate_hexapod`. A leg's
+/// reference run is short and its search coarse-scanned first, so 120 passes reach the
+/// refinement's tolerance (the hexapod table of docs/hexapod.md was taken with it).
+pub const LEG_EVALUATIONS: usize = 120;
+
 /// Each leg of a calibration run tuned like a strut (`strut tune`) on its tracker-compensated
 /// run against its tracker-derived reference: one configuration file per leg.
 ///

@@ -425,7 +425,8 @@ pub fn fuse_hexapod<'py>(
 ///
 /// Arguments:
 ///     run: a HexapodRun with a tracker, or a hexapod file's path.
-///     max_evaluations: most filter passes of each leg's search (`--max-evaluations`).
+///     max_evaluations: most filter passes of each leg's search (`--max-evaluations`); None:
+///         strut-io's default (`strut_io::hexapod::LEG_EVALUATIONS`, 120), as the CLI's.
 ///     progress: True for a bar over the six tunings' filter passes (tqdm when it is
 ///         installed, else a line on stderr every second), or a callable `progress(done,
 ///         total)` called after each pass (`done == total` once at the end). None or False:
@@ -441,11 +442,11 @@ pub fn fuse_hexapod<'py>(
 ///     RunFileError: a path that is not a hexapod file. NoConvergenceError, TooShortError,
 ///     InvalidParameterError: a leg that cannot be tuned.
 #[pyfunction]
-#[pyo3(signature = (run, max_evaluations = 120, *, progress = None))]
+#[pyo3(signature = (run, max_evaluations = None, *, progress = None))]
 pub fn calibrate_hexapod<'py>(
     py: Python<'py>,
     run: &Bound<'py, PyAny>,
-    max_evaluations: usize,
+    max_evaluations: Option<usize>,
     progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
     let source = run
@@ -453,7 +454,8 @@ pub fn calibrate_hexapod<'py>(
         .map_or_else(|_| "HexapodRun".to_owned(), |p| p.display().to_string());
     let bar = crate::app::tuning_bar(py, progress, "calibrate_hexapod")?;
     let configs = with_run(py, run, "calibrate_hexapod", |r| {
-        hio::calibrate_hexapod_with_progress(r, &source, max_evaluations, &|d, t| {
+        let passes = max_evaluations.unwrap_or(hio::LEG_EVALUATIONS);
+        hio::calibrate_hexapod_with_progress(r, &source, passes, &|d, t| {
             bar.report(d, t);
         })
         .map_err(|e| PyStrutErr(e).into())
