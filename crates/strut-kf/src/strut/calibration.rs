@@ -43,7 +43,7 @@ use nalgebra::ComplexField;
 use crate::error::{Error, Result};
 use crate::strut::fusion::{FusionConfig, ProcessNoise, StrutFusion, flags};
 use crate::strut::metrics::for_each_reference_error;
-use crate::strut::offline::{FuseOptions, FusedRun, fuse_run};
+use crate::strut::offline::{FuseOptions, FusedRun, fuse_run, mean_nis_of};
 use crate::strut::run::Run;
 
 /// Prior standard uncertainty of what an uncalibrated machine's sensors cannot see, m: 20 µm,
@@ -147,8 +147,12 @@ impl Default for CalibrateOptions {
 pub struct AutoOptions {
     /// Longest window at the start of the run that is tuned on, s.
     pub window_s: f64,
-    /// Budget of the search in accelerometer samples stepped, over all passes (4·10⁶, about
-    /// 4 s of one core at the filter's ≈ 1 µs a sample); the window shrinks to fit it.
+    /// Budget of the search in filter steps (accelerometer samples, averaged to 1 kHz, and
+    /// encoder fixes), over all passes (1.2·10⁷: 2.5–3.3 s of one core on the shared 2-core
+    /// machine, within the 5 s the accuracy issue allows); the window shrinks to fit it. It
+    /// was 4·10⁶ until the eighth session; tripled, the window of a 20 s run grew from 6–13 s
+    /// to all of it, and `auto`'s mean error over family 1's 60 evaluation runs fell from
+    /// 41.1 to 36.2 µm (docs/fusion.md).
     pub budget_samples: f64,
     /// Most filter passes of the search.
     pub max_evaluations: usize,
@@ -160,7 +164,7 @@ impl Default for AutoOptions {
     fn default() -> Self {
         Self {
             window_s: 60.0,
-            budget_samples: 4e6,
+            budget_samples: 1.2e7,
             max_evaluations: 100,
             encoder_latency_s: None,
         }
@@ -1309,9 +1313,9 @@ fn finish(
         smooth: false,
         encoder_latency_s: s.point.latency_s,
     };
-    let fused = m.pass(|| fuse_run(run, &cfg, &opts))?;
-    let scale = if fused.mean_nis.is_finite() && fused.mean_nis > 0.0 {
-        fused.mean_nis
+    let nis = m.pass(|| mean_nis_of(run, &cfg, &opts))?;
+    let scale = if nis.is_finite() && nis > 0.0 {
+        nis
     } else {
         1.0
     };
@@ -1323,7 +1327,7 @@ fn finish(
     // full scale instead, and an ungated filter always re-converges on the encoder.
     cfg.gate_chi2 = None;
     cfg.reacquire_after = 0;
-    let fused = m.pass(|| fuse_run(run, &cfg, &opts))?;
+    let mean_nis = m.pass(|| mean_nis_of(run, &cfg, &opts))?;
     Ok(Calibration {
         config: cfg,
         encoder_latency_s: s.point.latency_s,
@@ -1335,7 +1339,7 @@ fn finish(
         noise_scale: scale,
         position_std_m: None,
         coverage_2sigma: None,
-        mean_nis: fused.mean_nis,
+        mean_nis,
         accel_rate_hz: rate_hz(run.accel_period_s()),
         encoder_rate_hz: rate_hz(run.encoder_period_s()),
     })
@@ -1460,7 +1464,10 @@ fn with_play(
             value: after,
             latency_tuned: s.latency_tuned,
             evaluations,
-            converged: s.converged && r.converged,
+            // The search's verdict: the refinement is a bounded polish of its converged
+            // point, kept only where it lowers the run's error, so its budget running out
+            // is no failure to converge (60 passes rarely settle 7 coordinates).
+            converged: s.converged,
         }
     } else {
         Searched { evaluations, ..*s }

@@ -121,6 +121,54 @@ impl Observer<f64> for NodeRecorder {
 /// accelerometer stream ([`Error::TooShort`]), a run without a single valid encoder fix
 /// ([`Error::NotFound`]: the filter would never be initialised), and a failing smoother.
 pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Result<FusedRun> {
+    let latency_ns = checked(run, opts)?;
+    let mut d = RunDriver::new(*cfg)?;
+    let mut rec = NodeRecorder(Vec::new(), opts.smooth);
+    let n = run.accel.len();
+    let mut estimates = Vec::with_capacity(n);
+    let mut fixes = Vec::with_capacity(n);
+    let mut node_of: Vec<usize> = Vec::with_capacity(if opts.smooth { n } else { 0 });
+    drive(run, &mut d, latency_ns, &mut rec, |o, nodes| {
+        if let Some(o) = o {
+            estimates.push(o.estimate);
+            fixes.push(o.fix);
+            if opts.smooth {
+                node_of.push(nodes.saturating_sub(1));
+            }
+        }
+    });
+    let counters = d.counters();
+    let smoothed = if opts.smooth && !rec.0.is_empty() {
+        Some(smooth(cfg, &rec.0, &node_of, &estimates)?)
+    } else {
+        None
+    };
+    Ok(FusedRun {
+        estimates,
+        fixes,
+        smoothed,
+        counters,
+        log_likelihood: d.log_likelihood(),
+        mean_nis: d.mean_nis(),
+    })
+}
+
+/// The mean NIS of the accepted fixes (NaN without any) of a forward pass of `run`, as
+/// [`fuse_run`] would report it, without keeping the estimates: what a noise scale needs,
+/// in the memory of one filter (a 60 s, 10 kHz window kept 600 000 estimates).
+///
+/// # Errors
+/// As [`fuse_run`].
+pub fn mean_nis_of(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Result<f64> {
+    let latency_ns = checked(run, opts)?;
+    let mut d = RunDriver::new(*cfg)?;
+    let mut rec = NodeRecorder(Vec::new(), false);
+    drive(run, &mut d, latency_ns, &mut rec, |_, _| {});
+    Ok(d.mean_nis())
+}
+
+/// Checks what [`fuse_run`] needs of `run` and `opts`; the latency in ns.
+fn checked(run: &Run, opts: &FuseOptions) -> Result<u64> {
     run.validate()?;
     if run.accel.is_empty() {
         return Err(Error::TooShort { needed: 1, got: 0 });
@@ -141,59 +189,42 @@ pub fn fuse_run(run: &Run, cfg: &FusionConfig<f64>, opts: &FuseOptions) -> Resul
             what: "a valid encoder fix in the run",
         });
     }
-    let latency_ns = ComplexField::round(opts.encoder_latency_s * 1e9) as u64;
-    let mut d = RunDriver::new(*cfg)?;
-    let mut rec = NodeRecorder(Vec::new(), opts.smooth);
-    let n = run.accel.len();
-    let mut estimates = Vec::with_capacity(n);
-    let mut fixes = Vec::with_capacity(n);
-    let mut node_of: Vec<usize> = Vec::with_capacity(if opts.smooth { n } else { 0 });
-    let mut collect = |o: Option<Output<f64>>, nodes: usize| {
-        if let Some(o) = o {
-            estimates.push(o.estimate);
-            fixes.push(o.fix);
-            if opts.smooth {
-                node_of.push(nodes.saturating_sub(1));
-            }
-        }
-    };
+    Ok(ComplexField::round(opts.encoder_latency_s * 1e9) as u64)
+}
+
+/// Feeds `run` to the driver `d` in time order (each encoder fix before the accelerometer
+/// sample it precedes, after one at its time), handing every output to `out` with the number
+/// of nodes recorded before the call that produced it (an output belongs to those nodes), and
+/// the last one at the end.
+fn drive(
+    run: &Run,
+    d: &mut RunDriver<f64>,
+    latency_ns: u64,
+    rec: &mut NodeRecorder,
+    mut out: impl FnMut(Option<Output<f64>>, usize),
+) {
     let enc = &run.encoder;
     let enc_t = |j: usize| enc.t_ns[j].saturating_sub(latency_ns);
     let mut j = 0usize;
-    for i in 0..n {
+    for i in 0..run.accel.len() {
         let t = run.accel.t_ns[i];
         while j < enc.len() && enc_t(j) < t {
-            // An output handed out by a call belongs to the nodes recorded before it.
             let before = rec.0.len();
-            let o = d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec);
-            collect(o, before);
+            let o = d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], rec);
+            out(o, before);
             j += 1;
         }
         let before = rec.0.len();
-        let o = d.accel(t, run.accel.accel_mps2[i], run.accel.valid[i], &mut rec);
-        collect(o, before);
+        let o = d.accel(t, run.accel.accel_mps2[i], run.accel.valid[i], rec);
+        out(o, before);
         while j < enc.len() && enc_t(j) == t {
             let before = rec.0.len();
-            let o = d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], &mut rec);
-            collect(o, before);
+            let o = d.encoder(enc_t(j), enc.position_m[j], enc.valid[j], rec);
+            out(o, before);
             j += 1;
         }
     }
-    collect(d.finish(), rec.0.len());
-    let counters = d.counters();
-    let smoothed = if opts.smooth && !rec.0.is_empty() {
-        Some(smooth(cfg, &rec.0, &node_of, &estimates)?)
-    } else {
-        None
-    };
-    Ok(FusedRun {
-        estimates,
-        fixes,
-        smoothed,
-        counters,
-        log_likelihood: d.log_likelihood(),
-        mean_nis: d.mean_nis(),
-    })
+    out(d.finish(), rec.0.len());
 }
 
 fn smooth(
@@ -312,6 +343,28 @@ mod tests {
         };
         c.r_encoder_m2 = 1e-12 / 12.0;
         c
+    }
+
+    #[test]
+    fn the_mean_nis_without_the_estimates_is_the_fuses_bit_for_bit() {
+        let (r, _) = run();
+        for latency in [0.0, 2e-3] {
+            let opts = FuseOptions {
+                smooth: false,
+                encoder_latency_s: latency,
+            };
+            let mut c = cfg();
+            c.backlash_m = 3e-6;
+            let full = fuse_run(&r, &c, &opts).unwrap();
+            let nis = mean_nis_of(&r, &c, &opts).unwrap();
+            assert!(nis.is_finite() && nis > 0.0);
+            assert_eq!(nis.to_bits(), full.mean_nis.to_bits());
+        }
+        let bad = FuseOptions {
+            smooth: false,
+            encoder_latency_s: -1.0,
+        };
+        assert!(mean_nis_of(&r, &cfg(), &bad).is_err());
     }
 
     #[test]
