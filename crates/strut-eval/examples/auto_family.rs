@@ -44,7 +44,7 @@ fn main() {
                 worse += 1;
             }
             ratios.push(s.std_m / ps.std_m);
-            let f_hz = 1.0 / (2.0 * std::f64::consts::PI * cal.config.compliance_s2.sqrt());
+            let f_hz = cal.config.drive_frequency_hz();
             println!(
                 "m{i} r{k} {:>14}: drive {:5.1} Hz ζ {:.3} lat {:.2} ms | paper {:8.1} µm | auto {:8.1} µm cov {:.3} nis {:5.2} | f {:6.1} Hz τ {:.2} ms lat {:.2} ms m {:6.1} µm {:.1} s",
                 fr.profile.name(),

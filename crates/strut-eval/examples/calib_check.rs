@@ -42,11 +42,7 @@ fn main() {
             w / (p.white_density * p.white_density),
             k / (p.bias_random_walk * p.bias_random_walk).max(1e-30),
             cal.noise_scale,
-            if cal.config.compliance_s2 > 0.0 {
-                1.0 / (2.0 * std::f64::consts::PI * cal.config.compliance_s2.sqrt())
-            } else {
-                f64::INFINITY
-            },
+            cal.config.drive_frequency_hz(),
             p.drive_hz,
             cal.config.backlash_m * 1e6,
             p.backlash_um,

@@ -16,11 +16,7 @@ fn show(tag: &str, c: &FusionConfig<f64>, lat: f64) -> String {
         } => (accel_white_psd_m2ps3, bias_rw_psd_m2ps5),
         ProcessNoise::Paper { q0_m2ps4 } => (q0_m2ps4, f64::NAN),
     };
-    let f = if c.compliance_s2 > 0.0 {
-        1.0 / (2.0 * std::f64::consts::PI * c.compliance_s2.sqrt())
-    } else {
-        f64::INFINITY
-    };
+    let f = c.drive_frequency_hz();
     format!(
         "{tag}: f {f:6.1} Hz tau {:.2} ms jerk {:.2e} R {:.2e} W {:.2e} K {:.2e} lat {:.2} ms me {:.1} um",
         c.compliance_tau_s * 1e3,

@@ -29,11 +29,7 @@ fn wk(c: &FusionConfig<f64>) -> (f64, f64) {
 fn describe(c: &Calibration) -> String {
     let cfg = &c.config;
     let (w, k) = wk(cfg);
-    let f = if cfg.compliance_s2 > 0.0 {
-        1.0 / (2.0 * std::f64::consts::PI * cfg.compliance_s2.sqrt())
-    } else {
-        f64::INFINITY
-    };
+    let f = cfg.drive_frequency_hz();
     format!(
         "W {w:9.2e} K {k:9.2e} jerk {:9.2e} R {:9.2e} f {f:6.1} tau {:9.2e} lat {:6.2} ms scale {:7.2} modelerr {:6.1} um",
         cfg.jerk_psd_m2ps5,

@@ -547,11 +547,7 @@ impl fmt::Display for PaperTable {
                 c.r_encoder_m2,
                 c.r_encoder_m2.sqrt() * 1e6,
                 c.compliance_s2,
-                if c.compliance_s2 > 0.0 {
-                    1.0 / (2.0 * std::f64::consts::PI * c.compliance_s2.sqrt())
-                } else {
-                    f64::INFINITY
-                },
+                c.drive_frequency_hz(),
                 c.compliance_tau_s * 1e3
             )
         };

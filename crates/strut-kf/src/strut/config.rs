@@ -184,6 +184,24 @@ impl<T: RealField + Copy> FusionConfig<T> {
         }
     }
 
+    /// The drive mode's natural frequency `1/(2π·√compliance_s2)`, Hz; +∞ for a rigid drive
+    /// (`compliance_s2 = 0`).
+    ///
+    /// ```
+    /// use strut_kf::strut::fusion::FusionConfig;
+    /// let mut cfg = FusionConfig::<f64>::paper();
+    /// assert!(cfg.drive_frequency_hz().is_infinite());
+    /// cfg.compliance_s2 = 1.0 / (2.0 * core::f64::consts::PI * 40.0).powi(2);
+    /// assert!((cfg.drive_frequency_hz() - 40.0).abs() < 1e-9);
+    /// ```
+    pub fn drive_frequency_hz(&self) -> T {
+        if self.compliance_s2 > T::zero() {
+            T::one() / (T::two_pi() * self.compliance_s2.sqrt())
+        } else {
+            c(f64::INFINITY)
+        }
+    }
+
     /// Checks every field (finite, positive where required).
     pub fn validate(&self) -> Result<()> {
         let ok = |v: T| v.is_finite() && v >= T::zero();
