@@ -106,6 +106,7 @@ fn to_f32(c: &FusionConfig<f64>) -> FusionConfig<f32> {
         max_gap_s: f(c.max_gap_s),
         reacquire_after: c.reacquire_after,
         model_error_m: f(c.model_error_m),
+        shared_model_error_m: f(c.shared_model_error_m),
         accel_full_scale_mps2: f(c.accel_full_scale_mps2),
         jerk_psd_m2ps5: f(c.jerk_psd_m2ps5),
         backlash_m: f(c.backlash_m),

@@ -48,7 +48,7 @@ class CalibrationDict(TypedDict):
 
 class ConfigDict(TypedDict, total=False):
     """A fusion configuration: the configuration file's keys and units (docs/cli.md, format
-    version 3). As an argument, missing keys take the paper's values; an unknown key raises
+    version 4). As an argument, missing keys take the paper's values; an unknown key raises
     InvalidParameterError naming it."""
 
     format: str
@@ -66,6 +66,7 @@ class ConfigDict(TypedDict, total=False):
     jerk_psd_m2ps5: float
     backlash_m: float
     model_error_m: float
+    shared_model_error_m: float
     accel_full_scale_mps2: float
     accel_offset_mps2: float
     encoder_latency_s: float

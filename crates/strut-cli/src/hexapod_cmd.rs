@@ -16,7 +16,7 @@ use strut_io::hexapod::{
 };
 use strut_io::pipeline::writer_options;
 use strut_kf::hexapod::fusion::pose_flags;
-use strut_kf::hexapod::run::{ToolErrors, encoder_only_poses, tool_error_series};
+use strut_kf::hexapod::run::{PoseFit, ToolErrors, encoder_only_poses, tool_error_series};
 use strut_sim::hexapod::{PRESET_NAMES, preset, simulate_hexapod};
 
 use crate::common::{CliError, CmdResult, Outcome, io, num};
@@ -96,8 +96,9 @@ pub fn calibrate(a: &HexapodCalibrateArgs) -> CmdResult {
     let run = read_hexapod(&a.input)?;
     let t0 = Instant::now();
     let source = a.input.display().to_string();
-    let configs = calibrate_hexapod(&run, &source, a.max_evaluations)?;
-    write_leg_configs(&a.output, &configs)?;
+    let cal = calibrate_hexapod(&run, &source, a.max_evaluations)?;
+    let configs = &cal.legs;
+    write_leg_configs(&a.output, configs)?;
     for (i, c) in configs.iter().enumerate() {
         let rec = c.calibration.as_ref();
         eprintln!(
@@ -111,12 +112,26 @@ pub fn calibrate(a: &HexapodCalibrateArgs) -> CmdResult {
             c.encoder_latency_s.unwrap_or(0.0) * 1e3
         );
     }
+    eprintln!("{}", pose_fit_line(&cal.pose_fit));
     eprintln!(
         "wrote {}/leg1.json … leg6.json in {:.1} s",
         a.output.display(),
         t0.elapsed().as_secs_f64()
     );
     Ok(Outcome::Ok)
+}
+
+/// One line on the pose fit of a hexapod calibration (`hexapod-calibrate`, `demo --hexapod`).
+fn pose_fit_line(f: &PoseFit) -> String {
+    format!(
+        "Pose fit of the legs' model errors: shared {:.2} µm (mean over the legs), their own ×{:.3}; {:.1} % of {} calibration poses within χ²₃ 95 % against the tracker (its noise {:.2} µm, {:.2} µrad in the distance)",
+        f.shared_m.iter().sum::<f64>() / 6.0 * 1e6,
+        f.factor,
+        f.within_chi2_95 * 100.0,
+        f.poses,
+        f.tracker_position_sigma_m * 1e6,
+        f.tracker_angle_sigma_rad * 1e6
+    )
 }
 
 fn errors_line(name: &str, e: &ToolErrors) -> String {
@@ -210,6 +225,7 @@ pub fn table_markdown(t: &HexapodTable) -> String {
         "Legs calibrated on {} seed {}; mean ± 95 % CI over seeds of each run's RMS tool-point error against the true pose (first {SKIP_S} s left out).\n",
         t.calibrated_on.0, t.calibrated_on.1
     );
+    let _ = writeln!(s, "{}.\n", pose_fit_line(&t.pose_fit));
     let _ = writeln!(
         s,
         "| preset | seeds | encoder-only FK position µm | fused FK position µm | ratio | encoder-only orientation µrad | fused orientation µrad | fused within χ²₃ 95 % |"

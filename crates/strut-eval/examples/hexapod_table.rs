@@ -27,6 +27,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         },
     )?;
+    let f = &t.pose_fit;
+    println!(
+        "pose fit: x{:.3}, {:.3} of {} poses within 7.81 (tracker {:.2} um, {:.2} urad)",
+        f.factor,
+        f.within_chi2_95,
+        f.poses,
+        f.tracker_position_sigma_m * 1e6,
+        f.tracker_angle_sigma_rad * 1e6
+    );
     for c in &t.calibrations {
         println!(
             "leg calibration: std {:?} µm, coverage {:?}, model error {:.2} µm, latency {:.2} ms",

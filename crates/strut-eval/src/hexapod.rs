@@ -5,7 +5,8 @@
 
 use strut_kf::hexapod::fusion::PoseEstimate;
 use strut_kf::hexapod::run::{
-    HexapodRun, ToolErrors, calibrate_legs, encoder_only_poses, fuse_run, leg_setups, tool_errors,
+    HexapodRun, LegCalibrations, PoseFit, ToolErrors, calibrate_legs, encoder_only_poses, fuse_run,
+    leg_setups, tool_errors,
 };
 use strut_kf::strut::calibration::{CalibrateOptions, Calibration};
 use strut_kf::strut::fusion::FusionConfig;
@@ -24,7 +25,8 @@ pub fn configs_of(cals: &[Calibration]) -> Vec<(FusionConfig<f64>, f64)> {
 }
 
 /// Calibrates the six legs on `preset_name`'s run of `seed` (search budget of
-/// [`CalibrateOptions`], with `max_evaluations` passes per leg).
+/// [`CalibrateOptions`], with `max_evaluations` passes per leg), their model errors fitted
+/// together for the pose.
 ///
 /// # Errors
 /// The simulator's or the calibration's.
@@ -32,7 +34,7 @@ pub fn calibrate_preset(
     preset_name: &str,
     seed: u64,
     max_evaluations: usize,
-) -> Result<Vec<Calibration>> {
+) -> Result<LegCalibrations> {
     let run = simulate_hexapod(&preset(preset_name)?, seed)?;
     let opts = CalibrateOptions {
         max_evaluations,
@@ -113,8 +115,10 @@ pub struct TableRow {
 pub struct HexapodTable {
     /// Preset and seed the legs were calibrated on.
     pub calibrated_on: (String, u64),
-    /// The calibrations, leg by leg.
+    /// The calibrations, leg by leg (model errors scaled by the pose fit).
     pub calibrations: Vec<Calibration>,
+    /// The pose-level fit of the legs' model errors on the calibration run.
+    pub pose_fit: PoseFit,
     /// One row per preset.
     pub rows: Vec<TableRow>,
 }
@@ -132,7 +136,7 @@ pub fn hexapod_table(
     progress: &mut dyn FnMut(&str, u64, &RunErrors),
 ) -> Result<HexapodTable> {
     let cals = calibrate_preset(calibration.0, calibration.1, max_evaluations)?;
-    let configs = configs_of(&cals);
+    let configs = configs_of(&cals.legs);
     let mut rows = Vec::new();
     for name in presets {
         let cfg = preset(name)?;
@@ -161,7 +165,8 @@ pub fn hexapod_table(
     }
     Ok(HexapodTable {
         calibrated_on: (calibration.0.to_owned(), calibration.1),
-        calibrations: cals,
+        calibrations: cals.legs,
+        pose_fit: cals.pose_fit,
         rows,
     })
 }

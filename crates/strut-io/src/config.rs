@@ -2,7 +2,7 @@
 //! plus the pre-correction offset a calibration found, as `strut calibrate -o` writes them and
 //! `strut fuse --config FILE` reads them.
 //!
-//! # Schema (format version 3; the full table is in docs/cli.md)
+//! # Schema (format version 4; the full table is in docs/cli.md)
 //!
 //! ```json
 //! {
@@ -25,7 +25,7 @@
 //!
 //! | key | unit | meaning ([`FusionConfig`] field) |
 //! |---|---|---|
-//! | `format`, `version` | – | optional; when present they must be `"strut_kf.fusion_config"` and 1 to 3 |
+//! | `format`, `version` | – | optional; when present they must be `"strut_kf.fusion_config"` and 1 to 4 |
 //! | `process_noise` | – | `{"model": "paper", "q0_m2ps4"}` ([`ProcessNoise::Paper`], m²/s⁴ per step) or `{"model": "physical", "accel_white_psd_m2ps3", "bias_rw_psd_m2ps5"}` ([`ProcessNoise::Physical`]) |
 //! | `r_encoder_m2` | m² | variance of an encoder fix (`R`) |
 //! | `p0_diag` | m², m²/s², m²/s⁴ | initial covariance diagonal |
@@ -37,6 +37,7 @@
 //! | `max_gap_s` | s | optional (default 60): a longer gap re-initialises the filter |
 //! | `reacquire_after` | – | optional (default 0 = never): gated fixes in a row after which the next re-acquires the encoder |
 //! | `backlash_m` | m | optional (default 0; version 3): the play between screw and nut ([`FusionConfig::backlash_m`]) |
+//! | `shared_model_error_m` | m | optional (default 0; version 4): the part of `model_error_m` shared with the machine's other struts ([`FusionConfig::shared_model_error_m`]; `strut hexapod-calibrate` writes it) |
 //! | `accel_offset_mps2` | m/s² | optional: pre-correction δa_p subtracted from every accelerometer sample before fusion |
 //! | `notes` | – | optional free text (where the values came from) |
 //!
@@ -55,7 +56,7 @@ use crate::error::IoError;
 /// The value of the `format` key.
 pub const CONFIG_FORMAT: &str = "strut_kf.fusion_config";
 /// The format version this module writes and reads.
-pub const CONFIG_VERSION: u32 = 3;
+pub const CONFIG_VERSION: u32 = 4;
 
 /// A configuration file: the filter's configuration and what else a calibration found.
 #[derive(Debug, Clone, PartialEq)]
@@ -262,6 +263,8 @@ struct ConfigJson {
     backlash_m: f64,
     #[serde(default)]
     model_error_m: f64,
+    #[serde(default)]
+    shared_model_error_m: f64,
     #[serde(default = "default_full_scale")]
     accel_full_scale_mps2: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -315,6 +318,7 @@ fn to_json(cfg: &ConfigFile) -> ConfigJson {
         reacquire_after: c.reacquire_after,
         jerk_psd_m2ps5: c.jerk_psd_m2ps5,
         model_error_m: c.model_error_m,
+        shared_model_error_m: c.shared_model_error_m,
         accel_full_scale_mps2: c.accel_full_scale_mps2,
         backlash_m: c.backlash_m,
         accel_offset_mps2: cfg.accel_offset_mps2,
@@ -364,6 +368,7 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
         max_gap_s: j.max_gap_s,
         reacquire_after: j.reacquire_after,
         model_error_m: j.model_error_m,
+        shared_model_error_m: j.shared_model_error_m,
         accel_full_scale_mps2: j.accel_full_scale_mps2,
         jerk_psd_m2ps5: j.jerk_psd_m2ps5,
         backlash_m: j.backlash_m,
@@ -561,21 +566,32 @@ mod tests {
             matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("dropout"),
             "{e}"
         );
-        let v4 = good.replace("\"version\": 3", "\"version\": 4");
-        let e = config_from_json(&v4).unwrap_err();
+        let v5 = good.replace("\"version\": 4", "\"version\": 5");
+        let e = config_from_json(&v5).unwrap_err();
         assert!(
-            matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("version 4"),
+            matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("version 5"),
             "{e}"
         );
         // A version-1 file (no model error, full scale, latency, play) still reads, with
-        // defaults; so does a version-2 file (no play).
-        let v2 = good.replace("\"version\": 3", "\"version\": 2");
+        // defaults; so do a version-2 file (no play) and a version-3 file (no shared term).
+        let v3 = good.replace("\"version\": 4", "\"version\": 3");
+        let v3 = v3.replace("  \"shared_model_error_m\": 0.0,\n", "");
+        assert!(!v3.contains("shared_model_error_m"), "{v3}");
+        assert_eq!(config_from_json(&v3).unwrap(), FusionConfig::paper());
+        let v2 = v3.replace("\"version\": 3", "\"version\": 2");
         let v2 = v2.replace("  \"backlash_m\": 0.0,\n", "");
         assert_eq!(config_from_json(&v2).unwrap(), FusionConfig::paper());
         let v1 = v2.replace("\"version\": 2", "\"version\": 1");
         let v1 = v1.replace("  \"model_error_m\": 0.0,\n", "");
         let v1 = v1.replace("  \"jerk_psd_m2ps5\": 0.0,\n", "");
         assert_eq!(config_from_json(&v1).unwrap(), FusionConfig::paper());
+        // A shared part beyond the whole model error is refused, naming the key.
+        let shared = good.replace(
+            "\"shared_model_error_m\": 0.0",
+            "\"shared_model_error_m\": 1e-6",
+        );
+        let e = config_from_json(&shared).unwrap_err();
+        assert!(e.to_string().contains("shared_model_error_m"), "{e}");
         let play = good.replace("\"backlash_m\": 0.0", "\"backlash_m\": -1e-6");
         let e = config_from_json(&play).unwrap_err();
         assert!(e.to_string().contains("backlash_m"), "{e}");

@@ -17,8 +17,10 @@ use serde_json::{Value, json};
 use strut_kf::hexapod::Pose;
 use strut_kf::hexapod::fusion::{PoseEstimate, pose_flags, tool_point};
 use strut_kf::hexapod::run::{
-    Geometry, HexapodRun, PoseStream, fuse_run, keys, leg_setups, tracker_compensated_legs,
+    Geometry, HexapodRun, PoseFit, PoseStream, fit_pose_model_error, fuse_run, keys, leg_setups,
+    tracker_compensated_legs,
 };
+use strut_kf::strut::fusion::FusionConfig;
 
 use crate::app::{AppError, Progress, TuneOptions, tune_run_with_progress};
 use crate::config::ConfigFile;
@@ -572,16 +574,27 @@ pub fn read_hexapod(path: impl AsRef<Path>) -> Result<HexapodRun, IoError> {
 /// refinement's tolerance (the hexapod table of docs/hexapod.md was taken with it).
 pub const LEG_EVALUATIONS: usize = 120;
 
+/// A hexapod's calibration: one configuration file per leg and the pose fit of their model
+/// errors ([`calibrate_hexapod`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HexapodCalibration {
+    /// `leg1` … `leg6`, their `model_error_m` scaled by the pose fit (a note says by what).
+    pub legs: Vec<ConfigFile>,
+    /// The pose-level fit ([`fit_pose_model_error`]).
+    pub pose_fit: PoseFit,
+}
+
 /// Each leg of a calibration run tuned like a strut (`strut tune`) on its tracker-compensated
-/// run against its tracker-derived reference: one configuration file per leg.
+/// run against its tracker-derived reference, then the six legs' model errors fitted together
+/// for the pose ([`fit_pose_model_error`]): one configuration file per leg.
 ///
 /// # Errors
-/// [`AppError::Core`] without a tracker or when a leg cannot be tuned.
+/// [`AppError::Core`] without a tracker or when a leg cannot be tuned or the pose fit fails.
 pub fn calibrate_hexapod(
     run: &HexapodRun,
     source: &str,
     max_evaluations: usize,
-) -> Result<Vec<ConfigFile>, AppError> {
+) -> Result<HexapodCalibration, AppError> {
     calibrate_hexapod_with_progress(run, source, max_evaluations, &|_, _| {})
 }
 
@@ -595,7 +608,7 @@ pub fn calibrate_hexapod_with_progress(
     source: &str,
     max_evaluations: usize,
     progress: Progress<'_>,
-) -> Result<Vec<ConfigFile>, AppError> {
+) -> Result<HexapodCalibration, AppError> {
     let legs = tracker_compensated_legs(run).map_err(|error| AppError::Core {
         during: "compensating the legs with the tracker",
         error,
@@ -605,11 +618,50 @@ pub fn calibrate_hexapod_with_progress(
         ..TuneOptions::default()
     };
     let n = legs.len();
-    legs.iter()
+    let mut files = legs
+        .iter()
         .enumerate()
         .map(|(i, leg)| {
             let leg_progress = |d: usize, t: usize| progress(i * t + d.min(t), n * t);
             tune_run_with_progress(leg, source, &opts, &leg_progress).map(|t| t.file)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut pairs = leg_pairs(run, &files);
+    let pose_fit = fit_pose_model_error(run, &mut pairs).map_err(|error| AppError::Core {
+        during: "fitting the legs' model errors to the pose",
+        error,
+    })?;
+    for (f, (c, _)) in files.iter_mut().zip(&pairs) {
+        f.notes.push(format!(
+            "model_error_m: the leg's own fit {:.3e} m times the pose fit's {:.4} ({:.1} % of {} calibration poses within chi2_3 95 % against the tracker, its noise {:.3e} m, {:.3e} rad)",
+            f.fusion.model_error_m,
+            pose_fit.factor,
+            pose_fit.within_chi2_95 * 100.0,
+            pose_fit.poses,
+            pose_fit.tracker_position_sigma_m,
+            pose_fit.tracker_angle_sigma_rad
+        ));
+        f.fusion.model_error_m = c.model_error_m;
+        f.fusion.shared_model_error_m = c.shared_model_error_m;
+    }
+    Ok(HexapodCalibration {
+        legs: files,
+        pose_fit,
+    })
+}
+
+/// Each leg's filter and encoder latency (s): its configuration's, else the leg's
+/// `encoder.latency_s` metadata, else 0.
+fn leg_pairs(run: &HexapodRun, configs: &[ConfigFile]) -> Vec<(FusionConfig<f64>, f64)> {
+    configs
+        .iter()
+        .zip(&run.legs)
+        .map(|(c, leg)| {
+            let lat = c
+                .encoder_latency_s
+                .or_else(|| leg.encoder_latency_meta_s())
+                .unwrap_or(0.0);
+            (c.fusion, lat)
         })
         .collect()
 }
@@ -630,17 +682,7 @@ pub fn fuse_hexapod(
             configs.len()
         )));
     }
-    let pairs: Vec<_> = configs
-        .iter()
-        .zip(&run.legs)
-        .map(|(c, leg)| {
-            let lat = c
-                .encoder_latency_s
-                .or_else(|| leg.encoder_latency_meta_s())
-                .unwrap_or(0.0);
-            (c.fusion, lat)
-        })
-        .collect();
+    let pairs = leg_pairs(run, configs);
     let setups = leg_setups(&run.geometry, &pairs).map_err(|error| AppError::Core {
         during: "leg setups",
         error,

@@ -458,6 +458,7 @@ pub fn calibrate_hexapod<'py>(
         hio::calibrate_hexapod_with_progress(r, &source, passes, &|d, t| {
             bar.report(d, t);
         })
+        .map(|c| c.legs)
         .map_err(|e| PyStrutErr(e).into())
     });
     bar.close(py)?;

@@ -254,3 +254,167 @@ fn errors_are_taken_against_the_tracker_where_there_is_no_truth() {
     run.tracker = None;
     assert!(error_reference(&run).is_none());
 }
+
+/// Paper-configuration legs with a model error of `m` (m), `shared` of it shared.
+fn setups_with(run: &HexapodRun, m: f64, shared: f64) -> [LegSetup<f64>; 6] {
+    let mut s = setups(run);
+    for leg in &mut s {
+        leg.config.model_error_m = m;
+        leg.config.shared_model_error_m = shared;
+    }
+    s
+}
+
+/// The shared part of the legs' model errors covaries them in the pose covariance,
+/// `J⁻¹ (diag(σ² − s²) + s sᵀ) J⁻ᵀ`, and changes nothing else: the same poses, the same legs.
+#[test]
+fn shared_model_error_covaries_the_legs_in_the_pose_covariance() {
+    let run = simulate_hexapod(&short_config(), 5).unwrap();
+    let kin = run.geometry.kinematics().unwrap();
+    let plain = fuse_run(&run, &setups_with(&run, 5e-6, 0.0)).unwrap();
+    let shared = fuse_run(&run, &setups_with(&run, 5e-6, 4e-6)).unwrap();
+    assert_eq!(plain.len(), shared.len());
+    let mut checked = 0;
+    for (a, b) in plain.iter().zip(&shared).skip(1000).step_by(500) {
+        assert_eq!(a.pose, b.pose);
+        assert_eq!(a.legs, b.legs);
+        if a.flags != 0 {
+            continue;
+        }
+        let var: [f64; 6] = core::array::from_fn(|i| a.legs[i].sigma_position_m.powi(2));
+        let diag = kin.pose_covariance_diagonal(&a.pose, &var).unwrap();
+        let s = nalgebra::Vector6::repeat(4e-6);
+        let legs =
+            nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::from_fn(|i, _| var[i] - 16e-12))
+                + s * s.transpose();
+        let full = kin.pose_covariance(&a.pose, &legs).unwrap();
+        assert!(
+            (a.covariance - diag).norm() <= 1e-9 * diag.norm(),
+            "{}",
+            a.t_ns
+        );
+        assert!(
+            (b.covariance - full).norm() <= 1e-9 * full.norm(),
+            "{}",
+            b.t_ns
+        );
+        // The legs' common error moves the platform along z: its variance grows.
+        assert!(
+            b.covariance[(2, 2)] > 1.5 * a.covariance[(2, 2)],
+            "{}",
+            b.t_ns
+        );
+        checked += 1;
+    }
+    assert!(checked > 3, "{checked}");
+}
+
+/// The pose fit measures the legs' common error against the tracker as their shared model
+/// error — the RMS of that common error against the *true* leg lengths, within 10 %, under
+/// the tracker's 5 µm noise — and then covers the calibration run's poses against the truth.
+#[test]
+fn pose_fit_measures_the_legs_common_growth_and_covers_the_pose() {
+    use strut_kf::hexapod::fusion::tool_point;
+    use strut_kf::hexapod::run::{
+        CHI2_3_95, POSE_FIT_SKIP_S, TRACKER_MAX_GAP_NS, fit_pose_model_error, interpolate_pose,
+    };
+    let mut cfg = short_config();
+    // A strong common growth: 20 K with τ = 2 s, ≈ 0.1 mm of every leg by the end.
+    cfg.environment.temp_rise_k = 20.0;
+    cfg.environment.warmup_time_constant_s = 2.0;
+    let run = simulate_hexapod(&cfg, 8).unwrap();
+    let mut configs: Vec<_> = setups_with(&run, 5e-6, 0.0)
+        .iter()
+        .map(|s| (s.config, 0.5e-3))
+        .collect();
+    let fit = fit_pose_model_error(&run, &mut configs).unwrap();
+    assert!((0.94..=0.96).contains(&fit.within_chi2_95), "{fit:?}");
+    assert!(
+        (fit.tracker_position_sigma_m - 5e-6).abs() < 1e-18,
+        "{fit:?}"
+    );
+    // The common error against the truth, by the same weights (home length over the mean).
+    let kin = run.geometry.kinematics().unwrap();
+    let truth = run.truth.as_ref().unwrap();
+    let fused = fuse_run(&run, &setups_with(&run, 5e-6, 0.0)).unwrap();
+    let home = run.geometry.home_length_m;
+    let mean_home = home.iter().sum::<f64>() / 6.0;
+    let w = home.map(|h| h / mean_home);
+    let ww: f64 = w.iter().map(|x| x * x).sum();
+    let t0 = fused[0].t_ns + (POSE_FIT_SKIP_S * 1e9) as u64;
+    let (mut sq, mut n) = (0.0, 0.0);
+    for p in fused.iter().filter(|p| p.t_ns >= t0 && p.flags == 0) {
+        let Some(tp) = interpolate_pose(truth, p.t_ns, TRACKER_MAX_GAP_NS) else {
+            continue;
+        };
+        let r = kin.leg_lengths(&tp).unwrap();
+        let c = (0..6)
+            .map(|i| w[i] * (home[i] + p.legs[i].position_m - r[i]))
+            .sum::<f64>()
+            / ww;
+        sq += c * c;
+        n += 1.0;
+    }
+    let common = (sq / n).sqrt();
+    assert!(
+        common > 20e-6,
+        "the growth is what the test is about: {common:e}"
+    );
+    for (s, wi) in fit.shared_m.iter().zip(&w) {
+        assert!(
+            (s / wi / common - 1.0).abs() < 0.1,
+            "{s:e} against {common:e}"
+        );
+    }
+    for (c, s) in configs.iter().zip(&fit.shared_m) {
+        assert!((c.0.shared_model_error_m - s).abs() <= 0.0, "{s:e}");
+        assert!(c.0.model_error_m >= *s && c.0.validate().is_ok());
+    }
+    // The fitted legs against the truth: the σ covers the pose, and is not blown up.
+    let setups: [LegSetup<f64>; 6] = core::array::from_fn(|i| LegSetup {
+        config: configs[i].0,
+        ..setups(&run)[i]
+    });
+    let tcp = run.geometry.tool_offset_m;
+    let zero = nalgebra::Matrix6::zeros();
+    let (mut inside, mut total) = (0.0, 0.0);
+    for p in fuse_run(&run, &setups)
+        .unwrap()
+        .iter()
+        .filter(|p| p.t_ns >= t0)
+    {
+        let Some(tp) = interpolate_pose(truth, p.t_ns, TRACKER_MAX_GAP_NS) else {
+            continue;
+        };
+        let (x, s3) = tool_point(&p.pose, &p.covariance, &tcp);
+        let (y, _) = tool_point(&tp, &zero, &tcp);
+        let e = nalgebra::Vector3::new(x[0] - y[0], x[1] - y[1], x[2] - y[2]);
+        let d2 = (e.transpose() * s3.try_inverse().unwrap() * e)[0];
+        inside += f64::from(u8::from(d2 <= CHI2_3_95));
+        total += 1.0;
+    }
+    let cover = inside / total;
+    assert!((0.90..=0.995).contains(&cover), "{cover} of {total}");
+}
+
+/// The pose fit needs a tracker, and a tracker noise in the metadata that is a number.
+#[test]
+fn pose_fit_refuses_a_run_without_tracker_or_with_a_bad_tracker_noise() {
+    use strut_kf::hexapod::run::fit_pose_model_error;
+    let mut run = simulate_hexapod(&short_config(), 9).unwrap();
+    let mut configs: Vec<_> = setups(&run).iter().map(|s| (s.config, 0.5e-3)).collect();
+    for (k, v) in &mut run.metadata {
+        if k == keys::TRACKER_POSITION_SIGMA_M {
+            *v = "five microns".to_owned();
+        }
+    }
+    let e = fit_pose_model_error(&run, &mut configs).unwrap_err();
+    assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
+    assert!(
+        e.to_string().contains("hexapod.tracker.position_sigma_m"),
+        "{e}"
+    );
+    run.tracker = None;
+    let e = fit_pose_model_error(&run, &mut configs).unwrap_err();
+    assert!(matches!(e, Error::NotFound { .. }), "{e}");
+}

@@ -24,8 +24,12 @@
 //! # Pose and its covariance
 //!
 //! Every completed sample runs forward kinematics from the previous pose on the legs' lengths
-//! `home_i + p̂_i` and propagates the legs' variances `σ_i²` to the pose
-//! ([`Hexapod::pose_covariance_diagonal`]). Independent leg errors are assumed.
+//! `home_i + p̂_i` and propagates the legs' covariance to the pose, `J⁻¹ Σ_L J⁻ᵀ`
+//! ([`Hexapod::pose_covariance`]). `Σ_L` is the legs' variances `σ_i²` on the diagonal, less the
+//! shared part of each leg's model error `s_i` ([`FusionConfig::shared_model_error_m`]), plus
+//! `s sᵀ`: the legs' filters and the rest of their model errors are independent, and what the
+//! legs share (a thermal growth of them all) covaries them. With `s = 0` it is
+//! [`Hexapod::pose_covariance_diagonal`].
 //!
 //! # Bad input
 //!
@@ -112,6 +116,8 @@ pub struct HexapodFusion<T: RealField + Copy> {
     drivers: [RunDriver<T>; 6],
     home_m: [T; 6],
     offset_m: [T; 6],
+    /// Each leg's shared model error ([`FusionConfig::shared_model_error_m`]), m.
+    shared_m: [T; 6],
     fk: FkOptions<T>,
     slots: [Option<Output<T>>; 6],
     /// Last length of each leg, m (home until the leg has one).
@@ -151,6 +157,7 @@ impl<T: RealField + Copy> HexapodFusion<T> {
             drivers,
             home_m,
             offset_m: legs.map(|l| l.sensor_offset_m),
+            shared_m: legs.map(|l| l.config.shared_model_error_m),
             fk: FkOptions::default(),
             slots: [None; 6],
             last_length_m: home_m,
@@ -271,6 +278,8 @@ impl<T: RealField + Copy> HexapodFusion<T> {
         let mut lengths = [T::zero(); 6];
         let mut rates = [T::zero(); 6];
         let mut var = [T::zero(); 6];
+        // The shared part of each usable leg's model error (0 for a missing leg).
+        let mut shared = [T::zero(); 6];
         let missing = c::<T>(MISSING_LEG_SIGMA_M);
         for i in 0..6 {
             let e = &legs[i];
@@ -284,7 +293,10 @@ impl<T: RealField + Copy> HexapodFusion<T> {
                 } else {
                     T::zero()
                 };
-                var[i] = e.sigma_position_m * e.sigma_position_m;
+                shared[i] = self.shared_m[i];
+                // σ² includes the whole model error; its shared part goes off the diagonal.
+                var[i] = (e.sigma_position_m * e.sigma_position_m - shared[i] * shared[i])
+                    .max(T::zero());
                 self.last_length_m[i] = lengths[i];
             } else {
                 lengths[i] = self.last_length_m[i];
@@ -306,7 +318,8 @@ impl<T: RealField + Copy> HexapodFusion<T> {
             if let Some(tw) = twist_of(&j, &rates) {
                 self.twist = tw;
             }
-            let d = Matrix6::from_diagonal(&Vector6::from_column_slice(&var));
+            let sv = Vector6::from_column_slice(&shared);
+            let d = Matrix6::from_diagonal(&Vector6::from_column_slice(&var)) + sv * sv.transpose();
             Hexapod::check_leg_covariance(&d)
                 .and_then(|()| Hexapod::pose_covariance_with(&j, inv.as_ref(), &d))
                 .unwrap_or_else(|_| failed_covariance())

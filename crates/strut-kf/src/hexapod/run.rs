@@ -30,6 +30,12 @@ pub mod keys {
     pub const TOOL_OFFSET_M: &str = "hexapod.tool_offset_m";
     /// Name of the geometry (a preset name or free text).
     pub const NAME: &str = "hexapod.geometry";
+    /// The 6-DoF tracker's white position noise per axis, m (its specification; optional:
+    /// the pose fit of [`super::fit_pose_model_error`] reads it).
+    pub const TRACKER_POSITION_SIGMA_M: &str = "hexapod.tracker.position_sigma_m";
+    /// The tracker's white rotation noise per axis (rotation vector, base frame), rad
+    /// (optional, as [`TRACKER_POSITION_SIGMA_M`]).
+    pub const TRACKER_ANGLE_SIGMA_RAD: &str = "hexapod.tracker.angle_sigma_rad";
     /// Every key [`super::Geometry::from_metadata`] needs.
     pub const REQUIRED: [&str; 6] = [
         BASE_M,
@@ -394,6 +400,15 @@ pub fn fuse_run(run: &HexapodRun, legs: &[LegSetup<f64>; 6]) -> Result<Vec<PoseE
 /// (linear in position and in the rotation vector between them), or `None` outside the
 /// stream, across a gap longer than `max_gap_ns` or next to an invalid sample.
 pub fn interpolate_pose(stream: &PoseStream, t_ns: u64, max_gap_ns: u64) -> Option<Pose<f64>> {
+    interpolate_pose_weighted(stream, t_ns, max_gap_ns).map(|(p, _)| p)
+}
+
+/// [`interpolate_pose`] and the weight `w` of the later sample (0 on a sample).
+fn interpolate_pose_weighted(
+    stream: &PoseStream,
+    t_ns: u64,
+    max_gap_ns: u64,
+) -> Option<(Pose<f64>, f64)> {
     let k = stream.t_ns.partition_point(|t| *t <= t_ns);
     if k == 0 {
         return None;
@@ -401,7 +416,7 @@ pub fn interpolate_pose(stream: &PoseStream, t_ns: u64, max_gap_ns: u64) -> Opti
     let p0 = stream.pose(k - 1)?;
     let t0 = stream.t_ns[k - 1];
     if t0 == t_ns {
-        return Some(p0);
+        return Some((p0, 0.0));
     }
     let t1 = *stream.t_ns.get(k)?;
     if t1.checked_sub(t0)? > max_gap_ns {
@@ -409,7 +424,7 @@ pub fn interpolate_pose(stream: &PoseStream, t_ns: u64, max_gap_ns: u64) -> Opti
     }
     let p1 = stream.pose(k)?;
     let w = (t_ns - t0) as f64 / (t1 - t0) as f64;
-    Some(p0.retract(&p1.error_from(&p0).map(|x| x * w)))
+    Some((p0.retract(&p1.error_from(&p0).map(|x| x * w)), w))
 }
 
 /// The twist `[v, ω]` of `stream` at `t_ns` by the difference of the poses `half_window_ns`
@@ -474,19 +489,293 @@ pub fn tracker_compensated_legs(run: &HexapodRun) -> Result<Vec<Run>> {
     Ok(legs)
 }
 
+/// The six legs' calibrations of a hexapod run ([`calibrate_legs`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LegCalibrations {
+    /// Leg by leg, their `model_error_m` scaled by the pose fit.
+    pub legs: Vec<calibration::Calibration>,
+    /// The pose-level fit of the model errors.
+    pub pose_fit: PoseFit,
+}
+
 /// Each leg calibrated like a strut ([`calibration::calibrate`]) on its tracker-compensated run
-/// ([`tracker_compensated_legs`]) against its tracker-derived reference.
+/// ([`tracker_compensated_legs`]) against its tracker-derived reference, then the legs' model
+/// errors fitted together for the pose ([`fit_pose_model_error`]).
 ///
 /// # Errors
-/// [`tracker_compensated_legs`]'s and [`calibration::calibrate`]'s.
+/// [`tracker_compensated_legs`]'s, [`calibration::calibrate`]'s and
+/// [`fit_pose_model_error`]'s.
 pub fn calibrate_legs(
     run: &HexapodRun,
     opts: &calibration::CalibrateOptions,
-) -> Result<Vec<calibration::Calibration>> {
-    tracker_compensated_legs(run)?
+) -> Result<LegCalibrations> {
+    let mut legs = tracker_compensated_legs(run)?
         .iter()
         .map(|leg| calibration::calibrate(leg, opts))
-        .collect()
+        .collect::<Result<Vec<_>>>()?;
+    let mut configs: Vec<_> = legs
+        .iter()
+        .map(|c| (c.config, c.encoder_latency_s))
+        .collect();
+    let pose_fit = fit_pose_model_error(run, &mut configs)?;
+    for (c, (f, _)) in legs.iter_mut().zip(&configs) {
+        c.config.model_error_m = f.model_error_m;
+        c.config.shared_model_error_m = f.shared_model_error_m;
+    }
+    Ok(LegCalibrations { legs, pose_fit })
+}
+
+/// Share of a calibration run's poses the pose fit puts within the χ²₃ 95 % bound
+/// ([`fit_pose_model_error`]).
+pub const POSE_FIT_TARGET: f64 = 0.95;
+
+/// Seconds at the start of the calibration run the pose fit leaves out (the filters settle).
+pub const POSE_FIT_SKIP_S: f64 = 0.5;
+
+/// What [`fit_pose_model_error`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseFit {
+    /// Factor `s` on every leg's own model error (when every leg's was 0: the independent
+    /// model error each leg got, µm); a leg's `model_error_m` becomes `√(s² m_i² + shared_i²)`.
+    pub factor: f64,
+    /// Each leg's shared model error ([`FusionConfig::shared_model_error_m`]), m.
+    pub shared_m: [f64; 6],
+    /// Share of the fitted poses within the χ²₃ 95 % bound after the fit, the tracker's noise
+    /// included in the distance.
+    pub within_chi2_95: f64,
+    /// Poses fitted on.
+    pub poses: usize,
+    /// The tracker's position noise used, m (0 when the metadata does not state it).
+    pub tracker_position_sigma_m: f64,
+    /// The tracker's rotation noise used, rad (0 when the metadata does not state it).
+    pub tracker_angle_sigma_rad: f64,
+}
+
+/// A tracker noise from the run's metadata: `Ok(0.0)` when the key is absent.
+fn tracker_sigma(meta: &[(String, String)], key: &'static str) -> Result<f64> {
+    let Some((_, v)) = meta.iter().find(|(k, _)| k == key) else {
+        return Ok(0.0);
+    };
+    match v.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+        _ => Err(Error::InvalidParameter {
+            what: "the tracker's noise in the metadata (hexapod.tracker.position_sigma_m, \
+                   hexapod.tracker.angle_sigma_rad) must be a finite number >= 0",
+        }),
+    }
+}
+
+/// The legs' model errors fitted **together, for the pose**, on a calibration run with its
+/// 6-DoF tracker, in two steps:
+///
+/// 1. **What the legs share.** Their common error against the tracker's inverse kinematics
+///    (thermal growth: one air, one temperature), measured over 0.1 s windows
+///    ([`SHARED_WINDOW_NS`]), becomes each leg's [`FusionConfig::shared_model_error_m`]: the
+///    pose covariance then covaries the legs by it, where six independent errors would
+///    average it down.
+/// 2. **One factor `s`** on every leg's own model error `m_i` (the legs' fits keep their
+///    proportions), chosen so that [`POSE_FIT_TARGET`] of the run's fused poses (from
+///    [`POSE_FIT_SKIP_S`] on, those with every leg and FK) have their tool-point error
+///    against the tracker within the χ²₃ 95 % bound, the tracker's noise in the distance:
+///
+///    `d² = eᵀ (Σ_filter + Σ_shared + s² Σ_own + Σ_tracker)⁻¹ e ≤ 7.81`,
+///
+///    with `Σ_filter` the legs' filter variances, `Σ_shared = J⁻¹ s sᵀ J⁻ᵀ` and
+///    `Σ_own = J⁻¹ diag(m_i²) J⁻ᵀ` at the tool point, and `Σ_tracker` the tracker's white
+///    noise ([`keys::TRACKER_POSITION_SIGMA_M`], [`keys::TRACKER_ANGLE_SIGMA_RAD`]; on the
+///    interpolated pose `(1−w)² + w²` of it) at the tool point. Each leg's `model_error_m`
+///    becomes `√(s² m_i² + shared_i²)`.
+///
+/// Why: each leg's own fit covers its one-dimensional error less its mean, but the pose is
+/// scored against the truth as it is, and the six legs' errors are not independent. On the
+/// twin the legs' common thermal growth (≈ 4.6 µm over a run) put a −5 µm bias on the tool
+/// point's `z` against a σ_z of 2.7 µm, while σ_x, σ_y were 1.6× the errors: 82–85 % within
+/// the bound (docs/hexapod.md). And the tracker's noise (5 µm on the twin) is of the fused
+/// pose's size: a fit that left it out of `d²` grew the σ by it (100 % coverage against the
+/// truth). A run whose metadata does not state the tracker's noise is fitted with none, which
+/// errs on the wide side. When every leg's own model error is 0, the legs get `s` µm each.
+///
+/// Sets `configs`' `model_error_m` and `shared_model_error_m` in place.
+///
+/// # Errors
+/// [`Error::NotFound`] without a tracker or a pose it covers; [`Error::InvalidParameter`] for
+/// a tracker noise in the metadata that is not a number ≥ 0; [`fuse_run`]'s.
+pub fn fit_pose_model_error(
+    run: &HexapodRun,
+    configs: &mut [(FusionConfig<f64>, f64)],
+) -> Result<PoseFit> {
+    let tracker = run.tracker.as_ref().ok_or(Error::NotFound {
+        what: "the run's 6-DoF tracker (the pose fit needs it)",
+    })?;
+    let sp = tracker_sigma(&run.metadata, keys::TRACKER_POSITION_SIGMA_M)?;
+    let sa = tracker_sigma(&run.metadata, keys::TRACKER_ANGLE_SIGMA_RAD)?;
+    for c in configs.iter_mut() {
+        c.0.shared_model_error_m = 0.0;
+    }
+    let setups = leg_setups(&run.geometry, configs)?;
+    let poses = fuse_run(run, &setups)?;
+    let kin = run.geometry.kinematics()?;
+    let tcp = run.geometry.tool_offset_m;
+    let m2: [f64; 6] = core::array::from_fn(|i| configs[i].0.model_error_m.powi(2));
+    let unit = m2.iter().all(|&x| x <= 0.0);
+    let shape = if unit { [1e-12; 6] } else { m2 };
+    let skip_ns = (POSE_FIT_SKIP_S * 1e9) as u64;
+    let t0 = poses.first().map_or(0, |p| p.t_ns);
+    let skipped = super::fusion::pose_flags::LEG_MISSING | super::fusion::pose_flags::FK_FAILED;
+    // The poses fitted on, with the tracker's pose there and its interpolation weight.
+    let fitted: Vec<_> = poses
+        .iter()
+        .filter(|p| p.t_ns >= t0.saturating_add(skip_ns) && p.flags & skipped == 0)
+        .filter_map(|p| {
+            interpolate_pose_weighted(tracker, p.t_ns, TRACKER_MAX_GAP_NS).map(|(tp, w)| (p, tp, w))
+        })
+        .collect();
+    let shared = shared_model_error(
+        &run.geometry,
+        &kin,
+        fitted.iter().map(|(p, tp, _)| (*p, tp)),
+    );
+    let sv = nalgebra::Vector6::from_column_slice(&shared);
+    let mut needs = Vec::with_capacity(fitted.len());
+    for (p, tp, w) in &fitted {
+        let v: [f64; 6] =
+            core::array::from_fn(|i| (p.legs[i].sigma_position_m.powi(2) - m2[i]).max(0.0));
+        let a_legs = nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::from_column_slice(&v))
+            + sv * sv.transpose();
+        let (Ok(a6), Ok(b6)) = (
+            kin.pose_covariance(&p.pose, &a_legs),
+            kin.pose_covariance_diagonal(&p.pose, &shape),
+        ) else {
+            continue;
+        };
+        let f = (1.0 - w).powi(2) + w * w;
+        let (vp, va) = (sp * sp * f, sa * sa * f);
+        let t6 = nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::new(vp, vp, vp, va, va, va));
+        let (x, a3) = super::fusion::tool_point(&p.pose, &a6, &tcp);
+        let (_, b3) = super::fusion::tool_point(&p.pose, &b6, &tcp);
+        let (y, t3) = super::fusion::tool_point(tp, &t6, &tcp);
+        let e = nalgebra::Vector3::new(x[0] - y[0], x[1] - y[1], x[2] - y[2]);
+        needs.push(scale_needed(&e, &(a3 + t3), &b3));
+    }
+    if needs.is_empty() {
+        return Err(Error::NotFound {
+            what: "a fused pose the tracker covers (the pose fit needs one)",
+        });
+    }
+    let n = needs.len();
+    let k = ((POSE_FIT_TARGET * n as f64).ceil() as usize).clamp(1, n) - 1;
+    let (_, s2, _) = needs.select_nth_unstable_by(k, f64::total_cmp);
+    // No finite scale covers the target (Σ_model singular along the errors): leave the legs'.
+    let s2 = if s2.is_finite() {
+        *s2
+    } else if unit {
+        0.0
+    } else {
+        1.0
+    };
+    let inside = needs.iter().filter(|&&x| x <= s2).count();
+    let s = s2.sqrt();
+    for ((c, sh), sd) in configs.iter_mut().zip(&shape).zip(&shared) {
+        c.0.model_error_m = (s2 * sh + sd * sd).sqrt();
+        c.0.shared_model_error_m = *sd;
+    }
+    Ok(PoseFit {
+        factor: s,
+        shared_m: shared,
+        within_chi2_95: inside as f64 / n as f64,
+        poses: n,
+        tracker_position_sigma_m: sp,
+        tracker_angle_sigma_rad: sa,
+    })
+}
+
+/// Window over which [`fit_pose_model_error`] averages the legs' common error, ns (0.1 s: the
+/// tracker's white noise, 1 kHz, falls to a tenth of its σ, while a thermal growth stands).
+pub const SHARED_WINDOW_NS: u64 = 100_000_000;
+
+/// The legs' shared model error `s_i = w_i · m_c` (m), `w_i` each leg's home length over their
+/// mean (a thermal growth is proportional to the length): `c(t)`, the least-squares common
+/// error `Σ w_i e_i / Σ w_i²` of the legs' errors `e_i` against the tracker's inverse
+/// kinematics, averaged over each [`SHARED_WINDOW_NS`] window, and `m_c` the RMS of those
+/// window means (uncentred: a common offset is an error of the pose). What is left of the
+/// tracker's noise in a window mean (≈ its σ/10) errs on the wide side.
+fn shared_model_error<'a>(
+    geometry: &Geometry,
+    kin: &Hexapod<f64>,
+    poses: impl Iterator<Item = (&'a PoseEstimate<f64>, &'a Pose<f64>)>,
+) -> [f64; 6] {
+    let mean_home = geometry.home_length_m.iter().sum::<f64>() / 6.0;
+    let w: [f64; 6] = core::array::from_fn(|i| geometry.home_length_m[i] / mean_home);
+    let ww: f64 = w.iter().map(|x| x * x).sum();
+    let (mut window, mut sum, mut count) = (None::<u64>, 0.0, 0_usize);
+    let (mut sq, mut windows) = (0.0, 0_usize);
+    let mut close = |sum: f64, count: usize| {
+        if count >= 10 {
+            let m = sum / count as f64;
+            sq += m * m;
+            windows += 1;
+        }
+    };
+    for (p, tp) in poses {
+        let Ok(r) = kin.leg_lengths(tp) else {
+            continue;
+        };
+        let c = (0..6)
+            .map(|i| w[i] * (geometry.home_length_m[i] + p.legs[i].position_m - r[i]))
+            .sum::<f64>()
+            / ww;
+        if !c.is_finite() {
+            continue;
+        }
+        let k = p.t_ns / SHARED_WINDOW_NS;
+        if window != Some(k) {
+            close(sum, count);
+            (window, sum, count) = (Some(k), 0.0, 0);
+        }
+        sum += c;
+        count += 1;
+    }
+    close(sum, count);
+    let mc = if windows > 0 {
+        (sq / windows as f64).sqrt()
+    } else {
+        0.0
+    };
+    w.map(|x| x * mc)
+}
+
+/// The smallest `s² ≥ 0` with `eᵀ (c + s² b)⁻¹ e ≤ χ²₃ 95 %` (the distance falls as `s²`
+/// grows), found by bracketing and bisection to 10⁻⁶ relative; `∞` when none up to 10¹².
+fn scale_needed(
+    e: &nalgebra::Vector3<f64>,
+    c: &nalgebra::Matrix3<f64>,
+    b: &nalgebra::Matrix3<f64>,
+) -> f64 {
+    let within = |s2: f64| {
+        (c + b * s2)
+            .try_inverse()
+            .is_some_and(|inv| (e.transpose() * inv * e)[0] <= CHI2_3_95)
+    };
+    if within(0.0) {
+        return 0.0;
+    }
+    let mut hi = 1e-3;
+    while !within(hi) {
+        hi *= 4.0;
+        if hi > 1e12 {
+            return f64::INFINITY;
+        }
+    }
+    let mut lo = if hi > 1e-3 { hi / 4.0 } else { 0.0 };
+    while hi - lo > 1e-6 * hi {
+        let mid = 0.5 * (lo + hi);
+        if within(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
 }
 
 /// The lockstep filter's setup of each leg from its configuration and encoder latency (s)

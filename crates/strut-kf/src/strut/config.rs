@@ -129,6 +129,14 @@ pub struct FusionConfig<T> {
     /// still tests the filter's own innovation covariance). 0 = the filter's P alone (the
     /// paper's σ). `calibration::calibrate` fits it against a reference.
     pub model_error_m: T,
+    /// The part of [`FusionConfig::model_error_m`] that this strut shares with the other struts
+    /// of one machine, m (0 ≤ it ≤ `model_error_m`; default 0): what grows or shifts in all of
+    /// them together, above all a thermal growth, since the struts stand in one air. Only a
+    /// machine of several struts reads it: [`HexapodFusion`](crate::hexapod::fusion::HexapodFusion)
+    /// covaries legs `i` and `j` by `shared_i · shared_j` in the pose covariance, where six
+    /// independent errors would average down. A single strut's σ is unchanged by it
+    /// (`model_error_m` already includes it). `hexapod::run::fit_pose_model_error` measures it.
+    pub shared_model_error_m: T,
     /// Full scale of the accelerometer, m/s² (> 0): a sample whose magnitude exceeds it is
     /// physically impossible for the part, so it is flagged [`flags::ACCEL_INVALID`](super::fusion::flags::ACCEL_INVALID) and
     /// skipped like a non-finite one (one spike of 1e6 m/s² must not wreck the run). The
@@ -178,6 +186,7 @@ impl<T: RealField + Copy> FusionConfig<T> {
             max_gap_s: c(60.0),
             reacquire_after: 0,
             model_error_m: T::zero(),
+            shared_model_error_m: T::zero(),
             accel_full_scale_mps2: c(DEFAULT_ACCEL_FULL_SCALE_MPS2),
             jerk_psd_m2ps5: T::zero(),
             backlash_m: T::zero(),
@@ -281,6 +290,11 @@ impl<T: RealField + Copy> FusionConfig<T> {
         if !ok(self.model_error_m) {
             return Err(Error::InvalidParameter {
                 what: "model_error_m must be finite and >= 0",
+            });
+        }
+        if !(ok(self.shared_model_error_m) && self.shared_model_error_m <= self.model_error_m) {
+            return Err(Error::InvalidParameter {
+                what: "shared_model_error_m must be finite, >= 0 and <= model_error_m",
             });
         }
         if !ok(self.backlash_m) {
