@@ -633,9 +633,10 @@ pub fn calibrate_hexapod_with_progress(
     })?;
     for (f, (c, _)) in files.iter_mut().zip(&pairs) {
         f.notes.push(format!(
-            "model_error_m: the leg's own fit {:.3e} m times the pose fit's {:.4} ({:.1} % of {} calibration poses within chi2_3 95 % against the tracker, its noise {:.3e} m, {:.3e} rad)",
+            "model_error_m = sqrt((s m)^2 + shared^2) of the pose fit: the leg's own fit m = {:.3e} m, s = {:.4}, shared_model_error_m = {:.3e} m ({:.1} % of {} calibration poses within chi2_3 95 % against the tracker, its noise {:.3e} m, {:.3e} rad)",
             f.fusion.model_error_m,
             pose_fit.factor,
+            c.shared_model_error_m,
             pose_fit.within_chi2_95 * 100.0,
             pose_fit.poses,
             pose_fit.tracker_position_sigma_m,
