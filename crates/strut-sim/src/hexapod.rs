@@ -487,11 +487,11 @@ impl HexapodSimConfig {
                 format!("{:?}", self.misalignment_rad),
             ),
             (
-                "hexapod.tracker.position_sigma_m".to_owned(),
+                strut_kf::hexapod::run::keys::TRACKER_POSITION_SIGMA_M.to_owned(),
                 format!("{:?}", self.tracker.position_sigma_m),
             ),
             (
-                "hexapod.tracker.angle_sigma_rad".to_owned(),
+                strut_kf::hexapod::run::keys::TRACKER_ANGLE_SIGMA_RAD.to_owned(),
                 format!("{:?}", self.tracker.angle_sigma_rad),
             ),
             (
