@@ -106,6 +106,8 @@ def test_garbage_never_panics(name):
 
 def test_methods_garbage_never_panic():
     kf = strut_kf.KalmanFilter(np.zeros(3), I3)
+    kf_model = strut_kf.KalmanFilter(np.zeros(3), I3)
+    kf_model.set_model(F3, Q3, H3, R1)
     f = strut_kf.StrutFusion()
     m = strut_kf.AccelErrorModel()
     e = strut_kf.Encoder.paper_rig()
@@ -115,6 +117,8 @@ def test_methods_garbage_never_panic():
         (kf.update, (np.zeros(1), H3, R1)),
         (kf.set_state, (np.zeros(3), I3)),
         (kf.set_gate, (1.0,)),
+        (kf.set_model, (F3, Q3, H3, R1)),
+        (kf_model.step, (np.zeros(1),)),
         (f.step_accel, (0, 0.0)),
         (f.fix_encoder, (0, 0.0)),
         (f.advance_to, (0,)),

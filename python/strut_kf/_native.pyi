@@ -462,6 +462,42 @@ class KalmanFilter:
             GatedError: NIS above the gate (filter unchanged).
             NonFiniteError, NotSymmetricError, NotPositiveDefiniteError: bad inputs.
         """
+    def set_model(self, F: ArrayLike, Q: ArrayLike, H: ArrayLike, R: ArrayLike) -> None:
+        """Stores the model of :meth:`step`: ``F``, ``Q`` of :meth:`predict` and ``H``, ``R`` of
+        :meth:`update`, checked once here as those two check them (the filter is unchanged).
+        ``H`` fixes M.
+
+        Arguments:
+            F: transition, ``(N, N)``, finite.
+            Q: process noise, ``(N, N)``, symmetric positive semi-definite.
+            H: measurement matrix ``(M, N)`` (or ``(N,)`` for M = 1), finite.
+            R: measurement noise ``(M, M)``, symmetric positive definite.
+
+        Raises:
+            ShapeError: wrong shapes, or ``H`` of another M than the fixed one.
+            NonFiniteError, NotSymmetricError, NotPositiveDefiniteError: a bad matrix.
+        """
+    def step(self, z: ArrayLike) -> Innovation:
+        """One filter step with the model of :meth:`set_model`: ``predict(F, Q)`` then
+        ``update(z, H, R)``, the same numbers as those two calls, in one call.
+
+        ``z`` is read as :meth:`update` reads it: NaN entries are missing, an all-NaN ``z``
+        only predicts (and returns a zero innovation), ``±inf`` is an error. A ``z`` of the
+        wrong length or type is refused before anything changes; an error of the update
+        (``NonFiniteError``, ``GatedError``) leaves the prediction applied, as after
+        ``predict`` then a failed ``update``.
+
+        Arguments:
+            z: measurement ``(M,)`` (or ``(M, 1)``; a scalar for M = 1).
+
+        Returns:
+            The prior :class:`Innovation` of the update.
+
+        Raises:
+            InvalidParameterError: no model set. ShapeError: ``z`` not of length M.
+            TypeError: ``z`` not numeric. GatedError: NIS above the gate.
+            NonFiniteError: ``z`` holds ``±inf``.
+        """
 
 def batch_filter(
     x0: ArrayLike,

@@ -6,6 +6,7 @@
 use nalgebra::{SMatrix, SVector};
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::PyFloat;
 
 use crate::error::{dtype_err, param_err, shape_err};
 
@@ -105,25 +106,12 @@ impl Arr {
     /// Requires a vector of length `n`: shape `(n,)`, or `(n, 1)` (a column, as filterpy uses),
     /// or `()` when `n == 1`.
     pub fn vector(&self, name: &str, n: usize) -> PyResult<&[f64]> {
-        let ok = match self.shape.as_slice() {
-            [] => n == 1,
-            [a] | [a, 1] => *a == n,
-            _ => false,
-        };
-        if ok {
-            Ok(&self.data)
-        } else {
-            Err(shape_err(name, &format!("({n},)"), &self.shape))
-        }
+        vector_of(&self.data, &self.shape, name, n)
     }
 
     /// Length of a vector argument (shape `(n,)` or `(n, 1)`).
     pub fn vector_len(&self, name: &str) -> PyResult<usize> {
-        match self.shape.as_slice() {
-            [a] | [a, 1] => Ok(*a),
-            [] => Ok(1),
-            _ => Err(shape_err(name, "(n,)", &self.shape)),
-        }
+        vector_len_of(&self.shape, name)
     }
 
     /// Requires a 1-D array of any length.
@@ -136,16 +124,7 @@ impl Arr {
 
     /// Requires a matrix of shape `(r, c)` (a scalar or `(1,)` passes for `(1, 1)`).
     pub fn matrix(&self, name: &str, r: usize, c: usize) -> PyResult<&[f64]> {
-        let ok = match self.shape.as_slice() {
-            [] | [1] => r == 1 && c == 1,
-            [a, b] => *a == r && *b == c,
-            _ => false,
-        };
-        if ok {
-            Ok(&self.data)
-        } else {
-            Err(shape_err(name, &format!("({r}, {c})"), &self.shape))
-        }
+        matrix_of(&self.data, &self.shape, name, r, c)
     }
 
     /// Requires a square matrix; returns its size.
@@ -163,6 +142,158 @@ impl Arr {
             [t, a, b] if *a == r && *b == c => Ok(*t),
             _ => Err(shape_err(name, &format!("(T, {r}, {c})"), &self.shape)),
         }
+    }
+}
+
+/// [`Arr::vector`] on data and shape.
+fn vector_of<'a>(data: &'a [f64], shape: &[usize], name: &str, n: usize) -> PyResult<&'a [f64]> {
+    let ok = match shape {
+        [] => n == 1,
+        [a] | [a, 1] => *a == n,
+        _ => false,
+    };
+    if ok {
+        Ok(data)
+    } else {
+        Err(shape_err(name, &format!("({n},)"), shape))
+    }
+}
+
+/// [`Arr::vector_len`] on a shape.
+fn vector_len_of(shape: &[usize], name: &str) -> PyResult<usize> {
+    match shape {
+        [a] | [a, 1] => Ok(*a),
+        [] => Ok(1),
+        _ => Err(shape_err(name, "(n,)", shape)),
+    }
+}
+
+/// [`Arr::matrix`] on data and shape.
+fn matrix_of<'a>(
+    data: &'a [f64],
+    shape: &[usize],
+    name: &str,
+    r: usize,
+    c: usize,
+) -> PyResult<&'a [f64]> {
+    let ok = match shape {
+        [] | [1] => r == 1 && c == 1,
+        [a, b] => *a == r && *b == c,
+        _ => false,
+    };
+    if ok {
+        Ok(data)
+    } else {
+        Err(shape_err(name, &format!("({r}, {c})"), shape))
+    }
+}
+
+/// A small vector argument of the streaming calls (`z` of `update`, `step`): up to `CAP` entries,
+/// read onto the stack without allocating when it is a Python float or a float64 array of at
+/// most two dimensions (any strides: what [`array`] reads without converting); anything else
+/// goes through [`array`], with its conversions and errors. The shape checks are [`Arr`]'s,
+/// with the same messages.
+///
+/// Why: `array` allocates two `Vec`s an argument (data and shape) and builds a float's array
+/// through `numpy.asarray` twice (issue 20).
+pub struct Small<const CAP: usize> {
+    buf: [f64; CAP],
+    len: usize,
+    shape: [usize; 2],
+    ndim: usize,
+    /// Set when the argument did not take the fast path (or did not fit).
+    slow: Option<Arr>,
+}
+
+impl<const CAP: usize> Small<CAP> {
+    /// Reads `obj` (see the type's docs).
+    #[inline]
+    pub fn read(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Self> {
+        let mut out = Self {
+            buf: [0.0; CAP],
+            len: 0,
+            shape: [0; 2],
+            ndim: 0,
+            slow: None,
+        };
+        if let Ok(f) = obj.cast::<PyFloat>() {
+            if CAP >= 1 {
+                out.buf[0] = f.value();
+                out.len = 1;
+                return Ok(out);
+            }
+        } else if let Ok(a) = obj.cast::<PyArrayDyn<f64>>()
+            && out.read_f64_array(a)
+        {
+            return Ok(out);
+        }
+        out.slow = Some(array(obj, name)?);
+        Ok(out)
+    }
+
+    /// Copies a float64 array of ≤ 2 dimensions and ≤ `CAP` entries, any strides, entry by
+    /// entry; `false` (nothing read) for a larger one.
+    #[inline]
+    fn read_f64_array(&mut self, a: &Bound<'_, PyArrayDyn<f64>>) -> bool {
+        let ndim = a.ndim();
+        if ndim > 2 {
+            return false;
+        }
+        let shape = a.shape();
+        let (rows, cols) = match *shape {
+            [] => (1, 1),
+            [c] => (1, c),
+            [r, c] => (r, c),
+            _ => return false,
+        };
+        let Some(len) = rows.checked_mul(cols).filter(|&l| l <= CAP) else {
+            return false;
+        };
+        for i in 0..rows {
+            for j in 0..cols {
+                let v = match ndim {
+                    0 => a.get_owned(&[][..]),
+                    1 => a.get_owned(&[j][..]),
+                    _ => a.get_owned(&[i, j][..]),
+                };
+                // In bounds by the shape read above.
+                self.buf[i * cols + j] = v.unwrap_or(f64::NAN);
+            }
+        }
+        self.len = len;
+        self.ndim = ndim;
+        self.shape[..ndim].copy_from_slice(shape);
+        true
+    }
+
+    /// The entries in row-major order.
+    #[inline]
+    pub fn data(&self) -> &[f64] {
+        match &self.slow {
+            Some(a) => &a.data,
+            None => &self.buf[..self.len],
+        }
+    }
+
+    /// The NumPy shape.
+    #[inline]
+    pub fn shape(&self) -> &[usize] {
+        match &self.slow {
+            Some(a) => &a.shape,
+            None => &self.shape[..self.ndim],
+        }
+    }
+
+    /// [`Arr::vector`].
+    #[inline]
+    pub fn vector(&self, name: &str, n: usize) -> PyResult<&[f64]> {
+        vector_of(self.data(), self.shape(), name, n)
+    }
+
+    /// [`Arr::vector_len`].
+    #[inline]
+    pub fn vector_len(&self, name: &str) -> PyResult<usize> {
+        vector_len_of(self.shape(), name)
     }
 }
 
@@ -196,6 +327,33 @@ pub fn smat<const R: usize, const C: usize>(rows: &[f64]) -> SMatrix<f64, R, C> 
 /// `SVector` from a slice of exactly `N` values (callers checked the shape).
 pub fn svec<const N: usize>(v: &[f64]) -> SVector<f64, N> {
     SVector::<f64, N>::from_fn(|i, _| v.get(i).copied().unwrap_or(f64::NAN))
+}
+
+/// The `(R, C)` matrix argument `obj` of a streaming call, read straight into an `SMatrix`:
+/// a float64 array of exactly that shape (any strides) entry by entry, without allocating;
+/// anything else as [`array`] and [`Arr::matrix`] read it, with their conversions and errors.
+///
+/// Why: `array` allocates two `Vec`s an argument (data and shape), ten allocations and frees
+/// for the five matrices of a `predict` + `update` pair (issue 20).
+#[inline]
+pub fn read_mat<const R: usize, const C: usize>(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+) -> PyResult<SMatrix<f64, R, C>> {
+    if let Ok(a) = obj.cast::<numpy::PyArray2<f64>>()
+        && a.shape() == [R, C]
+    {
+        let mut m = SMatrix::<f64, R, C>::zeros();
+        for i in 0..R {
+            for j in 0..C {
+                // In bounds: the shape is (R, C).
+                m[(i, j)] = a.get_owned([i, j]).unwrap_or(f64::NAN);
+            }
+        }
+        return Ok(m);
+    }
+    let a = array(obj, name)?;
+    Ok(smat(a.matrix(name, R, C)?))
 }
 
 /// Row-major entries of a matrix.

@@ -15,7 +15,9 @@ use strut_kf::filter::batch::{self, BatchOutput, StepError};
 use strut_kf::filter::kalman::KalmanFilter as CoreKf;
 use strut_kf::{Error, steady_state};
 
-use crate::convert::{Arr, MAX_M, array, check_m, check_n, opt_array, rows_of, smat, svec};
+use crate::convert::{
+    Arr, MAX_M, Small, array, check_m, check_n, opt_array, read_mat, rows_of, smat, svec,
+};
 use crate::dispatch::{with_n, with_nm};
 use crate::error::{PyStrutErr, param_err, shape_err};
 use crate::pool;
@@ -44,6 +46,15 @@ trait Filter: Send + Sync {
     fn set_gate(&mut self, g: Option<f64>) -> Result<(), Error>;
     fn set_state(&mut self, x: &[f64], p: &[f64]) -> Result<(), Error>;
     fn predict(&mut self, f: &[f64], q: &[f64]) -> Result<(), Error>;
+    /// `predict` of the Python arguments `F`, `Q` ([`read_mat`]: no allocation).
+    fn predict_args(&mut self, f: &Bound<'_, PyAny>, q: &Bound<'_, PyAny>) -> PyResult<()>;
+    /// `update` of `z` and the Python arguments `H`, `R` ([`read_mat`]).
+    fn update_args(
+        &mut self,
+        z: &[f64],
+        h: &Bound<'_, PyAny>,
+        r: &Bound<'_, PyAny>,
+    ) -> PyResult<Innov>;
     fn predict_with_control(
         &mut self,
         f: &[f64],
@@ -51,10 +62,53 @@ trait Filter: Send + Sync {
         b: &[f64],
         u: &[f64],
     ) -> Result<(), Error>;
-    fn update(&mut self, z: &[f64], h: &[f64], r: &[f64]) -> Result<Innov, Error>;
+    /// Stores the model of [`step`](Filter::step), checked by the core as `predict` and
+    /// `update` check it.
+    fn set_model(&mut self, f: &[f64], q: &[f64], h: &[f64], r: &[f64]) -> Result<(), Error>;
+    fn has_model(&self) -> bool;
+    /// `predict(F, Q)` then `update(z, H, R)` with the stored model.
+    fn step(&mut self, z: &[f64]) -> Result<Innov, Error>;
 }
 
-struct Sized<const N: usize, const M: usize>(CoreKf<f64, N, M>);
+/// The stored model of `step`.
+#[derive(Clone, Copy)]
+struct Model<const N: usize, const M: usize> {
+    f: SMatrix<f64, N, N>,
+    q: SMatrix<f64, N, N>,
+    h: SMatrix<f64, M, N>,
+    r: SMatrix<f64, M, M>,
+}
+
+struct Sized<const N: usize, const M: usize> {
+    kf: CoreKf<f64, N, M>,
+    model: Option<Model<N, M>>,
+}
+
+/// The core's innovation (`None`: a skipped, all-missing update) as the binding keeps it.
+fn innov_of<const M: usize>(inn: Option<strut_kf::filter::kalman::Innovation<f64, M>>) -> Innov {
+    let mut out = Innov {
+        m: M,
+        y: [0.0; MAX_M],
+        s: [0.0; MAX_M * MAX_M],
+        nis: 0.0,
+        log_likelihood: 0.0,
+    };
+    match inn {
+        Some(i) => {
+            out.y[..M].copy_from_slice(i.y.as_slice());
+            rows_of(&i.s, &mut out.s[..M * M]);
+            out.nis = i.nis;
+            out.log_likelihood = i.log_likelihood;
+        }
+        None => {
+            // Skipped (every entry missing): the core's convention of update_masked.
+            for j in 0..M {
+                out.s[j * M + j] = 1.0;
+            }
+        }
+    }
+    out
+}
 
 impl<const N: usize, const M: usize> Filter for Sized<N, M> {
     fn n(&self) -> usize {
@@ -64,29 +118,45 @@ impl<const N: usize, const M: usize> Filter for Sized<N, M> {
         M
     }
     fn x(&self) -> &[f64] {
-        self.0.x().as_slice()
+        self.kf.x().as_slice()
     }
     fn p_rows(&self) -> Vec<f64> {
         let mut out = vec![0.0; N * N];
-        rows_of(self.0.p(), &mut out);
+        rows_of(self.kf.p(), &mut out);
         out
     }
     fn gain_rows(&self) -> Vec<f64> {
         let mut out = vec![0.0; N * M];
-        rows_of(self.0.last_gain(), &mut out);
+        rows_of(self.kf.last_gain(), &mut out);
         out
     }
     fn gate(&self) -> Option<f64> {
-        self.0.gate()
+        self.kf.gate()
     }
     fn set_gate(&mut self, g: Option<f64>) -> Result<(), Error> {
-        self.0.set_gate(g)
+        self.kf.set_gate(g)
     }
     fn set_state(&mut self, x: &[f64], p: &[f64]) -> Result<(), Error> {
-        self.0.set_state(svec(x), smat(p))
+        self.kf.set_state(svec(x), smat(p))
     }
     fn predict(&mut self, f: &[f64], q: &[f64]) -> Result<(), Error> {
-        self.0.predict(&smat(f), &smat(q))
+        self.kf.predict(&smat(f), &smat(q))
+    }
+    fn predict_args(&mut self, f: &Bound<'_, PyAny>, q: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (f, q) = (read_mat::<N, N>(f, "F")?, read_mat::<N, N>(q, "Q")?);
+        self.kf.predict(&f, &q).map_err(PyStrutErr)?;
+        Ok(())
+    }
+    fn update_args(
+        &mut self,
+        z: &[f64],
+        h: &Bound<'_, PyAny>,
+        r: &Bound<'_, PyAny>,
+    ) -> PyResult<Innov> {
+        let (h, r) = (read_mat::<M, N>(h, "H")?, read_mat::<M, M>(r, "R")?);
+        Ok(batch::update_nan(&mut self.kf, &svec(z), &h, &r)
+            .map(innov_of)
+            .map_err(PyStrutErr)?)
     }
     fn predict_with_control(
         &mut self,
@@ -105,42 +175,43 @@ impl<const N: usize, const M: usize> Filter for Sized<N, M> {
             }
         });
         let up = SVector::<f64, MAX_U>::from_fn(|i, _| u.get(i).copied().unwrap_or(0.0));
-        self.0.predict_with_control(&smat(f), &smat(q), &bp, &up)
+        self.kf.predict_with_control(&smat(f), &smat(q), &bp, &up)
     }
-    fn update(&mut self, z: &[f64], h: &[f64], r: &[f64]) -> Result<Innov, Error> {
-        let zv: SVector<f64, M> = svec(z);
-        let inn = batch::update_nan(&mut self.0, &zv, &smat(h), &smat(r))?;
-        let mut out = Innov {
-            m: M,
-            y: [0.0; MAX_M],
-            s: [0.0; MAX_M * MAX_M],
-            nis: 0.0,
-            log_likelihood: 0.0,
+    fn set_model(&mut self, f: &[f64], q: &[f64], h: &[f64], r: &[f64]) -> Result<(), Error> {
+        let model = Model {
+            f: smat(f),
+            q: smat(q),
+            h: smat(h),
+            r: smat(r),
         };
-        match inn {
-            Some(i) => {
-                out.y[..M].copy_from_slice(i.y.as_slice());
-                rows_of(&i.s, &mut out.s[..M * M]);
-                out.nis = i.nis;
-                out.log_likelihood = i.log_likelihood;
-            }
-            None => {
-                // Skipped (every entry missing): the core's convention of update_masked.
-                for j in 0..M {
-                    out.s[j * M + j] = 1.0;
-                }
-            }
-        }
-        Ok(out)
+        // The core's own checks of F and Q (predict) and of H and R (update), on a copy of the
+        // filter: a measurement equal to the predicted one (NIS 0) passes any gate.
+        let mut probe = self.kf.clone();
+        probe.predict(&model.f, &model.q)?;
+        let z = model.h * probe.x();
+        probe.update(&z, &model.h, &model.r)?;
+        self.model = Some(model);
+        Ok(())
+    }
+    fn has_model(&self) -> bool {
+        self.model.is_some()
+    }
+    fn step(&mut self, z: &[f64]) -> Result<Innov, Error> {
+        let Some(m) = &self.model else {
+            return Err(Error::InvalidParameter { what: "model" });
+        };
+        self.kf.predict(&m.f, &m.q)?;
+        batch::update_nan(&mut self.kf, &svec(z), &m.h, &m.r).map(innov_of)
     }
 }
 
 fn new_filter(x: &[f64], p: &[f64], m: usize) -> PyResult<Box<dyn Filter>> {
     let n = x.len();
     with_nm!(n, m, |N, M| {
-        Ok(Box::new(Sized::<N, M>(
-            CoreKf::<f64, N, M>::new(svec(x), smat(p)).map_err(PyStrutErr)?,
-        )) as Box<dyn Filter>)
+        Ok(Box::new(Sized::<N, M> {
+            kf: CoreKf::<f64, N, M>::new(svec(x), smat(p)).map_err(PyStrutErr)?,
+            model: None,
+        }) as Box<dyn Filter>)
     }, _ => Err(param_err(format!("unsupported sizes N = {n}, M = {m}"))))
 }
 
@@ -350,6 +421,9 @@ impl KalmanFilter {
         u: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let n = self.kf.n();
+        if B.is_none() && u.is_none() {
+            return self.kf.predict_args(F, Q);
+        }
         let f = array(F, "F")?;
         let q = array(Q, "Q")?;
         let (f, q) = (f.matrix("F", n, n)?, q.matrix("Q", n, n)?);
@@ -399,20 +473,94 @@ impl KalmanFilter {
         H: &Bound<'_, PyAny>,
         R: &Bound<'_, PyAny>,
     ) -> PyResult<Innovation> {
-        let za = array(z, "z")?;
+        let za = Small::<MAX_M>::read(z, "z")?;
         let m = za.vector_len("z")?;
         self.ensure_m(m)?;
+        let inner = self.kf.update_args(za.vector("z", m)?, H, R)?;
+        Ok(Innovation { inner })
+    }
+
+    /// Stores the model of :meth:`step`: ``F``, ``Q`` of :meth:`predict` and ``H``, ``R`` of
+    /// :meth:`update`, checked once here as those two check them (the filter is unchanged).
+    /// ``H`` fixes M.
+    ///
+    /// Arguments:
+    ///     F: transition, `(N, N)`, finite.
+    ///     Q: process noise, `(N, N)`, symmetric positive semi-definite.
+    ///     H: measurement matrix `(M, N)` (or `(N,)` for M = 1), finite.
+    ///     R: measurement noise `(M, M)`, symmetric positive definite.
+    ///
+    /// Raises:
+    ///     ShapeError: wrong shapes, or `H` of another M than the fixed one.
+    ///     NonFiniteError, NotSymmetricError, NotPositiveDefiniteError: a bad matrix.
+    #[pyo3(signature = (F, Q, H, R))]
+    #[allow(non_snake_case)]
+    fn set_model(
+        &mut self,
+        F: &Bound<'_, PyAny>,
+        Q: &Bound<'_, PyAny>,
+        H: &Bound<'_, PyAny>,
+        R: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
         let n = self.kf.n();
-        let h = array(H, "H")?;
-        let r = array(R, "R")?;
-        let inner = self
-            .kf
-            .update(
-                za.vector("z", m)?,
-                h.matrix("H", m, n)?,
-                r.matrix("R", m, m)?,
-            )
-            .map_err(PyStrutErr)?;
+        let (f, q, h, r) = (
+            array(F, "F")?,
+            array(Q, "Q")?,
+            array(H, "H")?,
+            array(R, "R")?,
+        );
+        let m = match h.shape.as_slice() {
+            [m, c] if *c == n => check_m(*m)?,
+            [c] if *c == n => 1,
+            _ => return Err(shape_err("H", &format!("(M, {n})"), &h.shape)),
+        };
+        if self.m_fixed && self.kf.m() != m {
+            return Err(shape_err("H", &format!("({}, {n})", self.kf.m()), &h.shape));
+        }
+        let (f, q, r) = (
+            f.matrix("F", n, n)?,
+            q.matrix("Q", n, n)?,
+            r.matrix("R", m, m)?,
+        );
+        self.ensure_m(m)?;
+        self.kf.set_model(f, q, &h.data, r).map_err(PyStrutErr)?;
+        Ok(())
+    }
+
+    /// One filter step with the model of :meth:`set_model`: ``predict(F, Q)`` then
+    /// ``update(z, H, R)``, the same numbers as those two calls, in one call.
+    ///
+    /// ``z`` is read as :meth:`update` reads it: NaN entries are missing, an all-NaN ``z``
+    /// only predicts (and returns a zero innovation), ``±inf`` is an error. A ``z`` of the
+    /// wrong length or type is refused before anything changes; an error of the update
+    /// (``NonFiniteError``, ``GatedError``) leaves the prediction applied, as after
+    /// ``predict`` then a failed ``update``.
+    ///
+    /// Arguments:
+    ///     z: measurement `(M,)` (or `(M, 1)`; a scalar for M = 1).
+    ///
+    /// Returns:
+    ///     The prior `Innovation` of the update.
+    ///
+    /// Raises:
+    ///     InvalidParameterError: no model set. ShapeError: `z` not of length M.
+    ///     TypeError: `z` not numeric. GatedError: NIS above the gate.
+    ///     NonFiniteError: `z` holds `±inf`.
+    #[pyo3(signature = (z))]
+    fn step(&mut self, z: &Bound<'_, PyAny>) -> PyResult<Innovation> {
+        if !self.kf.has_model() {
+            return Err(param_err(
+                "step needs a model: call set_model(F, Q, H, R) first".to_owned(),
+            ));
+        }
+        let za = Small::<MAX_M>::read(z, "z")?;
+        let m = self.kf.m();
+        // `update`'s check and message (`ensure_m` with M fixed).
+        let len = za.vector_len("z")?;
+        if len != m {
+            return Err(shape_err("z", &format!("({m},)"), &[len]));
+        }
+        let inner = self.kf.step(za.vector("z", m)?).map_err(PyStrutErr)?;
         Ok(Innovation { inner })
     }
 
