@@ -618,7 +618,31 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// [`models`](crate::filter::models)) skips its structural zeros and ones.
     #[inline]
     pub fn predict(&mut self, f: &SMatrix<T, N, N>, q: &SMatrix<T, N, N>) -> Result<()> {
-        let (x, p) = self.predicted(f, q)?;
+        self.accept_f(f)?;
+        self.accept_q(q)?;
+        // One arm per kernel, each committing its own result: a `match` that returned the
+        // prediction by value merged the arms' matrices in one stack slot, moved it twice
+        // more through `Result<(x, P)>`, and a 16-byte load spanning two of those 8-byte
+        // stores could not be served from them (perf: 22 % of `predict`'s samples on it).
+        match self.f_structure {
+            UNIT_UPPER => self.predict_commit::<UNIT_UPPER>(f, q),
+            UPPER => self.predict_commit::<UPPER>(f, q),
+            _ => self.predict_commit::<DENSE>(f, q),
+        }
+    }
+
+    /// The time update with the kernel for the structure `S` of the accepted `F`: predicted,
+    /// checked ([`check_predicted`](Self::check_predicted)) and committed; on an error nothing
+    /// changes.
+    #[inline(always)]
+    fn predict_commit<const S: u8>(
+        &mut self,
+        f: &SMatrix<T, N, N>,
+        q: &SMatrix<T, N, N>,
+    ) -> Result<()> {
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let (x, p) = predict_kernel::<T, N, S>(f, q, &x0, &p0); // eq. (7)–(8)
+        Self::check_predicted(&x, &p)?;
         self.store_state(&x, &p);
         Ok(())
     }
@@ -726,28 +750,59 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// with the errors [`check_r`] gives.
     #[inline(always)]
     fn update_one(&mut self, z: T, h: &SMatrix<T, M, N>, r: T) -> Result<Innovation<T, M>> {
-        let (x, p, k, inn) = if self.h_unit < N {
-            let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
-            unit_step(&x0, &p0, self.gate, z, self.h_unit, r)?
-        } else {
-            let mut row = SVector::<T, N>::zeros();
-            for i in 0..N {
-                row[i] = h[(0, i)];
+        let m = self.h_unit;
+        if m < N {
+            // Up to 4 states, one copy of the kernel per index with the index a constant: with
+            // the index read from `self`, the column `P e_m` was read through memory (the
+            // state spilled to the stack, then 16-byte loads over its 8-byte stores, which
+            // cannot be served from them: perf, 16 % of the general path's update samples).
+            if N <= 4 {
+                return match m {
+                    0 => self.update_unit_at(z, 0, r),
+                    1 => self.update_unit_at(z, 1, r),
+                    2 => self.update_unit_at(z, 2, r),
+                    _ => self.update_unit_at(z, 3, r),
+                };
             }
-            let h = row;
-            let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h);
-            scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?
-        };
-        self.store_state(&x, &p);
+            return self.update_unit_at(z, m, r);
+        }
+        let mut row = SVector::<T, N>::zeros();
+        for i in 0..N {
+            row[i] = h[(0, i)];
+        }
+        let h = row;
+        let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h);
+        let (x, p, k, inn) = scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?;
+        Ok(self.commit_one(&x, &p, &k, &inn))
+    }
+
+    /// [`update_one`](Self::update_one) for the unit row `H = e_mᵀ` (`m < N`).
+    #[inline(always)]
+    fn update_unit_at(&mut self, z: T, m: usize, r: T) -> Result<Innovation<T, M>> {
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let (x, p, k, inn) = unit_step(&x0, &p0, self.gate, z, m, r)?;
+        Ok(self.commit_one(&x, &p, &k, &inn))
+    }
+
+    /// Commits the posterior of a scalar update and returns its innovation.
+    #[inline(always)]
+    fn commit_one(
+        &mut self,
+        x: &SVector<T, N>,
+        p: &SMatrix<T, N, N>,
+        k: &SVector<T, N>,
+        inn: &ScalarInnovation<T>,
+    ) -> Innovation<T, M> {
+        self.store_state(x, p);
         for i in 0..N {
             self.gain[(i, 0)] = k[i];
         }
-        Ok(Innovation {
+        Innovation {
             y: SVector::from_element(inn.y),
             s: SMatrix::from_element(inn.s),
             nis: inn.nis,
             log_likelihood: inn.log_likelihood(),
-        })
+        }
     }
 
     /// Measurement update with some dimensions of `z` missing (`mask[j] == false`).
@@ -1231,6 +1286,22 @@ mod tests {
         // Unit upper-triangular F; unit-row H and a general row.
         matches_the_dense_reference(&f, &q, &unit, 5000);
         matches_the_dense_reference(&f, &q, &row, 5000);
+        // Every index of the unit-row kernel (one copy per index up to N = 4).
+        for m in 1..3 {
+            let e = SMatrix::<f64, 1, 3>::from_fn(|_, j| if j == m { 1.0 } else { 0.0 });
+            matches_the_dense_reference(&f, &q, &e, 2000);
+        }
+        let mut f4 = SMatrix::<f64, 4, 4>::identity();
+        f4.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
+        let mut q4 = SMatrix::<f64, 4, 4>::zeros();
+        q4.fixed_view_mut::<3, 3>(0, 0).copy_from(&q);
+        q4[(3, 3)] = 1e-9;
+        matches_the_dense_reference(
+            &f4,
+            &q4,
+            &SMatrix::<f64, 1, 4>::new(0.0, 0.0, 0.0, 1.0),
+            2000,
+        );
         // Upper-triangular F with a diagonal entry ≠ 1 (the fusion's deflection state).
         let mut f5 = SMatrix::<f64, 5, 5>::identity();
         f5.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
