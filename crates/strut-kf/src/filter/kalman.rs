@@ -96,20 +96,16 @@ fn same_entries<T: RealField + Copy, const R: usize, const C: usize>(
 pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra: T) -> T {
     let mut len = N;
     let mut extra = Some(extra);
-    while len > 1 {
-        let half = len / 2;
-        for i in 0..half {
-            t[i] = t[2 * i] + t[2 * i + 1];
+    if N <= 4 {
+        while len > 1 {
+            tree_level(&mut t, &mut len, &mut extra);
         }
-        if len % 2 == 1 {
-            let last = t[len - 1];
-            t[half] = match extra.take() {
-                Some(e) => last + e,
-                None => last,
-            };
-            len = half + 1;
-        } else {
-            len = half;
+    } else {
+        // The same halvings with their count a constant: LLVM could not count them and kept
+        // the loop, the array in memory, for N = 5 (perf: the 5-state scalar update). Up to
+        // N = 4 the `while` form stays: the counted one made the 3-state step 2x slower.
+        for _ in 0..tree_levels(N) {
+            tree_level(&mut t, &mut len, &mut extra);
         }
     }
     match (N, extra) {
@@ -117,6 +113,41 @@ pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra
         (_, Some(e)) => t[0] + e,
         (_, None) => t[0],
     }
+}
+
+/// One level of [`tree_sum`]: the first `len` entries of `t` summed pairwise, `extra` added to
+/// an odd one out.
+#[inline(always)]
+fn tree_level<T: RealField + Copy, const N: usize>(
+    t: &mut [T; N],
+    len: &mut usize,
+    extra: &mut Option<T>,
+) {
+    let half = *len / 2;
+    for i in 0..half {
+        t[i] = t[2 * i] + t[2 * i + 1];
+    }
+    if *len % 2 == 1 {
+        let last = t[*len - 1];
+        t[half] = match extra.take() {
+            Some(e) => last + e,
+            None => last,
+        };
+        *len = half + 1;
+    } else {
+        *len = half;
+    }
+}
+
+/// How many halvings take `n` entries to one (`⌈log₂ n⌉`): the levels of [`tree_sum`].
+pub(crate) const fn tree_levels(n: usize) -> usize {
+    let mut len = n;
+    let mut levels = 0;
+    while len > 1 {
+        len = len.div_ceil(2);
+        levels += 1;
+    }
+    levels
 }
 
 /// `v`, behind a compiler fence: a read that LLVM cannot merge with its neighbours into one
