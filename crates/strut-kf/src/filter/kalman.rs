@@ -980,6 +980,41 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         Ok(innovation)
     }
 
+    /// [`update_scalar_lean`](Self::update_scalar_lean) with the row
+    /// `h = ±e_Iᵀ ± e_Jᵀ` (`I < J < N`; `neg[0]`, `neg[1]`: the signs of its entries `I`
+    /// and `J` are −1): the measurements of [`crate::strut::fusion`] (`z = p + d`, the
+    /// accelerometer's `a − c`). The sums over the zero entries of `h` are left out: they add
+    /// only zeros, and products with ±1 are exact, so `h x`, `P hᵀ` and `h P hᵀ` are the
+    /// values of the dense form (two terms, one rounding), and the rest is its code; the
+    /// numbers are the same (up to the sign of an exact zero, tested). Indices out of order
+    /// or range are [`Error::InvalidParameter`].
+    #[inline]
+    pub(crate) fn update_pair_lean<const I: usize, const J: usize>(
+        &mut self,
+        z: T,
+        neg: [bool; 2],
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
+        if !(z.is_finite()) {
+            return Err(Error::NonFinite { what: "z" });
+        }
+        if !(I < J && J < N) {
+            return Err(Error::InvalidParameter {
+                what: "the row's indices must be I < J < N",
+            });
+        }
+        let signed = |v: T, n: bool| if n { -v } else { v };
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let hx = signed(x0[I], neg[0]) + signed(x0[J], neg[1]);
+        let ph = SVector::<T, N>::from_fn(|k, _| {
+            signed(p0[(k, I)], neg[0]) + signed(p0[(k, J)], neg[1])
+        });
+        let hph = signed(ph[I], neg[0]) + signed(ph[J], neg[1]);
+        let (x, p, k, innovation) = scalar_step(&x0, &p0, self.gate, z, hx, &ph, hph, r)?;
+        self.commit(x, p, k);
+        Ok(innovation)
+    }
+
     /// Update with a direct measurement of state `index` (`H = e_indexᵀ`, e.g. the encoder
     /// position of eq. 9 with `index = 0`): the numbers of [`update`](Self::update) with that
     /// `H`, without any product with `H` (only column `index` of `P` is read for the gain),
@@ -1348,6 +1383,69 @@ mod tests {
         // Dense F (the deflection driven by the acceleration correction).
         f5[(3, 2)] = 1e-4;
         matches_the_dense_reference(&f5, &q5, &unit5, 3000);
+    }
+
+    /// The fusion's 5-state kernels against the general ones, on the same inputs: the
+    /// prediction with a [`FixedModel`] of an upper-triangular (not unit) `F` against
+    /// `predict_with_control`, and the sparse `±e_I ± e_J` update against the dense scalar
+    /// update. Bit for bit (`==`; the sign of an exact zero may differ).
+    #[test]
+    fn fusion_kernels_equal_the_general_ones() {
+        let f3 = crate::filter::models::paper_f(1e-4_f64).unwrap();
+        let q3 = crate::filter::models::paper_q(1e-4_f64, 0.09).unwrap();
+        let mut f = SMatrix::<f64, 5, 5>::identity();
+        f.fixed_view_mut::<3, 3>(0, 0).copy_from(&f3);
+        f[(3, 3)] = (-0.05_f64).exp();
+        f[(3, 4)] = 1e-5 * (1.0 - f[(3, 3)]);
+        f[(0, 4)] = 5e-9;
+        let mut q = SMatrix::<f64, 5, 5>::zeros();
+        q.fixed_view_mut::<3, 3>(0, 0).copy_from(&q3);
+        q[(3, 3)] = 1e-14;
+        q[(4, 4)] = 1e-6;
+        q[(3, 4)] = 1e-11;
+        q[(4, 3)] = 1e-11;
+        let b = SMatrix::<f64, 5, 1>::new(5e-9, 1e-4, 0.0, 3e-9, 0.0);
+        let model = FixedModel::new(f, q).unwrap();
+        assert!(!model.is_unit_upper_triangular());
+        let p0 = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::new(
+            1e-6, 4e-5, 3e-4, 1e-10, 1e-2,
+        ));
+        let mut a = KalmanFilter::<f64, 5, 1>::new(SVector::zeros(), p0).unwrap();
+        a.set_gate(Some(25.0)).unwrap();
+        let mut d = a.clone();
+        let h_accel = SMatrix::<f64, 1, 5>::new(0.0, 0.0, -1.0, 0.0, 1.0);
+        let h_pos = SMatrix::<f64, 1, 5>::new(1.0, 0.0, 0.0, 1.0, 0.0);
+        for k in 0..3000 {
+            let u = (f64::from(k) * 3e-3).sin();
+            a.predict_fixed(&model, &(b * u)).unwrap();
+            d.predict_with_control(&f, &q, &b, &SVector::<f64, 1>::new(u))
+                .unwrap();
+            assert_eq!((a.x, a.p), (d.x, d.p), "prediction at {k}");
+            let za = u + 1e-2 * (f64::from(k) * 0.7).cos();
+            let ia = a.update_pair_lean::<2, 4>(za, [true, false], 1e-1);
+            let id = d.update_scalar_lean(za, &h_accel, 1e-1);
+            assert_eq!(ia, id, "accelerometer update at {k}");
+            let zp = 1e-5 * (f64::from(k) * 1e-2).sin();
+            let ia = a.update_pair_lean::<0, 3>(zp, [false, false], 9e-12);
+            let id = d.update_scalar_lean(zp, &h_pos, 9e-12);
+            assert_eq!(ia, id, "position update at {k}");
+            assert_eq!((a.x, a.p, a.gain), (d.x, d.p, d.gain), "state at {k}");
+        }
+        // A gated fix and a bad index: errors, the state untouched.
+        let before = (a.x, a.p);
+        assert!(matches!(
+            a.update_pair_lean::<0, 3>(1.0, [false, false], 9e-12),
+            Err(Error::Gated { .. })
+        ));
+        assert!(
+            a.update_pair_lean::<3, 0>(0.0, [false, false], 9e-12)
+                .is_err()
+        );
+        assert!(
+            a.update_pair_lean::<0, 5>(0.0, [false, false], 9e-12)
+                .is_err()
+        );
+        assert_eq!((a.x, a.p), before);
     }
 
     #[test]

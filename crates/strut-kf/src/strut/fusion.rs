@@ -453,6 +453,21 @@ fn copy_state<T: RealField + Copy, const N: usize>(
     }
 }
 
+/// `(F, Q)` validated once for the per-sample prediction, when they and `B` pass the checks
+/// (`None` otherwise: [`KalmanFilter::predict_with_control`] then runs and reports them).
+#[allow(non_snake_case)]
+fn fixed_model<T: RealField + Copy, const N: usize>(
+    F: &SMatrix<T, N, N>,
+    B: &SMatrix<T, N, 1>,
+    Q: &SMatrix<T, N, N>,
+) -> Option<FixedModel<T, N>> {
+    if all_finite(B) {
+        FixedModel::new(*F, *Q).ok()
+    } else {
+        None
+    }
+}
+
 /// The Kalman filter behind [`StrutFusion`], its dimension chosen once from the configuration.
 ///
 /// Without a compliant drive ([`FusionConfig::compliance_s2`] = 0) and in the control form
@@ -464,7 +479,12 @@ fn copy_state<T: RealField + Copy, const N: usize>(
 /// zero) for [`StrutFusion::state`] and [`StrutFusion::covariance`], which lend references.
 #[derive(Debug, Clone)]
 enum Core<T: RealField + Copy> {
-    Five(KalmanFilter<T, STATES, 1>),
+    Five {
+        kf: KalmanFilter<T, STATES, 1>,
+        /// `F` and `Q` of the model validated once (and `B`, finite), as for
+        /// [`Core::Three`]; `None` when they fail the checks.
+        fixed: Option<FixedModel<T, STATES>>,
+    },
     Three {
         kf: KalmanFilter<T, 3, 1>,
         /// The top-left blocks of the 5-state model `(F, B, Q)`.
@@ -491,11 +511,14 @@ impl<T: RealField + Copy> Core<T> {
                 p: SMatrix::zeros(),
             }
         } else {
-            Self::Five(KalmanFilter::new(SVector::zeros(), *p0)?)
+            Self::Five {
+                kf: KalmanFilter::new(SVector::zeros(), *p0)?,
+                fixed: None,
+            }
         };
         core.set_state(SVector::zeros(), *p0)?;
         match &mut core {
-            Self::Five(kf) => kf.set_gate(cfg.gate_chi2)?,
+            Self::Five { kf, .. } => kf.set_gate(cfg.gate_chi2)?,
             Self::Three { kf, .. } => kf.set_gate(cfg.gate_chi2)?,
         }
         Ok(core)
@@ -504,7 +527,7 @@ impl<T: RealField + Copy> Core<T> {
     #[inline]
     fn x(&self) -> &SVector<T, STATES> {
         match self {
-            Self::Five(kf) => kf.x(),
+            Self::Five { kf, .. } => kf.x(),
             Self::Three { x, .. } => x,
         }
     }
@@ -512,7 +535,7 @@ impl<T: RealField + Copy> Core<T> {
     #[inline]
     fn p(&self) -> &SMatrix<T, STATES, STATES> {
         match self {
-            Self::Five(kf) => kf.p(),
+            Self::Five { kf, .. } => kf.p(),
             Self::Three { p, .. } => p,
         }
     }
@@ -531,7 +554,7 @@ impl<T: RealField + Copy> Core<T> {
     /// states are zero in everything [`StrutFusion`] passes here).
     fn set_state(&mut self, x5: SVector<T, STATES>, p5: SMatrix<T, STATES, STATES>) -> Result<()> {
         match self {
-            Self::Five(kf) => kf.set_state(x5, p5),
+            Self::Five { kf, .. } => kf.set_state(x5, p5),
             Self::Three { kf, x, p, .. } => {
                 kf.set_state(
                     x5.fixed_rows::<3>(0).into_owned(),
@@ -545,17 +568,18 @@ impl<T: RealField + Copy> Core<T> {
 
     /// A new model of one interval (the 3-state filter keeps its top-left blocks).
     fn set_model(&mut self, m: &Model<T>) {
-        if let Self::Three { model, fixed, .. } = self {
-            *model = (
-                m.0.fixed_view::<3, 3>(0, 0).into_owned(),
-                m.1.fixed_view::<3, 1>(0, 0).into_owned(),
-                m.2.fixed_view::<3, 3>(0, 0).into_owned(),
-            );
-            *fixed = if all_finite(&model.1) {
-                FixedModel::new(model.0, model.2).ok()
-            } else {
-                None
-            };
+        match self {
+            Self::Three { model, fixed, .. } => {
+                *model = (
+                    m.0.fixed_view::<3, 3>(0, 0).into_owned(),
+                    m.1.fixed_view::<3, 1>(0, 0).into_owned(),
+                    m.2.fixed_view::<3, 3>(0, 0).into_owned(),
+                );
+                *fixed = fixed_model(&model.0, &model.1, &model.2);
+            }
+            Self::Five { fixed, .. } => {
+                *fixed = fixed_model(&m.0, &m.1, &m.2);
+            }
         }
     }
 
@@ -564,7 +588,14 @@ impl<T: RealField + Copy> Core<T> {
     fn predict(&mut self, m: &Model<T>, u: T) -> Result<()> {
         let u = SVector::<T, 1>::new(u);
         match self {
-            Self::Five(kf) => kf.predict_with_control(&m.0, &m.2, &m.1, &u),
+            // `m` is the model `fixed` was made from (`set_model`): the same kernel as
+            // `predict_with_control` (FixedModel keeps the structure of F) without comparing
+            // F, B and Q every sample.
+            Self::Five {
+                kf,
+                fixed: Some(fm),
+            } => kf.predict_fixed(fm, &(m.1 * u[0])),
+            Self::Five { kf, fixed: None } => kf.predict_with_control(&m.0, &m.2, &m.1, &u),
             Self::Three {
                 kf,
                 model,
@@ -588,7 +619,7 @@ impl<T: RealField + Copy> Core<T> {
     #[inline]
     fn update_position(&mut self, z: T, r: T) -> Result<ScalarInnovation<T>> {
         match self {
-            Self::Five(kf) => kf.update_unit_fast(z, 0, r),
+            Self::Five { kf, .. } => kf.update_unit_fast(z, 0, r),
             Self::Three { kf, x, p, .. } => {
                 let inn = kf.update_unit_fast(z, 0, r);
                 Self::sync(kf, x, p);
@@ -605,11 +636,36 @@ impl<T: RealField + Copy> Core<T> {
         r: T,
     ) -> Result<ScalarInnovation<T>> {
         match self {
-            Self::Five(kf) => kf.update_scalar_lean(z, h, r),
+            Self::Five { kf, .. } => kf.update_scalar_lean(z, h, r),
             Self::Three { kf, x, p, .. } => {
                 let inn = kf.update_scalar_lean(z, &h.fixed_columns::<3>(0).into_owned(), r);
                 Self::sync(kf, x, p);
                 inn
+            }
+        }
+    }
+
+    /// [`update_scalar`](Self::update_scalar) with the row `h = ±e_Iᵀ ± e_Jᵀ` (`neg`: the
+    /// entries that are −1): the 5-state filter's sparse kernel, the same numbers.
+    #[inline]
+    fn update_pair<const I: usize, const J: usize>(
+        &mut self,
+        z: T,
+        neg: [bool; 2],
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
+        match self {
+            Self::Five { kf, .. } => kf.update_pair_lean::<I, J>(z, neg, r),
+            Self::Three { .. } => {
+                let one = |n: bool| if n { -T::one() } else { T::one() };
+                let mut h = SMatrix::<T, 1, STATES>::zeros();
+                if let Some(v) = h.get_mut(I) {
+                    *v = one(neg[0]);
+                }
+                if let Some(v) = h.get_mut(J) {
+                    *v = one(neg[1]);
+                }
+                self.update_scalar(z, &h, r)
             }
         }
     }
@@ -884,8 +940,12 @@ impl<T: RealField + Copy> StrutFusion<T> {
             .accel_prior
             .insert((t_ns, SVector::zeros(), SMatrix::zeros()));
         copy_state(self.kf.x(), self.kf.p(), &mut slot.1, &mut slot.2);
-        let H = SMatrix::<T, 1, STATES>::new(T::zero(), T::zero(), -T::one(), T::zero(), T::one());
-        if self.kf.update_scalar(accel_mps2, &H, r).is_err() {
+        // H = [0, 0, −1, 0, 1].
+        if self
+            .kf
+            .update_pair::<2, 4>(accel_mps2, [true, false], r)
+            .is_err()
+        {
             self.accel_prior = None;
             self.counters.accel_invalid += 1;
             self.flags |= flags::ACCEL_INVALID;
@@ -1045,16 +1105,10 @@ impl<T: RealField + Copy> StrutFusion<T> {
         let result = if t_ns >= now {
             self.propagate(t_ns, a)?;
             if compliant {
-                // Compliant drive: the encoder sees the motor, z = p + d (improvement (5)).
-                let H = SMatrix::<T, 1, STATES>::new(
-                    T::one(),
-                    T::zero(),
-                    T::zero(),
-                    T::one(),
-                    T::zero(),
-                );
+                // Compliant drive: the encoder sees the motor, z = p + d (improvement (5)),
+                // H = [1, 0, 0, 1, 0].
                 self.kf
-                    .update_scalar(position_m, &H, r)
+                    .update_pair::<0, 3>(position_m, [false, false], r)
                     .map(FixOutcome::from)
             } else {
                 self.kf.update_position(position_m, r).map(FixOutcome::from) // eq. (9)
@@ -1270,7 +1324,10 @@ mod tests {
             let mut five = three.clone();
             let mut kf5 = KalmanFilter::new(SVector::zeros(), StrutFusion::p0(&cfg)).unwrap();
             kf5.set_gate(cfg.gate_chi2).unwrap();
-            five.kf = Core::Five(kf5);
+            five.kf = Core::Five {
+                kf: kf5,
+                fixed: None,
+            };
             let close = |a: &[f64], b: &[f64]| {
                 let scale = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
                 a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)

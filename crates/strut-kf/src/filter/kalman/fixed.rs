@@ -85,6 +85,10 @@ pub struct FixedModel<T: RealField + Copy, const N: usize> {
     f: SMatrix<T, N, N>,
     q: SMatrix<T, N, N>,
     upper: bool,
+    /// The structure of `F` ([`structure`]): an upper-triangular `F` that is not unit
+    /// upper triangular (the compliant fusion's 5-state transition) runs the same kernel as
+    /// [`KalmanFilter::predict`] with it, so the same numbers.
+    structure: u8,
     /// For a unit upper-triangular `F` with `N ≤ KRON_MAX_N`: the prediction `F P Fᵀ` as
     /// weights on the upper triangle of `P` (row: the entry `(i, j)` of the prediction, column:
     /// `P_kl`, both in [`tri_index`] order), used by [`predict_kron`]. Zero otherwise.
@@ -113,7 +117,8 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             return Err(Error::NonFinite { what: "F" });
         }
         check_q(&q)?;
-        let upper = structure(&f) == UNIT_UPPER;
+        let shape = structure(&f);
+        let upper = shape == UNIT_UPPER;
         // Q is symmetric to √ε; the kernel reads its upper triangle.
         let mut kron = [[T::zero(); KRON_LEN]; KRON_LEN];
         if upper && N <= KRON_MAX_N {
@@ -146,6 +151,7 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             f,
             q,
             upper,
+            structure: shape,
             kron,
             block,
         })
@@ -168,7 +174,7 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
 
     /// `(F x, F P Fᵀ + Q)` by the kernel for the structure of `F`: [`predict_kron`] for a unit
     /// upper-triangular `F` with `N ≤ KRON_MAX_N`, [`predict_blocks`] for a larger
-    /// block-diagonal one, [`predict_kernel`] otherwise.
+    /// block-diagonal one, [`predict_kernel`] for that structure otherwise.
     #[inline(always)]
     fn predict(
         &self,
@@ -183,6 +189,8 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             predict_blocks::<T, N, 2>(self, x, p)
         } else if self.upper {
             predict_kernel::<T, N, UNIT_UPPER>(&self.f, &self.q, x, p)
+        } else if self.structure == UPPER {
+            predict_kernel::<T, N, UPPER>(&self.f, &self.q, x, p)
         } else {
             predict_kernel::<T, N, DENSE>(&self.f, &self.q, x, p)
         }
