@@ -53,8 +53,8 @@
 use nalgebra::{RealField, SMatrix, SVector};
 
 use super::{
-    Innovation, KalmanFilter, LN_2PI, all_finite, check_q, fenced, read_state, store, tree_sum,
-    unit_step,
+    Innovation, KalmanFilter, LN_2PI, all_finite, check_q, fenced, read_state, store, tree_levels,
+    tree_sum, unit_step,
 };
 use crate::error::{Error, Result};
 
@@ -587,17 +587,21 @@ pub(super) fn posterior_ok<T: RealField + Copy, const N: usize>(
     p: &SMatrix<T, N, N>,
 ) -> bool {
     let zero = T::zero();
+    // From 5 × 5 on, `P` lives in memory, written entry by entry by the kernel: read it entry
+    // by entry too (a 16-byte load over two 8-byte stores waits for them to retire; perf of
+    // the 5-state fusion step). Smaller `P` stays in registers.
+    let read = |v: T| if N > 4 { fenced(v) } else { v };
     let rows: [T; N] = core::array::from_fn(|i| {
-        let mut acc = x[i];
+        let mut acc = read(x[i]);
         for j in i..N {
-            acc += p[(i, j)];
+            acc += read(p[(i, j)]);
         }
         acc
     });
     let total = tree_sum(rows, zero);
     #[allow(clippy::eq_op)]
     let finite = total - total == zero;
-    let diag: [T; N] = core::array::from_fn(|i| p[(i, i)]);
+    let diag: [T; N] = core::array::from_fn(|i| read(p[(i, i)]));
     let dmax = tree_max(diag);
     let slack = dmax * dmax * nalgebra::convert::<f64, T>(1e-8);
     let diag_ok = diag.iter().fold(true, |ok, &d| ok & (d >= zero));
@@ -647,19 +651,32 @@ fn tree_max<T: RealField + Copy, const N: usize>(mut t: [T; N]) -> T {
     if len == 0 {
         return T::zero();
     }
-    while len > 1 {
-        let half = len / 2;
-        for i in 0..half {
-            t[i] = max_select(t[2 * i], t[2 * i + 1]);
+    // As in [`tree_sum`]: the halvings counted by a constant for N > 4, so that they unroll.
+    if N <= 4 {
+        while len > 1 {
+            max_level(&mut t, &mut len);
         }
-        if len % 2 == 1 {
-            t[half] = t[len - 1];
-            len = half + 1;
-        } else {
-            len = half;
+    } else {
+        for _ in 0..tree_levels(N) {
+            max_level(&mut t, &mut len);
         }
     }
     t[0]
+}
+
+/// One level of [`tree_max`]: the first `len` entries of `t` reduced pairwise.
+#[inline(always)]
+fn max_level<T: RealField + Copy, const N: usize>(t: &mut [T; N], len: &mut usize) {
+    let half = *len / 2;
+    for i in 0..half {
+        t[i] = max_select(t[2 * i], t[2 * i + 1]);
+    }
+    if *len % 2 == 1 {
+        t[half] = t[*len - 1];
+        *len = half + 1;
+    } else {
+        *len = half;
+    }
 }
 
 impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
