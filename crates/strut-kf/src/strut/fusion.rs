@@ -710,8 +710,11 @@ pub struct StrutFusion<T: RealField + Copy> {
     counters: FusionCounters,
     /// Flags of the current estimate (reset by every accelerometer sample).
     flags: u16,
-    /// The prior before the last accelerometer measurement (measurement form; for RTS).
-    accel_prior: Option<(u64, SVector<T, STATES>, SMatrix<T, STATES, STATES>)>,
+    /// The prior before the last accelerometer measurement (measurement form; for RTS), valid
+    /// while `accel_prior_set`: kept in place, so that a sample writes its 30 entries once
+    /// (an `Option` set anew each sample was zeroed first, then written).
+    accel_prior: (u64, SVector<T, STATES>, SMatrix<T, STATES, STATES>),
+    accel_prior_set: bool,
     cache_dt_ns: u64,
     cache: Model<T>,
     /// Measurement form, before the first fix: the sum and count of the valid accelerometer
@@ -740,7 +743,8 @@ impl<T: RealField + Copy> StrutFusion<T> {
             gated_in_row: 0,
             counters: FusionCounters::default(),
             flags: flags::UNINITIALISED,
-            accel_prior: None,
+            accel_prior: (0, SVector::zeros(), SMatrix::zeros()),
+            accel_prior_set: false,
             cache_dt_ns: 0,
             cache: (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros()),
             pre_sum: T::zero(),
@@ -912,7 +916,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
     /// form (for RTS smoothing); `None` in the control form or when the last sample was not a
     /// measurement.
     pub fn accel_prior(&self) -> Option<&(u64, SVector<T, STATES>, SMatrix<T, STATES, STATES>)> {
-        self.accel_prior.as_ref()
+        self.accel_prior_set.then_some(&self.accel_prior)
     }
 
     /// The accelerometer sample as a measurement `a_M = a − c + n`, `n` of variance
@@ -936,17 +940,17 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         // Copied entry by entry (`copy_state`): `*self.kf.p()` is a `memcpy` whose wide loads
         // wait for the filter's scalar stores of the same entries to retire.
-        let slot = self
-            .accel_prior
-            .insert((t_ns, SVector::zeros(), SMatrix::zeros()));
+        let slot = &mut self.accel_prior;
+        slot.0 = t_ns;
         copy_state(self.kf.x(), self.kf.p(), &mut slot.1, &mut slot.2);
+        self.accel_prior_set = true;
         // H = [0, 0, −1, 0, 1].
         if self
             .kf
             .update_pair::<2, 4>(accel_mps2, [true, false], r)
             .is_err()
         {
-            self.accel_prior = None;
+            self.accel_prior_set = false;
             self.counters.accel_invalid += 1;
             self.flags |= flags::ACCEL_INVALID;
         }
@@ -987,7 +991,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         self.counters.accel_samples += 1;
         self.flags = 0;
-        self.accel_prior = None;
+        self.accel_prior_set = false;
         let valid = accel_mps2.is_finite() && accel_mps2.abs() <= self.cfg.accel_full_scale_mps2;
         if !valid {
             self.counters.accel_invalid += 1;
