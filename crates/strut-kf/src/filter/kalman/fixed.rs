@@ -478,7 +478,10 @@ fn unit_kernel_in_place<T: RealField + Copy, const N: usize>(
     let y = z - x[mi]; // eq. (9)
     let inv = T::one() / s;
     let nis = y * y * inv;
-    let col: [T; N] = core::array::from_fn(|i| p[(i, mi)]);
+    // Column `mi` entry by entry: the prediction has just stored it one entry at a time, and
+    // LLVM read it (a runtime column) with 16-byte loads that wait for those stores to retire
+    // (perf, `ca6`).
+    let col: [T; N] = core::array::from_fn(|i| fenced(p[(i, mi)]));
     for i in 0..N {
         k[i] = col[i] * inv;
         x[i] += (col[i] * y) * inv;
