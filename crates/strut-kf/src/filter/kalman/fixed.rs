@@ -608,14 +608,17 @@ pub(super) fn posterior_ok<T: RealField + Copy, const N: usize>(
     let dmax = tree_max(diag);
     let slack = dmax * dmax * nalgebra::convert::<f64, T>(1e-8);
     let diag_ok = diag.iter().fold(true, |ok, &d| ok & (d >= zero));
-    // Largest `P_ij² − P_ii P_jj` over the pairs i < j (`−slack` when there are none).
-    let mut worst = -slack;
+    // Every `P_ij² − P_ii P_jj ≤ slack` over the pairs i < j, as independent comparisons
+    // joined by `&` (a running maximum made them one chain of `maxsd`, 15 deep for `N = 6`,
+    // that held up the retirement of the step: perf, `ca6`). A NaN compares false and
+    // refuses, as the finiteness test does anyway.
+    let mut minors_ok = true;
     for j in 1..N {
         for i in 0..j {
-            worst = max_select(worst, p[(i, j)] * p[(i, j)] - diag[i] * diag[j]);
+            minors_ok &= p[(i, j)] * p[(i, j)] - diag[i] * diag[j] <= slack;
         }
     }
-    finite & diag_ok & (worst <= slack)
+    finite & diag_ok & minors_ok
 }
 
 /// The fast paths' one combined test (`&`, no branch per check) of an update with a direct
