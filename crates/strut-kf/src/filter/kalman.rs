@@ -96,20 +96,16 @@ fn same_entries<T: RealField + Copy, const R: usize, const C: usize>(
 pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra: T) -> T {
     let mut len = N;
     let mut extra = Some(extra);
-    while len > 1 {
-        let half = len / 2;
-        for i in 0..half {
-            t[i] = t[2 * i] + t[2 * i + 1];
+    if N <= 4 {
+        while len > 1 {
+            tree_level(&mut t, &mut len, &mut extra);
         }
-        if len % 2 == 1 {
-            let last = t[len - 1];
-            t[half] = match extra.take() {
-                Some(e) => last + e,
-                None => last,
-            };
-            len = half + 1;
-        } else {
-            len = half;
+    } else {
+        // The same halvings with their count a constant: LLVM could not count them and kept
+        // the loop, the array in memory, for N = 5 (perf: the 5-state scalar update). Up to
+        // N = 4 the `while` form stays: the counted one made the 3-state step 2x slower.
+        for _ in 0..tree_levels(N) {
+            tree_level(&mut t, &mut len, &mut extra);
         }
     }
     match (N, extra) {
@@ -117,6 +113,41 @@ pub(crate) fn tree_sum<T: RealField + Copy, const N: usize>(mut t: [T; N], extra
         (_, Some(e)) => t[0] + e,
         (_, None) => t[0],
     }
+}
+
+/// One level of [`tree_sum`]: the first `len` entries of `t` summed pairwise, `extra` added to
+/// an odd one out.
+#[inline(always)]
+fn tree_level<T: RealField + Copy, const N: usize>(
+    t: &mut [T; N],
+    len: &mut usize,
+    extra: &mut Option<T>,
+) {
+    let half = *len / 2;
+    for i in 0..half {
+        t[i] = t[2 * i] + t[2 * i + 1];
+    }
+    if *len % 2 == 1 {
+        let last = t[*len - 1];
+        t[half] = match extra.take() {
+            Some(e) => last + e,
+            None => last,
+        };
+        *len = half + 1;
+    } else {
+        *len = half;
+    }
+}
+
+/// How many halvings take `n` entries to one (`⌈log₂ n⌉`): the levels of [`tree_sum`].
+pub(crate) const fn tree_levels(n: usize) -> usize {
+    let mut len = n;
+    let mut levels = 0;
+    while len > 1 {
+        len = len.div_ceil(2);
+        levels += 1;
+    }
+    levels
 }
 
 /// `v`, behind a compiler fence: a read that LLVM cannot merge with its neighbours into one
@@ -618,7 +649,31 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// [`models`](crate::filter::models)) skips its structural zeros and ones.
     #[inline]
     pub fn predict(&mut self, f: &SMatrix<T, N, N>, q: &SMatrix<T, N, N>) -> Result<()> {
-        let (x, p) = self.predicted(f, q)?;
+        self.accept_f(f)?;
+        self.accept_q(q)?;
+        // One arm per kernel, each committing its own result: a `match` that returned the
+        // prediction by value merged the arms' matrices in one stack slot, moved it twice
+        // more through `Result<(x, P)>`, and a 16-byte load spanning two of those 8-byte
+        // stores could not be served from them (perf: 22 % of `predict`'s samples on it).
+        match self.f_structure {
+            UNIT_UPPER => self.predict_commit::<UNIT_UPPER>(f, q),
+            UPPER => self.predict_commit::<UPPER>(f, q),
+            _ => self.predict_commit::<DENSE>(f, q),
+        }
+    }
+
+    /// The time update with the kernel for the structure `S` of the accepted `F`: predicted,
+    /// checked ([`check_predicted`](Self::check_predicted)) and committed; on an error nothing
+    /// changes.
+    #[inline(always)]
+    fn predict_commit<const S: u8>(
+        &mut self,
+        f: &SMatrix<T, N, N>,
+        q: &SMatrix<T, N, N>,
+    ) -> Result<()> {
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let (x, p) = predict_kernel::<T, N, S>(f, q, &x0, &p0); // eq. (7)–(8)
+        Self::check_predicted(&x, &p)?;
         self.store_state(&x, &p);
         Ok(())
     }
@@ -726,28 +781,59 @@ impl<T: RealField + Copy, const N: usize, const M: usize> KalmanFilter<T, N, M> 
     /// with the errors [`check_r`] gives.
     #[inline(always)]
     fn update_one(&mut self, z: T, h: &SMatrix<T, M, N>, r: T) -> Result<Innovation<T, M>> {
-        let (x, p, k, inn) = if self.h_unit < N {
-            let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
-            unit_step(&x0, &p0, self.gate, z, self.h_unit, r)?
-        } else {
-            let mut row = SVector::<T, N>::zeros();
-            for i in 0..N {
-                row[i] = h[(0, i)];
+        let m = self.h_unit;
+        if m < N {
+            // Up to 4 states, one copy of the kernel per index with the index a constant: with
+            // the index read from `self`, the column `P e_m` was read through memory (the
+            // state spilled to the stack, then 16-byte loads over its 8-byte stores, which
+            // cannot be served from them: perf, 16 % of the general path's update samples).
+            if N <= 4 {
+                return match m {
+                    0 => self.update_unit_at(z, 0, r),
+                    1 => self.update_unit_at(z, 1, r),
+                    2 => self.update_unit_at(z, 2, r),
+                    _ => self.update_unit_at(z, 3, r),
+                };
             }
-            let h = row;
-            let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h);
-            scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?
-        };
-        self.store_state(&x, &p);
+            return self.update_unit_at(z, m, r);
+        }
+        let mut row = SVector::<T, N>::zeros();
+        for i in 0..N {
+            row[i] = h[(0, i)];
+        }
+        let h = row;
+        let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h);
+        let (x, p, k, inn) = scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?;
+        Ok(self.commit_one(&x, &p, &k, &inn))
+    }
+
+    /// [`update_one`](Self::update_one) for the unit row `H = e_mᵀ` (`m < N`).
+    #[inline(always)]
+    fn update_unit_at(&mut self, z: T, m: usize, r: T) -> Result<Innovation<T, M>> {
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let (x, p, k, inn) = unit_step(&x0, &p0, self.gate, z, m, r)?;
+        Ok(self.commit_one(&x, &p, &k, &inn))
+    }
+
+    /// Commits the posterior of a scalar update and returns its innovation.
+    #[inline(always)]
+    fn commit_one(
+        &mut self,
+        x: &SVector<T, N>,
+        p: &SMatrix<T, N, N>,
+        k: &SVector<T, N>,
+        inn: &ScalarInnovation<T>,
+    ) -> Innovation<T, M> {
+        self.store_state(x, p);
         for i in 0..N {
             self.gain[(i, 0)] = k[i];
         }
-        Ok(Innovation {
+        Innovation {
             y: SVector::from_element(inn.y),
             s: SMatrix::from_element(inn.s),
             nis: inn.nis,
             log_likelihood: inn.log_likelihood(),
-        })
+        }
     }
 
     /// Measurement update with some dimensions of `z` missing (`mask[j] == false`).
@@ -890,6 +976,41 @@ impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
         }
         let (hx, ph, hph) = scalar_terms(&self.x, &self.p, &h.transpose());
         let (x, p, k, innovation) = scalar_step(&self.x, &self.p, self.gate, z, hx, &ph, hph, r)?;
+        self.commit(x, p, k);
+        Ok(innovation)
+    }
+
+    /// [`update_scalar_lean`](Self::update_scalar_lean) with the row
+    /// `h = ±e_Iᵀ ± e_Jᵀ` (`I < J < N`; `neg[0]`, `neg[1]`: the signs of its entries `I`
+    /// and `J` are −1): the measurements of [`crate::strut::fusion`] (`z = p + d`, the
+    /// accelerometer's `a − c`). The sums over the zero entries of `h` are left out: they add
+    /// only zeros, and products with ±1 are exact, so `h x`, `P hᵀ` and `h P hᵀ` are the
+    /// values of the dense form (two terms, one rounding), and the rest is its code; the
+    /// numbers are the same (up to the sign of an exact zero, tested). Indices out of order
+    /// or range are [`Error::InvalidParameter`].
+    #[inline]
+    pub(crate) fn update_pair_lean<const I: usize, const J: usize>(
+        &mut self,
+        z: T,
+        neg: [bool; 2],
+        r: T,
+    ) -> Result<ScalarInnovation<T>> {
+        if !(z.is_finite()) {
+            return Err(Error::NonFinite { what: "z" });
+        }
+        if !(I < J && J < N) {
+            return Err(Error::InvalidParameter {
+                what: "the row's indices must be I < J < N",
+            });
+        }
+        let signed = |v: T, n: bool| if n { -v } else { v };
+        let (x0, p0) = read_state(&self.x, &self.p); // entry by entry: see `read_state`
+        let hx = signed(x0[I], neg[0]) + signed(x0[J], neg[1]);
+        let ph = SVector::<T, N>::from_fn(|k, _| {
+            signed(p0[(k, I)], neg[0]) + signed(p0[(k, J)], neg[1])
+        });
+        let hph = signed(ph[I], neg[0]) + signed(ph[J], neg[1]);
+        let (x, p, k, innovation) = scalar_step(&x0, &p0, self.gate, z, hx, &ph, hph, r)?;
         self.commit(x, p, k);
         Ok(innovation)
     }
@@ -1231,6 +1352,22 @@ mod tests {
         // Unit upper-triangular F; unit-row H and a general row.
         matches_the_dense_reference(&f, &q, &unit, 5000);
         matches_the_dense_reference(&f, &q, &row, 5000);
+        // Every index of the unit-row kernel (one copy per index up to N = 4).
+        for m in 1..3 {
+            let e = SMatrix::<f64, 1, 3>::from_fn(|_, j| if j == m { 1.0 } else { 0.0 });
+            matches_the_dense_reference(&f, &q, &e, 2000);
+        }
+        let mut f4 = SMatrix::<f64, 4, 4>::identity();
+        f4.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
+        let mut q4 = SMatrix::<f64, 4, 4>::zeros();
+        q4.fixed_view_mut::<3, 3>(0, 0).copy_from(&q);
+        q4[(3, 3)] = 1e-9;
+        matches_the_dense_reference(
+            &f4,
+            &q4,
+            &SMatrix::<f64, 1, 4>::new(0.0, 0.0, 0.0, 1.0),
+            2000,
+        );
         // Upper-triangular F with a diagonal entry ≠ 1 (the fusion's deflection state).
         let mut f5 = SMatrix::<f64, 5, 5>::identity();
         f5.fixed_view_mut::<3, 3>(0, 0).copy_from(&f);
@@ -1246,6 +1383,69 @@ mod tests {
         // Dense F (the deflection driven by the acceleration correction).
         f5[(3, 2)] = 1e-4;
         matches_the_dense_reference(&f5, &q5, &unit5, 3000);
+    }
+
+    /// The fusion's 5-state kernels against the general ones, on the same inputs: the
+    /// prediction with a [`FixedModel`] of an upper-triangular (not unit) `F` against
+    /// `predict_with_control`, and the sparse `±e_I ± e_J` update against the dense scalar
+    /// update. Bit for bit (`==`; the sign of an exact zero may differ).
+    #[test]
+    fn fusion_kernels_equal_the_general_ones() {
+        let f3 = crate::filter::models::paper_f(1e-4_f64).unwrap();
+        let q3 = crate::filter::models::paper_q(1e-4_f64, 0.09).unwrap();
+        let mut f = SMatrix::<f64, 5, 5>::identity();
+        f.fixed_view_mut::<3, 3>(0, 0).copy_from(&f3);
+        f[(3, 3)] = (-0.05_f64).exp();
+        f[(3, 4)] = 1e-5 * (1.0 - f[(3, 3)]);
+        f[(0, 4)] = 5e-9;
+        let mut q = SMatrix::<f64, 5, 5>::zeros();
+        q.fixed_view_mut::<3, 3>(0, 0).copy_from(&q3);
+        q[(3, 3)] = 1e-14;
+        q[(4, 4)] = 1e-6;
+        q[(3, 4)] = 1e-11;
+        q[(4, 3)] = 1e-11;
+        let b = SMatrix::<f64, 5, 1>::new(5e-9, 1e-4, 0.0, 3e-9, 0.0);
+        let model = FixedModel::new(f, q).unwrap();
+        assert!(!model.is_unit_upper_triangular());
+        let p0 = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::new(
+            1e-6, 4e-5, 3e-4, 1e-10, 1e-2,
+        ));
+        let mut a = KalmanFilter::<f64, 5, 1>::new(SVector::zeros(), p0).unwrap();
+        a.set_gate(Some(25.0)).unwrap();
+        let mut d = a.clone();
+        let h_accel = SMatrix::<f64, 1, 5>::new(0.0, 0.0, -1.0, 0.0, 1.0);
+        let h_pos = SMatrix::<f64, 1, 5>::new(1.0, 0.0, 0.0, 1.0, 0.0);
+        for k in 0..3000 {
+            let u = (f64::from(k) * 3e-3).sin();
+            a.predict_fixed(&model, &(b * u)).unwrap();
+            d.predict_with_control(&f, &q, &b, &SVector::<f64, 1>::new(u))
+                .unwrap();
+            assert_eq!((a.x, a.p), (d.x, d.p), "prediction at {k}");
+            let za = u + 1e-2 * (f64::from(k) * 0.7).cos();
+            let ia = a.update_pair_lean::<2, 4>(za, [true, false], 1e-1);
+            let id = d.update_scalar_lean(za, &h_accel, 1e-1);
+            assert_eq!(ia, id, "accelerometer update at {k}");
+            let zp = 1e-5 * (f64::from(k) * 1e-2).sin();
+            let ia = a.update_pair_lean::<0, 3>(zp, [false, false], 9e-12);
+            let id = d.update_scalar_lean(zp, &h_pos, 9e-12);
+            assert_eq!(ia, id, "position update at {k}");
+            assert_eq!((a.x, a.p, a.gain), (d.x, d.p, d.gain), "state at {k}");
+        }
+        // A gated fix and a bad index: errors, the state untouched.
+        let before = (a.x, a.p);
+        assert!(matches!(
+            a.update_pair_lean::<0, 3>(1.0, [false, false], 9e-12),
+            Err(Error::Gated { .. })
+        ));
+        assert!(
+            a.update_pair_lean::<3, 0>(0.0, [false, false], 9e-12)
+                .is_err()
+        );
+        assert!(
+            a.update_pair_lean::<0, 5>(0.0, [false, false], 9e-12)
+                .is_err()
+        );
+        assert_eq!((a.x, a.p), before);
     }
 
     #[test]

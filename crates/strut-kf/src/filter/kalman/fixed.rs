@@ -53,8 +53,8 @@
 use nalgebra::{RealField, SMatrix, SVector};
 
 use super::{
-    Innovation, KalmanFilter, LN_2PI, all_finite, check_q, fenced, read_state, store, tree_sum,
-    unit_step,
+    Innovation, KalmanFilter, LN_2PI, all_finite, check_q, fenced, read_state, store, tree_levels,
+    tree_sum, unit_step,
 };
 use crate::error::{Error, Result};
 
@@ -85,6 +85,10 @@ pub struct FixedModel<T: RealField + Copy, const N: usize> {
     f: SMatrix<T, N, N>,
     q: SMatrix<T, N, N>,
     upper: bool,
+    /// The structure of `F` ([`structure`]): an upper-triangular `F` that is not unit
+    /// upper triangular (the compliant fusion's 5-state transition) runs the same kernel as
+    /// [`KalmanFilter::predict`] with it, so the same numbers.
+    structure: u8,
     /// For a unit upper-triangular `F` with `N ≤ KRON_MAX_N`: the prediction `F P Fᵀ` as
     /// weights on the upper triangle of `P` (row: the entry `(i, j)` of the prediction, column:
     /// `P_kl`, both in [`tri_index`] order), used by [`predict_kron`]. Zero otherwise.
@@ -113,7 +117,8 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             return Err(Error::NonFinite { what: "F" });
         }
         check_q(&q)?;
-        let upper = structure(&f) == UNIT_UPPER;
+        let shape = structure(&f);
+        let upper = shape == UNIT_UPPER;
         // Q is symmetric to √ε; the kernel reads its upper triangle.
         let mut kron = [[T::zero(); KRON_LEN]; KRON_LEN];
         if upper && N <= KRON_MAX_N {
@@ -146,6 +151,7 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             f,
             q,
             upper,
+            structure: shape,
             kron,
             block,
         })
@@ -168,7 +174,7 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
 
     /// `(F x, F P Fᵀ + Q)` by the kernel for the structure of `F`: [`predict_kron`] for a unit
     /// upper-triangular `F` with `N ≤ KRON_MAX_N`, [`predict_blocks`] for a larger
-    /// block-diagonal one, [`predict_kernel`] otherwise.
+    /// block-diagonal one, [`predict_kernel`] for that structure otherwise.
     #[inline(always)]
     fn predict(
         &self,
@@ -183,6 +189,8 @@ impl<T: RealField + Copy, const N: usize> FixedModel<T, N> {
             predict_blocks::<T, N, 2>(self, x, p)
         } else if self.upper {
             predict_kernel::<T, N, UNIT_UPPER>(&self.f, &self.q, x, p)
+        } else if self.structure == UPPER {
+            predict_kernel::<T, N, UPPER>(&self.f, &self.q, x, p)
         } else {
             predict_kernel::<T, N, DENSE>(&self.f, &self.q, x, p)
         }
@@ -470,7 +478,10 @@ fn unit_kernel_in_place<T: RealField + Copy, const N: usize>(
     let y = z - x[mi]; // eq. (9)
     let inv = T::one() / s;
     let nis = y * y * inv;
-    let col: [T; N] = core::array::from_fn(|i| p[(i, mi)]);
+    // Column `mi` entry by entry: the prediction has just stored it one entry at a time, and
+    // LLVM read it (a runtime column) with 16-byte loads that wait for those stores to retire
+    // (perf, `ca6`).
+    let col: [T; N] = core::array::from_fn(|i| fenced(p[(i, mi)]));
     for i in 0..N {
         k[i] = col[i] * inv;
         x[i] += (col[i] * y) * inv;
@@ -579,28 +590,35 @@ pub(super) fn posterior_ok<T: RealField + Copy, const N: usize>(
     p: &SMatrix<T, N, N>,
 ) -> bool {
     let zero = T::zero();
+    // From 5 × 5 on, `P` lives in memory, written entry by entry by the kernel: read it entry
+    // by entry too (a 16-byte load over two 8-byte stores waits for them to retire; perf of
+    // the 5-state fusion step). Smaller `P` stays in registers.
+    let read = |v: T| if N > 4 { fenced(v) } else { v };
     let rows: [T; N] = core::array::from_fn(|i| {
-        let mut acc = x[i];
+        let mut acc = read(x[i]);
         for j in i..N {
-            acc += p[(i, j)];
+            acc += read(p[(i, j)]);
         }
         acc
     });
     let total = tree_sum(rows, zero);
     #[allow(clippy::eq_op)]
     let finite = total - total == zero;
-    let diag: [T; N] = core::array::from_fn(|i| p[(i, i)]);
+    let diag: [T; N] = core::array::from_fn(|i| read(p[(i, i)]));
     let dmax = tree_max(diag);
     let slack = dmax * dmax * nalgebra::convert::<f64, T>(1e-8);
     let diag_ok = diag.iter().fold(true, |ok, &d| ok & (d >= zero));
-    // Largest `P_ij² − P_ii P_jj` over the pairs i < j (`−slack` when there are none).
-    let mut worst = -slack;
+    // Every `P_ij² − P_ii P_jj ≤ slack` over the pairs i < j, as independent comparisons
+    // joined by `&` (a running maximum made them one chain of `maxsd`, 15 deep for `N = 6`,
+    // that held up the retirement of the step: perf, `ca6`). A NaN compares false and
+    // refuses, as the finiteness test does anyway.
+    let mut minors_ok = true;
     for j in 1..N {
         for i in 0..j {
-            worst = max_select(worst, p[(i, j)] * p[(i, j)] - diag[i] * diag[j]);
+            minors_ok &= p[(i, j)] * p[(i, j)] - diag[i] * diag[j] <= slack;
         }
     }
-    finite & diag_ok & (worst <= slack)
+    finite & diag_ok & minors_ok
 }
 
 /// The fast paths' one combined test (`&`, no branch per check) of an update with a direct
@@ -639,19 +657,32 @@ fn tree_max<T: RealField + Copy, const N: usize>(mut t: [T; N]) -> T {
     if len == 0 {
         return T::zero();
     }
-    while len > 1 {
-        let half = len / 2;
-        for i in 0..half {
-            t[i] = max_select(t[2 * i], t[2 * i + 1]);
+    // As in [`tree_sum`]: the halvings counted by a constant for N > 4, so that they unroll.
+    if N <= 4 {
+        while len > 1 {
+            max_level(&mut t, &mut len);
         }
-        if len % 2 == 1 {
-            t[half] = t[len - 1];
-            len = half + 1;
-        } else {
-            len = half;
+    } else {
+        for _ in 0..tree_levels(N) {
+            max_level(&mut t, &mut len);
         }
     }
     t[0]
+}
+
+/// One level of [`tree_max`]: the first `len` entries of `t` reduced pairwise.
+#[inline(always)]
+fn max_level<T: RealField + Copy, const N: usize>(t: &mut [T; N], len: &mut usize) {
+    let half = *len / 2;
+    for i in 0..half {
+        t[i] = max_select(t[2 * i], t[2 * i + 1]);
+    }
+    if *len % 2 == 1 {
+        t[half] = t[*len - 1];
+        *len = half + 1;
+    } else {
+        *len = half;
+    }
 }
 
 impl<T: RealField + Copy, const N: usize> KalmanFilter<T, N, 1> {
