@@ -7,17 +7,15 @@
 use strut_eval::family::score;
 use strut_kf::strut::calibration::{CalibrateOptions, calibrate, holdout_rms_m};
 use strut_kf::strut::offline::fuse_run;
-use strut_sim::family::Family;
 
 const FACTORS: [f64; 8] = [0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0];
 
 fn main() {
-    let a: Vec<u64> = std::env::args()
-        .skip(1)
-        .filter_map(|s| s.parse().ok())
-        .collect();
-    let fam = Family::new(a[0]);
-    for &i in &a[1..] {
+    let Some((fam, a)) = strut_eval::family::diagnostic_args() else {
+        eprintln!("usage: calib_adapt FAMILY_SEED M1 [M2 ...]");
+        return;
+    };
+    for &i in &a {
         let m = fam.machine(i as usize);
         let cal_run = m.calibration_run(0).unwrap();
         let cal = calibrate(&cal_run.run, &CalibrateOptions::default()).unwrap();

@@ -10,16 +10,14 @@ use strut_eval::family::score;
 use strut_kf::strut::calibration::{CalibrateOptions, calibrate};
 use strut_kf::strut::fusion::ProcessNoise;
 use strut_kf::strut::offline::fuse_run;
-use strut_sim::family::Family;
 
 fn main() {
-    let a: Vec<u64> = std::env::args()
-        .skip(1)
-        .filter_map(|s| s.parse().ok())
-        .collect();
-    let fam = Family::new(a[0]);
+    let Some((fam, a)) = strut_eval::family::diagnostic_args() else {
+        eprintln!("usage: calib_check FAMILY_SEED M1 [M2 ...]");
+        return;
+    };
     let mut evals = Vec::new();
-    for &i in &a[1..] {
+    for &i in &a {
         let m = fam.machine(i as usize);
         let p = m.params;
         let cal_run = m.calibration_run(0).unwrap();

@@ -6,7 +6,6 @@ use strut_eval::family::{score, truth_as_reference};
 use strut_kf::strut::calibration::{AutoOptions, CalibrateOptions, auto, calibrate};
 use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::strut::offline::fuse_run;
-use strut_sim::family::Family;
 
 fn show(tag: &str, c: &FusionConfig<f64>, lat: f64) -> String {
     let (w, k) = match c.process_noise {
@@ -30,12 +29,11 @@ fn show(tag: &str, c: &FusionConfig<f64>, lat: f64) -> String {
 }
 
 fn main() {
-    let a: Vec<u64> = std::env::args()
-        .skip(1)
-        .filter_map(|s| s.parse().ok())
-        .collect();
-    let fam = Family::new(a[0]);
-    for &i in &a[1..] {
+    let Some((fam, a)) = strut_eval::family::diagnostic_args() else {
+        eprintln!("usage: calib_transfer FAMILY_SEED M1 [M2 ...]");
+        return;
+    };
+    for &i in &a {
         let m = fam.machine(i as usize);
         let p = m.params;
         println!(

@@ -5,15 +5,13 @@
 //! `cargo run --release -p strut-eval --example nis_check -- FAMILY_SEED FIRST COUNT`
 use strut_kf::strut::calibration::{AutoOptions, auto};
 use strut_kf::strut::offline::fuse_run;
-use strut_sim::family::Family;
 
 fn main() {
-    let a: Vec<u64> = std::env::args()
-        .skip(1)
-        .filter_map(|s| s.parse().ok())
-        .collect();
-    let fam = Family::new(a[0]);
-    for i in a[1]..a[1] + a[2] {
+    let Some((fam, a)) = strut_eval::family::diagnostic_args() else {
+        eprintln!("usage: nis_check FAMILY_SEED FIRST COUNT");
+        return;
+    };
+    for i in a[0]..a[0] + a[1] {
         let m = fam.machine(i as usize);
         let fr = m.evaluation_run(0).unwrap();
         let mut run = fr.run.clone();

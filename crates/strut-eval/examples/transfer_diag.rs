@@ -11,7 +11,6 @@ use strut_eval::family::{score, truth_as_reference};
 use strut_kf::strut::calibration::{CalibrateOptions, Calibration, calibrate, scale_noise};
 use strut_kf::strut::fusion::{FusionConfig, ProcessNoise};
 use strut_kf::strut::offline::{FuseOptions, fuse_run};
-use strut_sim::family::Family;
 
 /// Copies one parameter group from the second configuration into the first.
 type Swap = fn(&mut FusionConfig<f64>, &FusionConfig<f64>);
@@ -48,16 +47,15 @@ fn unit(c: &Calibration) -> FusionConfig<f64> {
 }
 
 fn main() {
-    let a: Vec<u64> = std::env::args()
-        .skip(1)
-        .filter_map(|s| s.parse().ok())
-        .collect();
-    let fam = Family::new(a[0]);
+    let Some((fam, a)) = strut_eval::family::diagnostic_args() else {
+        eprintln!("usage: transfer_diag FAMILY_SEED M1 [M2 ...]");
+        return;
+    };
     let mut copts = CalibrateOptions::default();
     if let Some(b) = std::env::var("BUDGET").ok().and_then(|s| s.parse().ok()) {
         copts.budget_samples = b;
     }
-    for &i in &a[1..] {
+    for &i in &a {
         let m = fam.machine(i as usize);
         let p = m.params;
         println!(

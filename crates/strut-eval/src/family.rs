@@ -800,3 +800,14 @@ impl FamilyReport {
         Ok(())
     }
 }
+
+/// The command line of the family diagnostics in `examples/` (`FAMILY_SEED N…`): the family of the
+/// first number and the numbers after it (machines, or a first machine and a count). Arguments
+/// that are not numbers are skipped. `None` without a family number.
+pub fn diagnostic_args() -> Option<(Family, Vec<u64>)> {
+    let mut a = std::env::args()
+        .skip(1)
+        .filter_map(|s| s.parse::<u64>().ok());
+    let family = a.next()?;
+    Some((Family::new(family), a.collect()))
+}
