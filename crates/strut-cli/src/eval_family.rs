@@ -17,8 +17,8 @@ run's truth (the paper's filter on a grid, the project's model family by Nelder�
 the scale. Prints a markdown table (or --json).
 
 BUDGET: 30 machines with the default options take ≤ 30 min on 2 cores (release build, \
---jobs 2): measured 15 min 37 s wall and 1210 CPU-seconds on a shared 2-core machine while \
-the test suite ran beside it (27 min 28 s, 1690 CPU-seconds, at a load average of ≈ 5.6 with \
+--jobs 2): measured 9 min 37 s wall and 1135 CPU-seconds on an otherwise idle 2-core \
+machine, 15 min 37 s with the test suite running beside it (27 min 28 s, 1690 CPU-seconds, at a load average of ≈ 5.6 with \
 the slower kernels of an earlier version); the time grows linearly with --machines. Per machine: 1 calibration run and 2 \
 evaluation runs of 20 s, the default workflow's Nelder–Mead, the family oracle's two \
 (≤ --oracle-evaluations passes each, from the generic start and from the calibrated configuration) and the paper oracle's 36-point grid on each evaluation run.";

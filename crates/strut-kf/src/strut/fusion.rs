@@ -266,6 +266,18 @@ pub(crate) type Model<T> = (
 /// measurement form, [`FusionConfig::jerk_psd_m2ps5`] > 0, and stays 0 otherwise).
 pub const STATES: usize = 5;
 
+/// Longest alignment at rest ([`StrutFusion::start_alignment`]), ns: 10 s.
+const ALIGN_MAX_NS: u64 = 10_000_000_000;
+/// Smallest band around the first fix within which the alignment takes the strut at rest, m
+/// (2 µm: a quantised encoder at rest toggles by a step; a strut moving at 5 mm/s leaves it in
+/// 0.4 ms).
+const ALIGN_BAND_M: f64 = 2e-6;
+/// Samples the alignment takes before it tests them against their own scatter.
+const ALIGN_MIN_SAMPLES: u32 = 16;
+/// NIS of an accelerometer sample beyond which the alignment takes the strut to be moving
+/// (6σ: a false alarm once in 5·10⁸ samples of white noise).
+const ALIGN_NIS_MAX: f64 = 36.0;
+
 /// Transition, control and process noise of one interval of `dt_s` seconds for the state
 /// `s = [p, v, c, d]` (position m, velocity m/s, acceleration correction m/s², drive
 /// deflection m) with the measured acceleration `u` as control input.
@@ -723,6 +735,23 @@ pub struct StrutFusion<T: RealField + Copy> {
     pre_sum: T,
     pre_n: u32,
     pre_dt_ns: u64,
+    /// Measurement form: the alignment at rest after the first fix (see
+    /// [`Self::align_at_rest`]) is on, and the first fix's position (m) and the time it ends
+    /// at the latest (ns).
+    aligning: bool,
+    align_z0_m: T,
+    align_until_ns: u64,
+    /// The alignment's running mean (m/s²), sum of squared deviations and count of the
+    /// accelerometer samples (Welford).
+    align_mean: T,
+    align_m2: T,
+    align_n: u32,
+    /// The sum of the samples' variances in the filter's own terms (`r`, m²/s⁴).
+    align_r_sum: T,
+    /// The encoder readings' running mean (m), sum of squared deviations and count.
+    align_z_mean: T,
+    align_z_m2: T,
+    align_z_n: u32,
     /// The nut's position behind the play, m ([`FusionConfig::backlash_m`]; None before the
     /// first valid encoder reading).
     nut_m: Option<T>,
@@ -750,6 +779,16 @@ impl<T: RealField + Copy> StrutFusion<T> {
             pre_sum: T::zero(),
             pre_n: 0,
             pre_dt_ns: 0,
+            aligning: false,
+            align_z0_m: T::zero(),
+            align_until_ns: 0,
+            align_mean: T::zero(),
+            align_m2: T::zero(),
+            align_n: 0,
+            align_r_sum: T::zero(),
+            align_z_mean: T::zero(),
+            align_z_m2: T::zero(),
+            align_z_n: 0,
             nut_m: None,
         })
     }
@@ -812,6 +851,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.pre_sum = T::zero();
         self.pre_n = 0;
         self.pre_dt_ns = 0;
+        self.aligning = false;
         self.nut_m = None;
         Ok(())
     }
@@ -923,6 +963,125 @@ impl<T: RealField + Copy> StrutFusion<T> {
     /// `accel_white_psd_m2ps3/T` over the sample interval `T` (the measurement form). A sample the
     /// gate rejects (a spike within the full scale) is skipped and flagged like an invalid one.
     #[allow(non_snake_case)]
+    /// The alignment at rest (measurement form): from the first fix until the strut moves,
+    /// its acceleration is zero, so the correction `c` (the bias and gravity on an incline) is
+    /// minus the mean of the accelerometer samples so far, as a navigation system's
+    /// stationary alignment sets it. After each sample's update the filter's `c` is set to that
+    /// mean and `a` to 0, and `c`'s variance to the mean's in the filter's own terms (`Σ r/n²`),
+    /// with its correlations kept (dropping them made the RTS smoother's pass diverge on 14 of
+    /// family 1's 30 machines). When the alignment ends the filter goes on from there.
+    ///
+    /// Without it `c` started from the first sample alone (one sample's noise: 0.37 m/s² on
+    /// family 1's machine 25, whose noise is 0.19 m/s² a sample) and took tens of seconds to
+    /// converge, with `a` carrying the opposite error; an outage 2.6 s into the run then
+    /// coasted 8.9 mm in 0.26 s (its evaluation run 0: 480.6 µm of error STD, 71.6 µm with `c`
+    /// right from the start). The filter's own updates did not average the samples: its
+    /// tuned `r` was a tenth of the sensor's noise, so it trusted its first ones.
+    ///
+    /// It ends for good when the strut moves: when a sample lies beyond 6σ of the mean of the
+    /// samples at rest ([`Self::still_at_rest`]), when the encoder leaves its first reading
+    /// by more than `ALIGN_BAND_M` plus 6σ of the readings' scatter, or after `ALIGN_MAX_NS`.
+    fn start_alignment(&mut self, t_ns: u64, position_m: T) {
+        self.aligning = true;
+        self.align_z0_m = position_m;
+        self.align_until_ns = t_ns.saturating_add(ALIGN_MAX_NS);
+        self.align_mean = T::zero();
+        self.align_m2 = T::zero();
+        self.align_n = 0;
+        self.align_r_sum = T::zero();
+        self.align_z_mean = position_m;
+        self.align_z_m2 = T::zero();
+        self.align_z_n = 1;
+    }
+
+    /// Ends the alignment when the encoder has left its readings at rest (the strut moves):
+    /// by more than `ALIGN_BAND_M` plus 6σ of their own scatter from their mean, or from the
+    /// first reading by more than `ALIGN_BAND_M` plus that; or when its time is up. The band
+    /// is measured, not the filter's `R` (a tuned `R` scales with the noise scale, and the
+    /// estimates must not).
+    fn end_alignment_if_moved(&mut self, t_ns: u64, position_m: T) {
+        let var = if self.align_z_n > 1 {
+            self.align_z_m2 / c::<T>(f64::from(self.align_z_n - 1))
+        } else {
+            T::zero()
+        };
+        let band = c::<T>(ALIGN_BAND_M) + (c::<T>(ALIGN_NIS_MAX) * var).sqrt();
+        let d = position_m - self.align_z_mean;
+        let near = d.abs() <= band && (position_m - self.align_z0_m).abs() <= band;
+        if !near || t_ns > self.align_until_ns {
+            self.aligning = false;
+            return;
+        }
+        self.align_z_n += 1;
+        let n = c::<T>(f64::from(self.align_z_n));
+        self.align_z_mean += d / n;
+        self.align_z_m2 += d * (position_m - self.align_z_mean);
+    }
+
+    /// One step of the alignment (see above).
+    fn align_at_rest(&mut self) {
+        if self.align_n < 2 {
+            return;
+        }
+        // The mean's variance in the filter's own terms, `Σ r_i/n²`: a tuned configuration's
+        // Q, R and P0 are scaled together to its NIS, which must leave every estimate as it
+        // is (`calibration::scale_noise`); the samples' measured scatter, put in instead, did
+        // not scale with them and moved the estimates by 1.8 µm at a scale of 4.
+        let n = c::<T>(f64::from(self.align_n));
+        let var_mean = self.align_r_sum / (n * n);
+        let mut x = *self.kf.x();
+        let mut p = *self.kf.p();
+        x[2] = -self.align_mean;
+        x[4] = T::zero();
+        // c's variance becomes the mean's, its correlations kept: P ← D P D with D = 1 but
+        // for c's entry (a congruence: P stays positive semi-definite).
+        let pcc = p[(2, 2)];
+        if pcc > T::zero() && var_mean > T::zero() {
+            let g = (var_mean / pcc).sqrt();
+            for i in 0..STATES {
+                p[(i, 2)] *= g;
+                p[(2, i)] *= g;
+            }
+        }
+        if self.kf.set_state(x, p).is_err() {
+            self.aligning = false;
+        }
+    }
+
+    /// Whether the alignment at rest goes on with this accelerometer sample (ending it if
+    /// not): within `ALIGN_MAX_NS` of the first fix, and, once `ALIGN_MIN_SAMPLES` samples
+    /// are in, within 6σ of the mean of the samples so far, σ their own scatter. The scatter
+    /// is measured, not the filter's `r`: a tuned configuration's noise scale may put `r`
+    /// well off the sensor's noise (a tenth of it on family 1's machine 25).
+    fn still_at_rest(&mut self, t_ns: u64, accel_mps2: T, r: T) -> bool {
+        if t_ns > self.align_until_ns {
+            self.aligning = false;
+            return false;
+        }
+        let d = accel_mps2 - self.align_mean;
+        if self.align_n >= ALIGN_MIN_SAMPLES {
+            let var = self.align_m2 / c::<T>(f64::from(self.align_n - 1));
+            let near = d * d <= c::<T>(ALIGN_NIS_MAX) * var;
+            if !near {
+                self.aligning = false;
+                return false;
+            }
+        }
+        self.align_n += 1;
+        self.align_r_sum += r;
+        let n = c::<T>(f64::from(self.align_n));
+        self.align_mean += d / n;
+        self.align_m2 += d * (accel_mps2 - self.align_mean);
+        true
+    }
+
+    /// The accelerometer sample at `t_ns` as a measurement of `a − c` (measurement form), its
+    /// variance `accel_white_psd_m2ps3/T` with `T` the interval since the filter's previous
+    /// stop `before` (a sample, or an encoder fix between two samples; a sample at a fix's own
+    /// time is not measured). Known and kept: the sample interval would be the sensor's
+    /// variance, but the tuned configurations are tuned with this one; with the sample
+    /// interval family 1's default NIS went 1.23 → 3.68 and the calibrated median 20.0 →
+    /// 22.9 µm (docs/fusion.md, tenth session).
     fn measure_accel(&mut self, before: Option<u64>, t_ns: u64, accel_mps2: T) {
         let ProcessNoise::Physical {
             accel_white_psd_m2ps3,
@@ -940,6 +1099,8 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         // Copied entry by entry (`copy_state`): `*self.kf.p()` is a `memcpy` whose wide loads
         // wait for the filter's scalar stores of the same entries to retire.
+        // The alignment's test of this sample, on the prior (its update follows the sample's).
+        let at_rest = self.aligning && self.still_at_rest(t_ns, accel_mps2, r);
         let slot = &mut self.accel_prior;
         slot.0 = t_ns;
         copy_state(self.kf.x(), self.kf.p(), &mut slot.1, &mut slot.2);
@@ -953,6 +1114,10 @@ impl<T: RealField + Copy> StrutFusion<T> {
             self.accel_prior_set = false;
             self.counters.accel_invalid += 1;
             self.flags |= flags::ACCEL_INVALID;
+            return;
+        }
+        if at_rest {
+            self.align_at_rest();
         }
     }
 
@@ -1091,6 +1256,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 p0[(2, 2)] += pc_extra;
             }
             self.kf.set_state(x0, p0)?;
+            if self.measurement_form() && self.counters.fixes == 0 {
+                self.start_alignment(t_ns, position_m);
+            }
             self.initialised = true;
             self.t_ns = Some(self.t_ns.map_or(t_ns, |t| t.max(t_ns)));
             self.last_fix_ns = Some(t_ns);
@@ -1104,6 +1272,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         let now = self.t_ns.unwrap_or(t_ns);
         let r = self.cfg.r_encoder_m2;
+        if self.aligning {
+            self.end_alignment_if_moved(t_ns, position_m);
+        }
         let a = self.a_held.unwrap_or_else(T::zero);
         let compliant = self.cfg.compliance_s2 > T::zero();
         let result = if t_ns >= now {
@@ -1600,6 +1771,137 @@ mod tests {
         let mut cfg = FusionConfig::<f64>::paper();
         cfg.compliance_s2 = -1.0;
         assert!(StrutFusion::new(cfg).is_err());
+    }
+
+    /// White noise of unit variance, deterministic: the sum of 12 uniforms less 6.
+    fn unit_noise(state: &mut u64) -> f64 {
+        let mut s = 0.0;
+        for _ in 0..12 {
+            *state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            s += (*state >> 11) as f64 / (1u64 << 53) as f64;
+        }
+        s - 6.0
+    }
+
+    /// A tuned measurement-form configuration (family 1's machine 25, calibrated: its noise
+    /// scale put the white PSD at a tenth of the sensor's).
+    fn measurement_form_config() -> FusionConfig<f64> {
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.process_noise = ProcessNoise::Physical {
+            accel_white_psd_m2ps3: 7.0e-6,
+            bias_rw_psd_m2ps5: 1.5e-8,
+        };
+        cfg.r_encoder_m2 = 3.0e-15;
+        cfg.p0_diag = [2.1e-8, 8.4e-7, 6.3e-6];
+        cfg.compliance_s2 = 6.1e-4;
+        cfg.compliance_tau_s = 1.0e-3;
+        cfg.jerk_psd_m2ps5 = 1.18;
+        cfg.gate_chi2 = None;
+        cfg
+    }
+
+    #[test]
+    fn alignment_at_rest_takes_the_correction_from_the_mean_of_the_samples() {
+        // At rest on an incline: 1.05 m/s² of gravity and bias under 0.19 m/s² of noise a
+        // sample, accelerometer at 1 kHz, encoder at 1.5 kHz reading 0.
+        let bias = 1.05;
+        let mut noise = 7_u64;
+        let mut f = StrutFusion::new(measurement_form_config()).unwrap();
+        let mut sum = 0.0;
+        let mut n = 0_u32;
+        let mut first = None;
+        for i in 0..3000u64 {
+            // 3 kHz ticks: a fix every 2nd, an accelerometer sample every 3rd, 1 µs after
+            // the tick (a sample at a fix's own time has no interval and is not measured).
+            let t = i * MS / 3;
+            if i % 2 == 0 {
+                f.fix_encoder(t, 0.0).unwrap();
+            }
+            if i % 3 == 0 {
+                let a = bias + 0.19 * unit_noise(&mut noise);
+                sum += a;
+                n += 1;
+                let e = f.step_accel(t + 1000, a).unwrap();
+                if n == 1 {
+                    first = Some((a, e.accel_bias_mps2));
+                }
+            }
+        }
+        let e = f.estimate();
+        let ((a1, first), mean) = (first.unwrap(), sum / f64::from(n));
+        assert!(
+            (first - a1).abs() < 1e-3 && (first - mean).abs() > 0.05,
+            "the first estimate has one sample alone: {first} ({a1})"
+        );
+        assert!(f.aligning, "still at rest");
+        assert!(
+            (e.accel_bias_mps2 - mean).abs() < 0.01,
+            "the correction is the samples' mean {mean}: {}",
+            e.accel_bias_mps2
+        );
+    }
+
+    #[test]
+    fn alignment_ends_when_the_strut_moves() {
+        let bias = 1.05;
+        // Moved by the encoder: at rest for 0.5 s, then a ramp of 10 mm/s.
+        let mut noise = 11_u64;
+        let mut f = StrutFusion::new(measurement_form_config()).unwrap();
+        let mut rest = (0.0, 0.0);
+        for i in 0..1500u64 {
+            let t = i * MS / 3;
+            let moving = i >= 1500 / 2;
+            if i % 2 == 0 {
+                let z = if moving {
+                    1e-2 * (t - 250 * MS) as f64 * 1e-9
+                } else {
+                    0.0
+                };
+                f.fix_encoder(t, z).unwrap();
+            }
+            if i % 3 == 0 {
+                let a = bias + 0.19 * unit_noise(&mut noise);
+                if !moving {
+                    rest = (rest.0 + a, rest.1 + 1.0);
+                }
+                f.step_accel(t + 1000, a).unwrap();
+            }
+            if i == 747 {
+                // The last sample at rest.
+                assert!(f.aligning, "at rest");
+                let mean = rest.0 / rest.1;
+                let got = f.estimate().accel_bias_mps2;
+                assert!((got - mean).abs() < 1e-9, "{got} against the mean {mean}");
+            }
+        }
+        assert!(!f.aligning, "the encoder moved");
+        // Moved by the accelerometer first (the encoder lags): a 2 m/s² start ends it at once,
+        // and that sample does not reach the mean.
+        let mut f = StrutFusion::new(measurement_form_config()).unwrap();
+        let mut sum = 0.0;
+        for i in 0..=200u64 {
+            let a = if i == 200 {
+                bias + 2.0
+            } else {
+                bias + 0.19 * unit_noise(&mut noise)
+            };
+            if i < 200 {
+                sum += a;
+            }
+            f.fix_encoder(i * MS, 0.0).unwrap();
+            f.step_accel(i * MS + 1000, a).unwrap();
+            if i == 199 {
+                assert!((f.estimate().accel_bias_mps2 - sum / 200.0).abs() < 1e-9);
+            }
+        }
+        assert!(!f.aligning, "the accelerometer saw the move");
+        // The control form (the paper's filter) has no alignment: its numbers are the paper's.
+        let mut f = StrutFusion::new(FusionConfig::<f64>::paper()).unwrap();
+        f.fix_encoder(0, 0.0).unwrap();
+        f.step_accel(MS, bias).unwrap();
+        assert!(!f.aligning);
     }
 
     #[test]
