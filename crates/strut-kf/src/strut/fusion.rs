@@ -736,7 +736,7 @@ pub struct StrutFusion<T: RealField + Copy> {
     pre_n: u32,
     pre_dt_ns: u64,
     /// Measurement form: the alignment at rest after the first fix (see
-    /// [`Self::align_at_rest`]) is on, and the first fix's position (m) and the time it ends
+    /// [`Self::start_alignment`]) is on, and the first fix's position (m) and the time it ends
     /// at the latest (ns).
     aligning: bool,
     align_z0_m: T,
@@ -959,10 +959,6 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.accel_prior_set.then_some(&self.accel_prior)
     }
 
-    /// The accelerometer sample as a measurement `a_M = a − c + n`, `n` of variance
-    /// `accel_white_psd_m2ps3/T` over the sample interval `T` (the measurement form). A sample the
-    /// gate rejects (a spike within the full scale) is skipped and flagged like an invalid one.
-    #[allow(non_snake_case)]
     /// The alignment at rest (measurement form): from the first fix until the strut moves,
     /// its acceleration is zero, so the correction `c` (the bias and gravity on an incline) is
     /// minus the mean of the accelerometer samples so far, as a navigation system's
@@ -1075,13 +1071,15 @@ impl<T: RealField + Copy> StrutFusion<T> {
         true
     }
 
-    /// The accelerometer sample at `t_ns` as a measurement of `a − c` (measurement form), its
-    /// variance `accel_white_psd_m2ps3/T` with `T` the interval since the filter's previous
-    /// stop `before` (a sample, or an encoder fix between two samples; a sample at a fix's own
-    /// time is not measured). Known and kept: the sample interval would be the sensor's
-    /// variance, but the tuned configurations are tuned with this one; with the sample
-    /// interval family 1's default NIS went 1.23 → 3.68 and the calibrated median 20.0 →
-    /// 22.9 µm (docs/fusion.md, tenth session).
+    /// The accelerometer sample at `t_ns` as a measurement `a_M = a − c + n` (measurement
+    /// form), `n` of variance `accel_white_psd_m2ps3/T` with `T` the interval since the
+    /// filter's previous stop `before` (a sample, or an encoder fix between two samples; a
+    /// sample at a fix's own time is not measured). Known and kept: the sample interval would
+    /// be the sensor's variance, but the tuned configurations are tuned with this one; with
+    /// the sample interval family 1's default NIS went 1.23 → 3.68 and the calibrated median
+    /// 20.0 → 22.9 µm (docs/fusion.md, tenth session). A sample the gate rejects (a spike
+    /// within the full scale) is skipped and flagged like an invalid one.
+    #[allow(non_snake_case)]
     fn measure_accel(&mut self, before: Option<u64>, t_ns: u64, accel_mps2: T) {
         let ProcessNoise::Physical {
             accel_white_psd_m2ps3,
