@@ -94,11 +94,10 @@ def test_fuse_cli_and_python_agree_bit_for_bit(run_file, tmp_path):
 
 def test_fuse_with_a_tuned_file_agrees_and_tune_writes_the_same_file(run_file, tmp_path):
     cli_cfg, py_cfg = tmp_path / "cli.json", tmp_path / "py.json"
-    # `--force`/`force=True`: the default search may end on its budget before its 0.1 %
-    # tolerance (gao2007 seed 11 since the alignment at rest: 1.3 µm of error, converged at
-    # 600 passes), and then both refuse without it; the parity is what this test checks.
-    strut("tune", str(run_file), "-o", str(cli_cfg), "--force")
-    strut_kf.save_config(strut_kf.tune(run_file, force=True), py_cfg)
+    # Without `--force`: both tunings converge (gao2007 seed 11's search ended on its budget
+    # before its restart from the best point was added; it converges in 400 passes now).
+    strut("tune", str(run_file), "-o", str(cli_cfg))
+    strut_kf.save_config(strut_kf.tune(run_file), py_cfg)
     assert py_cfg.read_text() == cli_cfg.read_text()
     assert strut_kf.load_config(cli_cfg)["calibration"]["method"] == "reference"
     out = tmp_path / "cli.mcap"

@@ -1119,7 +1119,8 @@ def tune(
     Arguments:
         run: the calibration :class:`Run`, or an MCAP file's path (``strut`` picks the strut).
         encoder_latency_s: known latency, s (then it is not estimated).
-        max_evaluations: most filter passes of the search.
+        max_evaluations: filter passes of the search (a reference search still unsettled
+            restarts from its best point for as many passes again).
         force: return the configuration even when the search did not converge.
         progress: ``True`` for a bar over the tuning's filter passes (tqdm when installed,
             else a line on stderr every second), or a callable ``progress(done, total)``

@@ -27,7 +27,8 @@ pub struct TuneArgs {
     /// `encoder.latency_s` metadata, else estimated.
     #[arg(long, value_name = "L")]
     pub latency_s: Option<f64>,
-    /// Most filter passes of the search (each is one pass over the run).
+    /// Filter passes of the search (each is one pass over the run); a reference search still
+    /// unsettled at this budget restarts from its best point for as many passes again.
     #[arg(long, default_value_t = 300, value_name = "N")]
     pub max_evaluations: usize,
     /// Write the configuration even when the search did not converge.

@@ -526,10 +526,10 @@ fn tune_writes_a_configuration_that_fuse_applies_and_best_is_refused() {
     assert_eq!(code(&o), 0, "{:?}", text(&o));
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["method"], "reference");
-    // At least the target (95.5 %); above it only where the filter's own σ covers more and
+    // At least the target (97.5 %); above it only where the filter's own σ covers more and
     // the model-error term is 0 (99.3 % on this run since the alignment at rest).
     let cov = report["coverage_2sigma"].as_f64().unwrap();
-    assert!((0.95..=0.995).contains(&cov), "{cov}");
+    assert!((0.97..=0.995).contains(&cov), "{cov}");
     let text_cfg = std::fs::read_to_string(&cfg).unwrap();
     assert!(text_cfg.contains("\"version\": 4") && text_cfg.contains("\"model_error_m\""));
     let out = d.join("fused.mcap");

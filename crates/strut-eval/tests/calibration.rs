@@ -59,12 +59,12 @@ fn a_calibration_carries_over_to_a_held_out_run_with_an_honest_sigma() {
     assert_eq!(cal.method, Method::Reference);
     assert!(cal.config.model_error_m >= 0.0);
     let c = cal.coverage_2sigma.unwrap();
-    // The model-error term lifts the coverage to the target (95.5 %) where the filter's own
-    // P falls short; where P alone covers more it is 0 and the coverage stays above the
-    // target: this preset with its play modelled gave 98.7 %, and 99.1 % since the alignment
-    // at rest (its start at rest no longer carries the first sample's error). The issue's
-    // ≤ 99 % is for the held-out runs (below).
-    assert!((0.95..=0.995).contains(&c), "calibration coverage {c}");
+    // The model-error term lifts the coverage to the target (97.5 %, which is ≈ 95 % on
+    // held-out runs) where the filter's own P falls short; where P alone covers more it is 0
+    // and the coverage stays above the target: this preset with its play modelled gave
+    // 98.7 %, and 99.1 % since the alignment at rest (its start at rest no longer carries the
+    // first sample's error). The issue's ≤ 99 % is for the held-out runs (below).
+    assert!((0.97..=0.995).contains(&c), "calibration coverage {c}");
     // The preset's play is 20 µm: the reference measures it.
     let b = cal.config.backlash_m;
     assert!((10e-6..=30e-6).contains(&b), "play {b:e} m");

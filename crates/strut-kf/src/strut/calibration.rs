@@ -123,7 +123,8 @@ pub struct CalibrateOptions {
     pub encoder_latency_s: Option<f64>,
     /// Most filter passes of the search.
     pub max_evaluations: usize,
-    /// Share of the calibration run's errors (less their mean) the 2σ band must cover.
+    /// Share of the calibration run's errors (less their mean) the 2σ band must cover
+    /// (0.975: see [`CalibrateOptions::default`]).
     pub target_coverage: f64,
     /// Budget of the search in accelerometer samples stepped, over all passes (5·10⁷, under a
     /// minute of one core): a long run is tuned on its start.
@@ -136,7 +137,12 @@ impl Default for CalibrateOptions {
             max_gap_s: 0.02,
             encoder_latency_s: None,
             max_evaluations: 300,
-            target_coverage: 0.955,
+            // 97.5 % on the calibration run is ≈ 95 % on runs it never saw: one run samples
+            // the thermal growth and the unmodelled structure once, and the 2σ band fitted
+            // to 95.5 % of it held 90.5 % of two other runs' errors on family 1 (pooled;
+            // 97.5 %: 93.7 %, per machine a median of 96.1 %; docs/fusion.md, "The model
+            // error's target").
+            target_coverage: 0.975,
             budget_samples: 5e7,
         }
     }
@@ -306,6 +312,13 @@ fn calibrate_metered(run: &Run, opts: &CalibrateOptions, m: &Meter<'_>) -> Resul
         Some((run, Objective::Fused(&whole))),
         m,
     )?;
+    let search = until_converged(
+        &w,
+        search,
+        Objective::Fused(&objective_w(&w, max_gap_ns)),
+        opts.max_evaluations,
+        m,
+    );
     let search = with_play(
         run,
         &w,
@@ -1414,6 +1427,41 @@ fn backlash_from_reference(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> f64 
         b.clamp(0.0, MAX_BACKLASH_M)
     } else {
         0.0
+    }
+}
+
+/// `s`, or where its Nelder–Mead ended on its budget, `s` refined on: restarted from its
+/// best point with a fresh simplex, for at most `budget` passes more. Its verdict is the
+/// restart's.
+///
+/// The search's budget (`max_evaluations`) also sets the window and the starts' pilots, so
+/// raising it would change every calibration; this spends more only where the search has not
+/// settled. Without it, 4 of family 2's 30 calibration runs (machines 7, 12, 15, 19) and the
+/// `gao2007` preset's seed 11 ended their reference search on the budget, and `strut tune`
+/// would have written nothing without `--force`; with it all converge, in 402–575 passes.
+fn until_converged(
+    w: &Run,
+    s: Searched,
+    objective: Objective<'_>,
+    budget: usize,
+    m: &Meter<'_>,
+) -> Searched {
+    if s.converged {
+        return s;
+    }
+    let r = refine(
+        w,
+        (s.value, s.point),
+        s.latency_tuned,
+        budget,
+        objective,
+        REFERENCE_TOL,
+        ALL_FREE,
+        m,
+    );
+    Searched {
+        evaluations: s.evaluations + r.evaluations,
+        ..r
     }
 }
 
