@@ -13,7 +13,9 @@
 //! chose `CalibrateOptions::target_coverage`); `SMOOTH=1` prints the forward and smoothed
 //! STDs and how far the smoothed positions lie from the forward ones in the forward σ;
 //! `CONVERGED=1` prints the calibration's outcome only: converged or not, its passes).
-use strut_kf::strut::calibration::{CalibrateOptions, calibrate};
+use strut_kf::strut::calibration::{
+    CalibrateOptions, calibrate, coverage, model_error_for_coverage,
+};
 use strut_kf::strut::fusion::ProcessNoise;
 use strut_kf::strut::offline::fuse_run;
 
@@ -197,20 +199,17 @@ fn sweep(i: u64, m: &strut_sim::family::Machine, cal: &strut_kf::strut::calibrat
         .map(|k| centred(&m.evaluation_run(k).unwrap(), cal))
         .collect();
     for t in TARGETS {
-        let mut need: Vec<f64> = c.iter().map(|(e, v)| (e * e / 4.0 - v).max(0.0)).collect();
-        need.sort_by(f64::total_cmp);
-        let k = ((t * need.len() as f64).ceil() as usize).clamp(1, need.len()) - 1;
-        let m2 = need[k];
+        let me = model_error_for_coverage(&c, t);
         let counts: Vec<String> = evs
             .iter()
             .map(|ev| {
-                let n = ev.iter().filter(|(e, v)| e * e <= 4.0 * (v + m2)).count();
+                let n = (coverage(ev, me) * ev.len() as f64).round();
                 format!("{n} {}", ev.len())
             })
             .collect();
         println!(
             "SWEEP m{i} target {t} model_error_um {:.2} {}",
-            m2.sqrt() * 1e6,
+            me * 1e6,
             counts.join(" ")
         );
     }

@@ -1595,9 +1595,10 @@ pub fn coverage(errs: &[(f64, f64)], model_error_m: f64) -> f64 {
     inside as f64 / errs.len() as f64
 }
 
-/// The smallest model error (m) whose 2σ band covers `target` of the errors: each error
-/// needs `m² ≥ e²/4 − v`, so it is the `target` quantile of that need.
-fn model_error_for_coverage(errs: &[(f64, f64)], target: f64) -> f64 {
+/// The smallest model error (m) whose 2σ band covers `target` of the `(error, filter
+/// variance)` pairs (m, m²): each error needs `m² ≥ e²/4 − v`, so it is the `target` quantile
+/// of that need. [`calibrate`] fits [`FusionConfig::model_error_m`] with it; 0 for no pairs.
+pub fn model_error_for_coverage(errs: &[(f64, f64)], target: f64) -> f64 {
     if errs.is_empty() {
         return 0.0;
     }
