@@ -121,7 +121,8 @@ pub struct CalibrateOptions {
     /// The encoder latency, s, when it is known (then it is not tuned); `None`: the run's
     /// `encoder.latency_s` metadata if present, else estimated.
     pub encoder_latency_s: Option<f64>,
-    /// Most filter passes of the search.
+    /// Filter passes of the search; a reference search still unsettled at this budget
+    /// restarts from its best point for as many passes again (`until_converged`).
     pub max_evaluations: usize,
     /// Share of the calibration run's errors (less their mean) the 2σ band must cover
     /// (0.975: see [`CalibrateOptions::default`]).
@@ -254,7 +255,9 @@ pub fn calibrate_with_progress(
             SCAN_LATENCY_S.len()
         };
     // The scan, the search's budget, the starts' selection, the start's check, the play's
-    // estimate and refinement, `finish`'s passes, and the model error's.
+    // estimate and refinement, `finish`'s passes, and the model error's. A restart of an
+    // unsettled search (`until_converged`, rare) runs past this plan; the meter holds at
+    // planned − 1 until the end.
     let m = Meter::new(
         progress,
         scan.max(opts.max_evaluations) + REFERENCE_STARTS + 4 + PLAY_EVALUATIONS + 3,
@@ -298,6 +301,8 @@ fn calibrate_metered(run: &Run, opts: &CalibrateOptions, m: &Meter<'_>) -> Resul
     // Tune on the start of the run that the budget allows; the model error is then fitted on
     // the whole run.
     let w = budget_window(run, opts.budget_samples, opts.max_evaluations)?;
+    // The window's objective, built once: each copy would clone the window.
+    let on_window = objective_w(&w, max_gap_ns);
     // The starts' winner is chosen on the whole run: the window's error alone picked, on
     // family 1's machine 5, an over-damped 55 Hz drive (42 µm over the run) over the 44 Hz one.
     let whole = objective_w(run, max_gap_ns);
@@ -305,7 +310,7 @@ fn calibrate_metered(run: &Run, opts: &CalibrateOptions, m: &Meter<'_>) -> Resul
         &w,
         latency,
         opts.max_evaluations,
-        Objective::Fused(&objective_w(&w, max_gap_ns)),
+        Objective::Fused(&on_window),
         REFERENCE_BOUNDS,
         REFERENCE_TOL,
         ALL_FREE,
@@ -315,19 +320,11 @@ fn calibrate_metered(run: &Run, opts: &CalibrateOptions, m: &Meter<'_>) -> Resul
     let search = until_converged(
         &w,
         search,
-        Objective::Fused(&objective_w(&w, max_gap_ns)),
+        Objective::Fused(&on_window),
         opts.max_evaluations,
         m,
     );
-    let search = with_play(
-        run,
-        &w,
-        &search,
-        &objective_w(&w, max_gap_ns),
-        &whole,
-        max_gap_ns,
-        m,
-    )?;
+    let search = with_play(run, &w, &search, &on_window, &whole, max_gap_ns, m)?;
     let span_s = span_s(&w);
     let mut cal = finish(run, search, Method::Reference, span_s, m)?;
     // Model error: the smallest term whose 2σ band covers the target share of the errors.
