@@ -87,21 +87,24 @@ def test_streaming_equals_batch(rng, n, m):
     assert kf.dim_z == m
 
 
-def test_innovation_fields(rng):
-    model = random_model(rng, 3, 2)
+# m = 1, 2 keep y and S inline in the Innovation, m = 3, 6 on the heap (kalman.rs `Entries`).
+@pytest.mark.parametrize("n,m", [(3, 1), (3, 2), (4, 3), (9, 6)])
+def test_innovation_fields(rng, n, m):
+    model = random_model(rng, n, m)
     x0, p0, f, q, h, r = model
-    kf = strut_kf.KalmanFilter(x0, p0, dim_z=2)
+    kf = strut_kf.KalmanFilter(x0, p0, dim_z=m)
     kf.predict(f, q)
     x_prior, p_prior = kf.x, kf.P
-    z = np.array([0.3, -0.2])
+    z = rng.normal(size=m)
     inn = kf.update(z, h, r)
     y = z - h @ x_prior
     s = h @ p_prior @ h.T + r
+    assert inn.y.shape == (m,) and inn.S.shape == (m, m)
     assert rel_err(inn.y, y) <= 1e-13
     assert rel_err(inn.S, s) <= 1e-13
     nis = float(y @ np.linalg.solve(s, y))
     assert inn.nis == pytest.approx(nis, rel=1e-12)
-    ll = -0.5 * (nis + np.log(np.linalg.det(s)) + 2 * np.log(2 * np.pi))
+    ll = -0.5 * (nis + np.log(np.linalg.det(s)) + m * np.log(2 * np.pi))
     assert inn.log_likelihood == pytest.approx(ll, rel=1e-12)
     k = p_prior @ h.T @ np.linalg.inv(s)
     assert rel_err(kf.K, k) <= 1e-12
@@ -112,6 +115,10 @@ def test_all_nan_update_is_skipped(rng):
     kf = strut_kf.KalmanFilter(x0, p0)
     inn = kf.update([np.nan, np.nan], h, r)
     assert np.array_equal(kf.x, x0) and inn.nis == 0.0 and inn.log_likelihood == 0.0
+    assert np.array_equal(inn.y, np.zeros(2)) and np.array_equal(inn.S, np.eye(2))
+    x3, p3, _, _, h3, r3 = random_model(rng, 4, 3)
+    inn = strut_kf.KalmanFilter(x3, p3).update([np.nan] * 3, h3, r3)
+    assert np.array_equal(inn.y, np.zeros(3)) and np.array_equal(inn.S, np.eye(3))
     with pytest.raises(strut_kf.NonFiniteError):
         kf.update([np.inf, 0.0], h, r)
 

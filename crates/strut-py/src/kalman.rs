@@ -25,14 +25,41 @@ use crate::pool;
 /// Largest control-input dimension of `predict(..., B, u)`.
 const MAX_U: usize = 9;
 
-/// An innovation copied out of the core (sizes up to `MAX_M`).
-#[derive(Debug, Clone, Copy)]
+/// An innovation copied out of the core (sizes up to `MAX_M`): `y`, then `S` row by row.
+#[derive(Debug, Clone)]
 struct Innov {
     m: usize,
-    y: [f64; MAX_M],
-    s: [f64; MAX_M * MAX_M],
+    entries: Entries,
     nis: f64,
     log_likelihood: f64,
+}
+
+/// Entries of `y` and `S` kept inline up to `m = 2`.
+const INLINE_ENTRIES: usize = 6;
+
+/// The `m + m²` entries of an [`Innov`]: inline up to `m = 2` (every strut model's encoder fix
+/// is `m = 1`), on the heap above. Why (issue 20): arrays sized for `MAX_M` made the returned
+/// `Innovation` 360 bytes, zeroed and copied twice a call (`memset` + `memmove` ≈ 10 % of a
+/// `step(z)` profile).
+#[derive(Debug, Clone)]
+enum Entries {
+    Inline([f64; INLINE_ENTRIES]),
+    Heap(Box<[f64]>),
+}
+
+impl Innov {
+    fn entries(&self) -> &[f64] {
+        match &self.entries {
+            Entries::Inline(a) => &a[..self.m + self.m * self.m],
+            Entries::Heap(b) => b,
+        }
+    }
+    fn y(&self) -> &[f64] {
+        &self.entries()[..self.m]
+    }
+    fn s(&self) -> &[f64] {
+        &self.entries()[self.m..]
+    }
 }
 
 /// The size-erased view of a core filter.
@@ -86,28 +113,36 @@ struct Sized<const N: usize, const M: usize> {
 
 /// The core's innovation (`None`: a skipped, all-missing update) as the binding keeps it.
 fn innov_of<const M: usize>(inn: Option<strut_kf::filter::kalman::Innovation<f64, M>>) -> Innov {
-    let mut out = Innov {
-        m: M,
-        y: [0.0; MAX_M],
-        s: [0.0; MAX_M * MAX_M],
-        nis: 0.0,
-        log_likelihood: 0.0,
-    };
-    match inn {
+    let fill = |e: &mut [f64]| match &inn {
         Some(i) => {
-            out.y[..M].copy_from_slice(i.y.as_slice());
-            rows_of(&i.s, &mut out.s[..M * M]);
-            out.nis = i.nis;
-            out.log_likelihood = i.log_likelihood;
+            e[..M].copy_from_slice(i.y.as_slice());
+            rows_of(&i.s, &mut e[M..]);
         }
         None => {
-            // Skipped (every entry missing): the core's convention of update_masked.
+            // Skipped (every entry missing): `y` zero, `S` the unit matrix (the core's
+            // convention of update_masked).
             for j in 0..M {
-                out.s[j * M + j] = 1.0;
+                e[M + j * M + j] = 1.0;
             }
         }
+    };
+    let len = M + M * M;
+    let entries = if len <= INLINE_ENTRIES {
+        let mut a = [0.0; INLINE_ENTRIES];
+        fill(&mut a[..len]);
+        Entries::Inline(a)
+    } else {
+        let mut b = vec![0.0; len].into_boxed_slice();
+        fill(&mut b);
+        Entries::Heap(b)
+    };
+    let (nis, log_likelihood) = inn.map_or((0.0, 0.0), |i| (i.nis, i.log_likelihood));
+    Innov {
+        m: M,
+        entries,
+        nis,
+        log_likelihood,
     }
-    out
 }
 
 impl<const N: usize, const M: usize> Filter for Sized<N, M> {
@@ -236,14 +271,14 @@ impl Innovation {
     /// Innovation `z − H x⁻`, shape `(M,)`; zero where `z` was missing.
     #[getter]
     fn y(&self, py: Python<'_>) -> Py<PyArray1<f64>> {
-        vec1(py, &self.inner.y[..self.inner.m])
+        vec1(py, self.inner.y())
     }
     /// Innovation covariance `H P⁻ Hᵀ + R`, shape `(M, M)`; unit diagonal where missing.
     #[getter(S)]
     #[allow(non_snake_case)]
     fn S(&self, py: Python<'_>) -> PyResult<Py<PyArray2<f64>>> {
         let m = self.inner.m;
-        mat2(py, self.inner.s[..m * m].to_vec(), m, m)
+        mat2(py, self.inner.s().to_vec(), m, m)
     }
     /// Normalised innovation squared `yᵀ S⁻¹ y` (χ², one dof per present dimension).
     #[getter]
