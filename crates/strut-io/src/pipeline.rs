@@ -119,7 +119,7 @@ fn block_len(block: Option<usize>, rate_hz: Option<f64>) -> usize {
 
 /// The zstd level of a fused output (`strut fuse`, streaming or smoothed): zstd's fast level 3
 /// (`zstd --fast=3`), the same zstd frames as level 1, written with about half its CPU and
-/// about 1.75 times larger (BENCHMARKS.md, issue 18: the writer's compression was the largest
+/// about 1.75 times larger (docs/bench-log.md, issue 18: the writer's compression was the largest
 /// cost of a fuse beside the reading).
 pub const FUSED_ZSTD_LEVEL: i32 = -3;
 

@@ -15,7 +15,7 @@
 //!
 //! Every method checks its inputs first and changes nothing when it returns an error.
 
-// The per-step helpers are `inline(always)`: measured (callgrind, BENCHMARKS.md), LLVM kept
+// The per-step helpers are `inline(always)`: measured (callgrind, docs/bench-log.md), LLVM kept
 // `mat_mul`, `joseph_scalar` & co. out of line and returned their matrices through `memcpy`.
 // The checks use `&`, not `&&`, on purpose: no branch per entry, so they vectorise.
 #![allow(clippy::inline_always, clippy::needless_bitwise_bool)]
@@ -162,7 +162,7 @@ pub(crate) fn fenced<T>(v: T) -> T {
 /// [`KalmanFilter::step_unit`]. The previous step stored it entry by entry; a wide load that
 /// spans two of those stores cannot be served from the store buffer and waits until they
 /// *retire*, which puts the previous step's checks on the step-to-step chain (measured: 28 →
-/// 18 ns a fast step on a loaded machine, BENCHMARKS.md). A compiler fence between the reads
+/// 18 ns a fast step on a loaded machine, docs/bench-log.md). A compiler fence between the reads
 /// keeps LLVM from merging them into wide loads; it emits no instruction (an earlier version
 /// passed each value through `black_box`, a store and a reload on the stack: ≈ 0.7 ns more a
 /// step on the paper model) and changes no value.

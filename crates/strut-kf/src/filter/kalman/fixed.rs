@@ -14,7 +14,7 @@
 //!   [`FixedModel::new`] (`predict_kron`): one multiplication and a balanced sum deep instead of
 //!   two multiply–add levels, and `s = P⁻_mm + r` with `r` inside that sum. The prediction is on
 //!   the step-to-step chain `P → P⁻ → s → 1/s → P⁺`; this took the paper-model step from 19.9
-//!   to 17.3 ns (BENCHMARKS.md). For `N > 4` and an `F` that is block diagonal with 2 × 2 or
+//!   to 17.3 ns (docs/bench-log.md). For `N > 4` and an `F` that is block diagonal with 2 × 2 or
 //!   3 × 3 blocks (several constant-velocity or constant-acceleration axes, `ca6`, `ca9`) the
 //!   prediction runs block pair by block pair (`predict_blocks_into`: the zeros outside the
 //!   blocks skipped, the same sums in the same order, so the same numbers), written into one
@@ -28,7 +28,7 @@
 //!   `P_mm` stays positive however small `r` is against `P⁻_mm`), the other entries as
 //!   `P⁻_ij − k_i P⁻_jm`. The products that do not need `1/s` are formed while the division
 //!   runs, so every entry is one multiplication (and a subtraction) after it: the step-to-step
-//!   dependency chain through `P` stays short (BENCHMARKS.md).
+//!   dependency chain through `P` stays short (docs/bench-log.md).
 //! - **Checks**: one combined test of the committed result instead of a branch per check — `z`
 //!   and `r` finite, `r > 0`, `s > 0`, the gate, the posterior finite (an overflowed prediction
 //!   shows up there: every entry of `x⁻`, `P⁻` flows into it) and the posterior's cheap
@@ -352,7 +352,7 @@ const fn tri_index<const N: usize>(k: usize, l: usize) -> usize {
 /// multiplication and a balanced sum deep (three additions for `N = 3`) instead of the
 /// two multiply–add levels of [`predict_kernel`], for about as many flops (34 against 30 for
 /// `N = 3`): the prediction sits on the step-to-step chain `P → P⁻ → s → 1/s → P⁺`, and
-/// this shortens it by about a fifth (BENCHMARKS.md). Equal to [`predict_kernel`] to rounding.
+/// this shortens it by about a fifth (docs/bench-log.md). Equal to [`predict_kernel`] to rounding.
 #[inline(always)]
 #[allow(clippy::needless_range_loop)]
 fn predict_kron<T: RealField + Copy, const N: usize>(
