@@ -9,13 +9,14 @@ root=$(pwd)
 # Each step prints the seconds since the start, so a slow CI run shows where its time went.
 step() { printf '\n==> [%4ds] %s\n' "$SECONDS" "$*"; }
 
-# The whole run needs about 6 GiB of disk beside the toolchains (target/ 5 GiB with incremental
-# caches off, as .ci/run sets, the venv 0.7 GiB); say so up front rather than in a linker error.
+# A clean clone's run peaked at 5.3 GiB of disk beside the toolchains (target/ 3.1 GiB with
+# incremental caches off, as .ci/run sets; fuzz/target 1.4 GiB; the venv 0.7 GiB). A developer's
+# re-runs keep incremental caches, about 1.5 GiB more. Say so up front rather than in a linker error.
 step "disk: free space where the build goes"
 df -h . | sed 's/^/    /'
 free_kib=$(df -Pk . | awk 'NR == 2 { print $4 }')
 if [ "${free_kib:-0}" -lt $((8 * 1024 * 1024)) ]; then
-  echo "warning: under 8 GiB free here; the build and tests need about 6 GiB" >&2
+  echo "warning: under 8 GiB free here; the build and tests need 5.5-7 GiB" >&2
 fi
 
 step "toolchain: bare-metal target for the no_std proof"
