@@ -71,9 +71,13 @@ const NOISE_FREE: [bool; N_LOG] = [false, false, true, false, false, true];
 /// How much larger a held-out mean squared error the second stage may leave.
 const HOLDOUT_SLACK: f64 = 1.1;
 /// How much larger a held-out mean squared error a simpler model (rigid, or without a tuned
-/// latency) may have and still be chosen over the tuned point (2.25: 1.5× in RMS; see
-/// [`auto`]).
+/// latency) may have and still be chosen over the tuned point where the motion cannot
+/// identify a drive or a latency (2.25: 1.5× in RMS; see [`simplest_within`]).
 const RIGID_PREFERENCE: f64 = 2.25;
+/// [`motion_collinearity`] from which the motion is taken to be one sinusoid, whose
+/// acceleration and velocity are fixed combinations of its position (bench-gen's run: 0.9999;
+/// every other run measured: at most 0.29).
+const COLLINEAR_MOTION: f64 = 0.9;
 /// Most passes of that stage.
 const NOISE_EVALUATIONS: usize = 40;
 /// When a held-out search has converged: its mean squared errors agree to 0.1 % (or
@@ -547,7 +551,8 @@ pub fn auto_or_paper_with_progress(
 }
 
 /// The Occam step of [`auto`]: the simplest of the tuned `point`'s simpler variants whose
-/// held-out error is within [`RIGID_PREFERENCE`] of its own, and the filter passes it took.
+/// held-out error is no larger than its own (within [`RIGID_PREFERENCE`] where the motion is
+/// collinear, [`motion_collinearity`] ≥ [`COLLINEAR_MOTION`]), and the filter passes it took.
 fn simplest_within(
     w: &Run,
     point: Point,
@@ -555,16 +560,23 @@ fn simplest_within(
     latency_tuned: bool,
     m: &Meter<'_>,
 ) -> (Point, usize) {
-    // Occam: a drive and a latency are believed only where they predict the held-out fixes
-    // clearly better than the simpler model without them. A quasi-static deflection `k·a` is
-    // not identifiable from the encoder and the accelerometer alone (at low frequency the end
-    // moves with the motor, so the accelerometer cannot tell them apart), nor is a latency on a
-    // slow, smooth motion; a spurious `k` or latency absorbs the filter's own lag there, and the
-    // estimate then carries `k·a` or `v·latency` as an error (a rigid, latency-free bench-gen
-    // sinusoid: 57.6 µm against the paper's 1.5 µm). A real drive's dynamics, and a real
-    // latency during moves, lower the held-out error by much more than [`RIGID_PREFERENCE`]
-    // on the twin's machines. The candidates, simplest first: rigid without latency, rigid,
-    // without latency, the tuned point; a given or recorded latency is never dropped.
+    // Occam: a drive and a latency are believed only where the data can tell them from a
+    // simpler model. On one slow sinusoid they cannot: the deflection `k·a = −kω²p` and a
+    // latency's `−L·v` are then fixed combinations of position and velocity, which an
+    // accelerometer scale factor and the lag of the filter's acceleration state mimic, and a
+    // spurious `k` and latency lowered the held-out error by absorbing that lag (a rigid,
+    // latency-free bench-gen sinusoid: 1.70× lower held-out MSE, 57.6–140 µm of true error
+    // against the paper's 1.5 µm). There the margin is RIGID_PREFERENCE. Under any other
+    // motion (moves with dwells, reversals, sweeps: collinearity 0.001–0.29 on the twin's
+    // presets, family 1 and an outside simulator's runs) a real drive and latency often lower
+    // the held-out error by only 1.2–1.7× at realistic encoder resolutions, as the fake one
+    // did, so no margin separates them: a simpler model must then predict the held-out fixes
+    // at least as well. With the margin everywhere, auto dropped a real drive or latency on 17
+    // of the 20 runs of `tools/outside_sim.py` (median error 40.5 µm, against 23.7 µm
+    // without; 8 runs under 90 % 2σ coverage, against 2) and gao2007's 8 Hz drive (72.7
+    // against 22.3 µm); on family 1 it made no difference (docs/fusion.md).
+    // The candidates, simplest first: rigid without latency, rigid, without latency, the
+    // tuned point; a given or recorded latency is never dropped.
     let h_final = eval(w, &point, Objective::HoldOut(held), m);
     let simpler = |rigid: bool, no_latency: bool| {
         let mut p = point;
@@ -584,16 +596,107 @@ fn simplest_within(
         }
         candidates.push(simpler(rigid, no_latency));
     }
+    // A simpler model must predict the held-out fixes as well as the tuned point, or, where
+    // the motion cannot identify a drive or a latency at all, within RIGID_PREFERENCE.
+    let collinearity = motion_collinearity(w);
+    let margin = if collinearity < COLLINEAR_MOTION {
+        1.0
+    } else {
+        // Also for NaN: too little motion to tell.
+        RIGID_PREFERENCE
+    };
     let mut chosen = point;
     let mut tried = 1;
     for c in candidates {
         tried += 1;
-        if eval(w, &c, Objective::HoldOut(held), m) <= RIGID_PREFERENCE * h_final {
+        if eval(w, &c, Objective::HoldOut(held), m) <= margin * h_final {
             chosen = c;
             break;
         }
     }
     (chosen, tried)
+}
+
+/// Spacing of the grid on which [`motion_collinearity`] differentiates the encoder, s.
+const COLLINEARITY_GRID_S: f64 = 0.05;
+
+/// How much of the motion's acceleration is a fixed combination of its position and
+/// velocity: the R² of the least-squares fit `a ≈ c₀ + c₁·p + c₂·v` over the encoder
+/// positions of `run` (valid fixes, linearly interpolated on a grid of
+/// [`COLLINEARITY_GRID_S`], `v` and `a` their central differences). One sinusoid gives 1
+/// (`a = −ω²p`); moves with dwells, sweeps and reversals give less. Where it is near 1 the
+/// drive's deflection `k·a` and a latency's `−L·v` are combinations of `p` and `v` that an
+/// accelerometer scale factor or the lag of the filter's acceleration state mimic just as
+/// well, so the encoder's held-out fixes cannot tell them apart (see [`simplest_within`]).
+/// NaN with fewer than 8 grid points or no motion.
+fn motion_collinearity(run: &Run) -> f64 {
+    let e = &run.encoder;
+    let fixes: Vec<(f64, f64)> = e
+        .t_ns
+        .iter()
+        .zip(&e.position_m)
+        .zip(&e.valid)
+        .filter(|((_, p), v)| **v && p.is_finite())
+        .map(|((t, p), _)| (*t as f64 * 1e-9, *p))
+        .collect();
+    let (Some(first), Some(last)) = (fixes.first(), fixes.last()) else {
+        return f64::NAN;
+    };
+    let h = COLLINEARITY_GRID_S;
+    let n = ((last.0 - first.0) / h) as usize;
+    if n < 8 {
+        return f64::NAN;
+    }
+    let mut grid = Vec::with_capacity(n + 1);
+    let mut j = 0;
+    for i in 0..=n {
+        let t = first.0 + i as f64 * h;
+        while j + 2 < fixes.len() && fixes[j + 1].0 < t {
+            j += 1;
+        }
+        let (a, b) = (fixes[j], fixes[(j + 1).min(fixes.len() - 1)]);
+        let f = if b.0 > a.0 {
+            ((t - a.0) / (b.0 - a.0)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        grid.push(a.1 + f * (b.1 - a.1));
+    }
+    // Normal equations of a ≈ c₀ + c₁ p + c₂ v, centred (so c₀ drops out).
+    let rows: Vec<[f64; 3]> = grid
+        .windows(3)
+        .map(|w| {
+            [
+                w[1],
+                (w[2] - w[0]) / (2.0 * h),
+                (w[2] - 2.0 * w[1] + w[0]) / (h * h),
+            ]
+        })
+        .collect();
+    let k = rows.len() as f64;
+    let mean = |c: usize| rows.iter().map(|r| r[c]).sum::<f64>() / k;
+    let mu = [mean(0), mean(1), mean(2)];
+    let cov = |a: usize, b: usize| {
+        rows.iter()
+            .map(|r| (r[a] - mu[a]) * (r[b] - mu[b]))
+            .sum::<f64>()
+    };
+    let (spp, spv, svv, spa, sva, saa) = (
+        cov(0, 0),
+        cov(0, 1),
+        cov(1, 1),
+        cov(0, 2),
+        cov(1, 2),
+        cov(2, 2),
+    );
+    let det = spp * svv - spv * spv;
+    let positive = |v: f64| v > 0.0; // false for NaN
+    if !positive(saa) || !positive(det) {
+        return f64::NAN;
+    }
+    let c1 = (spa * svv - sva * spv) / det;
+    let c2 = (sva * spp - spa * spv) / det;
+    ((c1 * spa + c2 * sva) / saa).clamp(0.0, 1.0)
 }
 
 /// The start of `run` that `budget_samples` allow for `max_evaluations` passes (plus the
@@ -1823,5 +1926,55 @@ mod tests {
         assert_ne!(d.config, FusionConfig::paper());
         assert_eq!(d.encoder_latency_s, cal.encoder_latency_s);
         assert_eq!(d.tuning, Some(cal));
+    }
+
+    /// A run whose encoder reads `pos(t)` at 1 kHz for `seconds` (some fixes invalid).
+    fn encoder_run(seconds: f64, pos: impl Fn(f64) -> f64) -> Run {
+        let n = (seconds * 1000.0) as u64;
+        let te: Vec<u64> = (0..n).map(|i| i * 1_000_000).collect();
+        Run {
+            encoder: PositionStream {
+                position_m: te.iter().map(|&t| pos(t as f64 * 1e-9)).collect(),
+                valid: (0..n).map(|i| i % 97 != 5).collect(),
+                t_ns: te,
+                count: None,
+            },
+            ..Run::default()
+        }
+    }
+
+    #[test]
+    fn motion_collinearity_tells_one_sinusoid_from_moves_and_sweeps() {
+        use core::f64::consts::PI;
+        // One sinusoid, any phase and offset: a = −ω²(p − p₀) exactly.
+        for (f_hz, phase) in [(0.2, 0.0), (1.5, 1.0), (3.0, 2.5)] {
+            let run = encoder_run(20.0, |t| 0.1 + 0.02 * (2.0 * PI * f_hz * t + phase).sin());
+            let c = motion_collinearity(&run);
+            assert!(c > 0.99, "{f_hz} Hz: {c}");
+        }
+        // Smooth point-to-point moves with dwells (1 s cycle: 0.4 s out, 0.1 s dwell, 0.4 s
+        // back, 0.1 s dwell).
+        let moves = |t: f64| {
+            let ph = t % 1.0;
+            let s = |x: f64| x - (2.0 * PI * x).sin() / (2.0 * PI);
+            0.02 * match ph {
+                x if x < 0.4 => s(x / 0.4),
+                x if x < 0.5 => 1.0,
+                x if x < 0.9 => 1.0 - s((x - 0.5) / 0.4),
+                _ => 0.0,
+            }
+        };
+        // Strictly periodic and symmetric, this is the motion nearest a sinusoid of those
+        // tried (0.58); the twin's and the outside simulator's runs gave at most 0.29.
+        let c = motion_collinearity(&encoder_run(20.0, moves));
+        assert!(c < 0.7, "moves: {c}");
+        // A sweep from 0.5 to 3 Hz.
+        let sweep = |t: f64| 0.02 * (2.0 * PI * (0.5 * t + 2.5 * t * t / 40.0)).sin();
+        let c = motion_collinearity(&encoder_run(20.0, sweep));
+        assert!(c < COLLINEAR_MOTION, "sweep: {c}");
+        // No motion, no fixes or too short: NaN (the Occam step then keeps its margin).
+        assert!(motion_collinearity(&encoder_run(20.0, |_| 0.1)).is_nan());
+        assert!(motion_collinearity(&Run::default()).is_nan());
+        assert!(motion_collinearity(&encoder_run(0.2, moves)).is_nan());
     }
 }
