@@ -573,8 +573,8 @@ fn simplest_within(
     // did, so no margin separates them: a simpler model must then predict the held-out fixes
     // at least as well. With the margin everywhere, auto dropped a real drive or latency on 17
     // of the 20 runs of `tools/outside_sim.py` (median error 40.3 µm, against 23.7 µm
-    // without; 8 runs under 90 % 2σ coverage, against 2) and gao2007's 8 Hz drive (72.7
-    // against 22.3 µm); on family 1 it made no difference (docs/fusion.md).
+    // without; 8 runs under 90 % 2σ coverage, against 2); on family 1 it made no difference
+    // (docs/fusion.md).
     // The candidates, simplest first: rigid without latency, rigid, without latency, the
     // tuned point; a given or recorded latency is never dropped.
     let h_final = eval(w, &point, Objective::HoldOut(held), m);
