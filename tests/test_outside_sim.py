@@ -1,12 +1,16 @@
-"""The default fuse on a run of the outside simulator (``tools/outside_sim.py``): a machine
-unlike the twin (moves with random dwells, an anti-alias filter's delay in the accelerometer,
-a 28.5 Hz drive, an encoder 1.18 ms late with no latency metadata).
+"""The workflows on runs of the outside simulator (``tools/outside_sim.py``): machines
+unlike the twin.
 
-On this run auto's Occam step used to drop the drive and the latency it had tuned (their
-held-out error was within its 2.25× margin of the rigid model's), which left 40.6 µm of error
-and a σ that held 80.8 % of it; the margin now applies only to collinear motion (one
-sinusoid), and the tuned model stays: 9.2 µm, 99.9 % (docs/fusion.md, "An outside
-simulator").
+The default fuse on machine 1's run 2 (moves with random dwells, an anti-alias filter's delay
+in the accelerometer, a 28.5 Hz drive, an encoder 1.18 ms late with no latency metadata):
+auto's Occam step used to drop the drive and the latency it had tuned (their held-out error
+was within its 2.25× margin of the rigid model's), which left 40.6 µm of error and a σ that
+held 80.8 % of it. The margin now applies only to collinear motion (one sinusoid), and the
+tuned model stays: 9.2 µm, 99.9 % (docs/fusion.md, "An outside simulator").
+
+``tune`` on machine 15's calibration run (2 kHz accelerometer and encoder, 1.41 ms late): one
+restart of its reference search lowered the error from 10.48 to 9.38 µm and was still moving
+at 605 passes, so ``tune`` refused to write; a second restart settles it (9.37 µm).
 """
 
 from __future__ import annotations
@@ -31,3 +35,17 @@ def test_default_fuse_keeps_the_drive_and_latency_it_tuned_on_an_outside_machine
     assert std_um < 20.0, std_um
     assert std_um < 0.5 * paper_um, (std_um, paper_um)
     assert covered / n >= 0.95, covered / n
+
+
+def test_tune_settles_where_one_restart_of_its_search_is_not_enough() -> None:
+    machine = outside_sim.machine(15)
+    cfg = strut_kf.tune(outside_sim.simulate(machine, 1501, laser=True))
+    record = cfg["calibration"]
+    assert record["converged"] is True
+    assert record["evaluations"] > 605, record["evaluations"]
+    assert record["position_std_m"] < 10e-6, record["position_std_m"]
+    run = outside_sim.simulate(machine, 1502)
+    std_um, covered, n = outside_sim.score(strut_kf.fuse(run, config=cfg), run)
+    paper_um, _, _ = outside_sim.score(strut_kf.fuse(run, config="paper"), run)
+    assert std_um < 0.5 * paper_um, (std_um, paper_um)
+    assert covered / n >= 0.9, covered / n

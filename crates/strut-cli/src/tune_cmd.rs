@@ -28,7 +28,8 @@ pub struct TuneArgs {
     #[arg(long, value_name = "L")]
     pub latency_s: Option<f64>,
     /// Filter passes of the search (each is one pass over the run); a reference search still
-    /// unsettled at this budget restarts from its best point for as many passes again.
+    /// unsettled at this budget restarts from its best point, as many passes at a time, up to
+    /// three times, until a restart gains less than 1 %.
     #[arg(long, default_value_t = 300, value_name = "N")]
     pub max_evaluations: usize,
     /// Write the configuration even when the search did not converge.

@@ -147,7 +147,8 @@ pub fn fuse_file<'py>(
 ///     run: the calibration `Run`, or an MCAP file's path (`strut` picks the strut).
 ///     encoder_latency_s: known latency, s (then it is not estimated).
 ///     max_evaluations: filter passes of the search (a reference search still unsettled
-///         restarts from its best point for as many passes again).
+///         restarts from its best point, as many passes at a time, up to three times, until
+///         a restart gains less than 1 %).
 ///     force: return the configuration even when the search did not converge.
 ///     progress: True for a bar over the tuning's filter passes (tqdm when it is installed,
 ///         else a line on stderr every second), or a callable `progress(done, total)` called

@@ -126,7 +126,8 @@ pub struct CalibrateOptions {
     /// `encoder.latency_s` metadata if present, else estimated.
     pub encoder_latency_s: Option<f64>,
     /// Filter passes of the search; a reference search still unsettled at this budget
-    /// restarts from its best point for as many passes again (`until_converged`).
+    /// restarts from its best point, as many passes at a time, up to three times, until a
+    /// restart gains less than 1 % (`until_converged`).
     pub max_evaluations: usize,
     /// Share of the calibration run's errors (less their mean) the 2σ band must cover
     /// (0.975: see [`CalibrateOptions::default`]).
@@ -1530,15 +1531,27 @@ fn backlash_from_reference(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> f64 
     }
 }
 
+/// Most restarts of an unsettled reference search ([`until_converged`]).
+const MAX_RESTARTS: usize = 3;
+/// A restart that lowers the error by less than this share has found the search settled
+/// ([`until_converged`]).
+const SETTLED_GAIN: f64 = 0.01;
+
 /// `s`, or where its Nelder–Mead ended on its budget, `s` refined on: restarted from its
-/// best point with a fresh simplex, for at most `budget` passes more. Its verdict is the
-/// restart's.
+/// best point with a fresh simplex, `budget` passes at a time, at most [`MAX_RESTARTS`]
+/// times. It has converged when a restart's simplex converges, or when a whole restart
+/// lowered the error by less than [`SETTLED_GAIN`] (1 %): the search has settled in value,
+/// though its simplex may still drift along a flat valley (a PSD on its bound, say). A
+/// search still improving by more after the last restart has not converged.
 ///
 /// The search's budget (`max_evaluations`) also sets the window and the starts' pilots, so
 /// raising it would change every calibration; this spends more only where the search has not
-/// settled. Without it, 4 of family 2's 30 calibration runs (machines 7, 12, 15, 19) and the
-/// `gao2007` preset's seed 11 ended their reference search on the budget, and `strut tune`
-/// would have written nothing without `--force`; with it all converge, in 402–575 passes.
+/// settled. Without any restart, 4 of family 2's 30 calibration runs (machines 7, 12, 15, 19)
+/// and the `gao2007` preset's seed 11 ended their reference search on the budget, and `strut
+/// tune` would have written nothing without `--force`; one restart settled all of them, in
+/// 402–575 passes. One restart was not enough for machine 15 of `tools/outside_sim.py` (2 kHz
+/// accelerometer, 2 kHz encoder 1.41 ms late): it lowered the error from 10.48 to 9.38 µm and
+/// was still moving at 605 passes.
 fn until_converged(
     w: &Run,
     s: Searched,
@@ -1546,23 +1559,30 @@ fn until_converged(
     budget: usize,
     m: &Meter<'_>,
 ) -> Searched {
-    if s.converged {
-        return s;
+    let mut s = s;
+    for _ in 0..MAX_RESTARTS {
+        if s.converged {
+            break;
+        }
+        let r = refine(
+            w,
+            (s.value, s.point),
+            s.latency_tuned,
+            budget,
+            objective,
+            REFERENCE_TOL,
+            ALL_FREE,
+            m,
+        );
+        // `refine` never returns a worse point than its start; NaN counts as unsettled.
+        let settled = r.value >= s.value * (1.0 - SETTLED_GAIN);
+        s = Searched {
+            evaluations: s.evaluations + r.evaluations,
+            converged: r.converged || settled,
+            ..r
+        };
     }
-    let r = refine(
-        w,
-        (s.value, s.point),
-        s.latency_tuned,
-        budget,
-        objective,
-        REFERENCE_TOL,
-        ALL_FREE,
-        m,
-    );
-    Searched {
-        evaluations: s.evaluations + r.evaluations,
-        ..r
-    }
+    s
 }
 
 /// The search's point with the play the reference shows ([`backlash_from_reference`]) and
