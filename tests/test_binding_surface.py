@@ -13,7 +13,7 @@ import strut_kf
 
 MS = 1_000_000
 
-# Every key of the configuration file (docs/cli.md, format version 4), each with a value no
+# Every key of the configuration file (docs/cli.md, format version 5), each with a value no
 # other key has.
 DISTINCT = {
     "process_noise": {"model": "physical", "accel_white_psd_m2ps3": 1.25e-4,
@@ -46,7 +46,7 @@ def test_every_configuration_field_survives_the_file_and_the_filter(tmp_path):
     for key, value in DISTINCT.items():
         assert on_disk[key] == value, key
         assert loaded[key] == value, key
-    assert loaded["format"] == "strut_kf.fusion_config" and loaded["version"] == 4
+    assert loaded["format"] == "strut_kf.fusion_config" and loaded["version"] == 5
     # The filter's own configuration: every filter field, none of the file-only ones.
     shown = strut_kf.StrutFusion(loaded).config
     for key, value in DISTINCT.items():

@@ -11,6 +11,10 @@ tuned model stays: 9.2 µm, 99.9 % (docs/fusion.md, "An outside simulator").
 ``tune`` on machine 15's calibration run (2 kHz accelerometer and encoder, 1.41 ms late): one
 restart of its reference search lowered the error from 10.48 to 9.38 µm and was still moving
 at 605 passes, so ``tune`` refused to write; a second restart settles it (9.37 µm).
+
+``tune`` on machine 18 (14.2 µm of play on the encoder's side, 1 µm of thermal growth): the
+play's sign is measured, so the calibration no longer discards it; the held-out run's error
+went 7.3 → 5.2 µm and its σ's coverage 81.7 → 93.7 %.
 """
 
 from __future__ import annotations
@@ -49,3 +53,18 @@ def test_tune_settles_where_one_restart_of_its_search_is_not_enough() -> None:
     paper_um, _, _ = outside_sim.score(strut_kf.fuse(run, config="paper"), run)
     assert std_um < 0.5 * paper_um, (std_um, paper_um)
     assert covered / n >= 0.9, covered / n
+
+
+def test_tune_measures_a_play_on_the_encoders_side_and_the_held_out_run_gains() -> None:
+    machine = outside_sim.machine(18)
+    play_m = machine["play"]
+    cfg = strut_kf.tune(outside_sim.simulate(machine, 1801, laser=True))
+    # The encoder trails the strut: a negative backlash_m, within 15 % of the simulated play.
+    assert -1.15 * play_m < cfg["backlash_m"] < -0.85 * play_m, (cfg["backlash_m"], play_m)
+    run = outside_sim.simulate(machine, 1802)
+    std_um, covered, n = outside_sim.score(strut_kf.fuse(run, config=cfg), run)
+    without = dict(cfg, backlash_m=0.0)
+    std0_um, covered0, _ = outside_sim.score(strut_kf.fuse(run, config=without), run)
+    assert std_um < 0.85 * std0_um, (std_um, std0_um)
+    assert covered / n >= 0.9, covered / n
+    assert covered > covered0, (covered, covered0)

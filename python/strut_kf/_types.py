@@ -48,7 +48,7 @@ class CalibrationDict(TypedDict):
 
 class ConfigDict(TypedDict, total=False):
     """A fusion configuration: the configuration file's keys and units (docs/cli.md, format
-    version 4). As an argument, missing keys take the paper's values; an unknown key raises
+    version 5). As an argument, missing keys take the paper's values; an unknown key raises
     InvalidParameterError naming it."""
 
     format: str

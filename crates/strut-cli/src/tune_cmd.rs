@@ -107,11 +107,8 @@ pub fn run(a: &TuneArgs) -> CmdResult {
                 c * 100.0
             );
         }
-        if cal.config.backlash_m > 0.0 {
-            println!(
-                "  play (backlash) between screw and nut: {:.2} µm",
-                cal.config.backlash_m * 1e6
-            );
+        if let Some(line) = play_line(cal.config.backlash_m) {
+            println!("{line}");
         }
         println!(
             "  NIS mean {:.3} (noise scaled by {:.3}); model error {:.2} µm; encoder latency {:.3} ms{}",
@@ -146,4 +143,22 @@ pub fn run(a: &TuneArgs) -> CmdResult {
         }
     }
     Ok(truncation(trunc, a.allow_truncated))
+}
+
+/// The report's line for a measured play (`backlash_m`, m; negative on the encoder's side),
+/// None for none.
+fn play_line(backlash_m: f64) -> Option<String> {
+    if backlash_m > 0.0 {
+        Some(format!(
+            "  play (backlash) between screw and nut: {:.2} µm",
+            backlash_m * 1e6
+        ))
+    } else if backlash_m < 0.0 {
+        Some(format!(
+            "  play (backlash) on the encoder's side: {:.2} µm (written as a negative backlash_m)",
+            -backlash_m * 1e6
+        ))
+    } else {
+        None
+    }
 }

@@ -531,7 +531,7 @@ fn tune_writes_a_configuration_that_fuse_applies_and_best_is_refused() {
     let cov = report["coverage_2sigma"].as_f64().unwrap();
     assert!((0.97..=0.995).contains(&cov), "{cov}");
     let text_cfg = std::fs::read_to_string(&cfg).unwrap();
-    assert!(text_cfg.contains("\"version\": 4") && text_cfg.contains("\"model_error_m\""));
+    assert!(text_cfg.contains("\"version\": 5") && text_cfg.contains("\"model_error_m\""));
     let out = d.join("fused.mcap");
     let o = strut(&[
         "fuse",

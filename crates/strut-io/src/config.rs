@@ -2,7 +2,7 @@
 //! plus the pre-correction offset a calibration found, as `strut calibrate -o` writes them and
 //! `strut fuse --config FILE` reads them.
 //!
-//! # Schema (format version 4; the full table is in docs/cli.md)
+//! # Schema (format version 5; the full table is in docs/cli.md)
 //!
 //! ```json
 //! {
@@ -25,7 +25,7 @@
 //!
 //! | key | unit | meaning ([`FusionConfig`] field) |
 //! |---|---|---|
-//! | `format`, `version` | – | optional; when present they must be `"strut_kf.fusion_config"` and 1 to 4 |
+//! | `format`, `version` | – | optional; when present they must be `"strut_kf.fusion_config"` and 1 to 5 |
 //! | `process_noise` | – | `{"model": "paper", "q0_m2ps4"}` ([`ProcessNoise::Paper`], m²/s⁴ per step) or `{"model": "physical", "accel_white_psd_m2ps3", "bias_rw_psd_m2ps5"}` ([`ProcessNoise::Physical`]) |
 //! | `r_encoder_m2` | m² | variance of an encoder fix (`R`) |
 //! | `p0_diag` | m², m²/s², m²/s⁴ | initial covariance diagonal |
@@ -36,7 +36,7 @@
 //! | `compliance_tau_s` | s | low-pass of the compliance term's acceleration |
 //! | `max_gap_s` | s | optional (default 60): a longer gap re-initialises the filter |
 //! | `reacquire_after` | – | optional (default 0 = never): gated fixes in a row after which the next re-acquires the encoder |
-//! | `backlash_m` | m | optional (default 0; version 3): the play between screw and nut ([`FusionConfig::backlash_m`]) |
+//! | `backlash_m` | m | optional (default 0; version 3; negative from version 5: the play on the encoder's side): the play between screw and nut ([`FusionConfig::backlash_m`]) |
 //! | `shared_model_error_m` | m | optional (default 0; version 4): the part of `model_error_m` shared with the machine's other struts ([`FusionConfig::shared_model_error_m`]; `strut hexapod-calibrate` writes it) |
 //! | `accel_offset_mps2` | m/s² | optional: pre-correction δa_p subtracted from every accelerometer sample before fusion |
 //! | `notes` | – | optional free text (where the values came from) |
@@ -56,7 +56,7 @@ use crate::error::IoError;
 /// The value of the `format` key.
 pub const CONFIG_FORMAT: &str = "strut_kf.fusion_config";
 /// The format version this module writes and reads.
-pub const CONFIG_VERSION: u32 = 4;
+pub const CONFIG_VERSION: u32 = 5;
 
 /// A configuration file: the filter's configuration and what else a calibration found.
 #[derive(Debug, Clone, PartialEq)]
@@ -347,6 +347,14 @@ fn from_json(j: ConfigJson) -> Result<ConfigFile, ConfigError> {
             "version {v} is not supported (this build reads versions 1 to {CONFIG_VERSION})"
         )));
     }
+    // A negative play (on the encoder's side) is version 5's: a reader of versions 3 and 4
+    // refuses it, so a file that says it is one of theirs must not hold it.
+    if j.backlash_m < 0.0 && j.version.is_some_and(|v| v < 5) {
+        return Err(invalid(format!(
+            "backlash_m < 0 (the play on the encoder's side) needs version 5, the file says {}",
+            j.version.unwrap_or(CONFIG_VERSION)
+        )));
+    }
     let fusion = FusionConfig {
         process_noise: match j.process_noise {
             NoiseJson::Paper { q0_m2ps4 } => ProcessNoise::Paper { q0_m2ps4 },
@@ -566,15 +574,18 @@ mod tests {
             matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("dropout"),
             "{e}"
         );
-        let v5 = good.replace("\"version\": 4", "\"version\": 5");
-        let e = config_from_json(&v5).unwrap_err();
+        let v6 = good.replace("\"version\": 5", "\"version\": 6");
+        let e = config_from_json(&v6).unwrap_err();
         assert!(
-            matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("version 5"),
+            matches!(e, ConfigError::Invalid { .. }) && e.to_string().contains("version 6"),
             "{e}"
         );
         // A version-1 file (no model error, full scale, latency, play) still reads, with
-        // defaults; so do a version-2 file (no play) and a version-3 file (no shared term).
-        let v3 = good.replace("\"version\": 4", "\"version\": 3");
+        // defaults; so do a version-2 file (no play), a version-3 file (no shared term) and a
+        // version-4 file (no negative play).
+        let v4 = good.replace("\"version\": 5", "\"version\": 4");
+        assert_eq!(config_from_json(&v4).unwrap(), FusionConfig::paper());
+        let v3 = v4.replace("\"version\": 4", "\"version\": 3");
         let v3 = v3.replace("  \"shared_model_error_m\": 0.0,\n", "");
         assert!(!v3.contains("shared_model_error_m"), "{v3}");
         assert_eq!(config_from_json(&v3).unwrap(), FusionConfig::paper());
@@ -592,9 +603,20 @@ mod tests {
         );
         let e = config_from_json(&shared).unwrap_err();
         assert!(e.to_string().contains("shared_model_error_m"), "{e}");
+        // A negative play (on the encoder's side) reads from version 5, and a version-4 file
+        // holding one is refused, naming the key.
         let play = good.replace("\"backlash_m\": 0.0", "\"backlash_m\": -1e-6");
-        let e = config_from_json(&play).unwrap_err();
-        assert!(e.to_string().contains("backlash_m"), "{e}");
+        let expected = FusionConfig {
+            backlash_m: -1e-6,
+            ..FusionConfig::paper()
+        };
+        assert_eq!(config_from_json(&play).unwrap(), expected);
+        let e = config_from_json(&play.replace("\"version\": 5", "\"version\": 4")).unwrap_err();
+        assert!(
+            e.to_string().contains("backlash_m") && e.to_string().contains("version 5"),
+            "{e}"
+        );
+
         let unknown = good.replace("\"max_gap_s\"", "\"max_gapp_s\"");
         let e = config_from_json(&unknown).unwrap_err();
         assert!(e.to_string().contains("max_gapp_s"), "{e}");

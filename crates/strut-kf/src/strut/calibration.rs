@@ -260,12 +260,19 @@ pub fn calibrate_with_progress(
             SCAN_LATENCY_S.len()
         };
     // The scan, the search's budget, the starts' selection, the start's check, the play's
-    // estimate and refinement, `finish`'s passes, and the model error's. A restart of an
-    // unsettled search (`until_converged`, rare) runs past this plan; the meter holds at
-    // planned − 1 until the end.
+    // estimate, its passes (the step added back, the two measures' fits) and refinement,
+    // `finish`'s passes, and the model error's. A restart of an unsettled search
+    // (`until_converged`, rare) runs past this plan; the meter holds at planned − 1 until
+    // the end.
     let m = Meter::new(
         progress,
-        scan.max(opts.max_evaluations) + REFERENCE_STARTS + 4 + PLAY_EVALUATIONS + 3,
+        scan.max(opts.max_evaluations)
+            + REFERENCE_STARTS
+            + 4
+            + PLAY_ITERATIONS
+            + 2
+            + PLAY_EVALUATIONS
+            + 3,
     );
     let out = calibrate_metered(run, opts, &m);
     m.end();
@@ -1484,19 +1491,53 @@ pub fn scale_noise(cfg: &mut FusionConfig<f64>, s: f64) {
 /// Largest play [`calibrate`] accepts from a reference, m.
 const MAX_BACKLASH_M: f64 = 1e-3;
 
+/// How long the strut must have stood before [`backlash_from_reference`] counts its error as
+/// the play's (ns): the drive's ringing and a latency's error have died out by then.
+const PLAY_SETTLE_NS: u64 = 100_000_000;
+/// Errors a rest needs to count in [`backlash_from_reference`].
+const PLAY_MIN_AT_REST: usize = 100;
+/// Reversals between rests [`backlash_from_reference`] needs, else it measures moving.
+const PLAY_MIN_REVERSALS: usize = 2;
+/// Errors [`backlash_from_reference`] needs while moving each way.
+const PLAY_MIN_MOVING: usize = 10;
+
+/// Most passes that add the step left over to the play measured at rest ([`with_play`]).
+const PLAY_ITERATIONS: usize = 4;
+/// A step left over within this share of the play ends those passes.
+const PLAY_SETTLED: f64 = 0.05;
+
 /// Passes of the refinement after the play is set.
 const PLAY_EVALUATIONS: usize = 60;
 
 /// The play (backlash, [`FusionConfig::backlash_m`]) that `fused` — a pass without it —
-/// shows against the run's reference, m: the mean error (estimate − reference) while the
-/// strut moves out less its mean while it moves in (|v| above a tenth of its 95th
-/// percentile). Moving out the nut trails the screw by `b/2`, so a filter that takes the
-/// screw for the nut is `b/2` ahead; moving in, `b/2` behind. (A least-squares fit on
-/// `[1, sign(v), v]`, to keep a left-over latency's error `∝ v` out, was tried: on runs that
-/// move at one speed `sign(v)` and `v` are collinear, and it gave 0 where the difference gave
-/// 13.1 µm for 11.0 µm of play, family 2's machine 6.) 0 without moves both ways or where the
-/// sign is the other one (no play a dragged nut could have).
-fn backlash_from_reference(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> f64 {
+/// shows against the run's reference, m, signed, by two measures; [`with_play`] keeps the
+/// one that fits the run better.
+///
+/// **At rest.** The play's error is a step at every reversal: a dragged nut stands `b/2` behind
+/// the screw's reading after the strut moved out and `b/2` ahead after it moved in, so a
+/// filter that takes the reading for the nut errs by `+b/2` and then `−b/2`. Where the
+/// encoder is the one behind a play (a geared or belt-driven encoder; `b < 0`), the signs
+/// swap. So the measure is the mean over reversals of the step between the mean errors of
+/// two successive rests (each counted from [`PLAY_SETTLE_NS`] after the move, when the
+/// drive's ringing and a latency's error have died out), signed by the direction of the
+/// move between them. Differencing neighbouring rests keeps a slow drift (thermal growth,
+/// whose error can correlate with the direction over a run) out: a mean over all rests
+/// after moving out less all after moving in gave −5 µm of play on a machine of
+/// `tools/outside_sim.py` with 0.8 µm and 40 µm of growth.
+///
+/// None with fewer than [`PLAY_MIN_REVERSALS`] reversals between rests (one sinusoid, say).
+/// A drift that changes between neighbouring rests still swamps it: on family 1's machine
+/// 22 (31.6 µm of thermal growth over 7 rests) it read −3.7 µm for 11.3 µm.
+///
+/// **Moving.** The mean error while the strut moves out less its mean while it moves in
+/// (|v| above a tenth of its 95th percentile); the twin's family measures its play this way
+/// (machine 22: 12.9 µm). It also sees a left-over latency's error `∝ v`: on machine 18 of
+/// `tools/outside_sim.py` (14.2 µm of play, an encoder 1.3 ms late) it read −4.9 µm where
+/// the rests read −14.3 µm. (A least-squares fit on `[1, sign(v), v]`, to keep that error
+/// out, was tried: on runs that move at one speed `sign(v)` and `v` are collinear, and it
+/// gave 0 where the difference gave 13.1 µm for 11.0 µm of play, family 2's machine 6.)
+/// None without moves both ways.
+fn backlash_from_reference(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> Play {
     let es = &fused.estimates;
     let mut speeds: Vec<f64> = es
         .iter()
@@ -1504,31 +1545,75 @@ fn backlash_from_reference(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> f64 
         .filter(|v| f64::is_finite(*v))
         .collect();
     if speeds.len() < 10 {
-        return 0.0;
+        return Play {
+            at_rest: None,
+            moving: None,
+        };
     }
     let k = (speeds.len() * 95) / 100;
     let (_, p95, _) = speeds.select_nth_unstable_by(k, f64::total_cmp);
     let thr = 0.1 * *p95;
-    let (mut out_sum, mut out_n, mut in_sum, mut in_n) = (0.0, 0usize, 0.0, 0usize);
+    // Moving: (sum, count) moving out and in. At rest: each rest's (sum, count, whether
+    // the move before it was out).
+    let mut moving = [(0.0, 0usize); 2];
+    let mut rests: Vec<(f64, usize, bool)> = Vec::new();
+    let (mut out, mut rest_since, mut resting) = (None::<bool>, None::<u64>, false);
     for_each_error(run, fused, max_gap_ns, |i, e| {
-        let v = es[i].velocity_mps;
-        if v > thr {
-            out_sum += e;
-            out_n += 1;
-        } else if v < -thr {
-            in_sum += e;
-            in_n += 1;
+        let (v, t) = (es[i].velocity_mps, es[i].t_ns);
+        if v.abs() > thr {
+            out = Some(v > 0.0);
+            rest_since = None;
+            resting = false;
+            let side = &mut moving[usize::from(v < 0.0)];
+            side.0 += e;
+            side.1 += 1;
+        } else if let Some(was_out) = out {
+            let t0 = *rest_since.get_or_insert(t);
+            if t.saturating_sub(t0) >= PLAY_SETTLE_NS {
+                if !resting {
+                    rests.push((0.0, 0, was_out));
+                    resting = true;
+                }
+                if let Some(r) = rests.last_mut() {
+                    r.0 += e;
+                    r.1 += 1;
+                }
+            }
         }
     });
-    if out_n < 10 || in_n < 10 {
-        return 0.0;
+    let rests: Vec<(f64, bool)> = rests
+        .into_iter()
+        .filter(|(_, n, _)| *n >= PLAY_MIN_AT_REST)
+        .map(|(s, n, d)| (s / n as f64, d))
+        .collect();
+    // Each reversal between two rests: after moving out less after moving in.
+    let (mut sum, mut n) = (0.0, 0usize);
+    for w in rests.windows(2) {
+        let ((e0, out0), (e1, out1)) = (w[0], w[1]);
+        if out0 != out1 {
+            sum += if out1 { e1 - e0 } else { e0 - e1 };
+            n += 1;
+        }
     }
-    let b = out_sum / out_n as f64 - in_sum / in_n as f64;
-    if b.is_finite() {
-        b.clamp(0.0, MAX_BACKLASH_M)
-    } else {
-        0.0
+    let [(so, no), (si, ni)] = moving;
+    let play =
+        |b: f64| (b.is_finite() && b != 0.0).then(|| b.clamp(-MAX_BACKLASH_M, MAX_BACKLASH_M));
+    Play {
+        at_rest: (n >= PLAY_MIN_REVERSALS)
+            .then(|| sum / n as f64)
+            .and_then(play),
+        moving: (no >= PLAY_MIN_MOVING && ni >= PLAY_MIN_MOVING)
+            .then(|| so / no as f64 - si / ni as f64)
+            .and_then(play),
     }
+}
+
+/// The play's two measures ([`backlash_from_reference`]), m; None where a measure has too
+/// few samples or reads 0.
+#[derive(Debug, Clone, Copy)]
+struct Play {
+    at_rest: Option<f64>,
+    moving: Option<f64>,
 }
 
 /// Most restarts of an unsettled reference search ([`until_converged`]).
@@ -1585,10 +1670,12 @@ fn until_converged(
     s
 }
 
-/// The search's point with the play the reference shows ([`backlash_from_reference`]) and
-/// the model refined with it on the window `w` (the drive, the noise and the latency had
-/// absorbed what they could of the play's square wave: `R` most of all). The refined point
-/// stands only where it lowers the whole run's error (`whole`).
+/// The search's point with the play the reference shows ([`backlash_from_reference`]: of
+/// its two measures, the one whose play gives the whole run the lower error; the measure at
+/// rest with the step left over added back, up to [`PLAY_ITERATIONS`] passes) and the model
+/// refined with it on the window `w` (the drive, the noise and the latency had absorbed what
+/// they could of the play's square wave: `R` most of all). The refined point stands only
+/// where it lowers the whole run's error (`whole`).
 fn with_play(
     run: &Run,
     w: &Run,
@@ -1603,16 +1690,53 @@ fn with_play(
         encoder_latency_s: s.point.latency_s,
     };
     let fused = m.pass(|| fuse_run(run, &s.point.cfg, &opts))?;
-    let b = backlash_from_reference(run, &fused, max_gap_ns);
-    if b <= 0.0 {
+    let measured = backlash_from_reference(run, &fused, max_gap_ns);
+    let before = whole(&fused);
+    let mut passes = 0;
+    let mut candidates: Vec<Point> = Vec::new();
+    if let Some(b) = measured.moving {
+        let mut p = s.point;
+        p.cfg.backlash_m = b;
+        candidates.push(p);
+    }
+    if let Some(b) = measured.at_rest {
+        let mut p = s.point;
+        p.cfg.backlash_m = b;
+        // The step a filter tuned without the play shows is short of the play (0.45–0.97
+        // of it on `tools/outside_sim.py`'s machines 1–20): its R, grown to absorb the
+        // play's square wave, leaves the estimate at rest between the reading and the
+        // truth. With the play applied the step left over is short by about the same
+        // share, so adding it back converges on the play.
+        for _ in 0..PLAY_ITERATIONS {
+            let f = m.pass(|| fuse_run(run, &p.cfg, &opts))?;
+            passes += 1;
+            let Some(left) = backlash_from_reference(run, &f, max_gap_ns).at_rest else {
+                break;
+            };
+            p.cfg.backlash_m = (p.cfg.backlash_m + left).clamp(-MAX_BACKLASH_M, MAX_BACKLASH_M);
+            if left.abs() <= PLAY_SETTLED * p.cfg.backlash_m.abs() {
+                break;
+            }
+        }
+        candidates.push(p);
+    }
+    // The measure whose play fits the run better: at rest a drift of the error between
+    // rests (the twin's thermal growth, 5–10 µm between the rests of family 1's machine 22)
+    // can swamp the play's step, where moving a left-over latency's error can.
+    let mut best: Option<(f64, Point)> = None;
+    for p in candidates {
+        let v = eval(run, &p, Objective::Fused(whole), m);
+        passes += 1;
+        if best.as_ref().is_none_or(|(bv, _)| v < *bv) {
+            best = Some((v, p));
+        }
+    }
+    let Some((_, p)) = best else {
         return Ok(Searched {
             evaluations: s.evaluations + 1,
             ..*s
         });
-    }
-    let before = whole(&fused);
-    let mut p = s.point;
-    p.cfg.backlash_m = b;
+    };
     let v0 = eval(w, &p, Objective::Fused(objective), m);
     let r = refine(
         w,
@@ -1625,7 +1749,7 @@ fn with_play(
         m,
     );
     let after = eval(run, &r.point, Objective::Fused(whole), m);
-    let evaluations = s.evaluations + r.evaluations + 3;
+    let evaluations = s.evaluations + r.evaluations + passes + 3;
     Ok(if after < before {
         Searched {
             point: r.point,

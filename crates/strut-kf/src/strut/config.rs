@@ -154,6 +154,15 @@ pub struct FusionConfig<T> {
     /// square wave, which then misweights the encoder against the accelerometer on runs that
     /// reverse more or less often than the one tuned on. `calibration::calibrate` measures it
     /// against a reference; the twin's backlash (`strut_sim::structure`) is this model.
+    ///
+    /// **Negative: the play on the encoder's side** (an encoder geared or belted to the
+    /// screw, whose play the strut does not share): the reading trails the strut by `|b|/2`
+    /// in the direction of travel and stands across a reversal while the strut moves on. The
+    /// same clamp `u ← clamp(u, z − |b|/2, z + |b|/2)` then gives the strut at `2z − u`,
+    /// `z ± |b|/2` while moving and at rest after; over the first `|b|` the reading moves
+    /// after a reversal `2z − u` runs from one side to the other, an error of at most `|b|`
+    /// there (the reading alone cannot tell when the strut crossed the play). `calibrate`
+    /// tells the two sides apart by the sign of the error's step at rest across reversals.
     pub backlash_m: T,
 }
 
@@ -297,9 +306,9 @@ impl<T: RealField + Copy> FusionConfig<T> {
                 what: "shared_model_error_m must be finite, >= 0 and <= model_error_m",
             });
         }
-        if !ok(self.backlash_m) {
+        if !self.backlash_m.is_finite() {
             return Err(Error::InvalidParameter {
-                what: "backlash_m must be finite and >= 0",
+                what: "backlash_m must be finite",
             });
         }
         if !(self.accel_full_scale_mps2.is_finite() && self.accel_full_scale_mps2 > T::zero()) {

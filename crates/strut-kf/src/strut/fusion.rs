@@ -858,10 +858,11 @@ impl<T: RealField + Copy> StrutFusion<T> {
 
     /// The nut's position (m) that the encoder reading `screw_m` implies through the play
     /// [`FusionConfig::backlash_m`]: `u ← clamp(u, z − b/2, z + b/2)`, from `u = z` (the
-    /// reading itself without play). Every [`Self::fix_encoder`] applies it; a caller that
-    /// skips a fix (a held-out one, say) calls it to keep the play's state.
+    /// reading itself without play); for a negative play (on the encoder's side) `2z − u`
+    /// with `|b|` in the clamp. Every [`Self::fix_encoder`] applies it; a caller that skips a
+    /// fix (a held-out one, say) calls it to keep the play's state.
     pub fn take_up_play(&mut self, screw_m: T) -> T {
-        let half = self.cfg.backlash_m * c(0.5);
+        let half = self.cfg.backlash_m.abs() * c(0.5);
         if half <= T::zero() || !screw_m.is_finite() {
             return screw_m;
         }
@@ -869,7 +870,14 @@ impl<T: RealField + Copy> StrutFusion<T> {
             .nut_m
             .map_or(screw_m, |u| u.max(screw_m - half).min(screw_m + half));
         self.nut_m = Some(u);
-        u
+        if self.cfg.backlash_m < T::zero() {
+            // The play on the encoder's side: the strut leads the reading by `|b|/2` in the
+            // direction of travel, `2z − u` (reached once the reading has moved `|b|` past a
+            // reversal; see `FusionConfig::backlash_m`).
+            screw_m + screw_m - u
+        } else {
+            u
+        }
     }
 
     /// The current estimate.
@@ -1373,10 +1381,36 @@ mod tests {
         assert_eq!(rigid.take_up_play(um(3.0)), um(3.0));
         assert_eq!(rigid.take_up_play(um(-7.0)), um(-7.0));
         let mut bad = FusionConfig::<f64>::paper();
-        bad.backlash_m = -1e-6;
-        assert!(StrutFusion::new(bad).is_err());
         bad.backlash_m = f64::NAN;
         assert!(StrutFusion::new(bad).is_err());
+        bad.backlash_m = f64::INFINITY;
+        assert!(StrutFusion::new(bad).is_err());
+    }
+
+    #[test]
+    fn a_play_on_the_encoders_side_puts_the_strut_a_half_width_ahead_of_the_reading() {
+        // The encoder behind a 10 µm play: it trails the strut by 5 µm moving either way.
+        let mut cfg = FusionConfig::<f64>::paper();
+        cfg.backlash_m = -10e-6;
+        let mut f = StrutFusion::new(cfg).unwrap();
+        let um = |x: f64| x * 1e-6;
+        let near = |a: f64, b: f64| (a - b).abs() < 1e-15;
+        // From u = z the first reading is taken as it is.
+        assert!(near(f.take_up_play(0.0), 0.0));
+        // Moving out, once the reading has moved the play, the strut is 5 µm ahead ...
+        assert!(near(f.take_up_play(um(10.0)), um(15.0)));
+        assert!(near(f.take_up_play(um(20.0)), um(25.0)));
+        // ... and stays there at rest.
+        assert!(near(f.take_up_play(um(20.0)), um(25.0)));
+        // Across a reversal 2z − u runs over to the other side as the reading moves the play
+        // back (the strut crossed it before the reading moved) ...
+        assert!(near(f.take_up_play(um(15.0)), um(15.0)));
+        // ... and moving in the strut is 5 µm behind the reading.
+        assert!(near(f.take_up_play(um(10.0)), um(5.0)));
+        assert!(near(f.take_up_play(um(0.0)), um(-5.0)));
+        // A non-finite reading is passed on untouched.
+        assert!(f.take_up_play(f64::NAN).is_nan());
+        assert!(near(f.take_up_play(um(0.0)), um(-5.0)));
     }
 
     /// A literal open-loop (feed-forward) implementation of the paper's error-state filter: the
