@@ -182,7 +182,9 @@ def main():
                 cols.append(f"{name} {sd:7.1f} µm {cov / n:6.1%}")
             print(f"m{mseed} s{s} drive {M['f']:4.1f} Hz ζ {M['zeta']:.2f} accel {M['fs']} Hz"
                   f" encoder {M['enc_hz']} Hz +{M['lat'] * 1e3:.2f} ms thermal"
-                  f" {M['thermal'] * 1e6:2.0f} µm | " + " | ".join(cols), flush=True)
+                  f" {M['thermal'] * 1e6:2.0f} µm play {M['play'] * 1e6:4.1f} µm (tuned"
+                  f" {cfg['backlash_m'] * 1e6 if cfg else float('nan'):+5.1f}) | "
+                  + " | ".join(cols), flush=True)
     print("\n| workflow | runs | STD µm median [p90] | pooled 2σ coverage |\n|---|---|---|---|")
     for name, (v, cov, n) in stats.items():
         v = sorted(v)
