@@ -15,6 +15,12 @@ at 605 passes, so ``tune`` refused to write; a second restart settles it (9.37 �
 ``tune`` on machine 18 (14.2 µm of play on the encoder's side, 1 µm of thermal growth): the
 play's sign is measured, so the calibration no longer discards it; the held-out run's error
 went 7.3 → 5.2 µm and its σ's coverage 81.7 → 93.7 %.
+
+``tune`` on machine 27 (250 Hz encoder, noisy 5 kHz accelerometer): the reference search
+used to end at a configuration whose prediction lost definiteness after every fix, so the
+filter restarted at each one and 99.98 % of its estimates were uninitialised; the error,
+which leaves those out, read 0.51 µm and 100 % coverage for 104 µm against the truth, and the
+held-out runs gave 66–81 µm, worse than the paper's filter. Such a pass is no longer scored.
 """
 
 from __future__ import annotations
@@ -68,3 +74,21 @@ def test_tune_measures_a_play_on_the_encoders_side_and_the_held_out_run_gains() 
     assert std_um < 0.85 * std0_um, (std_um, std0_um)
     assert covered / n >= 0.9, covered / n
     assert covered > covered0, (covered, covered0)
+
+
+def test_tune_does_not_score_a_filter_that_restarts_at_every_fix() -> None:
+    machine = outside_sim.machine(27)
+    cal = outside_sim.simulate(machine, 2701, laser=True)
+    cfg = strut_kf.tune(cal)
+    fused = strut_kf.fuse(cal, config=cfg)
+    uninitialised = sum(1 for f in fused.estimates["flags"] if f & 64)
+    assert uninitialised < 0.01 * len(fused.estimates["flags"]), uninitialised
+    # The error tune reports is the one the truth shows, within 2×.
+    cal_um, _, _ = outside_sim.score(fused, cal)
+    reported_um = cfg["calibration"]["position_std_m"] * 1e6
+    assert 0.5 * cal_um < reported_um < 2.0 * cal_um, (reported_um, cal_um)
+    run = outside_sim.simulate(machine, 2702)
+    std_um, covered, n = outside_sim.score(strut_kf.fuse(run, config=cfg), run)
+    paper_um, _, _ = outside_sim.score(strut_kf.fuse(run, config="paper"), run)
+    assert std_um < 0.5 * paper_um, (std_um, paper_um)
+    assert covered / n >= 0.9, covered / n

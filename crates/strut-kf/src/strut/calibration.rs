@@ -1501,6 +1501,10 @@ const PLAY_MIN_REVERSALS: usize = 2;
 /// Errors [`backlash_from_reference`] needs while moving each way.
 const PLAY_MIN_MOVING: usize = 10;
 
+/// Largest share of the estimates after the first fix that may be uninitialised (the filter
+/// restarted) for a pass to be scored at all ([`reference_std`]).
+const MAX_UNINITIALISED_SHARE: f64 = 0.01;
+
 /// Most passes that add the step left over to the play measured at rest ([`with_play`]).
 const PLAY_ITERATIONS: usize = 4;
 /// A step left over within this share of the play ends those passes.
@@ -1766,8 +1770,29 @@ fn with_play(
     })
 }
 
-/// Forward position error STD against the run's reference.
+/// Forward position error STD against the run's reference; None where fewer than 2
+/// estimates compare, or where the filter fell back to uninitialised for more than
+/// [`MAX_UNINITIALISED_SHARE`] of the estimates after its first fix.
+///
+/// The errors leave uninitialised estimates out, so without the second test a configuration
+/// whose prediction loses definiteness after every fix (the filter restarting at each one)
+/// scores only the few estimates at its fixes: on machine 27 of `tools/outside_sim.py` the
+/// reference search ended at such a point (a 240 Hz drive in the measurement form, W 10⁶×
+/// below the sensor's), 99.98 % of the estimates uninitialised, and reported 0.51 µm and
+/// 100 % coverage for an error of 104 µm against the truth; its held-out runs gave 66–81 µm,
+/// worse than the paper's filter.
 fn reference_std(run: &Run, fused: &FusedRun, max_gap_ns: u64) -> Option<f64> {
+    let es = &fused.estimates;
+    let first = es
+        .iter()
+        .position(|e| e.flags & flags::UNINITIALISED == 0)?;
+    let lost = es[first..]
+        .iter()
+        .filter(|e| e.flags & flags::UNINITIALISED != 0)
+        .count();
+    if lost as f64 > MAX_UNINITIALISED_SHARE * (es.len() - first) as f64 {
+        return None;
+    }
     let e = centred_errors(run, fused, max_gap_ns, 0.0);
     if e.len() < 2 {
         return None;
