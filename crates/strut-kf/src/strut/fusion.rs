@@ -277,6 +277,60 @@ const ALIGN_MIN_SAMPLES: u32 = 16;
 /// NIS of an accelerometer sample beyond which the alignment takes the strut to be moving
 /// (6σ: a false alarm once in 5·10⁸ samples of white noise).
 const ALIGN_NIS_MAX: f64 = 36.0;
+/// Measurement form: the filter coasts (see [`coast_jerk_psd`]) once no fix has been accepted
+/// for this many of the encoder's usual intervals ([`StrutFusion::fix_gap_ns`]).
+const COAST_AFTER_GAPS: u64 = 3;
+/// Measurement form, coasting: the time constant (s) of the running mean of the
+/// accelerometer's normalised innovations that tests the acceleration state for a lag
+/// ([`StrutFusion::coast_test`]).
+const COAST_WINDOW_S: f64 = 0.01;
+/// Measurement form: the time constant (s) of the running mean square of the accelerometer's
+/// innovations, the scale of [`StrutFusion::coast_test`].
+const INNOVATION_SCALE_S: f64 = 1.0;
+/// Measurement form: the accelerometer samples that [`StrutFusion::coast_test`] needs for its
+/// scale before it tests.
+const COAST_MIN_SAMPLES: u32 = 100;
+/// Measurement form, coasting: the running mean's bound in its own standard deviations (4σ:
+/// over a 0.3 s dropout, 30 windows, a false alarm about once in 500 dropouts).
+const COAST_Z: f64 = 4.0;
+/// Measurement form, coasting: the shortest time constant (s) within which the acceleration
+/// state follows the accelerometer ([`coast_jerk_psd`]): 0.25 ms, under an accelerometer's own
+/// anti-alias delay.
+const COAST_TAU_S: f64 = 2.5e-4;
+
+/// The jerk PSD (m²/s⁵) of the measurement form while it coasts and its acceleration state
+/// lags the accelerometer ([`StrutFusion::coast_test`]): at least `r/τ²`, with `r` the
+/// accelerometer's white PSD and `τ` the longer of [`COAST_TAU_S`] and the accelerometer's
+/// sample interval `accel_gap_ns`, so that the acceleration state follows the accelerometer
+/// within `τ`, as the control form integrates it. (`τ` below the sample interval would not
+/// follow it faster, but the white jerk within each interval, which no sample sees, would add
+/// `q_j T³/3` of velocity variance a sample, more than the accelerometer's noise `r T`.)
+///
+/// Why: the configured `jerk_psd_m2ps5` is tuned with the encoder present, where it trades the
+/// acceleration state's lag `√(r/q_j)` against the accelerometer's noise and the next fix
+/// takes out what the lag did. Without fixes the lag's error is integrated twice: on outside
+/// machine 15 (`tools/outside_sim.py`) a calibration with an 18 ms lag coasted 15 mm through a
+/// 0.2 s dropout in a 0.28 m/s move, with a σ of 2.1 mm; the accelerometer's noise explains
+/// 1 mm. Coasting, the accelerometer is the only sensor, and its samples are taken as they
+/// are: the position's variance then grows as the control form's, `r T³/3`.
+///
+/// Not from the start of every coast: where the dropout falls in a slow move the configured
+/// lag smooths the accelerometer's noise, and the coast is far better for it (machine 15's
+/// calibration run: 95 µm at the end of its dropout, against 1.8 mm following the
+/// accelerometer). So the filter switches only once the accelerometer's innovations show the
+/// lag: their running mean leaves its [`COAST_Z`]σ band.
+fn coast_jerk_psd<T: RealField + Copy>(cfg: &FusionConfig<T>, accel_gap_ns: u64) -> T {
+    match cfg.process_noise {
+        ProcessNoise::Physical {
+            accel_white_psd_m2ps3: r,
+            ..
+        } => {
+            let tau: T = c(COAST_TAU_S.max(accel_gap_ns as f64 * 1e-9));
+            cfg.jerk_psd_m2ps5.max(r / (tau * tau))
+        }
+        ProcessNoise::Paper { .. } => cfg.jerk_psd_m2ps5,
+    }
+}
 
 /// Transition, control and process noise of one interval of `dt_s` seconds for the state
 /// `s = [p, v, c, d]` (position m, velocity m/s, acceleration correction m/s², drive
@@ -708,6 +762,7 @@ impl<T: RealField + Copy> Core<T> {
 /// # Ok::<(), strut_kf::Error>(())
 /// ```
 #[derive(Debug, Clone)]
+#[allow(clippy::struct_excessive_bools)] // independent conditions of the filter, not a mode
 pub struct StrutFusion<T: RealField + Copy> {
     cfg: FusionConfig<T>,
     kf: Core<T>,
@@ -728,7 +783,28 @@ pub struct StrutFusion<T: RealField + Copy> {
     accel_prior: (u64, SVector<T, STATES>, SMatrix<T, STATES, STATES>),
     accel_prior_set: bool,
     cache_dt_ns: u64,
+    /// 0 when `cache` is the configured model; when it is the coasting one
+    /// ([`coast_jerk_psd`]), the accelerometer interval (ns) it was made with.
+    cache_coast_key: u64,
     cache: Model<T>,
+    /// The encoder's usual interval between accepted fixes, ns (0 before two fixes): the
+    /// shortest seen, drawn up by the later ones within twice it (so a dropout or gated fixes
+    /// do not count). The measurement form coasts after [`COAST_AFTER_GAPS`] of them.
+    fix_gap_ns: u64,
+    /// The time of the last accelerometer sample (ns) and the interval before it (ns, 0 before
+    /// two samples), for [`coast_jerk_psd`].
+    last_accel_ns: Option<u64>,
+    accel_gap_ns: u64,
+    /// Coasting: the running mean of the accelerometer's normalised innovations
+    /// ([`Self::coast_test`]), and whether it has shown a lag (then the coasting model of
+    /// [`coast_jerk_psd`] runs until the next accepted fix).
+    coast_mean: T,
+    coast_lag: bool,
+    /// The running mean square of the accelerometer's innovations, (m/s²)², over
+    /// [`INNOVATION_SCALE_S`] (0 before the first), and the samples in it (the plain mean
+    /// until the window is full): the scale of [`Self::coast_test`].
+    innovation_ms: T,
+    innovation_n: u32,
     /// Measurement form, before the first fix: the sum and count of the valid accelerometer
     /// samples, and the last sample interval (ns) — the strut at rest, their mean is the
     /// initial correction `c` (see [`Self::fix_encoder`]).
@@ -775,7 +851,15 @@ impl<T: RealField + Copy> StrutFusion<T> {
             accel_prior: (0, SVector::zeros(), SMatrix::zeros()),
             accel_prior_set: false,
             cache_dt_ns: 0,
+            cache_coast_key: 0,
             cache: (SMatrix::zeros(), SMatrix::zeros(), SMatrix::zeros()),
+            fix_gap_ns: 0,
+            last_accel_ns: None,
+            accel_gap_ns: 0,
+            coast_mean: T::zero(),
+            coast_lag: false,
+            innovation_ms: T::zero(),
+            innovation_n: 0,
             pre_sum: T::zero(),
             pre_n: 0,
             pre_dt_ns: 0,
@@ -846,6 +930,13 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.t_ns = None;
         self.a_held = None;
         self.last_fix_ns = None;
+        self.fix_gap_ns = 0;
+        self.last_accel_ns = None;
+        self.accel_gap_ns = 0;
+        self.coast_mean = T::zero();
+        self.coast_lag = false;
+        self.innovation_ms = T::zero();
+        self.innovation_n = 0;
         self.initialised = false;
         self.flags = flags::UNINITIALISED;
         self.pre_sum = T::zero();
@@ -916,11 +1007,23 @@ impl<T: RealField + Copy> StrutFusion<T> {
             self.flags |= flags::UNINITIALISED;
             return Ok(());
         }
-        if dt_ns != self.cache_dt_ns {
+        let coast_key = if self.coast_lag && self.coasting(t_ns) {
+            self.accel_gap_ns.max(1)
+        } else {
+            0
+        };
+        if dt_ns != self.cache_dt_ns || coast_key != self.cache_coast_key {
             let dt_s: T = c(dt_ns as f64 * 1e-9);
-            self.cache = model(&self.cfg, dt_s)?;
+            self.cache = if coast_key > 0 {
+                let mut cfg = self.cfg;
+                cfg.jerk_psd_m2ps5 = coast_jerk_psd(&self.cfg, self.accel_gap_ns);
+                model(&cfg, dt_s)?
+            } else {
+                model(&self.cfg, dt_s)?
+            };
             self.kf.set_model(&self.cache);
             self.cache_dt_ns = dt_ns;
+            self.cache_coast_key = coast_key;
         }
         match self.kf.predict(&self.cache, u) // eq. (4)–(8)
         {
@@ -938,6 +1041,68 @@ impl<T: RealField + Copy> StrutFusion<T> {
         Ok(())
     }
 
+    /// Whether the measurement form coasts at `t_ns`: no fix accepted for more than
+    /// [`COAST_AFTER_GAPS`] of the encoder's usual intervals (see [`coast_jerk_psd`]).
+    #[inline]
+    fn coasting(&self, t_ns: u64) -> bool {
+        self.fix_gap_ns > 0
+            && self.measurement_form()
+            && self.last_fix_ns.is_some_and(|tf| {
+                t_ns.saturating_sub(tf) > self.fix_gap_ns.saturating_mul(COAST_AFTER_GAPS)
+            })
+    }
+
+    /// Tests the accelerometer's innovation `y` (m/s²) of the sample at `t_ns` (ns), `dt_ns`
+    /// after the one before, for a lag of the acceleration state while coasting.
+    ///
+    /// The scale is the innovations' own running mean square `σ²` over
+    /// [`INNOVATION_SCALE_S`], kept at every sample, not the filter's innovation variance: a
+    /// calibration fits the accelerometer's white PSD and the jerk PSD for their ratio (the
+    /// lag) with the encoder present, and their level can be far from the sensor's (a twin
+    /// machine's calibration took it 6600× the true PSD, and the filter's own variance hid a
+    /// lag of 1 s). Coasting, the running mean `m` of `y/σ` over [`COAST_WINDOW_S`]
+    /// (`m ← (1 − α)m + α·y/σ`, `α = dt/window`) has variance `α/(2 − α)` while the state
+    /// follows the accelerometer; beyond [`COAST_Z`] of its standard deviations it lags, and the
+    /// coasting model of [`coast_jerk_psd`] runs until the next accepted fix.
+    fn coast_test(&mut self, t_ns: u64, dt_ns: u64, y: T) {
+        let dt_s = dt_ns as f64 * 1e-9;
+        if !y.is_finite() {
+            return;
+        }
+        let scale = self.innovation_ms;
+        self.innovation_n = self.innovation_n.saturating_add(1);
+        let beta: T = c((dt_s / INNOVATION_SCALE_S).max(1.0 / f64::from(self.innovation_n)));
+        self.innovation_ms = scale * (T::one() - beta) + beta * y * y;
+        // The scale needs a few samples (a t-test on fewer would need a wider bound).
+        if self.coast_lag || self.innovation_n < COAST_MIN_SAMPLES || !self.coasting(t_ns) {
+            return;
+        }
+        let alpha: T = c((dt_s / COAST_WINDOW_S).min(1.0));
+        self.coast_mean = self.coast_mean * (T::one() - alpha) + alpha * y / scale.sqrt();
+        let z: T = c(COAST_Z);
+        if self.coast_mean * self.coast_mean * (c::<T>(2.0) - alpha) > z * z * alpha {
+            self.coast_lag = true;
+        }
+    }
+
+    /// Records an accepted fix at `t_ns` (ns): the time of the last one, and the encoder's
+    /// usual interval [`Self::fix_gap_ns`]; a coast ends.
+    fn fix_accepted(&mut self, t_ns: u64) {
+        self.coast_mean = T::zero();
+        self.coast_lag = false;
+        if let Some(tf) = self.last_fix_ns
+            && t_ns > tf
+        {
+            let g = t_ns - tf;
+            if self.fix_gap_ns == 0 || g < self.fix_gap_ns {
+                self.fix_gap_ns = g;
+            } else if g <= 2 * self.fix_gap_ns {
+                self.fix_gap_ns += (g - self.fix_gap_ns) / 8;
+            }
+        }
+        self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
+    }
+
     /// Accepts a fix the gate keeps rejecting: position from the fix, velocity and bias kept,
     /// covariance inflated by P0 (always PSD: a sum of PSD matrices).
     fn reacquire(&mut self, t_ns: u64, position_m: T, nis: f64) -> Result<FixOutcome<T>> {
@@ -950,7 +1115,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.counters.fixes += 1;
         self.counters.reinitialised += 1;
         self.flags |= flags::FIX | flags::REINITIALISED;
-        self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
+        self.fix_accepted(t_ns);
         Ok(FixOutcome::unscored(innovation_m, p_new[(0, 0)], c(nis)))
     }
 
@@ -1112,11 +1277,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
         copy_state(self.kf.x(), self.kf.p(), &mut slot.1, &mut slot.2);
         self.accel_prior_set = true;
         // H = [0, 0, −1, 0, 1].
-        if self
-            .kf
-            .update_pair::<2, 4>(accel_mps2, [true, false], r)
-            .is_err()
-        {
+        if let Ok(inn) = self.kf.update_pair::<2, 4>(accel_mps2, [true, false], r) {
+            self.coast_test(t_ns, dt_ns, inn.y);
+        } else {
             self.accel_prior_set = false;
             self.counters.accel_invalid += 1;
             self.flags |= flags::ACCEL_INVALID;
@@ -1161,6 +1324,12 @@ impl<T: RealField + Copy> StrutFusion<T> {
             return Err(Error::NonMonotonicTime { index: 0 });
         }
         self.counters.accel_samples += 1;
+        if let Some(ta) = self.last_accel_ns
+            && t_ns > ta
+        {
+            self.accel_gap_ns = t_ns - ta;
+        }
+        self.last_accel_ns = Some(t_ns);
         self.flags = 0;
         self.accel_prior_set = false;
         let valid = accel_mps2.is_finite() && accel_mps2.abs() <= self.cfg.accel_full_scale_mps2;
@@ -1324,7 +1493,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
                 self.gated_in_row = 0;
                 self.counters.fixes += 1;
                 self.flags |= flags::FIX;
-                self.last_fix_ns = Some(self.last_fix_ns.map_or(t_ns, |t| t.max(t_ns)));
+                self.fix_accepted(t_ns);
                 Ok(outcome)
             }
             Err(e) => {
@@ -1988,5 +2157,97 @@ mod tests {
         assert!(e.flags & flags::REINITIALISED != 0 && e.flags & flags::FIX != 0);
         assert!(e.sigma_position_m > 0.0 && e.sigma_position_m.is_finite());
         assert_eq!(f.counters().reinitialised, 1);
+    }
+
+    /// A 30 mm, 0.3 s move (`A(s − sin 2πs / 2π)`) after a 0.5 s rest, sampled at 4 kHz with
+    /// white noise of PSD `noise_psd` (m²/s³), the encoder at 1 kHz exact, and no fix over `dropout`
+    /// (seconds from the move's start). Returns the position error (m) and σ (m) at the last
+    /// estimate before the first fix after the dropout, the run's last error (m), and whether
+    /// the coast test found the state lagging.
+    fn coast_through_a_move(
+        cfg: FusionConfig<f64>,
+        noise_psd: f64,
+        dropout: (f64, f64),
+    ) -> (f64, f64, f64, bool) {
+        let (amp, dur, t0) = (0.03, 0.3, 0.5);
+        let tau = core::f64::consts::TAU;
+        let truth = |t: f64| -> (f64, f64) {
+            let s = ((t - t0) / dur).clamp(0.0, 1.0);
+            let a = if (0.0..1.0).contains(&s) && t > t0 {
+                amp * tau / (dur * dur) * (tau * s).sin()
+            } else {
+                0.0
+            };
+            (amp * (s - (tau * s).sin() / tau), a)
+        };
+        let sd = (noise_psd * 4000.0).sqrt();
+        let mut f = StrutFusion::new(cfg).unwrap();
+        let mut noise = 11_u64;
+        let mut at_end = (f64::NAN, f64::NAN);
+        let mut fired = false;
+        for i in 0..4800u64 {
+            let t_ns = i * 250_000; // 4 kHz
+            let t = t_ns as f64 * 1e-9;
+            let (p, a) = truth(t);
+            let e = f.step_accel(t_ns, a + sd * unit_noise(&mut noise)).unwrap();
+            fired |= f.coast_lag;
+            let coasting = t > t0 + dropout.0 && t < t0 + dropout.1;
+            if i % 4 == 0 && !coasting {
+                if e.flags & flags::DROPOUT != 0 {
+                    at_end = (e.position_m - p, e.sigma_position_m);
+                }
+                f.fix_encoder(t_ns, p).unwrap();
+            }
+        }
+        let (p, _) = truth(1.2);
+        (at_end.0, at_end.1, f.estimate().position_m - p, fired)
+    }
+
+    /// The measurement form with a white PSD `w` (m²/s³) and a jerk PSD `q` (m²/s⁵), rigid.
+    fn coast_config(w: f64, q: f64) -> FusionConfig<f64> {
+        let mut cfg = measurement_form_config();
+        cfg.compliance_s2 = 0.0;
+        cfg.process_noise = ProcessNoise::Physical {
+            accel_white_psd_m2ps3: w,
+            bias_rw_psd_m2ps5: 1e-8,
+        };
+        cfg.jerk_psd_m2ps5 = q;
+        cfg
+    }
+
+    #[test]
+    fn a_coast_through_a_fast_move_follows_the_accelerometer_once_the_state_lags() {
+        // A calibration that fitted the white PSD at 1000× the sensor's (1e-4 m²/s³) and the
+        // jerk PSD for the ratio: the acceleration state lags the samples by √(0.1/0.1) = 1 s,
+        // harmless while fixes come (they correct it) and ruinous in a coast through a move
+        // (as on the twin family's machine 16: 8 mm through a 0.19 s dropout, with σ 1 mm).
+        // The coast test sees the lag in the accelerometer's innovations, on their own scale,
+        // and the state follows the samples: the error at the end of a 0.15 s dropout stays
+        // within what the sensor's noise explains (√(w T³/3) = 0.34 mm), and σ covers it.
+        // (Coasting on the configured lag, before the test: 13.8 mm, σ 0.66 mm.)
+        let (err, sigma, last, fired) =
+            coast_through_a_move(coast_config(0.1, 0.1), 1e-4, (0.075, 0.225));
+        assert!(fired);
+        assert!(err.abs() < 1e-3, "error at the end of the dropout {err} m");
+        assert!(err.abs() < 2.0 * sigma, "error {err} m, σ {sigma} m");
+        assert!(last.abs() < 5e-6, "after the dropout {last} m");
+        // A filter tuned to the sensor (a lag of 32 ms) coasts as well as its noise allows.
+        let (err, sigma, _, _) =
+            coast_through_a_move(coast_config(1e-4, 0.1), 1e-4, (0.075, 0.225));
+        assert!(
+            err.abs() < 1e-3 && err.abs() < 2.0 * sigma,
+            "error {err} m, σ {sigma} m"
+        );
+    }
+
+    #[test]
+    fn a_coast_at_rest_keeps_the_configured_model() {
+        // A dropout over the rest before the move: the state does not lag, the test does not
+        // fire (its false alarms are rarer than 4σ), and the coast is the configured filter's.
+        let (err, sigma, last, fired) =
+            coast_through_a_move(coast_config(0.1, 0.1), 1e-4, (-0.4, -0.25));
+        assert!(!fired);
+        assert!(err.abs() < 2.0 * sigma, "error {err} m, σ {sigma} m");
+        assert!(last.abs() < 5e-6, "at the end {last} m");
     }
 }
