@@ -1115,7 +1115,11 @@ fn holdout_mask(run: &Run) -> Vec<bool> {
 /// factor move the prediction by only `Δc·t²/2` and `Δs·Δv·t` — the same criterion as a
 /// calibration against a reference, with the motor standing in for the laser over short gaps.
 fn holdout_mse(run: &Run, cfg: &FusionConfig<f64>, latency_s: f64, held: &[bool]) -> f64 {
-    let Ok(mut f) = StrutFusion::new(*cfg) else {
+    // The model's own predictions over the gaps: the coast test would switch a lagging
+    // acceleration state to follow the accelerometer, and hide the lag of a wrong drive or
+    // latency that this criterion is there to see (with it, outside machine 1's run 2 tuned
+    // its latency to 0.60 ms for 1.18 ms and its error went 9.2 → 20.8 µm).
+    let Ok(mut f) = StrutFusion::new(*cfg).map(StrutFusion::without_coast_test) else {
         return f64::INFINITY;
     };
     let latency_ns = ComplexField::round(latency_s * 1e9) as u64;

@@ -800,6 +800,8 @@ pub struct StrutFusion<T: RealField + Copy> {
     /// [`coast_jerk_psd`] runs until the next accepted fix).
     coast_mean: T,
     coast_lag: bool,
+    /// Whether [`Self::coast_test`] may switch the model (see [`Self::without_coast_test`]).
+    coast_test_on: bool,
     /// The running mean square of the accelerometer's innovations, (m/s²)², over
     /// [`INNOVATION_SCALE_S`] (0 before the first), and the samples in it (the plain mean
     /// until the window is full): the scale of [`Self::coast_test`].
@@ -858,6 +860,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
             accel_gap_ns: 0,
             coast_mean: T::zero(),
             coast_lag: false,
+            coast_test_on: true,
             innovation_ms: T::zero(),
             innovation_n: 0,
             pre_sum: T::zero(),
@@ -1074,7 +1077,11 @@ impl<T: RealField + Copy> StrutFusion<T> {
         let beta: T = c((dt_s / INNOVATION_SCALE_S).max(1.0 / f64::from(self.innovation_n)));
         self.innovation_ms = scale * (T::one() - beta) + beta * y * y;
         // The scale needs a few samples (a t-test on fewer would need a wider bound).
-        if self.coast_lag || self.innovation_n < COAST_MIN_SAMPLES || !self.coasting(t_ns) {
+        if self.coast_lag
+            || !self.coast_test_on
+            || self.innovation_n < COAST_MIN_SAMPLES
+            || !self.coasting(t_ns)
+        {
             return;
         }
         let alpha: T = c((dt_s / COAST_WINDOW_S).min(1.0));
@@ -1083,6 +1090,15 @@ impl<T: RealField + Copy> StrutFusion<T> {
         if self.coast_mean * self.coast_mean * (c::<T>(2.0) - alpha) > z * z * alpha {
             self.coast_lag = true;
         }
+    }
+
+    /// Turns [`Self::coast_test`] off: the filter coasts on its configured model throughout.
+    /// For a criterion that identifies the model from its predictions over gaps
+    /// (`calibration::holdout_rms_m`): the switch would hide the lag the criterion is there
+    /// to see.
+    pub(crate) fn without_coast_test(mut self) -> Self {
+        self.coast_test_on = false;
+        self
     }
 
     /// Records an accepted fix at `t_ns` (ns): the time of the last one, and the encoder's
