@@ -10,7 +10,11 @@ tuned model stays: 9.2 µm, 99.9 % (docs/fusion.md, "An outside simulator").
 
 ``tune`` on machine 15's calibration run (2 kHz accelerometer and encoder, 1.41 ms late): one
 restart of its reference search lowered the error from 10.48 to 9.38 µm and was still moving
-at 605 passes, so ``tune`` refused to write; a second restart settles it (9.37 µm).
+at 605 passes, so ``tune`` refused to write; a second restart settles it (9.37 µm). Its
+run 3 has its 0.2 s dropout in a 0.28 m/s move, and the calibrated acceleration state lags
+the accelerometer by 18 ms: that coast reached 15 mm with a σ of 2.1 mm (805.6 µm of run
+error, 0.8 % coverage), until the filter learned to see the lag in its accelerometer
+innovations and follow the samples (docs/fusion.md, "Coasting through a fast move").
 
 ``tune`` on machine 18 (14.2 µm of play on the encoder's side, 1 µm of thermal growth): the
 play's sign is measured, so the calibration no longer discards it; the held-out run's error
@@ -25,6 +29,7 @@ held-out runs gave 66–81 µm, worse than the paper's filter. Such a pass is no
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from pathlib import Path
 
@@ -47,9 +52,15 @@ def test_default_fuse_keeps_the_drive_and_latency_it_tuned_on_an_outside_machine
     assert covered / n >= 0.95, covered / n
 
 
+@functools.cache
+def _machine15_calibration() -> strut_kf.ConfigDict:
+    """``tune`` on machine 15's calibration run (about 40 s: two tests share it)."""
+    return strut_kf.tune(outside_sim.simulate(outside_sim.machine(15), 1501, laser=True))
+
+
 def test_tune_settles_where_one_restart_of_its_search_is_not_enough() -> None:
     machine = outside_sim.machine(15)
-    cfg = strut_kf.tune(outside_sim.simulate(machine, 1501, laser=True))
+    cfg = _machine15_calibration()
     record = cfg["calibration"]
     assert record["converged"] is True
     assert record["evaluations"] > 605, record["evaluations"]
@@ -58,6 +69,19 @@ def test_tune_settles_where_one_restart_of_its_search_is_not_enough() -> None:
     std_um, covered, n = outside_sim.score(strut_kf.fuse(run, config=cfg), run)
     paper_um, _, _ = outside_sim.score(strut_kf.fuse(run, config="paper"), run)
     assert std_um < 0.5 * paper_um, (std_um, paper_um)
+    assert covered / n >= 0.9, covered / n
+
+
+def test_a_calibrated_coast_through_a_fast_move_stays_covered() -> None:
+    machine = outside_sim.machine(15)
+    cfg = _machine15_calibration()
+    run = outside_sim.simulate(machine, 1503)
+    std_um, covered, n = outside_sim.score(strut_kf.fuse(run, config=cfg), run)
+    paper_um, _, _ = outside_sim.score(strut_kf.fuse(run, config="paper"), run)
+    # 805.6 µm and 0.8 % before the coast test, 40.3 µm and 91.7 % with it; the paper's
+    # filter 190.4 µm.
+    assert std_um < 0.5 * paper_um, (std_um, paper_um)
+    assert std_um < 80.0, std_um
     assert covered / n >= 0.9, covered / n
 
 
