@@ -800,12 +800,6 @@ pub struct StrutFusion<T: RealField + Copy> {
     /// [`coast_jerk_psd`] runs until the next accepted fix).
     coast_mean: T,
     coast_lag: bool,
-    /// Coasting, until the test fires: the velocity (m/s) and position (m) that the control
-    /// form would have integrated from the samples since the test began, from the filter's
-    /// state then, and the span (s; 0 before the first coasting sample) ([`Self::coast_test`]).
-    coast_v: T,
-    coast_p: T,
-    coast_s: T,
     /// Whether [`Self::coast_test`] may switch the model (see [`Self::without_coast_test`]).
     coast_test_on: bool,
     /// The running mean square of the accelerometer's innovations, (m/s²)², over
@@ -866,9 +860,6 @@ impl<T: RealField + Copy> StrutFusion<T> {
             accel_gap_ns: 0,
             coast_mean: T::zero(),
             coast_lag: false,
-            coast_v: T::zero(),
-            coast_p: T::zero(),
-            coast_s: T::zero(),
             coast_test_on: true,
             innovation_ms: T::zero(),
             innovation_n: 0,
@@ -947,9 +938,6 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.accel_gap_ns = 0;
         self.coast_mean = T::zero();
         self.coast_lag = false;
-        self.coast_v = T::zero();
-        self.coast_p = T::zero();
-        self.coast_s = T::zero();
         self.innovation_ms = T::zero();
         self.innovation_n = 0;
         self.initialised = false;
@@ -1079,7 +1067,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
     /// (`m ← (1 − α)m + α·y/σ`, `α = dt/window`) has variance `α/(2 − α)` while the state
     /// follows the accelerometer; beyond [`COAST_Z`] of its standard deviations it lags, and the
     /// coasting model of [`coast_jerk_psd`] runs until the next accepted fix.
-    fn coast_test(&mut self, t_ns: u64, dt_ns: u64, y: T, accel_mps2: T) {
+    fn coast_test(&mut self, t_ns: u64, dt_ns: u64, y: T) {
         let dt_s = dt_ns as f64 * 1e-9;
         if !y.is_finite() {
             return;
@@ -1098,43 +1086,9 @@ impl<T: RealField + Copy> StrutFusion<T> {
         }
         let alpha: T = c((dt_s / COAST_WINDOW_S).min(1.0));
         self.coast_mean = self.coast_mean * (T::one() - alpha) + alpha * y / scale.sqrt();
-        let dt: T = c(dt_s);
-        let x = self.kf.x();
-        if self.coast_s > T::zero() {
-            // The sample less the correction (`a_M = a − c`), as the control form takes it.
-            let u = accel_mps2 + x[2];
-            self.coast_p += (self.coast_v + u * dt * c(0.5)) * dt;
-            self.coast_v += u * dt;
-        } else {
-            (self.coast_p, self.coast_v) = (x[0], x[1]);
-        }
-        self.coast_s += dt;
         let z: T = c(COAST_Z);
         if self.coast_mean * self.coast_mean * (c::<T>(2.0) - alpha) > z * z * alpha {
             self.coast_lag = true;
-            self.catch_up(scale * dt);
-        }
-    }
-
-    /// The coast test has fired: the position and velocity become those the control form
-    /// integrated from the samples since the test began (the lagging state missed part of
-    /// them), and P grows by what that integral of the samples' noise (PSD `w`, m²/s³: the
-    /// innovations' mean square times the sample interval) adds: `w·[[T³/3, T²/2], [T²/2, T]]`
-    /// on `(p, v)`, PSD, so P stays PSD. Without it the velocity error built before the test
-    /// fired stays: 2.2 mm at the end of outside machine 15's 0.2 s dropout in a 0.28 m/s
-    /// move, against 15 mm with no test at all.
-    fn catch_up(&mut self, w: T) {
-        let (t, half, third) = (self.coast_s, c::<T>(0.5), c::<T>(1.0 / 3.0));
-        let mut x = *self.kf.x();
-        let mut p = *self.kf.p();
-        x[0] = self.coast_p;
-        x[1] = self.coast_v;
-        p[(0, 0)] += w * t * t * t * third;
-        p[(0, 1)] += w * t * t * half;
-        p[(1, 0)] += w * t * t * half;
-        p[(1, 1)] += w * t;
-        if all_finite(&x) && self.kf.set_state(x, p).is_err() {
-            self.coast_lag = false;
         }
     }
 
@@ -1152,9 +1106,6 @@ impl<T: RealField + Copy> StrutFusion<T> {
     fn fix_accepted(&mut self, t_ns: u64) {
         self.coast_mean = T::zero();
         self.coast_lag = false;
-        self.coast_v = T::zero();
-        self.coast_p = T::zero();
-        self.coast_s = T::zero();
         if let Some(tf) = self.last_fix_ns
             && t_ns > tf
         {
@@ -1343,7 +1294,7 @@ impl<T: RealField + Copy> StrutFusion<T> {
         self.accel_prior_set = true;
         // H = [0, 0, −1, 0, 1].
         if let Ok(inn) = self.kf.update_pair::<2, 4>(accel_mps2, [true, false], r) {
-            self.coast_test(t_ns, dt_ns, inn.y, accel_mps2);
+            self.coast_test(t_ns, dt_ns, inn.y);
         } else {
             self.accel_prior_set = false;
             self.counters.accel_invalid += 1;
