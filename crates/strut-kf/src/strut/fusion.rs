@@ -310,7 +310,7 @@ const COAST_TAU_S: f64 = 2.5e-4;
 /// acceleration state's lag `√(r/q_j)` against the accelerometer's noise and the next fix
 /// takes out what the lag did. Without fixes the lag's error is integrated twice: on outside
 /// machine 15 (`tools/outside_sim.py`) a calibration with an 18 ms lag coasted 15 mm through a
-/// 0.2 s dropout in a 0.28 m/s move, with a σ of 2.1 mm; the accelerometer's noise explains
+/// 0.2 s dropout in a 0.28 m/s move, with a σ of 2.2 mm at its end; the accelerometer's noise explains
 /// 1 mm. Coasting, the accelerometer is the only sensor, and its samples are taken as they
 /// are: the position's variance then grows as the control form's, `r T³/3`.
 ///
